@@ -1,0 +1,10 @@
+//! The boundary of aware: every message that crosses a process boundary ([`messages`]), the
+//! service names ([`services`]), the one codec that turns messages into bytes ([`codec`]), and
+//! the JSON Lines session log that labs exchange ([`log`]).
+//!
+//! Architecture invariant: if a type is serialised anywhere in aware, it is defined here.
+
+pub mod codec;
+pub mod log;
+pub mod messages;
+pub mod services;

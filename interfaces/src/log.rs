@@ -1,0 +1,1031 @@
+//! The JSON Lines session log: the interchange format of aware (`aware simulate` writes it,
+//! `aware eval` reads it, a lab converts its own recordings into it). Its JSON Schema is
+//! `interfaces/schema/session-log.schema.json`; the README documents it.
+//!
+//! One JSON object per line, told apart by `"type"`:
+//! - `header` (first line): format name and version, what made the log;
+//! - `participant` (optional): a participant's strategy and parameters;
+//! - `episode`: the task graph and both boards of one episode, before its events;
+//! - `event`: one sequenced event of an episode; human actions may carry the participant's
+//!   `policy` (probability of each of the 12 actions), `p_wait` and internal `belief`, which
+//!   only a simulator knows: they are optional, and nothing else depends on them.
+//!
+//! Unknown fields are ignored, so that a lab may carry its own; unknown `type`s, `kind`s,
+//! colours and gathering kinds are errors.
+
+use std::collections::BTreeMap;
+use std::io::{BufRead, Write};
+
+use aware_core::Decision;
+use aware_core::participant::BeliefSnapshot;
+use aware_core::rules::{Event, GatherKind, HumanAction};
+use aware_core::sim::{EpisodeRecord, LoggedEvent};
+use aware_core::task::{
+    Actor, BoardLayout, Colour, Edge, EdgeId, StateId, TaskError, TaskGraph, TaskSpec,
+};
+use serde::{Deserialize, Serialize};
+
+/// The value of `header.format`.
+pub const LOG_FORMAT: &str = "aware.session-log";
+/// The version of the format this build reads and writes.
+pub const LOG_VERSION: u32 = 1;
+
+/// One line of the log.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "type", rename_all = "snake_case")]
+pub enum LogLine {
+    Header(HeaderLine),
+    Participant(ParticipantLine),
+    Episode(EpisodeLine),
+    Event(EventLine),
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct HeaderLine {
+    pub format: String,
+    pub version: u32,
+    /// What wrote the log, e.g. `aware 0.1.0 simulate`.
+    #[serde(default)]
+    pub created_by: String,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub seed: Option<u64>,
+    /// How the log was made (any JSON; the simulator writes its whole configuration).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub config: Option<serde_json::Value>,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ParticipantLine {
+    pub participant: u32,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub strategy: Option<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub params: Option<serde_json::Value>,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EpisodeLine {
+    pub participant: u32,
+    pub episode: u32,
+    #[serde(default)]
+    pub habituation: bool,
+    pub start_ns: u64,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub task_seed: Option<u64>,
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub timed_out: bool,
+    pub task: TaskRecord,
+}
+
+/// A task graph as data.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TaskRecord {
+    pub n_states: usize,
+    pub start: u16,
+    pub goal: u16,
+    pub edges: Vec<EdgeRecord>,
+    /// The colour of each human button, row by row.
+    pub human_board: Vec<ColourName>,
+    /// The colour of each robot button, row by row.
+    pub robot_board: Vec<ColourName>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct EdgeRecord {
+    pub from: u16,
+    pub to: u16,
+    pub actor: ActorName,
+    pub colour: ColourName,
+}
+
+/// A colour by its name in the log.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ColourName {
+    Red,
+    Orange,
+    Yellow,
+    Green,
+    LightBlue,
+    DarkBlue,
+    Purple,
+    Rose,
+    Brown,
+}
+
+impl From<Colour> for ColourName {
+    fn from(c: Colour) -> Self {
+        match c {
+            Colour::Red => ColourName::Red,
+            Colour::Orange => ColourName::Orange,
+            Colour::Yellow => ColourName::Yellow,
+            Colour::Green => ColourName::Green,
+            Colour::LightBlue => ColourName::LightBlue,
+            Colour::DarkBlue => ColourName::DarkBlue,
+            Colour::Purple => ColourName::Purple,
+            Colour::Rose => ColourName::Rose,
+            Colour::Brown => ColourName::Brown,
+        }
+    }
+}
+
+impl From<ColourName> for Colour {
+    fn from(c: ColourName) -> Self {
+        match c {
+            ColourName::Red => Colour::Red,
+            ColourName::Orange => Colour::Orange,
+            ColourName::Yellow => Colour::Yellow,
+            ColourName::Green => Colour::Green,
+            ColourName::LightBlue => Colour::LightBlue,
+            ColourName::DarkBlue => Colour::DarkBlue,
+            ColourName::Purple => Colour::Purple,
+            ColourName::Rose => Colour::Rose,
+            ColourName::Brown => Colour::Brown,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ActorName {
+    Robot,
+    Human,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum GatherName {
+    Task,
+    State,
+    Robot,
+}
+
+impl From<GatherKind> for GatherName {
+    fn from(k: GatherKind) -> Self {
+        match k {
+            GatherKind::Task => GatherName::Task,
+            GatherKind::State => GatherName::State,
+            GatherKind::Robot => GatherName::Robot,
+        }
+    }
+}
+
+impl From<GatherName> for GatherKind {
+    fn from(k: GatherName) -> Self {
+        match k {
+            GatherName::Task => GatherKind::Task,
+            GatherName::State => GatherKind::State,
+            GatherName::Robot => GatherKind::Robot,
+        }
+    }
+}
+
+fn actor_name(a: Actor) -> ActorName {
+    match a {
+        Actor::Robot => ActorName::Robot,
+        Actor::Human => ActorName::Human,
+    }
+}
+
+fn actor(a: ActorName) -> Actor {
+    match a {
+        ActorName::Robot => Actor::Robot,
+        ActorName::Human => Actor::Human,
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EventLine {
+    pub participant: u32,
+    pub episode: u32,
+    /// Position in the participant's authoritative event stream (strictly increasing).
+    pub seq: u64,
+    pub t_ns: u64,
+    #[serde(flatten)]
+    pub kind: EventKind,
+    /// The participant's probability of each action, given that it acted (simulator only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub policy: Option<BTreeMap<String, f64>>,
+    /// The participant's probability of waiting instead (simulator only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub p_wait: Option<f64>,
+    /// The participant's internal belief when it acted (simulator only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub belief: Option<BeliefRecord>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum EventKind {
+    PreviewStart,
+    PreviewEnd,
+    HumanPress {
+        colour: ColourName,
+    },
+    Mistake {
+        state: u16,
+        colour: ColourName,
+    },
+    GatherStart {
+        gather: GatherName,
+    },
+    GatherDisplay {
+        gather: GatherName,
+    },
+    GatherEnd {
+        gather: GatherName,
+    },
+    RobotMotionStart {
+        target: ColourName,
+        duration_ns: u64,
+    },
+    RobotPress {
+        colour: ColourName,
+    },
+    Transition {
+        edge: u16,
+        from: u16,
+        to: u16,
+        actor: ActorName,
+    },
+    EpisodeEnd {
+        mistakes: u32,
+        duration_ns: u64,
+        score: f64,
+    },
+}
+
+impl From<Event> for EventKind {
+    fn from(e: Event) -> Self {
+        match e {
+            Event::PreviewStart => EventKind::PreviewStart,
+            Event::PreviewEnd => EventKind::PreviewEnd,
+            Event::HumanPress { colour } => EventKind::HumanPress {
+                colour: colour.into(),
+            },
+            Event::Mistake { state, colour } => EventKind::Mistake {
+                state: state.0,
+                colour: colour.into(),
+            },
+            Event::GatherStart { kind } => EventKind::GatherStart {
+                gather: kind.into(),
+            },
+            Event::GatherDisplay { kind } => EventKind::GatherDisplay {
+                gather: kind.into(),
+            },
+            Event::GatherEnd { kind } => EventKind::GatherEnd {
+                gather: kind.into(),
+            },
+            Event::RobotMotionStart {
+                target,
+                duration_ns,
+            } => EventKind::RobotMotionStart {
+                target: target.into(),
+                duration_ns,
+            },
+            Event::RobotPress { colour } => EventKind::RobotPress {
+                colour: colour.into(),
+            },
+            Event::Transition {
+                edge,
+                from,
+                to,
+                actor,
+            } => EventKind::Transition {
+                edge: edge.0,
+                from: from.0,
+                to: to.0,
+                actor: actor_name(actor),
+            },
+            Event::EpisodeEnd {
+                mistakes,
+                duration_ns,
+                score,
+            } => EventKind::EpisodeEnd {
+                mistakes,
+                duration_ns,
+                score,
+            },
+        }
+    }
+}
+
+impl EventKind {
+    /// The core event, checked against `task` (states and edges must exist and agree).
+    pub fn to_event(self, task: &TaskGraph) -> Result<Event, String> {
+        let state = |s: u16| {
+            if usize::from(s) < task.n_states() {
+                Ok(StateId(s))
+            } else {
+                Err(format!(
+                    "state {s} does not exist (the task has states 0..{})",
+                    task.n_states()
+                ))
+            }
+        };
+        Ok(match self {
+            EventKind::PreviewStart => Event::PreviewStart,
+            EventKind::PreviewEnd => Event::PreviewEnd,
+            EventKind::HumanPress { colour } => Event::HumanPress {
+                colour: colour.into(),
+            },
+            EventKind::Mistake { state: s, colour } => Event::Mistake {
+                state: state(s)?,
+                colour: colour.into(),
+            },
+            EventKind::GatherStart { gather } => Event::GatherStart {
+                kind: gather.into(),
+            },
+            EventKind::GatherDisplay { gather } => Event::GatherDisplay {
+                kind: gather.into(),
+            },
+            EventKind::GatherEnd { gather } => Event::GatherEnd {
+                kind: gather.into(),
+            },
+            EventKind::RobotMotionStart {
+                target,
+                duration_ns,
+            } => Event::RobotMotionStart {
+                target: target.into(),
+                duration_ns,
+            },
+            EventKind::RobotPress { colour } => Event::RobotPress {
+                colour: colour.into(),
+            },
+            EventKind::Transition {
+                edge,
+                from,
+                to,
+                actor: a,
+            } => {
+                let (from, to) = (state(from)?, state(to)?);
+                let Some(e) = task.edges().get(usize::from(edge)) else {
+                    return Err(format!(
+                        "edge {edge} does not exist (the task has edges 0..{})",
+                        task.edges().len()
+                    ));
+                };
+                if e.from != from || e.to != to || e.actor != actor(a) {
+                    return Err(format!(
+                        "transition {from} -> {to} by the {} does not match edge {edge} ({} -> {} by the {})",
+                        actor(a),
+                        e.from,
+                        e.to,
+                        e.actor
+                    ));
+                }
+                Event::Transition {
+                    edge: EdgeId(edge),
+                    from,
+                    to,
+                    actor: actor(a),
+                }
+            }
+            EventKind::EpisodeEnd {
+                mistakes,
+                duration_ns,
+                score,
+            } => Event::EpisodeEnd {
+                mistakes,
+                duration_ns,
+                score,
+            },
+        })
+    }
+}
+
+/// The participant's internal belief (see [`BeliefSnapshot`]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct BeliefRecord {
+    /// `[state, probability]` pairs.
+    pub states: Vec<(u16, f64)>,
+    pub mu_s: u16,
+    pub alpha_s: f64,
+    /// Edges of the chosen path.
+    pub path: Vec<u16>,
+    pub memory: Vec<MemoryRecord>,
+    pub robot_target: Option<ColourName>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct MemoryRecord {
+    pub edge: u16,
+    pub colour: ColourName,
+    pub confidence: f64,
+}
+
+impl From<&BeliefSnapshot> for BeliefRecord {
+    fn from(b: &BeliefSnapshot) -> Self {
+        BeliefRecord {
+            states: b.states.iter().map(|&(s, p)| (s.0, p)).collect(),
+            mu_s: b.mu_s.0,
+            alpha_s: b.alpha_s,
+            path: b.path.iter().map(|e| e.0).collect(),
+            memory: b
+                .memory
+                .iter()
+                .map(|&(e, c, confidence)| MemoryRecord {
+                    edge: e.0,
+                    colour: c.into(),
+                    confidence,
+                })
+                .collect(),
+            robot_target: b.robot_target.map(Into::into),
+        }
+    }
+}
+
+impl BeliefRecord {
+    fn to_snapshot(&self, task: &TaskGraph) -> Result<BeliefSnapshot, String> {
+        let n = task.n_states();
+        let m = task.edges().len();
+        let state = |s: u16| {
+            (usize::from(s) < n)
+                .then_some(StateId(s))
+                .ok_or_else(|| format!("belief names state {s}, the task has states 0..{n}"))
+        };
+        let edge = |e: u16| {
+            (usize::from(e) < m)
+                .then_some(EdgeId(e))
+                .ok_or_else(|| format!("belief names edge {e}, the task has edges 0..{m}"))
+        };
+        Ok(BeliefSnapshot {
+            states: self
+                .states
+                .iter()
+                .map(|&(s, p)| Ok((state(s)?, p)))
+                .collect::<Result<_, String>>()?,
+            mu_s: state(self.mu_s)?,
+            alpha_s: self.alpha_s,
+            path: self
+                .path
+                .iter()
+                .map(|&e| edge(e))
+                .collect::<Result<_, _>>()?,
+            memory: self
+                .memory
+                .iter()
+                .map(|m| Ok((edge(m.edge)?, m.colour.into(), m.confidence)))
+                .collect::<Result<_, String>>()?,
+            robot_target: self.robot_target.map(Into::into),
+        })
+    }
+}
+
+impl From<&TaskGraph> for TaskRecord {
+    fn from(t: &TaskGraph) -> Self {
+        TaskRecord {
+            n_states: t.n_states(),
+            start: t.start().0,
+            goal: t.goal().0,
+            edges: t
+                .edges()
+                .iter()
+                .map(|e| EdgeRecord {
+                    from: e.from.0,
+                    to: e.to.0,
+                    actor: actor_name(e.actor),
+                    colour: e.colour.into(),
+                })
+                .collect(),
+            human_board: t.human_board().buttons.iter().map(|&c| c.into()).collect(),
+            robot_board: t.robot_board().buttons.iter().map(|&c| c.into()).collect(),
+        }
+    }
+}
+
+/// Why a task record is not a task.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum TaskRecordError {
+    #[error("the {board} board has {len} buttons; a board has 9")]
+    BoardSize { board: Actor, len: usize },
+    #[error(transparent)]
+    Invalid(#[from] TaskError),
+}
+
+impl TaskRecord {
+    /// The validated task graph.
+    pub fn to_task(&self) -> Result<TaskGraph, TaskRecordError> {
+        let board = |who: Actor, colours: &[ColourName]| -> Result<BoardLayout, TaskRecordError> {
+            let buttons: [Colour; 9] = colours
+                .iter()
+                .map(|&c| Colour::from(c))
+                .collect::<Vec<_>>()
+                .try_into()
+                .map_err(|_| TaskRecordError::BoardSize {
+                    board: who,
+                    len: colours.len(),
+                })?;
+            Ok(BoardLayout { buttons })
+        };
+        Ok(TaskGraph::new(TaskSpec {
+            n_states: self.n_states,
+            start: StateId(self.start),
+            goal: StateId(self.goal),
+            edges: self
+                .edges
+                .iter()
+                .map(|e| Edge {
+                    from: StateId(e.from),
+                    to: StateId(e.to),
+                    actor: actor(e.actor),
+                    colour: e.colour.into(),
+                })
+                .collect(),
+            human_board: board(Actor::Human, &self.human_board)?,
+            robot_board: board(Actor::Robot, &self.robot_board)?,
+        })?)
+    }
+}
+
+fn policy_record(d: &Decision) -> BTreeMap<String, f64> {
+    HumanAction::all()
+        .map(|a| (a.name().to_string(), d.policy[a.index()]))
+        .collect()
+}
+
+/// Writes a whole log: the header, the participants, then each episode and its events.
+/// `seq` numbers each participant's events from 0 across its episodes.
+pub fn write_log<W: Write>(
+    mut w: W,
+    header: &HeaderLine,
+    participants: &[ParticipantLine],
+    episodes: &[EpisodeRecord],
+) -> std::io::Result<()> {
+    let mut line = |l: &LogLine| -> std::io::Result<()> {
+        serde_json::to_writer(&mut w, l)?;
+        w.write_all(b"\n")
+    };
+    line(&LogLine::Header(header.clone()))?;
+    for p in participants {
+        line(&LogLine::Participant(p.clone()))?;
+    }
+    let mut seq: BTreeMap<u32, u64> = BTreeMap::new();
+    for ep in episodes {
+        line(&LogLine::Episode(EpisodeLine {
+            participant: ep.participant,
+            episode: ep.index,
+            habituation: ep.habituation,
+            start_ns: ep.start_ns,
+            task_seed: Some(ep.task_seed),
+            timed_out: ep.timed_out,
+            task: TaskRecord::from(&ep.task),
+        }))?;
+        let next = seq.entry(ep.participant).or_insert(0);
+        for e in &ep.events {
+            line(&LogLine::Event(EventLine {
+                participant: ep.participant,
+                episode: ep.index,
+                seq: *next,
+                t_ns: e.t_ns,
+                kind: e.event.into(),
+                policy: e.decision.as_ref().map(policy_record),
+                p_wait: e.decision.as_ref().map(|d| d.p_wait),
+                belief: e.decision.as_ref().map(|d| BeliefRecord::from(&d.belief)),
+            }))?;
+            *next += 1;
+        }
+    }
+    Ok(())
+}
+
+/// A problem found while reading a log, at a 1-based line number.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LogProblem {
+    pub line: usize,
+    pub message: String,
+}
+
+impl std::fmt::Display for LogProblem {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "line {}: {}", self.line, self.message)
+    }
+}
+
+/// A log as read: every episode that was whole and valid, and every problem found. An
+/// episode with a bad line is skipped whole (and counted), the rest is kept.
+#[derive(Debug, Clone, Default)]
+pub struct LoadedLog {
+    pub header: Option<HeaderLine>,
+    pub participants: Vec<ParticipantLine>,
+    pub episodes: Vec<EpisodeRecord>,
+    pub problems: Vec<LogProblem>,
+    /// (participant, episode) of every skipped episode.
+    pub skipped: Vec<(u32, u32)>,
+    pub lines: usize,
+}
+
+struct Building {
+    record: EpisodeRecord,
+    bad: bool,
+    last_seq: Option<u64>,
+}
+
+/// Reads a log, keeping every valid episode and recording every problem with its line.
+pub fn read_log<R: BufRead>(reader: R) -> std::io::Result<LoadedLog> {
+    let mut log = LoadedLog::default();
+    let mut open: BTreeMap<(u32, u32), Building> = BTreeMap::new();
+    let mut order: Vec<(u32, u32)> = Vec::new();
+    let mut last_seq: BTreeMap<u32, u64> = BTreeMap::new();
+    for (i, line) in reader.lines().enumerate() {
+        let line_no = i + 1;
+        let text = line?;
+        log.lines = line_no;
+        if text.trim().is_empty() {
+            continue;
+        }
+        let parsed: LogLine = match serde_json::from_str(&text) {
+            Ok(l) => l,
+            Err(e) => {
+                // Attribute the bad line to its episode if its ids can still be read.
+                let ids = serde_json::from_str::<serde_json::Value>(&text)
+                    .ok()
+                    .and_then(|v| {
+                        Some((
+                            v.get("participant")?.as_u64()? as u32,
+                            v.get("episode")?.as_u64()? as u32,
+                        ))
+                    });
+                let whose = match ids {
+                    Some((p, k)) => {
+                        if let Some(b) = open.get_mut(&(p, k)) {
+                            b.bad = true;
+                        }
+                        format!(" (participant {p}, episode {k})")
+                    }
+                    None => String::new(),
+                };
+                push(
+                    &mut log.problems,
+                    line_no,
+                    format!("{}{whose}", clean_serde_error(&e)),
+                );
+                continue;
+            }
+        };
+        match parsed {
+            LogLine::Header(h) => {
+                if line_no != 1 && log.header.is_none() {
+                    push(
+                        &mut log.problems,
+                        line_no,
+                        "the header must be the first line".into(),
+                    );
+                }
+                if h.format != LOG_FORMAT {
+                    push(
+                        &mut log.problems,
+                        line_no,
+                        format!("format is {:?}, expected {LOG_FORMAT:?}", h.format),
+                    );
+                } else if h.version != LOG_VERSION {
+                    push(
+                        &mut log.problems,
+                        line_no,
+                        format!(
+                            "log format version {} is not supported (this build reads version {LOG_VERSION})",
+                            h.version
+                        ),
+                    );
+                }
+                log.header = Some(h);
+            }
+            LogLine::Participant(p) => log.participants.push(p),
+            LogLine::Episode(e) => {
+                let key = (e.participant, e.episode);
+                if open.contains_key(&key) {
+                    push(
+                        &mut log.problems,
+                        line_no,
+                        format!(
+                            "participant {} episode {} appears twice",
+                            e.participant, e.episode
+                        ),
+                    );
+                    if let Some(b) = open.get_mut(&key) {
+                        b.bad = true;
+                    }
+                    continue;
+                }
+                let (task, bad) = match e.task.to_task() {
+                    Ok(t) => (t, false),
+                    Err(err) => {
+                        push(
+                            &mut log.problems,
+                            line_no,
+                            format!(
+                                "participant {} episode {}: invalid task: {err}",
+                                e.participant, e.episode
+                            ),
+                        );
+                        (placeholder_task(), true)
+                    }
+                };
+                order.push(key);
+                open.insert(
+                    key,
+                    Building {
+                        record: EpisodeRecord {
+                            participant: e.participant,
+                            index: e.episode,
+                            habituation: e.habituation,
+                            task_seed: e.task_seed.unwrap_or(0),
+                            task,
+                            start_ns: e.start_ns,
+                            events: Vec::new(),
+                            timed_out: e.timed_out,
+                        },
+                        bad,
+                        last_seq: None,
+                    },
+                );
+            }
+            LogLine::Event(ev) => {
+                let key = (ev.participant, ev.episode);
+                let Some(b) = open.get_mut(&key) else {
+                    push(
+                        &mut log.problems,
+                        line_no,
+                        format!(
+                            "event for participant {} episode {}, which has no episode line before it",
+                            ev.participant, ev.episode
+                        ),
+                    );
+                    continue;
+                };
+                if b.bad {
+                    continue;
+                }
+                match check_event(b, &ev, last_seq.get(&ev.participant).copied()) {
+                    Ok(logged) => {
+                        b.last_seq = Some(ev.seq);
+                        last_seq.insert(ev.participant, ev.seq);
+                        b.record.events.push(logged);
+                    }
+                    Err(msg) => {
+                        b.bad = true;
+                        push(
+                            &mut log.problems,
+                            line_no,
+                            format!(
+                                "participant {} episode {} seq {}: {msg}",
+                                ev.participant, ev.episode, ev.seq
+                            ),
+                        );
+                    }
+                }
+            }
+        }
+    }
+    if log.header.is_none() {
+        log.problems.push(LogProblem {
+            line: 1,
+            message: format!(
+                "no header line (expected {{\"type\":\"header\",\"format\":\"{LOG_FORMAT}\",...}})"
+            ),
+        });
+    }
+    for key in order {
+        if let Some(b) = open.remove(&key) {
+            if b.bad {
+                log.skipped.push(key);
+            } else {
+                log.episodes.push(b.record);
+            }
+        }
+    }
+    Ok(log)
+}
+
+fn push(problems: &mut Vec<LogProblem>, line: usize, message: String) {
+    problems.push(LogProblem { line, message });
+}
+
+fn check_event(
+    b: &Building,
+    ev: &EventLine,
+    stream_seq: Option<u64>,
+) -> Result<LoggedEvent, String> {
+    if let Some(prev) = stream_seq
+        && ev.seq <= prev
+    {
+        return Err(format!("seq {} is not after the previous {prev}", ev.seq));
+    }
+    if let Some(prev) = b.record.events.last()
+        && ev.t_ns < prev.t_ns
+    {
+        return Err(format!(
+            "event at {} ns is earlier than the previous one at {} ns (events out of order)",
+            ev.t_ns, prev.t_ns
+        ));
+    }
+    let task = &b.record.task;
+    let event = ev.kind.to_event(task)?;
+    let decision = match (&ev.policy, &ev.belief) {
+        (None, _) => None,
+        (Some(policy), belief) => {
+            let mut p = [0.0; HumanAction::COUNT];
+            for (name, &v) in policy {
+                let a = HumanAction::from_name(name)
+                    .ok_or_else(|| format!("policy names unknown action {name:?}"))?;
+                if !(0.0..=1.0).contains(&v) {
+                    return Err(format!(
+                        "policy probability of {name} is {v}, outside [0, 1]"
+                    ));
+                }
+                p[a.index()] = v;
+            }
+            let total: f64 = p.iter().sum();
+            if (total - 1.0).abs() > 1e-6 {
+                return Err(format!("policy probabilities sum to {total}, not 1"));
+            }
+            let snapshot = match belief {
+                Some(b) => b.to_snapshot(task)?,
+                None => BeliefSnapshot {
+                    states: Vec::new(),
+                    mu_s: task.start(),
+                    alpha_s: 0.0,
+                    path: Vec::new(),
+                    memory: Vec::new(),
+                    robot_target: None,
+                },
+            };
+            let chosen = match event {
+                Event::HumanPress { colour } => Some(HumanAction::Press(colour)),
+                Event::GatherStart { kind } => Some(HumanAction::Gather(kind)),
+                _ => None,
+            };
+            Some(Decision {
+                chosen,
+                policy: p,
+                p_wait: ev.p_wait.unwrap_or(0.0),
+                belief: snapshot,
+            })
+        }
+    };
+    Ok(LoggedEvent {
+        t_ns: ev.t_ns,
+        event,
+        decision,
+    })
+}
+
+/// A stand-in for an episode whose task is invalid; the episode is skipped anyway.
+fn placeholder_task() -> TaskGraph {
+    let spec = TaskSpec {
+        n_states: 2,
+        start: StateId(0),
+        goal: StateId(1),
+        edges: vec![Edge {
+            from: StateId(0),
+            to: StateId(1),
+            actor: Actor::Human,
+            colour: Colour::Red,
+        }],
+        human_board: BoardLayout::CANONICAL,
+        robot_board: BoardLayout::CANONICAL,
+    };
+    match TaskGraph::new(spec) {
+        Ok(t) => t,
+        Err(_) => unreachable!("the placeholder task is valid"),
+    }
+}
+
+/// serde_json appends "at line 1 column N" (of the one-line document); keep the column only.
+fn clean_serde_error(e: &serde_json::Error) -> String {
+    let text = e.to_string();
+    match text.rfind(" at line ") {
+        Some(i) => format!("{} (column {})", &text[..i], e.column()),
+        None => text,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use aware_core::sim::{SessionConfig, default_population, simulate};
+
+    fn sample() -> (HeaderLine, Vec<EpisodeRecord>) {
+        let config = SessionConfig {
+            habituation_episodes: 1,
+            episodes: 2,
+            ..Default::default()
+        };
+        let episodes = simulate(&default_population()[..3], &config, 11).unwrap();
+        let header = HeaderLine {
+            format: LOG_FORMAT.into(),
+            version: LOG_VERSION,
+            created_by: "test".into(),
+            seed: Some(11),
+            config: None,
+        };
+        (header, episodes)
+    }
+
+    fn text(header: &HeaderLine, episodes: &[EpisodeRecord]) -> String {
+        let mut buf = Vec::new();
+        write_log(&mut buf, header, &[], episodes).unwrap();
+        String::from_utf8(buf).unwrap()
+    }
+
+    #[test]
+    fn a_log_round_trips_exactly() {
+        let (header, episodes) = sample();
+        let written = text(&header, &episodes);
+        let log = read_log(written.as_bytes()).unwrap();
+        assert!(log.problems.is_empty(), "{:?}", log.problems);
+        assert_eq!(log.episodes.len(), episodes.len());
+        // Floats are printed shortest-round-trip, so the records are equal bit for bit.
+        for (i, (a, b)) in log.episodes.iter().zip(&episodes).enumerate() {
+            assert!(a == b, "episode {i} differs after the round trip");
+        }
+        assert_eq!(text(&header, &log.episodes), written);
+    }
+
+    #[test]
+    fn a_bad_line_names_its_line_and_only_its_episode_is_skipped() {
+        let (header, episodes) = sample();
+        let written = text(&header, &episodes);
+        let mut lines: Vec<String> = written.lines().map(String::from).collect();
+        // Break one event of the second episode: an unknown colour.
+        let first_ep2 = lines
+            .iter()
+            .position(|l| l.contains("\"type\":\"episode\"") && l.contains("\"episode\":1"))
+            .unwrap();
+        let victim = (first_ep2 + 1..lines.len())
+            .find(|&i| lines[i].contains("\"kind\":\"human_press\""))
+            .unwrap();
+        lines[victim] = lines[victim].replacen("\"colour\":\"", "\"colour\":\"ultra", 1);
+        let broken = lines.join("\n");
+        let log = read_log(broken.as_bytes()).unwrap();
+        assert_eq!(log.problems.len(), 1, "{:?}", log.problems);
+        let p = &log.problems[0];
+        assert_eq!(p.line, victim + 1);
+        assert!(p.message.contains("unknown variant"), "{}", p.message);
+        assert!(
+            p.message.contains("participant 1, episode 1"),
+            "{}",
+            p.message
+        );
+        assert_eq!(log.skipped, vec![(1, 1)]);
+        assert_eq!(log.episodes.len(), episodes.len() - 1);
+    }
+
+    #[test]
+    fn events_out_of_order_and_unknown_states_are_reported() {
+        let (header, episodes) = sample();
+        let written = text(&header, &episodes[..1]);
+        let mut lines: Vec<serde_json::Value> = written
+            .lines()
+            .map(|l| serde_json::from_str(l).unwrap())
+            .collect();
+        let n = lines.len();
+        lines[n - 1]["t_ns"] = serde_json::json!(0);
+        let log = read_log(join(&lines).as_bytes()).unwrap();
+        assert!(
+            log.problems[0].message.contains("out of order"),
+            "{:?}",
+            log.problems
+        );
+        assert_eq!(log.problems[0].line, n);
+
+        let mut lines: Vec<serde_json::Value> = written
+            .lines()
+            .map(|l| serde_json::from_str(l).unwrap())
+            .collect();
+        let t = lines
+            .iter()
+            .position(|l| l["kind"] == "transition")
+            .unwrap();
+        lines[t]["to"] = serde_json::json!(99);
+        let log = read_log(join(&lines).as_bytes()).unwrap();
+        assert!(
+            log.problems[0].message.contains("state 99 does not exist"),
+            "{:?}",
+            log.problems
+        );
+        assert_eq!(log.skipped.len(), 1);
+    }
+
+    #[test]
+    fn a_wrong_version_or_missing_header_is_reported() {
+        let (mut header, episodes) = sample();
+        header.version = 7;
+        let log = read_log(text(&header, &episodes[..1]).as_bytes()).unwrap();
+        assert!(
+            log.problems[0]
+                .message
+                .contains("version 7 is not supported")
+        );
+        let log = read_log("".as_bytes()).unwrap();
+        assert!(log.problems[0].message.contains("no header line"));
+    }
+
+    fn join(lines: &[serde_json::Value]) -> String {
+        lines
+            .iter()
+            .map(|l| l.to_string())
+            .collect::<Vec<_>>()
+            .join("\n")
+    }
+}

@@ -1,0 +1,61 @@
+//! `aware`: the one command-line tool of the project. Each subcommand lives in its own module;
+//! this file only parses the command line, installs tracing, and turns errors into exit codes.
+
+mod simulate;
+mod task_cmd;
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+#[derive(Debug, Parser)]
+#[command(
+    name = "aware",
+    version,
+    about = "Online inference of a human partner's belief and situation awareness",
+    long_about = "Online inference of a human partner's belief and situation awareness, after \
+                  Buehler & Weisswange, \"Online inference of human belief for cooperative robots\". \
+                  Set RUST_LOG (e.g. RUST_LOG=debug) for more detail on stderr."
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Simulate whole sessions of the experiment offline, in virtual time
+    Simulate(simulate::Args),
+    /// Generate, check and draw tasks
+    #[command(subcommand)]
+    Task(task_cmd::TaskCommand),
+    /// Check a JSON Lines session log and report every problem with its line
+    Check(simulate::CheckArgs),
+}
+
+fn main() -> ExitCode {
+    init_tracing();
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Simulate(args) => simulate::run(args),
+        Command::Task(cmd) => task_cmd::run(cmd),
+        Command::Check(args) => simulate::check(args),
+    };
+    match result {
+        Ok(code) => code,
+        Err(err) => {
+            eprintln!("error: {err:#}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+/// The one place that installs a tracing subscriber: `RUST_LOG` filters, stderr receives.
+fn init_tracing() {
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn"));
+    tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .init();
+}

@@ -1,0 +1,312 @@
+//! `aware simulate` and `aware check`: the offline experiment and the log checker.
+
+use std::fs::File;
+use std::io::{BufReader, BufWriter, Write};
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::Instant;
+
+use anyhow::{Context, Result, bail};
+use aware_core::participant::ParticipantParams;
+use aware_core::sim::{ParticipantSpec, SessionConfig, default_population, simulate};
+use aware_core::summary::{Counts, summarise};
+use aware_interfaces::log::{
+    HeaderLine, LOG_FORMAT, LOG_VERSION, ParticipantLine, read_log, write_log,
+};
+
+/// Options of `aware simulate`.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// How many participants of the default population (1-9; more repeat its strategies)
+    #[arg(long, default_value_t = 9, value_parser = clap::value_parser!(u32).range(1..=1000))]
+    participants: u32,
+    /// Recorded episodes per participant
+    #[arg(long)]
+    episodes: Option<usize>,
+    /// Habituation episodes before the recorded ones
+    #[arg(long)]
+    habituation: Option<usize>,
+    /// Seed of the whole run: same seed, same sessions, on every machine [default: 1]
+    #[arg(long)]
+    seed: Option<u64>,
+    /// States per task
+    #[arg(long)]
+    states: Option<usize>,
+    /// A TOML file with the session config and the participants (see README)
+    #[arg(long, value_name = "FILE")]
+    config: Option<PathBuf>,
+    /// Write the JSON Lines session log here
+    #[arg(short, long, value_name = "FILE")]
+    output: Option<PathBuf>,
+    /// Print the summary as one JSON object instead of a table
+    #[arg(long)]
+    json: bool,
+}
+
+/// Options of `aware check`.
+#[derive(Debug, clap::Args)]
+pub struct CheckArgs {
+    /// The JSON Lines session log
+    file: PathBuf,
+}
+
+/// The simulator's config file: everything optional, unknown keys refused.
+#[derive(Debug, Default, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SimFile {
+    seed: Option<u64>,
+    #[serde(default)]
+    session: SessionConfig,
+    /// Each: `id`, `preset` (planner, state_checker, hurried) and any parameter to override.
+    #[serde(default)]
+    participants: Vec<toml::Table>,
+}
+
+fn preset(name: &str) -> Option<ParticipantParams> {
+    match name {
+        "planner" => Some(ParticipantParams::planner()),
+        "state_checker" => Some(ParticipantParams::state_checker()),
+        "hurried" => Some(ParticipantParams::hurried()),
+        _ => None,
+    }
+}
+
+fn participant_from_table(i: usize, mut table: toml::Table) -> Result<ParticipantSpec> {
+    let at = format!("participants[{i}]");
+    let id = match table.remove("id") {
+        Some(toml::Value::Integer(id)) if id > 0 && id <= i64::from(u32::MAX) => id as u32,
+        Some(other) => bail!("{at}.id must be a positive integer, not {other}"),
+        None => i as u32 + 1,
+    };
+    let preset_name = match table.remove("preset") {
+        Some(toml::Value::String(s)) => s,
+        Some(other) => bail!("{at}.preset must be a string, not {other}"),
+        None => "planner".to_string(),
+    };
+    let base = preset(&preset_name).with_context(|| {
+        format!("{at}.preset = {preset_name:?} is not one of planner, state_checker, hurried")
+    })?;
+    let mut merged = toml::Table::try_from(&base).context("serialising a preset")?;
+    for (k, v) in table {
+        if !merged.contains_key(&k) {
+            bail!(
+                "{at}: unknown key {k:?}; participant parameters are: {}",
+                merged.keys().cloned().collect::<Vec<_>>().join(", ")
+            );
+        }
+        merged.insert(k, v);
+    }
+    let params: ParticipantParams = merged
+        .try_into()
+        .with_context(|| format!("{at} (preset {preset_name})"))?;
+    Ok(ParticipantSpec { id, params })
+}
+
+fn load_config(path: &Path) -> Result<SimFile> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    toml::from_str(&text).with_context(|| format!("in {}", path.display()))
+}
+
+/// The population of `n`: the default nine, repeated with new ids if more are asked for.
+fn population(n: u32) -> Vec<ParticipantSpec> {
+    let base = default_population();
+    (0..n as usize)
+        .map(|i| ParticipantSpec {
+            id: i as u32 + 1,
+            params: base[i % base.len()].params.clone(),
+        })
+        .collect()
+}
+
+pub fn run(args: Args) -> Result<ExitCode> {
+    let file = match &args.config {
+        Some(path) => load_config(path)?,
+        None => SimFile::default(),
+    };
+    let mut config = file.session;
+    if let Some(e) = args.episodes {
+        config.episodes = e;
+    }
+    if let Some(h) = args.habituation {
+        config.habituation_episodes = h;
+    }
+    if let Some(n) = args.states {
+        config.task.n_states = n;
+    }
+    let seed = args.seed.or(file.seed).unwrap_or(1);
+    let people = if file.participants.is_empty() {
+        population(args.participants)
+    } else {
+        let path = args.config.as_deref().unwrap_or(Path::new("?"));
+        file.participants
+            .into_iter()
+            .enumerate()
+            .map(|(i, t)| participant_from_table(i, t))
+            .collect::<Result<Vec<_>>>()
+            .with_context(|| format!("in {}", path.display()))?
+    };
+
+    let started = Instant::now();
+    let episodes = simulate(&people, &config, seed).context("simulation failed")?;
+    let elapsed = started.elapsed();
+    tracing::info!(episodes = episodes.len(), ?elapsed, "simulated");
+
+    if let Some(path) = &args.output {
+        let header = HeaderLine {
+            format: LOG_FORMAT.into(),
+            version: LOG_VERSION,
+            created_by: format!("aware {} simulate", env!("CARGO_PKG_VERSION")),
+            seed: Some(seed),
+            config: Some(serde_json::to_value(&config).context("serialising the config")?),
+        };
+        let participants: Vec<ParticipantLine> = people
+            .iter()
+            .map(|p| ParticipantLine {
+                participant: p.id,
+                strategy: Some(p.params.strategy.name().into()),
+                params: serde_json::to_value(&p.params).ok(),
+            })
+            .collect();
+        let f = File::create(path).with_context(|| format!("cannot create {}", path.display()))?;
+        let mut w = BufWriter::new(f);
+        write_log(&mut w, &header, &participants, &episodes)
+            .and_then(|()| w.flush())
+            .with_context(|| format!("cannot write {}", path.display()))?;
+    }
+
+    let (per, all) = summarise(&episodes, |e| !e.habituation);
+    let strategy = |id: u32| {
+        people
+            .iter()
+            .find(|p| p.id == id)
+            .map_or("?", |p| p.params.strategy.name())
+    };
+    if args.json {
+        let rows: Vec<serde_json::Value> = per
+            .iter()
+            .map(|(id, c)| {
+                let mut v = counts_json(c);
+                v["participant"] = (*id).into();
+                v["strategy"] = strategy(*id).into();
+                v
+            })
+            .collect();
+        let out = serde_json::json!({
+            "seed": seed,
+            "participants": rows,
+            "all": counts_json(&all),
+            "simulated_episodes": episodes.len(),
+            "elapsed_s": elapsed.as_secs_f64(),
+        });
+        println!("{out:#}");
+    } else {
+        print_table(&per, &all, strategy);
+        println!(
+            "\n{} episodes ({} habituation, not counted above) of {} participants simulated in {:.3} s{}",
+            episodes.len(),
+            episodes.iter().filter(|e| e.habituation).count(),
+            people.len(),
+            elapsed.as_secs_f64(),
+            args.output
+                .as_ref()
+                .map(|p| format!("; log written to {}", p.display()))
+                .unwrap_or_default()
+        );
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn counts_json(c: &Counts) -> serde_json::Value {
+    serde_json::json!({
+        "episodes": c.episodes,
+        "task_actions": c.task_actions,
+        "gather_task": c.gatherings[0],
+        "gather_state": c.gatherings[1],
+        "gather_robot": c.gatherings[2],
+        "mistakes": c.mistakes,
+        "mistake_rate": c.mistake_rate(),
+        "task_actions_per_episode": c.task_actions_per_episode(),
+        "gatherings_per_episode": c.gatherings_per_episode(),
+        "mean_episode_s": c.mean_episode_s(),
+        "mean_score": c.mean_score(),
+        "timed_out": c.timed_out,
+    })
+}
+
+fn print_table(
+    per: &std::collections::BTreeMap<u32, Counts>,
+    all: &Counts,
+    strategy: impl Fn(u32) -> &'static str,
+) {
+    println!(
+        "{:>3} {:<13} {:>4} {:>6} {:>6} {:>6} {:>6} {:>9} {:>8} {:>7}",
+        "id",
+        "strategy",
+        "eps",
+        "task",
+        "g.task",
+        "g.state",
+        "g.robot",
+        "mistakes",
+        "time/ep",
+        "score"
+    );
+    let row = |name: String, strat: &str, c: &Counts| {
+        println!(
+            "{:>3} {:<13} {:>4} {:>6} {:>6} {:>7} {:>7} {:>4} {:>3.0}% {:>7.1}s {:>7.2}",
+            name,
+            strat,
+            c.episodes,
+            c.task_actions,
+            c.gatherings[0],
+            c.gatherings[1],
+            c.gatherings[2],
+            c.mistakes,
+            100.0 * c.mistake_rate(),
+            c.mean_episode_s(),
+            c.mean_score(),
+        );
+    };
+    for (id, c) in per {
+        row(id.to_string(), strategy(*id), c);
+    }
+    row("all".into(), "", all);
+    println!(
+        "\nper episode: {:.2} task actions (paper 2.4), {:.2} gatherings (paper 3), {:.1}% of task presses wrong (paper ~5%){}",
+        all.task_actions_per_episode(),
+        all.gatherings_per_episode(),
+        100.0 * all.mistake_rate(),
+        if all.timed_out > 0 {
+            format!("; {} episodes timed out", all.timed_out)
+        } else {
+            String::new()
+        }
+    );
+    println!("(paper figures were measured on 9 real people x 20 episodes)");
+}
+
+pub fn check(args: CheckArgs) -> Result<ExitCode> {
+    let f =
+        File::open(&args.file).with_context(|| format!("cannot open {}", args.file.display()))?;
+    let log = read_log(BufReader::new(f))
+        .with_context(|| format!("cannot read {}", args.file.display()))?;
+    for p in &log.problems {
+        println!("{}:{p}", args.file.display());
+    }
+    let events: usize = log.episodes.iter().map(|e| e.events.len()).sum();
+    println!(
+        "{}: {} lines, {} episodes valid ({} events), {} skipped, {} problems",
+        args.file.display(),
+        log.lines,
+        log.episodes.len(),
+        events,
+        log.skipped.len(),
+        log.problems.len()
+    );
+    Ok(if log.problems.is_empty() {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(1)
+    })
+}

@@ -1,0 +1,27 @@
+//! The pure model of aware: the task graph and its generator, the experiment rules, the robot
+//! policy and motion model, the simulated participant, and the offline simulation of sessions.
+//!
+//! Architecture invariant: nothing here does I/O, reads a clock, or touches shared memory.
+//! Time is an argument (experiment nanoseconds); randomness comes from seeded streams. The
+//! processes of the graph and the offline tools call this same code.
+#![forbid(unsafe_code)]
+
+pub mod generate;
+pub mod participant;
+pub mod robot;
+pub mod rules;
+pub mod sim;
+pub mod summary;
+pub mod task;
+
+pub use generate::{GenerateError, TaskGenConfig, generate_task};
+pub use participant::{BeliefSnapshot, Decision, Participant, ParticipantParams, Strategy};
+pub use robot::RobotPolicy;
+pub use rules::{
+    Episode, Event, GatherKind, HumanAction, MotionModel, Rejected, RulesConfig, TimedEvent,
+};
+pub use sim::{
+    EpisodeRecord, LoggedEvent, ParticipantSpec, SessionConfig, SimError, default_population,
+    simulate,
+};
+pub use task::{Actor, BoardLayout, Colour, Edge, EdgeId, StateId, TaskError, TaskGraph, TaskSpec};

@@ -1,0 +1,497 @@
+//! The offline experiment: a discrete-event simulation in virtual time (nothing sleeps) of
+//! whole sessions, with the rules ([`Episode`]), the robot ([`RobotPolicy`] and
+//! [`MotionModel`]) and a [`Participant`] acting on what the screen and the sounds tell it.
+//!
+//! Seeds: the task of episode `k` depends only on the session seed and `k`, so every
+//! participant of a run meets the same tasks; each participant and each robot draw from their
+//! own stream derived from the seed and the participant id.
+
+use std::cmp::Reverse;
+use std::collections::BinaryHeap;
+
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+use crate::generate::{GenerateError, TaskGenConfig, generate_task};
+use crate::participant::{Decision, Participant, ParticipantParams};
+use crate::robot::RobotPolicy;
+use crate::rules::{
+    Episode, Event, GatherKind, HumanAction, MotionModel, Rejected, RulesConfig, TimedEvent,
+};
+use crate::task::{Actor, TaskGraph};
+
+/// Everything about a simulated session but the participants.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SessionConfig {
+    /// Episodes before the recorded ones, to learn the game (paper: 5).
+    pub habituation_episodes: usize,
+    /// Recorded episodes (paper: 20).
+    pub episodes: usize,
+    /// Pause between episodes.
+    pub episode_gap_ms: u64,
+    /// An episode still running after this long is cut off (and marked so).
+    pub max_episode_ms: u64,
+    pub task: TaskGenConfig,
+    pub rules: RulesConfig,
+    pub motion: MotionModel,
+    pub robot: RobotPolicy,
+}
+
+impl Default for SessionConfig {
+    fn default() -> Self {
+        SessionConfig {
+            habituation_episodes: 5,
+            episodes: 20,
+            episode_gap_ms: 2_000,
+            max_episode_ms: 180_000,
+            task: TaskGenConfig::default(),
+            rules: RulesConfig::default(),
+            motion: MotionModel::default(),
+            robot: RobotPolicy::default(),
+        }
+    }
+}
+
+/// One simulated person.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ParticipantSpec {
+    pub id: u32,
+    pub params: ParticipantParams,
+}
+
+/// The default population of 9: participants 2-4 rely on state gathering and 5 partly does
+/// (as the paper observed), 1 and 6-7 plan with task gathering, 8-9 are hurried. Each gets
+/// small individual differences so that no two are alike.
+pub fn default_population() -> Vec<ParticipantSpec> {
+    let base = [
+        ParticipantParams::planner(),
+        ParticipantParams::state_checker(),
+        ParticipantParams::state_checker(),
+        ParticipantParams::state_checker(),
+        mixed(),
+        ParticipantParams::planner(),
+        ParticipantParams::planner(),
+        ParticipantParams::hurried(),
+        ParticipantParams::hurried(),
+    ];
+    // Individual differences: memory and speed, spread symmetrically around the type.
+    let spread = [1.0, 0.9, 1.1, 1.0, 1.0, 1.15, 0.85, 1.0, 1.1];
+    base.into_iter()
+        .zip(spread)
+        .enumerate()
+        .map(|(i, (mut params, f))| {
+            params.memory_half_life_s *= f;
+            params.act_rt.median_ms /= f;
+            ParticipantSpec {
+                id: i as u32 + 1,
+                params,
+            }
+        })
+        .collect()
+}
+
+/// Half planner, half state checker (the paper's participant 5).
+fn mixed() -> ParticipantParams {
+    let p = ParticipantParams::planner();
+    let s = ParticipantParams::state_checker();
+    ParticipantParams {
+        strategy: crate::participant::Strategy::Custom,
+        cost_task: (p.cost_task + s.cost_task) / 2.0,
+        cost_state: (p.cost_state + s.cost_state) / 2.0,
+        cost_robot: (p.cost_robot + s.cost_robot) / 2.0,
+        plan_value: (p.plan_value + s.plan_value) / 2.0,
+        track_value: (p.track_value + s.track_value) / 2.0,
+        ..p
+    }
+}
+
+/// One logged event, with the participant's decision if the event is one of its actions.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LoggedEvent {
+    pub t_ns: u64,
+    pub event: Event,
+    pub decision: Option<Decision>,
+}
+
+/// One simulated episode.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EpisodeRecord {
+    pub participant: u32,
+    /// Episode number within the session, habituation included, from 0.
+    pub index: u32,
+    pub habituation: bool,
+    pub task_seed: u64,
+    pub task: TaskGraph,
+    pub start_ns: u64,
+    pub events: Vec<LoggedEvent>,
+    /// Cut off at `max_episode_ms` before reaching the goal.
+    pub timed_out: bool,
+}
+
+/// Why a simulation could not run.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SimError {
+    #[error("episode {episode}: {source}")]
+    Task {
+        episode: usize,
+        #[source]
+        source: GenerateError,
+    },
+    /// An input the simulated agents made was refused: a bug in the agents, not in a user's data.
+    #[error("participant {participant}, episode {episode}, t = {t_ns} ns: {source}")]
+    Rejected {
+        participant: u32,
+        episode: usize,
+        t_ns: u64,
+        #[source]
+        source: Rejected,
+    },
+}
+
+/// A seed for stream `tag` of `(a, b)`, by SplitMix64 mixing (identical on every machine).
+pub fn derive_seed(seed: u64, tag: u64, a: u64, b: u64) -> u64 {
+    let mut z = seed;
+    for x in [tag, a, b] {
+        z = z.wrapping_add(0x9E37_79B9_7F4A_7C15).wrapping_add(x);
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^= z >> 31;
+    }
+    z
+}
+
+const TAG_TASK: u64 = 1;
+const TAG_PARTICIPANT: u64 = 2;
+const TAG_ROBOT: u64 = 3;
+
+/// The seed of the task of episode `episode` in a run with `seed`.
+pub fn task_seed(seed: u64, episode: usize) -> u64 {
+    derive_seed(seed, TAG_TASK, episode as u64, 0)
+}
+
+/// Simulates the sessions of every participant, in order.
+pub fn simulate(
+    population: &[ParticipantSpec],
+    config: &SessionConfig,
+    seed: u64,
+) -> Result<Vec<EpisodeRecord>, SimError> {
+    let tasks = session_tasks(config, seed)?;
+    let mut all = Vec::new();
+    for spec in population {
+        all.extend(simulate_participant(spec, config, seed, &tasks)?);
+    }
+    Ok(all)
+}
+
+/// The tasks of a session: one per episode, habituation first.
+pub fn session_tasks(config: &SessionConfig, seed: u64) -> Result<Vec<(u64, TaskGraph)>, SimError> {
+    (0..config.habituation_episodes + config.episodes)
+        .map(|k| {
+            let s = task_seed(seed, k);
+            generate_task(s, &config.task)
+                .map(|t| (s, t))
+                .map_err(|source| SimError::Task { episode: k, source })
+        })
+        .collect()
+}
+
+/// Simulates one participant's session over `tasks`.
+pub fn simulate_participant(
+    spec: &ParticipantSpec,
+    config: &SessionConfig,
+    seed: u64,
+    tasks: &[(u64, TaskGraph)],
+) -> Result<Vec<EpisodeRecord>, SimError> {
+    let pid = u64::from(spec.id);
+    let mut participant = Participant::new(
+        spec.params.clone(),
+        derive_seed(seed, TAG_PARTICIPANT, pid, 0),
+    );
+    let mut robot_rng = ChaCha8Rng::seed_from_u64(derive_seed(seed, TAG_ROBOT, pid, 0));
+    let mut t_ns = 0u64;
+    let mut records = Vec::with_capacity(tasks.len());
+    for (k, (task_seed, task)) in tasks.iter().enumerate() {
+        let mut run = EpisodeRun {
+            config,
+            participant: &mut participant,
+            robot_rng: &mut robot_rng,
+            queue: BinaryHeap::new(),
+            order: 0,
+            think_generation: 0,
+            log: Vec::new(),
+            holding: None,
+        };
+        let (events, timed_out, end_ns) =
+            run.run(task.clone(), t_ns)
+                .map_err(|(t, source)| SimError::Rejected {
+                    participant: spec.id,
+                    episode: k,
+                    t_ns: t,
+                    source,
+                })?;
+        records.push(EpisodeRecord {
+            participant: spec.id,
+            index: k as u32,
+            habituation: k < config.habituation_episodes,
+            task_seed: *task_seed,
+            task: task.clone(),
+            start_ns: t_ns,
+            events,
+            timed_out,
+        });
+        t_ns = end_ns + config.episode_gap_ms * 1_000_000;
+    }
+    Ok(records)
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+enum Pending {
+    /// The participant decides and acts (stale unless the generation matches).
+    Think { generation: u64 },
+    /// The participant releases the gathering button.
+    Release { kind: GatherKind },
+    /// The arm starts moving.
+    RobotMotion,
+    /// The arm presses.
+    RobotPress,
+}
+
+struct EpisodeRun<'a> {
+    config: &'a SessionConfig,
+    participant: &'a mut Participant,
+    robot_rng: &'a mut ChaCha8Rng,
+    queue: BinaryHeap<Reverse<(u64, u64, Pending)>>,
+    order: u64,
+    think_generation: u64,
+    log: Vec<LoggedEvent>,
+    holding: Option<GatherKind>,
+}
+
+type RunResult = Result<(Vec<LoggedEvent>, bool, u64), (u64, Rejected)>;
+
+impl EpisodeRun<'_> {
+    fn schedule(&mut self, t_ns: u64, what: Pending) {
+        self.order += 1;
+        self.queue.push(Reverse((t_ns, self.order, what)));
+    }
+
+    fn schedule_think(&mut self, t_ns: u64) {
+        self.think_generation += 1;
+        let generation = self.think_generation;
+        self.schedule(t_ns, Pending::Think { generation });
+    }
+
+    fn run(&mut self, task: TaskGraph, t0: u64) -> RunResult {
+        let mut out = Vec::new();
+        let mut ep = Episode::start(task, self.config.rules.clone(), t0, &mut out);
+        self.participant.begin_episode(ep.task());
+        self.absorb(&ep, &mut out, None);
+        let deadline = t0 + self.config.max_episode_ms * 1_000_000;
+        let mut robot_choice = None;
+        loop {
+            if ep.is_done() {
+                let end = self.log.last().map_or(t0, |e| e.t_ns);
+                return Ok((std::mem::take(&mut self.log), false, end));
+            }
+            let next_pending = self.queue.peek().map(|Reverse((t, _, _))| *t);
+            let next_rules = ep.next_deadline();
+            let t = match (next_pending, next_rules) {
+                (Some(a), Some(b)) => a.min(b),
+                (Some(a), None) => a,
+                (None, Some(b)) => b,
+                (None, None) => deadline,
+            };
+            if t >= deadline {
+                return Ok((std::mem::take(&mut self.log), true, deadline));
+            }
+            if next_rules == Some(t) {
+                ep.advance(t, &mut out);
+                self.absorb(&ep, &mut out, None);
+                continue;
+            }
+            let Some(Reverse((t, _, what))) = self.queue.pop() else {
+                continue;
+            };
+            match what {
+                Pending::Think { generation } => {
+                    if generation != self.think_generation || self.holding.is_some() {
+                        continue;
+                    }
+                    let decision = self.participant.decide(ep.task(), t);
+                    match decision.chosen {
+                        None => {
+                            let d = self.participant.recheck_delay_ns();
+                            self.schedule_think(t + d);
+                        }
+                        Some(HumanAction::Press(colour)) => {
+                            ep.human_press(t, colour, &mut out).map_err(|e| (t, e))?;
+                            self.absorb(&ep, &mut out, Some(decision));
+                            if !ep.is_done() {
+                                let d = self.participant.act_delay_ns();
+                                self.schedule_think(t + d);
+                            }
+                        }
+                        Some(HumanAction::Gather(kind)) => {
+                            ep.gather_start(t, kind, &mut out).map_err(|e| (t, e))?;
+                            self.holding = Some(kind);
+                            self.absorb(&ep, &mut out, Some(decision));
+                        }
+                    }
+                }
+                Pending::Release { kind } => {
+                    if self.holding != Some(kind) || ep.held() != Some(kind) {
+                        continue;
+                    }
+                    ep.gather_end(t, kind, &mut out).map_err(|e| (t, e))?;
+                    self.holding = None;
+                    self.absorb(&ep, &mut out, None);
+                    let d = self.participant.act_delay_ns() / 2;
+                    self.schedule_think(t + d);
+                }
+                Pending::RobotMotion => {
+                    let Some(edge) =
+                        self.config
+                            .robot
+                            .choose(ep.task(), ep.state(), &mut *self.robot_rng)
+                    else {
+                        continue;
+                    };
+                    let colour = ep.task().edge(edge).colour;
+                    let duration = self.config.motion.duration_for(ep.task(), colour);
+                    ep.robot_motion_start(t, colour, duration, &mut out)
+                        .map_err(|e| (t, e))?;
+                    robot_choice = Some(colour);
+                    self.absorb(&ep, &mut out, None);
+                    self.schedule(t + duration, Pending::RobotPress);
+                }
+                Pending::RobotPress => {
+                    let Some(colour) = robot_choice.take() else {
+                        continue;
+                    };
+                    ep.robot_press(t, colour, &mut out).map_err(|e| (t, e))?;
+                    self.absorb(&ep, &mut out, None);
+                }
+            }
+        }
+    }
+
+    /// Logs the new events and lets the participant and the robot react to them.
+    fn absorb(&mut self, ep: &Episode, out: &mut Vec<TimedEvent>, mut decision: Option<Decision>) {
+        let task = ep.task();
+        for TimedEvent { t_ns, event } in out.drain(..) {
+            let is_action = matches!(event, Event::HumanPress { .. } | Event::GatherStart { .. });
+            self.log.push(LoggedEvent {
+                t_ns,
+                event,
+                decision: if is_action { decision.take() } else { None },
+            });
+            match event {
+                Event::PreviewEnd => {
+                    self.participant.see_task(task, t_ns, true);
+                    let d = self.participant.act_delay_ns();
+                    self.schedule_think(t_ns + d);
+                    self.robot_turn(ep, t_ns);
+                }
+                Event::GatherDisplay { kind } => {
+                    match kind {
+                        GatherKind::Task => self.participant.see_task(task, t_ns, false),
+                        GatherKind::State => self.participant.see_state(task, ep.state(), t_ns),
+                        GatherKind::Robot => self.participant.see_robot(ep.robot_target()),
+                    }
+                    let d = self.participant.read_time_ns(kind);
+                    self.schedule(t_ns + d, Pending::Release { kind });
+                }
+                Event::RobotMotionStart { target, .. }
+                    if self.holding == Some(GatherKind::Robot) && ep.display_shown() =>
+                {
+                    // The robot display updates live.
+                    self.participant.see_robot(Some(target));
+                }
+                Event::Mistake { colour, .. } => {
+                    self.participant.press_outcome(task, colour, true);
+                }
+                Event::Transition {
+                    actor, edge, to, ..
+                } => {
+                    match actor {
+                        Actor::Human => {
+                            let colour = task.edge(edge).colour;
+                            self.participant.press_outcome(task, colour, false);
+                        }
+                        Actor::Robot => {
+                            if self.holding == Some(GatherKind::State) && ep.display_shown() {
+                                // The state display updates live.
+                                self.participant.see_state(task, to, t_ns);
+                            } else {
+                                self.participant.hear_robot_press(task);
+                            }
+                            if self.holding.is_none() {
+                                let d = self.participant.reaction_delay_ns();
+                                self.schedule_think(t_ns + d);
+                            }
+                        }
+                    }
+                    self.robot_turn(ep, t_ns);
+                }
+                _ => {}
+            }
+        }
+    }
+
+    fn robot_turn(&mut self, ep: &Episode, t_ns: u64) {
+        if ep.is_running() && ep.turn() == Some(Actor::Robot) && ep.robot_target().is_none() {
+            let d = self.config.motion.reaction_ms * 1_000_000;
+            self.schedule(t_ns + d, Pending::RobotMotion);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn seeds_are_mixed_and_stable() {
+        assert_eq!(derive_seed(1, 1, 0, 0), derive_seed(1, 1, 0, 0));
+        assert_ne!(derive_seed(1, 1, 0, 0), derive_seed(1, 1, 1, 0));
+        assert_ne!(derive_seed(1, 1, 0, 0), derive_seed(2, 1, 0, 0));
+    }
+
+    #[test]
+    fn a_session_is_deterministic_and_every_episode_reaches_the_goal() {
+        let config = SessionConfig {
+            habituation_episodes: 1,
+            episodes: 4,
+            ..Default::default()
+        };
+        let population = default_population();
+        let a = simulate(&population, &config, 5).unwrap();
+        let b = simulate(&population, &config, 5).unwrap();
+        assert_eq!(a, b);
+        assert_eq!(a.len(), 9 * 5);
+        for ep in &a {
+            assert!(
+                !ep.timed_out,
+                "participant {} episode {}",
+                ep.participant, ep.index
+            );
+            assert!(matches!(
+                ep.events.last().unwrap().event,
+                Event::EpisodeEnd { .. }
+            ));
+            assert!(ep.events.windows(2).all(|w| w[0].t_ns <= w[1].t_ns));
+            // Every human action carries the decision that produced it, and only those.
+            for e in &ep.events {
+                let action = matches!(
+                    e.event,
+                    Event::HumanPress { .. } | Event::GatherStart { .. }
+                );
+                assert_eq!(action, e.decision.is_some(), "{:?}", e.event);
+            }
+        }
+        // Everybody meets the same tasks.
+        assert_eq!(a[0].task, a[5].task);
+    }
+}
