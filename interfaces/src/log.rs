@@ -1028,4 +1028,77 @@ mod tests {
             .collect::<Vec<_>>()
             .join("\n")
     }
+
+    #[test]
+    fn the_json_schema_names_exactly_the_kinds_and_colours_of_this_build() {
+        let schema: serde_json::Value =
+            serde_json::from_str(include_str!("../schema/session-log.schema.json")).unwrap();
+        let names = |v: &serde_json::Value| -> Vec<String> {
+            v.as_array()
+                .unwrap()
+                .iter()
+                .map(|x| x.as_str().unwrap().to_string())
+                .collect()
+        };
+        let kinds = names(&schema["$defs"]["event"]["properties"]["kind"]["enum"]);
+        let (header, episodes) = sample();
+        let mut seen: Vec<String> = Vec::new();
+        for line in text(&header, &episodes).lines() {
+            let v: serde_json::Value = serde_json::from_str(line).unwrap();
+            if let Some(k) = v["kind"].as_str()
+                && !seen.iter().any(|s| s == k)
+            {
+                seen.push(k.to_string());
+            }
+        }
+        for k in &seen {
+            assert!(kinds.contains(k), "kind {k} is missing from the schema");
+        }
+        let all_kinds = [
+            Event::PreviewStart,
+            Event::PreviewEnd,
+            Event::HumanPress {
+                colour: Colour::Red,
+            },
+            Event::Mistake {
+                state: StateId(0),
+                colour: Colour::Red,
+            },
+            Event::GatherStart {
+                kind: GatherKind::Task,
+            },
+            Event::GatherDisplay {
+                kind: GatherKind::Task,
+            },
+            Event::GatherEnd {
+                kind: GatherKind::Task,
+            },
+            Event::RobotMotionStart {
+                target: Colour::Red,
+                duration_ns: 0,
+            },
+            Event::RobotPress {
+                colour: Colour::Red,
+            },
+            Event::Transition {
+                edge: EdgeId(0),
+                from: StateId(0),
+                to: StateId(1),
+                actor: Actor::Robot,
+            },
+            Event::EpisodeEnd {
+                mistakes: 0,
+                duration_ns: 0,
+                score: 0.0,
+            },
+        ];
+        let expected: Vec<String> = all_kinds
+            .iter()
+            .map(|e| e.kind_name().to_string())
+            .collect();
+        assert_eq!(kinds, expected);
+        let colours = names(&schema["$defs"]["colour"]["enum"]);
+        let expected: Vec<String> = Colour::ALL.iter().map(|c| c.name().to_string()).collect();
+        assert_eq!(colours, expected);
+    }
 }

@@ -55,6 +55,8 @@ pub enum Strategy {
     StateChecker,
     /// Gathers little, guesses more, makes more mistakes.
     Hurried,
+    /// Half planner, half state checker (the paper's participant 5).
+    Mixed,
     /// Anything else, from a config file.
     Custom,
 }
@@ -65,6 +67,7 @@ impl Strategy {
             Strategy::Planner => "planner",
             Strategy::StateChecker => "state_checker",
             Strategy::Hurried => "hurried",
+            Strategy::Mixed => "mixed",
             Strategy::Custom => "custom",
         }
     }

@@ -754,6 +754,93 @@ mod tests {
         ));
     }
 
+    mod properties {
+        use super::*;
+        use crate::generate::{TaskGenConfig, generate_task};
+        use proptest::prelude::*;
+
+        #[derive(Debug, Clone)]
+        enum Input {
+            Press(usize),
+            Hold(usize),
+            Release,
+            RobotMove(usize),
+            RobotPress(usize),
+            Wait,
+        }
+
+        fn input() -> impl Strategy<Value = (Input, u64)> {
+            let kind = prop_oneof![
+                (0usize..9).prop_map(Input::Press),
+                (0usize..3).prop_map(Input::Hold),
+                Just(Input::Release),
+                (0usize..9).prop_map(Input::RobotMove),
+                (0usize..9).prop_map(Input::RobotPress),
+                Just(Input::Wait),
+            ];
+            (kind, 0u64..2_000_000_000)
+        }
+
+        proptest! {
+            #![proptest_config(ProptestConfig::with_cases(300))]
+
+            /// Whatever arrives, the rules keep their promises: the state only moves along
+            /// edges, every mistake is counted and leaves the state alone, time in the output
+            /// never goes backwards, and the episode ends exactly when the goal is reached.
+            #[test]
+            fn the_rules_hold_under_any_input(seed in any::<u64>(), inputs in proptest::collection::vec(input(), 1..80)) {
+                let task = generate_task(seed, &TaskGenConfig::default()).unwrap();
+                let mut out = Vec::new();
+                let mut ep = Episode::start(task.clone(), RulesConfig::default(), 0, &mut out);
+                let mut t = 0u64;
+                let mut mistakes = 0u32;
+                for (inp, dt) in inputs {
+                    t += dt;
+                    let before = ep.state();
+                    let n = out.len();
+                    let _ = match inp {
+                        Input::Press(c) => ep.human_press(t, Colour::ALL[c], &mut out),
+                        Input::Hold(k) => ep.gather_start(t, GatherKind::ALL[k], &mut out),
+                        Input::Release => match ep.held() {
+                            Some(k) => ep.gather_end(t, k, &mut out),
+                            None => ep.gather_end(t, GatherKind::Task, &mut out),
+                        },
+                        Input::RobotMove(c) => ep.robot_motion_start(t, Colour::ALL[c], 1, &mut out),
+                        Input::RobotPress(c) => ep.robot_press(t, Colour::ALL[c], &mut out),
+                        Input::Wait => {
+                            ep.advance(t, &mut out);
+                            Ok(())
+                        }
+                    };
+                    for e in &out[n..] {
+                        match e.event {
+                            Event::Mistake { state, .. } => {
+                                mistakes += 1;
+                                prop_assert_eq!(state, before);
+                            }
+                            Event::Transition { edge, from, to, .. } => {
+                                let real = task.edge(edge);
+                                prop_assert_eq!((real.from, real.to), (from, to));
+                                prop_assert_eq!(from, before);
+                            }
+                            Event::EpisodeEnd { mistakes: m, .. } => {
+                                prop_assert_eq!(m, mistakes);
+                                prop_assert_eq!(ep.state(), task.goal());
+                            }
+                            _ => {}
+                        }
+                    }
+                    if !out[n..].iter().any(|e| matches!(e.event, Event::Transition { .. })) {
+                        prop_assert_eq!(ep.state(), before);
+                    }
+                    prop_assert_eq!(ep.mistakes(), mistakes);
+                    prop_assert_eq!(ep.is_done(), ep.state() == task.goal());
+                }
+                prop_assert!(out.windows(2).all(|w| w[0].t_ns <= w[1].t_ns));
+            }
+        }
+    }
+
     #[test]
     fn the_robot_needs_two_to_six_seconds_by_button_place() {
         let m = MotionModel::default();

@@ -97,7 +97,7 @@ fn mixed() -> ParticipantParams {
     let p = ParticipantParams::planner();
     let s = ParticipantParams::state_checker();
     ParticipantParams {
-        strategy: crate::participant::Strategy::Custom,
+        strategy: crate::participant::Strategy::Mixed,
         cost_task: (p.cost_task + s.cost_task) / 2.0,
         cost_state: (p.cost_state + s.cost_state) / 2.0,
         cost_robot: (p.cost_robot + s.cost_robot) / 2.0,
@@ -493,5 +493,48 @@ mod tests {
         }
         // Everybody meets the same tasks.
         assert_eq!(a[0].task, a[5].task);
+    }
+
+    #[test]
+    fn the_default_population_lands_near_the_papers_statistics() {
+        let config = SessionConfig::default();
+        let episodes = simulate(&default_population(), &config, 1).unwrap();
+        let (per, all) = crate::summary::summarise(&episodes, |e| !e.habituation);
+        assert_eq!(all.episodes, 9 * 20);
+        assert_eq!(all.timed_out, 0);
+        // Paper (III.B): ~5% of task presses wrong, 2.4 task actions and 3 gatherings per episode.
+        assert!(
+            (0.03..0.08).contains(&all.mistake_rate()),
+            "{}",
+            all.mistake_rate()
+        );
+        let tasks = all.task_actions_per_episode();
+        assert!((2.0..2.9).contains(&tasks), "{tasks}");
+        let gathers = all.gatherings_per_episode();
+        assert!((2.3..3.7).contains(&gathers), "{gathers}");
+        // The strategies differ as the paper saw: 2-4 rely on state gathering, planners on the task.
+        for id in [2, 3, 4] {
+            let c = &per[&id];
+            assert!(
+                c.gatherings[1] > 5 * c.gatherings[0].max(1),
+                "participant {id}: {c:?}"
+            );
+        }
+        for id in [1, 6, 7] {
+            let c = &per[&id];
+            assert!(
+                c.gatherings[0] > 5 * c.gatherings[1].max(1),
+                "participant {id}: {c:?}"
+            );
+            assert!(c.gatherings[2] > 0, "planners track the robot: {c:?}");
+        }
+        // The hurried make more mistakes than the careful state checkers.
+        let rate = |ids: &[u32]| {
+            let (m, t) = ids.iter().fold((0, 0), |(m, t), id| {
+                (m + per[id].mistakes, t + per[id].task_actions)
+            });
+            m as f64 / t as f64
+        };
+        assert!(rate(&[8, 9]) > rate(&[2, 3, 4]));
     }
 }
