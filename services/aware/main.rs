@@ -1,6 +1,7 @@
 //! `aware`: the one command-line tool of the project. Each subcommand lives in its own module;
 //! this file only parses the command line, installs tracing, and turns errors into exit codes.
 
+mod eval;
 mod simulate;
 mod task_cmd;
 
@@ -31,6 +32,8 @@ enum Command {
     Task(task_cmd::TaskCommand),
     /// Check a JSON Lines session log and report every problem with its line
     Check(simulate::CheckArgs),
+    /// Predict every human action of a session log and score the filter against baselines
+    Eval(eval::Args),
 }
 
 fn main() -> ExitCode {
@@ -40,6 +43,7 @@ fn main() -> ExitCode {
         Command::Simulate(args) => simulate::run(args),
         Command::Task(cmd) => task_cmd::run(cmd),
         Command::Check(args) => simulate::check(args),
+        Command::Eval(args) => eval::run(args),
     };
     match result {
         Ok(code) => code,

@@ -6,16 +6,21 @@
 //! processes of the graph and the offline tools call this same code.
 #![forbid(unsafe_code)]
 
+pub mod belief;
+pub mod eval;
 pub mod generate;
 pub mod participant;
+pub mod q;
 pub mod robot;
 pub mod rules;
 pub mod sim;
 pub mod summary;
 pub mod task;
 
+pub use belief::{BeliefEstimate, BeliefFilter, CostUnit, FilterConfig};
 pub use generate::{GenerateError, TaskGenConfig, generate_task};
 pub use participant::{BeliefSnapshot, Decision, Participant, ParticipantParams, Strategy};
+pub use q::QModel;
 pub use robot::RobotPolicy;
 pub use rules::{
     Episode, Event, GatherKind, HumanAction, MotionModel, Rejected, RulesConfig, TimedEvent,
