@@ -83,10 +83,10 @@ pub fn load_episodes(file: &Path, with_habituation: bool) -> Result<(Vec<Episode
 }
 
 /// One predictor's predictions, with its name and what it is.
-struct Predictor {
-    name: &'static str,
-    what: &'static str,
-    predictions: Vec<[f64; HumanAction::COUNT]>,
+pub struct Predictor {
+    pub name: &'static str,
+    pub what: &'static str,
+    pub predictions: Vec<[f64; HumanAction::COUNT]>,
 }
 
 pub fn run(args: Args) -> Result<ExitCode> {
@@ -109,7 +109,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-fn all_predictors(
+pub fn all_predictors(
     episodes: &[EpisodeRecord],
     ms: &[Moment],
     config: &FilterConfig,

@@ -2,7 +2,10 @@
 //! this file only parses the command line, installs tracing, and turns errors into exit codes.
 
 mod eval;
+mod plot;
+mod plot_cmd;
 mod simulate;
+mod sweep;
 mod task_cmd;
 
 use std::process::ExitCode;
@@ -34,6 +37,10 @@ enum Command {
     Check(simulate::CheckArgs),
     /// Predict every human action of a session log and score the filter against baselines
     Eval(eval::Args),
+    /// Vary n_mem, tau, gamma and w (both Q models) and write a CSV table and a chart
+    Sweep(sweep::Args),
+    /// Draw Fig. 5 (per-participant hit rate and likelihood) and a Fig. 4 belief snapshot
+    Plot(plot_cmd::Args),
 }
 
 fn main() -> ExitCode {
@@ -44,6 +51,8 @@ fn main() -> ExitCode {
         Command::Task(cmd) => task_cmd::run(cmd),
         Command::Check(args) => simulate::check(args),
         Command::Eval(args) => eval::run(args),
+        Command::Sweep(args) => sweep::run(args),
+        Command::Plot(args) => plot_cmd::run(args),
     };
     match result {
         Ok(code) => code,

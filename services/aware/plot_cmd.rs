@@ -1,0 +1,196 @@
+//! `aware plot`: the paper's Fig. 5 (hit rate and likelihood per participant, with the
+//! baselines) and a Fig. 4-style view of one belief snapshot on the task graph.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::{Context, Result, bail};
+use aware_core::belief::BeliefFilter;
+use aware_core::eval::{moments, score};
+use aware_core::rules::HumanAction;
+
+use crate::eval::{all_predictors, load_episodes, load_filter_config};
+use crate::plot::{PALETTE, Snapshot, belief_snapshot, grouped_bars, write_svg_and_png};
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// The JSON Lines session log
+    file: PathBuf,
+    /// Filter hyperparameters (TOML); defaults are the paper's
+    #[arg(long, value_name = "FILE")]
+    config: Option<PathBuf>,
+    /// Where to write the pictures
+    #[arg(long, value_name = "DIR", default_value = "plots")]
+    out_dir: PathBuf,
+    /// Participant of the belief snapshot [default: the first]
+    #[arg(long)]
+    participant: Option<u32>,
+    /// Episode of the belief snapshot [default: the participant's first evaluated one]
+    #[arg(long)]
+    episode: Option<u32>,
+    /// Show the belief after this event of the episode (0-based) [default: where the state
+    /// belief is most split]
+    #[arg(long)]
+    after_event: Option<usize>,
+}
+
+pub fn run(args: Args) -> Result<ExitCode> {
+    let config = load_filter_config(args.config.as_deref())?;
+    let (episodes, _) = load_episodes(&args.file, false)?;
+    std::fs::create_dir_all(&args.out_dir)
+        .with_context(|| format!("cannot create {}", args.out_dir.display()))?;
+    let ms = moments(&episodes);
+    let predictors = all_predictors(&episodes, &ms, &config);
+    let mut ids: Vec<u32> = ms.iter().map(|m| m.participant).collect();
+    ids.sort_unstable();
+    ids.dedup();
+    let shown: Vec<usize> = ["filter", "frequency", "frequency_by_turn", "oracle"]
+        .iter()
+        .filter_map(|name| predictors.iter().position(|p| p.name == *name))
+        .collect();
+    let mut categories: Vec<String> = ids.iter().map(|id| format!("P{id}")).collect();
+    categories.push("all".into());
+    let paper_hit = vec![
+        ("paper, real people: filter 56%".to_string(), 0.56),
+        (
+            "paper, real people: most-frequent baseline 26%".to_string(),
+            0.26,
+        ),
+    ];
+    let paper_lik = vec![("paper, real people: filter 51%".to_string(), 0.51)];
+    for (metric, file, label, refs) in [
+        (true, "fig5a_hit_rate.svg", "hit rate", &paper_hit),
+        (
+            false,
+            "fig5b_likelihood.svg",
+            "mean likelihood of the actual action",
+            &paper_lik,
+        ),
+    ] {
+        let series: Vec<(String, Vec<f64>, plotters::style::RGBColor)> = shown
+            .iter()
+            .enumerate()
+            .map(|(k, &i)| {
+                let p = &predictors[i];
+                let mut values: Vec<f64> = ids
+                    .iter()
+                    .map(|&id| {
+                        let s = score(&ms, &p.predictions, |m| m.participant == id, 0, 1);
+                        if metric { s.hit_rate } else { s.likelihood }
+                    })
+                    .collect();
+                let all = score(&ms, &p.predictions, |_| true, 0, 1);
+                values.push(if metric { all.hit_rate } else { all.likelihood });
+                (p.name.to_string(), values, PALETTE[k])
+            })
+            .collect();
+        let title = format!(
+            "{label} per participant ({} predictions; simulated participants)",
+            ms.len()
+        );
+        let svg = grouped_bars(&title, label, &categories, &series, refs, 1100, 480)?;
+        let path = args.out_dir.join(file);
+        write_svg_and_png(&svg, &path)?;
+        println!(
+            "wrote {} and {}",
+            path.display(),
+            path.with_extension("png").display()
+        );
+    }
+
+    // The belief snapshot: the asked-for moment, or the one where the state belief is most
+    // split among the participant's (or the asked-for) episodes.
+    let participant = args.participant.unwrap_or(ids[0]);
+    let candidates: Vec<&aware_core::sim::EpisodeRecord> = episodes
+        .iter()
+        .filter(|e| e.participant == participant && args.episode.is_none_or(|k| e.index == k))
+        .collect();
+    if candidates.is_empty() {
+        bail!(
+            "no evaluated episode {}of participant {participant} in {}",
+            args.episode.map_or(String::new(), |k| format!("{k} ")),
+            args.file.display()
+        );
+    }
+    let mut filter = BeliefFilter::new(config.clone());
+    let (ep, at) = match args.after_event {
+        Some(i) => {
+            let ep = candidates[0];
+            if i >= ep.events.len() {
+                bail!(
+                    "--after-event {i}: episode {} of participant {participant} has {} events",
+                    ep.index,
+                    ep.events.len()
+                );
+            }
+            (ep, i)
+        }
+        None => {
+            let mut best = (candidates[0], 0usize, f64::INFINITY);
+            for &ep in &candidates {
+                filter.start_episode(&ep.task);
+                for (i, e) in ep.events.iter().enumerate() {
+                    filter.update(e.t_ns, &e.event);
+                    let top = filter
+                        .estimate()
+                        .p_state
+                        .iter()
+                        .copied()
+                        .fold(0.0, f64::max);
+                    // A press is followed at once by its transition: show the belief after it.
+                    let settled = !matches!(
+                        e.event,
+                        aware_core::rules::Event::RobotPress { .. }
+                            | aware_core::rules::Event::HumanPress { .. }
+                    );
+                    if settled && top < best.2 - 1e-9 {
+                        best = (ep, i, top);
+                    }
+                }
+            }
+            (best.0, best.1)
+        }
+    };
+    filter.start_episode(&ep.task);
+    for e in &ep.events[..=at] {
+        filter.update(e.t_ns, &e.event);
+    }
+    let est = filter.estimate();
+    let p = filter.predict();
+    let mut order: Vec<usize> = (0..HumanAction::COUNT).collect();
+    order.sort_by(|&a, &b| p[b].total_cmp(&p[a]));
+    let prediction: Vec<String> = order[..3]
+        .iter()
+        .filter_map(|&i| {
+            HumanAction::from_index(i).map(|a| format!("{} {:.0}%", a.name(), 100.0 * p[i]))
+        })
+        .collect();
+    let event = ep.events[at].event;
+    let snap = Snapshot {
+        task: &ep.task,
+        p_state: &est.p_state,
+        p_edge_known: &est.p_edge_known,
+        true_state: filter.true_state(),
+        title: format!(
+            "participant {participant}, episode {}: belief after event {at} ({})",
+            ep.index,
+            event.kind_name()
+        ),
+        lines: vec![
+            format!(
+                "node size: p(mu_s); thick ring: true state; hollow circle: a button the human probably does not know; E[alpha_s] = {:.2}; p(robot choice known) = {:.2}",
+                est.alpha_s_mean, est.p_robot_known
+            ),
+            format!("predicted next action: {}", prediction.join(", ")),
+        ],
+    };
+    let svg = belief_snapshot(&snap, 1100, 520)?;
+    let path = args.out_dir.join("fig4_belief.svg");
+    write_svg_and_png(&svg, &path)?;
+    println!(
+        "wrote {} and {}",
+        path.display(),
+        path.with_extension("png").display()
+    );
+    Ok(ExitCode::SUCCESS)
+}

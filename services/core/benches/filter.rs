@@ -1,0 +1,112 @@
+//! Belief filter speed: one update (the event and the new prediction) for tasks of 8, 64,
+//! 256 and 1024 states, and the accuracy of the bounded filter against the exact one.
+//!
+//! `cargo bench -p aware-core --bench filter`; criterion reports the time per event.
+#![allow(clippy::expect_used)] // a benchmark with bad input may panic
+
+use std::hint::black_box;
+
+use aware_core::belief::{BeliefFilter, FilterConfig};
+use aware_core::eval::argmax;
+use aware_core::sim::{EpisodeRecord, SessionConfig, default_population, simulate};
+use aware_core::task::StateId;
+use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
+
+/// Simulated episodes of `n_states`-state tasks.
+fn episodes(n_states: usize, count: usize) -> Vec<EpisodeRecord> {
+    let mut config = SessionConfig {
+        habituation_episodes: 0,
+        episodes: count,
+        max_episode_ms: u64::MAX / 4_000_000,
+        ..Default::default()
+    };
+    config.task.n_states = n_states;
+    simulate(&default_population()[..1], &config, 42).expect("simulation runs")
+}
+
+fn run(filter: &mut BeliefFilter, episodes: &[EpisodeRecord]) -> f64 {
+    let mut acc = 0.0;
+    for ep in episodes {
+        filter.start_episode(&ep.task);
+        for e in &ep.events {
+            filter.update(e.t_ns, &e.event);
+            acc += filter.predict()[0];
+        }
+    }
+    acc
+}
+
+/// Mean total-variation distance and argmax agreement of `bounded` against `exact`.
+fn accuracy(
+    episodes: &[EpisodeRecord],
+    exact: &FilterConfig,
+    bounded: &FilterConfig,
+) -> (f64, f64, usize) {
+    let (mut a, mut b) = (
+        BeliefFilter::new(exact.clone()),
+        BeliefFilter::new(bounded.clone()),
+    );
+    let (mut tv, mut agree, mut n) = (0.0, 0usize, 0usize);
+    let mut most = 0;
+    for ep in episodes {
+        a.start_episode(&ep.task);
+        b.start_episode(&ep.task);
+        for e in &ep.events {
+            a.update(e.t_ns, &e.event);
+            b.update(e.t_ns, &e.event);
+            most = most.max(a.hypotheses());
+            let (pa, pb) = (a.predict(), b.predict());
+            tv += 0.5
+                * pa.iter()
+                    .zip(pb.iter())
+                    .map(|(x, y)| (x - y).abs())
+                    .sum::<f64>();
+            agree += usize::from(argmax(&pa) == argmax(&pb));
+            n += 1;
+        }
+    }
+    (tv / n as f64, agree as f64 / n as f64, most)
+}
+
+fn bench(c: &mut Criterion) {
+    let sizes = [8usize, 64, 256, 1024];
+    let bounded = FilterConfig {
+        max_hypotheses: 64,
+        ..Default::default()
+    };
+    // Accuracy of the bound where the exact filter still runs.
+    for n in [8usize, 64] {
+        let eps = episodes(n, if n == 8 { 20 } else { 3 });
+        let exact = FilterConfig {
+            max_hypotheses: 1 << 20,
+            ..Default::default()
+        };
+        let (tv, agree, most) = accuracy(&eps, &exact, &bounded);
+        eprintln!(
+            "accuracy of max_hypotheses = 64 against the exact filter on {n}-state tasks: \
+             mean total-variation distance {tv:.4}, same argmax {:.1}% (the exact filter needed up to {most} hypotheses)",
+            100.0 * agree
+        );
+    }
+    let mut group = c.benchmark_group("filter_update");
+    group.sample_size(20);
+    for n in sizes {
+        let eps = episodes(n, if n == 8 { 10 } else { 1 });
+        let events: usize = eps.iter().map(|e| e.events.len()).sum();
+        let config = if n == 8 {
+            FilterConfig::default()
+        } else {
+            bounded.clone()
+        };
+        let mut filter = BeliefFilter::new(config);
+        group.throughput(Throughput::Elements(events as u64));
+        group.bench_with_input(BenchmarkId::from_parameter(n), &eps, |b, eps| {
+            b.iter(|| black_box(run(&mut filter, eps)))
+        });
+        let _ = StateId(0);
+    }
+    group.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);
