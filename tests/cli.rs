@@ -304,3 +304,222 @@ fn help_names_every_command() {
         assert!(help.contains(cmd), "{help}");
     }
 }
+
+fn simulated(dir: &Path, args: &[&str]) -> PathBuf {
+    let log = dir.join("sessions.jsonl");
+    let mut all = vec!["simulate", "-o", p(&log)];
+    all.extend_from_slice(args);
+    let out = aware(&all);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    log
+}
+
+#[test]
+fn eval_on_the_default_population_beats_every_baseline() {
+    let dir = tmp();
+    let log = simulated(dir.path(), &[]);
+    let out = aware(&["eval", p(&log), "--json", "--bootstrap", "200"]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let hit = |name: &str| {
+        v["predictors"][name]["overall"]["hit_rate"]
+            .as_f64()
+            .unwrap()
+    };
+    let lik = |name: &str| {
+        v["predictors"][name]["overall"]["likelihood"]
+            .as_f64()
+            .unwrap()
+    };
+    assert_eq!(v["episodes"], 180);
+    let n = v["predictions"].as_u64().unwrap();
+    assert!(n > 500);
+    for baseline in ["frequency", "frequency_by_turn"] {
+        assert!(
+            hit("filter") > hit(baseline) + 0.1,
+            "{baseline}: {}",
+            v["predictors"]
+        );
+        assert!(lik("filter") > lik(baseline) + 0.05, "{baseline}");
+        // The intervals do not overlap.
+        let lo = v["predictors"]["filter"]["overall"]["hit_rate_ci95"][0]
+            .as_f64()
+            .unwrap();
+        let hi = v["predictors"][baseline]["overall"]["hit_rate_ci95"][1]
+            .as_f64()
+            .unwrap();
+        assert!(lo > hi, "{baseline}: {lo} <= {hi}");
+    }
+    // Each part of the model earns something: gathering everywhere, state inference where the
+    // participant was unsure of its state.
+    assert!(hit("filter") > hit("lesion_no_gathering") + 0.05);
+    let unsure = |name: &str| {
+        v["predictors"][name]["participant_unsure_of_state"]["hit_rate"]
+            .as_f64()
+            .unwrap()
+    };
+    assert!(unsure("filter") > unsure("lesion_knows_state") + 0.1);
+    // The participant's own policy bounds every predictor.
+    assert!(hit("oracle") > hit("filter") && lik("oracle") > lik("filter"));
+    assert!(v["predictors"]["filter_q_cost_to_go"]["overall"]["n"].as_u64() == Some(n));
+    let confusion: u64 = v["confusion"]["rows_actual_columns_predicted"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .flat_map(|r| r.as_array().unwrap().iter().map(|x| x.as_u64().unwrap()))
+        .sum();
+    assert_eq!(confusion, n);
+    assert_eq!(v["paper_real_people"][0]["value"], 0.56);
+
+    let table = aware(&["eval", p(&log), "--bootstrap", "0"]);
+    let table = text(&table.stdout);
+    assert!(table.contains("measured on 9 real people"), "{table}");
+    assert!(table.contains("lesion_knows_state"), "{table}");
+}
+
+#[test]
+fn eval_skips_a_broken_episode_names_its_line_and_evaluates_the_rest() {
+    let dir = tmp();
+    let log = simulated(
+        dir.path(),
+        &[
+            "--participants",
+            "2",
+            "--episodes",
+            "3",
+            "--habituation",
+            "0",
+        ],
+    );
+    let content = std::fs::read_to_string(&log).unwrap();
+    let mut lines: Vec<String> = content.lines().map(String::from).collect();
+    let victim = lines
+        .iter()
+        .position(|l| l.contains("\"kind\":\"transition\""))
+        .unwrap();
+    let mut v: serde_json::Value = serde_json::from_str(&lines[victim]).unwrap();
+    v["to"] = serde_json::json!(42);
+    lines[victim] = v.to_string();
+    std::fs::write(&log, lines.join("\n")).unwrap();
+    let out = aware(&["eval", p(&log), "--json", "--bootstrap", "0"]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let err = text(&out.stderr);
+    assert!(
+        err.contains(&format!("line {}:", victim + 1)) && err.contains("state 42 does not exist"),
+        "{err}"
+    );
+    assert!(err.contains("1 episodes skipped"), "{err}");
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["episodes"], 5);
+    assert_eq!(v["skipped_episodes"], 1);
+}
+
+#[test]
+fn a_filter_config_with_an_unknown_key_or_bad_value_is_refused() {
+    let dir = tmp();
+    let log = simulated(dir.path(), &["--participants", "1", "--episodes", "1"]);
+    let cfg = dir.path().join("filter.toml");
+    std::fs::write(&cfg, "tau = 3\nnmem = 4\n").unwrap();
+    let err = text(&aware(&["eval", p(&log), "--config", p(&cfg)]).stderr);
+    assert!(err.contains("filter.toml") && err.contains("nmem"), "{err}");
+    std::fs::write(&cfg, "n_mem = 12\n").unwrap();
+    let err = text(&aware(&["eval", p(&log), "--config", p(&cfg)]).stderr);
+    assert!(
+        err.contains("filter.toml") && err.contains("n_mem = 12"),
+        "{err}"
+    );
+    // The shipped config is the defaults.
+    let shipped = repo().join("launch/filter.toml");
+    let a = aware(&[
+        "eval",
+        p(&log),
+        "--json",
+        "--bootstrap",
+        "0",
+        "--config",
+        p(&shipped),
+    ]);
+    let b = aware(&["eval", p(&log), "--json", "--bootstrap", "0"]);
+    assert!(a.status.success(), "{}", text(&a.stderr));
+    let (a, b): (serde_json::Value, serde_json::Value) = (
+        serde_json::from_slice(&a.stdout).unwrap(),
+        serde_json::from_slice(&b.stdout).unwrap(),
+    );
+    assert_eq!(a["predictors"], b["predictors"]);
+}
+
+#[test]
+fn sweep_writes_a_table_and_a_chart() {
+    let dir = tmp();
+    let log = simulated(
+        dir.path(),
+        &[
+            "--participants",
+            "3",
+            "--episodes",
+            "4",
+            "--habituation",
+            "0",
+        ],
+    );
+    let csv = dir.path().join("sweep.csv");
+    let svg = dir.path().join("sweep.svg");
+    let out = aware(&["sweep", p(&log), "-o", p(&csv), "--plot", p(&svg)]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let table = std::fs::read_to_string(&csv).unwrap();
+    let rows: Vec<&str> = table.lines().collect();
+    assert_eq!(
+        rows[0],
+        "param,value,q_model,n,hit_rate,likelihood,log_loss"
+    );
+    // (7 n_mem + 8 tau + 5 gamma + 7 w values) x 2 Q models.
+    assert_eq!(rows.len() - 1, 27 * 2);
+    assert!(rows.iter().any(|r| r.starts_with("w,100,cost_to_go,")));
+    for r in &rows[1..] {
+        let hit: f64 = r.split(',').nth(4).unwrap().parse().unwrap();
+        assert!((0.0..=1.0).contains(&hit), "{r}");
+    }
+    assert!(std::fs::read_to_string(&svg).unwrap().contains("<svg"));
+    let png = std::fs::read(svg.with_extension("png")).unwrap();
+    assert_eq!(&png[1..4], b"PNG");
+}
+
+#[test]
+fn plot_draws_fig5_and_a_belief_snapshot() {
+    let dir = tmp();
+    let log = simulated(
+        dir.path(),
+        &[
+            "--participants",
+            "3",
+            "--episodes",
+            "3",
+            "--habituation",
+            "0",
+        ],
+    );
+    let plots = dir.path().join("plots");
+    let out = aware(&["plot", p(&log), "--out-dir", p(&plots)]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    for name in ["fig5a_hit_rate", "fig5b_likelihood", "fig4_belief"] {
+        let svg = std::fs::read_to_string(plots.join(format!("{name}.svg"))).unwrap();
+        assert!(svg.contains("<svg"), "{name}");
+        let png = std::fs::read(plots.join(format!("{name}.png"))).unwrap();
+        assert_eq!(&png[1..4], b"PNG", "{name}");
+    }
+    let fig4 = std::fs::read_to_string(plots.join("fig4_belief.svg")).unwrap();
+    assert!(
+        fig4.contains("predicted next action"),
+        "the snapshot names the prediction"
+    );
+    let bad = aware(&[
+        "plot",
+        p(&log),
+        "--out-dir",
+        p(&plots),
+        "--participant",
+        "77",
+    ]);
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(text(&bad.stderr).contains("participant 77"));
+}

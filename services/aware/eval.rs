@@ -249,6 +249,26 @@ impl<'a> Report<'a> {
                 p.what
             );
         }
+        if self
+            .ms
+            .iter()
+            .any(|m| m.own_alpha_s.is_some_and(|a| a < 0.99))
+        {
+            let unsure = |m: &Moment| m.own_alpha_s.is_some_and(|a| a < 0.99);
+            println!(
+                "\nwhere the participant itself was unsure of the state (its own alpha_s < 1, from the log):"
+            );
+            for (i, p) in self.predictors.iter().enumerate() {
+                let s = self.by(i, unsure);
+                println!(
+                    "  {:<22} n = {:>4}  hit rate {:>5.1}%  likelihood {:>5.1}%",
+                    p.name,
+                    s.n,
+                    100.0 * s.hit_rate,
+                    100.0 * s.likelihood
+                );
+            }
+        }
         println!("\nfilter by action kind:");
         for kind in ActionKind::ALL {
             let s = self.by(0, |m| ActionKind::of(m.actual) == kind);
@@ -339,11 +359,13 @@ impl<'a> Report<'a> {
                         )
                     })
                     .collect();
+                let unsure = self.by(i, |m| m.own_alpha_s.is_some_and(|a| a < 0.99));
                 (
                     p.name.to_string(),
                     json!({
                         "what": p.what,
                         "overall": score_json(&self.overall[i]),
+                        "participant_unsure_of_state": score_json(&unsure),
                         "per_participant": per_participant,
                         "per_kind": per_kind,
                     }),

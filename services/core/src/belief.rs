@@ -8,7 +8,7 @@
 //! knows the robot's current choice (μ_R). The parametrised human belief is
 //! q(s | θ) = α_s at μ_s and (1 − α_s) spread evenly over the other states.
 //!
-//! Updates (see `docs/belief-filter.md` for the reading of each):
+//! Updates (see `services/core/docs/belief-filter.md` for the reading of each):
 //! - task display (the 3 s preview, task gathering): the human picks a path from μ_s, each
 //!   branch alike, and knows the first `n_mem` human buttons along it (Eq. 1, reliable);
 //! - state display: μ_s and the next buttons become the true ones, α_s = 1 (Eq. 1);
@@ -949,6 +949,10 @@ mod tests {
             est.alpha_s_mean
         );
         assert_eq!(best(&f.predict()), HumanAction::Gather(GatherKind::State));
+        // The literal reading of "w = 3/s" (3 mistakes per second) predicts a blind press here.
+        let mut literal = f.clone();
+        literal.config.cost_unit = CostUnit::ErrorsPerSecond;
+        assert!(matches!(best(&literal.predict()), HumanAction::Press(_)));
         // f) it gathers the state ...
         f.update(
             8 * S,

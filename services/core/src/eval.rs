@@ -64,6 +64,8 @@ pub struct Moment {
     pub turn: Option<Actor>,
     /// The participant's own policy, where the log has it.
     pub oracle: Option<[f64; HumanAction::COUNT]>,
+    /// The participant's own α_s (certainty about the state), where the log has it.
+    pub own_alpha_s: Option<f64>,
 }
 
 /// Runs `config`'s filter over `episodes` and returns, for every human action, the filter's
@@ -109,6 +111,11 @@ pub fn moments(episodes: &[EpisodeRecord]) -> Vec<Moment> {
                     actual,
                     turn: ep.task.actor_at(state),
                     oracle: e.decision.as_ref().map(|d| d.policy),
+                    own_alpha_s: e
+                        .decision
+                        .as_ref()
+                        .filter(|d| !d.belief.states.is_empty())
+                        .map(|d| d.belief.alpha_s),
                 });
             }
             if let Event::Transition { to, .. } = e.event {

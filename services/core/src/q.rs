@@ -1,7 +1,7 @@
 //! Action values Q(a, θ) of the 12 human actions under one belief hypothesis, and the softmax
 //! policy p(a | θ) ∝ exp(τ Q(a, θ)) of Eq. 2.
 //!
-//! Two models, chosen by [`QModel`] (see `docs/belief-filter.md` for the full reading):
+//! Two models, chosen by [`QModel`] (see `services/core/docs/belief-filter.md` for the full reading):
 //!
 //! **Paper** (III.C.3, whose formulas are partly garbled). Q is the success probability of the
 //! human's next own press after the action, plus the discounted value of future uncertainty
