@@ -236,15 +236,20 @@ impl<'a> Report<'a> {
             "predictor", "hit rate [95% CI]", "likelihood [95% CI]", "log-loss"
         );
         for (p, s) in self.predictors.iter().zip(&self.overall) {
+            let ci = |(lo, hi): (f64, f64)| {
+                if lo.is_nan() {
+                    "            ".to_string()
+                } else {
+                    format!("[{:>4.1}, {:>4.1}]", 100.0 * lo, 100.0 * hi)
+                }
+            };
             println!(
-                "{:<22} {:>6.1}% [{:>4.1}, {:>4.1}] {:>6.1}% [{:>4.1}, {:>4.1}] {:>9.3}  {}",
+                "{:<22} {:>6.1}% {} {:>6.1}% {} {:>9.3}  {}",
                 p.name,
                 100.0 * s.hit_rate,
-                100.0 * s.hit_rate_ci.0,
-                100.0 * s.hit_rate_ci.1,
+                ci(s.hit_rate_ci),
                 100.0 * s.likelihood,
-                100.0 * s.likelihood_ci.0,
-                100.0 * s.likelihood_ci.1,
+                ci(s.likelihood_ci),
                 s.log_loss,
                 p.what
             );

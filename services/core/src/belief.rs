@@ -53,6 +53,8 @@ pub struct FilterConfig {
     pub robot_delay_s: f64,
     /// Which action-value function.
     pub q_model: QModel,
+    /// How the paper's task-gathering term `α_s(1 + γ α_T,2)` is read (paper Q only).
+    pub task_term: TaskTerm,
     /// Weigh hypotheses by how expected the robot's sound was under them (Eq. 1); off, the
     /// sound only moves the state belief (Eq. 4).
     pub sound_evidence: bool,
@@ -83,6 +85,7 @@ impl Default for FilterConfig {
             state_delay_s: 1.0,
             robot_delay_s: 0.0,
             q_model: QModel::Paper,
+            task_term: TaskTerm::UncertaintyRemoved,
             sound_evidence: true,
             press_feedback: true,
             memory_half_life_s: None,
@@ -93,6 +96,16 @@ impl Default for FilterConfig {
             robot_press_s: 4.0,
         }
     }
+}
+
+/// The reading of the paper's `Q(task) = α_s(1 + γ α_T,2) − c_task`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TaskTerm {
+    /// `α_s(1 + γ(1 − α_T,2)) − c_task`: the bonus is the future uncertainty removed (default).
+    UncertaintyRemoved,
+    /// `α_s(1 + γ α_T,2) − c_task`, as printed.
+    Literal,
 }
 
 /// How the paper's "w = 3/s" turns a delay into a cost in units of one mistake.

@@ -173,7 +173,7 @@ impl QContext<'_> {
                 }
                 let a2 = self.second_alpha(h, h.mu_s);
                 q[STATE] = 1.0 - c_state;
-                q[TASK] = a_s * (1.0 + gamma * (1.0 - a2)) - c_task;
+                q[TASK] = a_s * (1.0 + gamma * self.future(a2)) - c_task;
                 q[ROBOT] = -c_robot;
             }
             Some(Actor::Robot) => {
@@ -196,7 +196,7 @@ impl QContext<'_> {
                     .sum::<f64>()
                     / n;
                 q[STATE] = split * a1;
-                q[TASK] = a_s * split * (1.0 + gamma * (1.0 - a2));
+                q[TASK] = a_s * split * (1.0 + gamma * self.future(a2));
                 q[ROBOT] = if split < 1.0 {
                     a1 * a_s + cfg.cost(GatherKind::State)
                 } else {
@@ -206,6 +206,14 @@ impl QContext<'_> {
             None => {}
         }
         q
+    }
+
+    /// The future term of task gathering, per the configured reading.
+    fn future(&self, a2: f64) -> f64 {
+        match self.config.task_term {
+            crate::belief::TaskTerm::UncertaintyRemoved => 1.0 - a2,
+            crate::belief::TaskTerm::Literal => a2,
+        }
     }
 
     /// Where the human saw the robot go, if it did and its μ_s has that edge.
