@@ -6,6 +6,7 @@
 //! processes of the graph and the offline tools call this same code.
 #![forbid(unsafe_code)]
 
+pub mod agent;
 pub mod belief;
 pub mod eval;
 pub mod generate;

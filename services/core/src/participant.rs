@@ -133,7 +133,7 @@ impl ParticipantParams {
             preview_encode_p: 0.6,
             task_encode_p: 0.9,
             memory_half_life_s: 20.0,
-            confuse_p: 0.05,
+            confuse_p: 0.04,
             cost_task: 0.15,
             cost_state: 0.5,
             cost_robot: 0.05,

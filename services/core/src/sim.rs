@@ -6,19 +6,12 @@
 //! participant of a run meets the same tasks; each participant and each robot draw from their
 //! own stream derived from the seed and the participant id.
 
-use std::cmp::Reverse;
-use std::collections::BinaryHeap;
-
-use rand::SeedableRng;
-use rand_chacha::ChaCha8Rng;
-
+use crate::agent::{HumanAgent, HumanOutput, RobotAgent, RobotOutput};
 use crate::generate::{GenerateError, TaskGenConfig, generate_task};
 use crate::participant::{Decision, Participant, ParticipantParams};
 use crate::robot::RobotPolicy;
-use crate::rules::{
-    Episode, Event, GatherKind, HumanAction, MotionModel, Rejected, RulesConfig, TimedEvent,
-};
-use crate::task::{Actor, TaskGraph};
+use crate::rules::{Episode, Event, MotionModel, Rejected, RulesConfig, TimedEvent};
+use crate::task::TaskGraph;
 
 /// Everything about a simulated session but the participants.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -205,32 +198,25 @@ pub fn simulate_participant(
     tasks: &[(u64, TaskGraph)],
 ) -> Result<Vec<EpisodeRecord>, SimError> {
     let pid = u64::from(spec.id);
-    let mut participant = Participant::new(
+    let mut human = HumanAgent::new(Participant::new(
         spec.params.clone(),
-        derive_seed(seed, TAG_PARTICIPANT, pid, 0),
+        participant_seed(seed, spec.id),
+    ));
+    let mut robot = RobotAgent::new(
+        config.robot,
+        config.motion.clone(),
+        derive_seed(seed, TAG_ROBOT, pid, 0),
     );
-    let mut robot_rng = ChaCha8Rng::seed_from_u64(derive_seed(seed, TAG_ROBOT, pid, 0));
     let mut t_ns = 0u64;
     let mut records = Vec::with_capacity(tasks.len());
     for (k, (task_seed, task)) in tasks.iter().enumerate() {
-        let mut run = EpisodeRun {
-            config,
-            participant: &mut participant,
-            robot_rng: &mut robot_rng,
-            queue: BinaryHeap::new(),
-            order: 0,
-            think_generation: 0,
-            log: Vec::new(),
-            holding: None,
-        };
-        let (events, timed_out, end_ns) =
-            run.run(task.clone(), t_ns)
-                .map_err(|(t, source)| SimError::Rejected {
-                    participant: spec.id,
-                    episode: k,
-                    t_ns: t,
-                    source,
-                })?;
+        let (events, timed_out, end_ns) = run_episode(config, task, t_ns, &mut human, &mut robot)
+            .map_err(|(t, source)| SimError::Rejected {
+            participant: spec.id,
+            episode: k,
+            t_ns: t,
+            source,
+        })?;
         records.push(EpisodeRecord {
             participant: spec.id,
             index: k as u32,
@@ -246,204 +232,91 @@ pub fn simulate_participant(
     Ok(records)
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
-enum Pending {
-    /// The participant decides and acts (stale unless the generation matches).
-    Think { generation: u64 },
-    /// The participant releases the gathering button.
-    Release { kind: GatherKind },
-    /// The arm starts moving.
-    RobotMotion,
-    /// The arm presses.
-    RobotPress,
+/// The seed of participant `id`'s own stream in a run with `seed`.
+pub fn participant_seed(seed: u64, id: u32) -> u64 {
+    derive_seed(seed, TAG_PARTICIPANT, u64::from(id), 0)
 }
 
-struct EpisodeRun<'a> {
-    config: &'a SessionConfig,
-    participant: &'a mut Participant,
-    robot_rng: &'a mut ChaCha8Rng,
-    queue: BinaryHeap<Reverse<(u64, u64, Pending)>>,
-    order: u64,
-    think_generation: u64,
-    log: Vec<LoggedEvent>,
-    holding: Option<GatherKind>,
+/// The seed of the robot's stream for participant `id`'s session in a run with `seed`.
+pub fn robot_seed(seed: u64, id: u32) -> u64 {
+    derive_seed(seed, TAG_ROBOT, u64::from(id), 0)
 }
 
 type RunResult = Result<(Vec<LoggedEvent>, bool, u64), (u64, Rejected)>;
 
-impl EpisodeRun<'_> {
-    fn schedule(&mut self, t_ns: u64, what: Pending) {
-        self.order += 1;
-        self.queue.push(Reverse((t_ns, self.order, what)));
-    }
-
-    fn schedule_think(&mut self, t_ns: u64) {
-        self.think_generation += 1;
-        let generation = self.think_generation;
-        self.schedule(t_ns, Pending::Think { generation });
-    }
-
-    fn run(&mut self, task: TaskGraph, t0: u64) -> RunResult {
-        let mut out = Vec::new();
-        let mut ep = Episode::start(task, self.config.rules.clone(), t0, &mut out);
-        self.participant.begin_episode(ep.task());
-        self.absorb(&ep, &mut out, None);
-        let deadline = t0 + self.config.max_episode_ms * 1_000_000;
-        let mut robot_choice = None;
-        loop {
-            if ep.is_done() {
-                let end = self.log.last().map_or(t0, |e| e.t_ns);
-                return Ok((std::mem::take(&mut self.log), false, end));
-            }
-            let next_pending = self.queue.peek().map(|Reverse((t, _, _))| *t);
-            let next_rules = ep.next_deadline();
-            let t = match (next_pending, next_rules) {
-                (Some(a), Some(b)) => a.min(b),
-                (Some(a), None) => a,
-                (None, Some(b)) => b,
-                (None, None) => deadline,
-            };
-            if t >= deadline {
-                return Ok((std::mem::take(&mut self.log), true, deadline));
-            }
-            if next_rules == Some(t) {
-                ep.advance(t, &mut out);
-                self.absorb(&ep, &mut out, None);
-                continue;
-            }
-            let Some(Reverse((t, _, what))) = self.queue.pop() else {
-                continue;
-            };
-            match what {
-                Pending::Think { generation } => {
-                    if generation != self.think_generation || self.holding.is_some() {
-                        continue;
-                    }
-                    let decision = self.participant.decide(ep.task(), t);
-                    match decision.chosen {
-                        None => {
-                            let d = self.participant.recheck_delay_ns();
-                            self.schedule_think(t + d);
-                        }
-                        Some(HumanAction::Press(colour)) => {
-                            ep.human_press(t, colour, &mut out).map_err(|e| (t, e))?;
-                            self.absorb(&ep, &mut out, Some(decision));
-                            if !ep.is_done() {
-                                let d = self.participant.act_delay_ns();
-                                self.schedule_think(t + d);
-                            }
-                        }
-                        Some(HumanAction::Gather(kind)) => {
-                            ep.gather_start(t, kind, &mut out).map_err(|e| (t, e))?;
-                            self.holding = Some(kind);
-                            self.absorb(&ep, &mut out, Some(decision));
-                        }
-                    }
-                }
-                Pending::Release { kind } => {
-                    if self.holding != Some(kind) || ep.held() != Some(kind) {
-                        continue;
-                    }
-                    ep.gather_end(t, kind, &mut out).map_err(|e| (t, e))?;
-                    self.holding = None;
-                    self.absorb(&ep, &mut out, None);
-                    let d = self.participant.act_delay_ns() / 2;
-                    self.schedule_think(t + d);
-                }
-                Pending::RobotMotion => {
-                    let Some(edge) =
-                        self.config
-                            .robot
-                            .choose(ep.task(), ep.state(), &mut *self.robot_rng)
-                    else {
-                        continue;
-                    };
-                    let colour = ep.task().edge(edge).colour;
-                    let duration = self.config.motion.duration_for(ep.task(), colour);
-                    ep.robot_motion_start(t, colour, duration, &mut out)
-                        .map_err(|e| (t, e))?;
-                    robot_choice = Some(colour);
-                    self.absorb(&ep, &mut out, None);
-                    self.schedule(t + duration, Pending::RobotPress);
-                }
-                Pending::RobotPress => {
-                    let Some(colour) = robot_choice.take() else {
-                        continue;
-                    };
-                    ep.robot_press(t, colour, &mut out).map_err(|e| (t, e))?;
-                    self.absorb(&ep, &mut out, None);
-                }
-            }
-        }
-    }
-
-    /// Logs the new events and lets the participant and the robot react to them.
-    fn absorb(&mut self, ep: &Episode, out: &mut Vec<TimedEvent>, mut decision: Option<Decision>) {
-        let task = ep.task();
+/// One episode: the rules, the human and the robot, each woken at its next deadline (the
+/// rules first on a tie, then the human, then the robot).
+fn run_episode(
+    config: &SessionConfig,
+    task: &TaskGraph,
+    t0: u64,
+    human: &mut HumanAgent,
+    robot: &mut RobotAgent,
+) -> RunResult {
+    let mut out = Vec::new();
+    let mut log: Vec<LoggedEvent> = Vec::new();
+    human.begin_episode(task);
+    robot.begin_episode(task);
+    let mut ep = Episode::start(task.clone(), config.rules.clone(), t0, &mut out);
+    let deadline = t0 + config.max_episode_ms * 1_000_000;
+    let mut decision: Option<Decision> = None;
+    loop {
+        // Hand the new events to the log and to both agents.
         for TimedEvent { t_ns, event } in out.drain(..) {
             let is_action = matches!(event, Event::HumanPress { .. } | Event::GatherStart { .. });
-            self.log.push(LoggedEvent {
+            human.on_event(task, t_ns, &event);
+            robot.on_event(task, t_ns, &event);
+            log.push(LoggedEvent {
                 t_ns,
                 event,
                 decision: if is_action { decision.take() } else { None },
             });
-            match event {
-                Event::PreviewEnd => {
-                    self.participant.see_task(task, t_ns, true);
-                    let d = self.participant.act_delay_ns();
-                    self.schedule_think(t_ns + d);
-                    self.robot_turn(ep, t_ns);
-                }
-                Event::GatherDisplay { kind } => {
-                    match kind {
-                        GatherKind::Task => self.participant.see_task(task, t_ns, false),
-                        GatherKind::State => self.participant.see_state(task, ep.state(), t_ns),
-                        GatherKind::Robot => self.participant.see_robot(ep.robot_target()),
-                    }
-                    let d = self.participant.read_time_ns(kind);
-                    self.schedule(t_ns + d, Pending::Release { kind });
-                }
-                Event::RobotMotionStart { target, .. }
-                    if self.holding == Some(GatherKind::Robot) && ep.display_shown() =>
-                {
-                    // The robot display updates live.
-                    self.participant.see_robot(Some(target));
-                }
-                Event::Mistake { colour, .. } => {
-                    self.participant.press_outcome(task, colour, true);
-                }
-                Event::Transition {
-                    actor, edge, to, ..
-                } => {
-                    match actor {
-                        Actor::Human => {
-                            let colour = task.edge(edge).colour;
-                            self.participant.press_outcome(task, colour, false);
-                        }
-                        Actor::Robot => {
-                            if self.holding == Some(GatherKind::State) && ep.display_shown() {
-                                // The state display updates live.
-                                self.participant.see_state(task, to, t_ns);
-                            } else {
-                                self.participant.hear_robot_press(task);
-                            }
-                            if self.holding.is_none() {
-                                let d = self.participant.reaction_delay_ns();
-                                self.schedule_think(t_ns + d);
-                            }
-                        }
-                    }
-                    self.robot_turn(ep, t_ns);
-                }
-                _ => {}
-            }
         }
-    }
-
-    fn robot_turn(&mut self, ep: &Episode, t_ns: u64) {
-        if ep.is_running() && ep.turn() == Some(Actor::Robot) && ep.robot_target().is_none() {
-            let d = self.config.motion.reaction_ms * 1_000_000;
-            self.schedule(t_ns + d, Pending::RobotMotion);
+        if ep.is_done() {
+            let end = log.last().map_or(t0, |e| e.t_ns);
+            return Ok((log, false, end));
+        }
+        let next = [
+            ep.next_deadline(),
+            human.next_deadline(),
+            robot.next_deadline(),
+        ];
+        let Some(t) = next.iter().flatten().copied().min() else {
+            return Ok((log, true, deadline));
+        };
+        if t >= deadline {
+            return Ok((log, true, deadline));
+        }
+        if next[0] == Some(t) {
+            ep.advance(t, &mut out);
+        } else if next[1] == Some(t) {
+            match human.on_deadline(task, t) {
+                Some(HumanOutput::Press(colour, d)) => {
+                    decision = Some(d);
+                    ep.human_press(t, colour, &mut out).map_err(|e| (t, e))?;
+                }
+                Some(HumanOutput::Hold(kind, d)) => {
+                    decision = Some(d);
+                    ep.gather_start(t, kind, &mut out).map_err(|e| (t, e))?;
+                }
+                Some(HumanOutput::Release(kind)) => {
+                    ep.gather_end(t, kind, &mut out).map_err(|e| (t, e))?;
+                }
+                None => {}
+            }
+        } else {
+            match robot.on_deadline(task, t) {
+                Some(RobotOutput::MotionStart {
+                    target,
+                    duration_ns,
+                }) => ep
+                    .robot_motion_start(t, target, duration_ns, &mut out)
+                    .map_err(|e| (t, e))?,
+                Some(RobotOutput::Press(colour)) => {
+                    ep.robot_press(t, colour, &mut out).map_err(|e| (t, e))?
+                }
+                None => {}
+            }
         }
     }
 }
@@ -498,9 +371,16 @@ mod tests {
     #[test]
     fn the_default_population_lands_near_the_papers_statistics() {
         let config = SessionConfig::default();
+        // Averaged over four seeds: one session of 9 x 20 episodes has only ~25 mistakes.
+        let mut all = crate::summary::Counts::default();
+        for seed in 1..=4 {
+            let episodes = simulate(&default_population(), &config, seed).unwrap();
+            let (_, counts) = crate::summary::summarise(&episodes, |e| !e.habituation);
+            all.merge(&counts);
+        }
         let episodes = simulate(&default_population(), &config, 1).unwrap();
-        let (per, all) = crate::summary::summarise(&episodes, |e| !e.habituation);
-        assert_eq!(all.episodes, 9 * 20);
+        let (per, _) = crate::summary::summarise(&episodes, |e| !e.habituation);
+        assert_eq!(all.episodes, 4 * 9 * 20);
         assert_eq!(all.timed_out, 0);
         // Paper (III.B): ~5% of task presses wrong, 2.4 task actions and 3 gatherings per episode.
         assert!(
