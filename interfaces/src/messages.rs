@@ -11,7 +11,7 @@ use aware_core::task::{
     Actor, BoardLayout, Colour, Edge, EdgeId, StateId, TaskError, TaskGraph, TaskSpec,
 };
 use iceoryx2::prelude::ZeroCopySend;
-use iceoryx2_bb_container::vector::{StaticVec, Vector};
+pub use iceoryx2_bb_container::vector::{StaticVec, Vector};
 use serde::{Deserialize, Serialize};
 
 /// The most states a task may have to travel in a message.
@@ -524,6 +524,34 @@ pub struct InterventionMsg {
     pub colours: StaticVec<u8, 9>,
 }
 
+/// The codes of [`ControlMsg::kind`].
+pub mod control_kind {
+    /// The launcher: every process is ready, begin the session.
+    pub const START: u8 = 0;
+    /// The task server: the last episode has ended.
+    pub const SESSION_END: u8 = 1;
+}
+
+/// Session control between the launcher and the task server.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize, ZeroCopySend)]
+#[type_name("aware.Control.v1")]
+#[repr(C)]
+pub struct ControlMsg {
+    /// One of [`control_kind`].
+    pub kind: u8,
+    /// Events published so far (with SESSION_END).
+    pub events: u64,
+}
+
+/// A process tells the launcher that its ports are up.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize, ZeroCopySend)]
+#[type_name("aware.Ready.v1")]
+#[repr(C)]
+pub struct ReadyMsg {
+    pub pid: u32,
+    pub name: iceoryx2_bb_container::string::StaticString<64>,
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -665,6 +693,14 @@ mod tests {
         };
         iv.colours.push(5).unwrap();
         round_trip(&iv);
+        round_trip(&ControlMsg {
+            kind: control_kind::SESSION_END,
+            events: 1234,
+        });
+        round_trip(&ReadyMsg {
+            pid: 77,
+            name: "belief".try_into().unwrap(),
+        });
     }
 
     #[test]
@@ -708,6 +744,8 @@ mod tests {
                 <ActionPredictionMsg as iceoryx2::prelude::ZeroCopySend>::type_name(),
                 <SaAssessmentMsg as iceoryx2::prelude::ZeroCopySend>::type_name(),
                 <InterventionMsg as iceoryx2::prelude::ZeroCopySend>::type_name(),
+                <ControlMsg as iceoryx2::prelude::ZeroCopySend>::type_name(),
+                <ReadyMsg as iceoryx2::prelude::ZeroCopySend>::type_name(),
             ]
         };
         let mut sorted = names.to_vec();

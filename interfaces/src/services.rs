@@ -49,6 +49,8 @@ services! {
     BELIEF_PREDICTION = "aware/belief/prediction", ActionPredictionMsg, "belief filter";
     SA_ASSESSMENT = "aware/sa/assessment", SaAssessmentMsg, "SA arbiter";
     SA_INTERVENTION = "aware/sa/intervention", InterventionMsg, "SA arbiter";
+    LAUNCH_CONTROL = "aware/launch/control", ControlMsg, "launcher and task server";
+    LAUNCH_READY = "aware/launch/ready", ReadyMsg, "every process";
 }
 
 /// The service with `name`, if the graph has one.

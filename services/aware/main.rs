@@ -2,6 +2,7 @@
 //! this file only parses the command line, installs tracing, and turns errors into exit codes.
 
 mod eval;
+mod launch;
 mod plot;
 mod plot_cmd;
 mod simulate;
@@ -41,6 +42,13 @@ enum Command {
     Sweep(sweep::Args),
     /// Draw Fig. 5 (per-participant hit rate and likelihood) and a Fig. 4 belief snapshot
     Plot(plot_cmd::Args),
+    /// Start the process graph of a launch file, supervise it, and stop it in order
+    Launch(launch::LaunchArgs),
+    /// Write the process graph of a launch file as Graphviz DOT
+    Graph(launch::GraphArgs),
+    /// Run one built-in process of the graph (the launcher starts these)
+    #[command(hide = true)]
+    Service(launch::ServiceCmd),
 }
 
 fn main() -> ExitCode {
@@ -54,6 +62,9 @@ fn main() -> ExitCode {
         Command::Eval(args) => eval::run(args),
         Command::Sweep(args) => sweep::run(args),
         Command::Plot(args) => plot_cmd::run(args),
+        Command::Launch(args) => launch::launch(args),
+        Command::Graph(args) => launch::graph(args),
+        Command::Service(args) => launch::service(args),
     };
     match result {
         Ok(code) => code,

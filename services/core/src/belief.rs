@@ -597,6 +597,43 @@ impl BeliefFilter {
         self.true_state
     }
 
+    /// The robot's current target as the stream told it.
+    pub fn robot_target(&self) -> Option<Colour> {
+        self.robot_target
+    }
+
+    /// Q of the 12 actions for a human who knows everything that matters: the true state,
+    /// the next buttons ahead (as many as memory holds), and the robot's choice.
+    pub fn q_with_full_knowledge(&self) -> [f64; HumanAction::COUNT] {
+        let Some(task) = &self.task else {
+            return [0.0; HumanAction::COUNT];
+        };
+        let mut known = Known::EMPTY;
+        // The human buttons nearest ahead, breadth first.
+        let mut frontier = vec![self.true_state];
+        let mut seen = vec![false; task.n_states()];
+        while let Some(s) = (!frontier.is_empty()).then(|| frontier.remove(0)) {
+            if seen[s.index()] || usize::from(known.len) >= MAX_MEM {
+                continue;
+            }
+            seen[s.index()] = true;
+            for &e in task.outgoing(s) {
+                if task.edge(e).actor == Actor::Human && usize::from(known.len) < MAX_MEM {
+                    known.insert(e, self.t_ns, MAX_MEM);
+                }
+                frontier.push(task.edge(e).to);
+            }
+        }
+        let h = Hypothesis {
+            weight: 1.0,
+            mu_s: self.true_state,
+            alpha_s: 1.0,
+            robot_known: true,
+            known,
+        };
+        self.q_context(task).values(&h)
+    }
+
     pub(crate) fn recall(&self, since_ns: u64) -> f64 {
         match self.config.memory_half_life_s {
             None => 1.0,

@@ -14,6 +14,7 @@ pub mod participant;
 pub mod q;
 pub mod robot;
 pub mod rules;
+pub mod sa;
 pub mod sim;
 pub mod summary;
 pub mod task;

@@ -61,11 +61,15 @@ pub(crate) struct QContext<'a> {
 impl QContext<'_> {
     /// p(a | θ) for the 12 actions.
     pub(crate) fn policy(&self, h: &Hypothesis) -> [f64; HumanAction::COUNT] {
-        let q = match self.config.q_model {
+        softmax(&self.values(h), self.config.tau)
+    }
+
+    /// Q(a, θ) for the 12 actions.
+    pub(crate) fn values(&self, h: &Hypothesis) -> [f64; HumanAction::COUNT] {
+        match self.config.q_model {
             QModel::Paper => self.q_paper(h),
             QModel::CostToGo => self.q_cost_to_go(h),
-        };
-        softmax(&q, self.config.tau)
+        }
     }
 
     fn recall(&self, since_ns: u64) -> f64 {

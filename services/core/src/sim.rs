@@ -46,6 +46,39 @@ impl Default for SessionConfig {
     }
 }
 
+/// A whole experiment: the session settings, how many participants (the first of the default
+/// population, repeated if more), and the seed.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ExperimentConfig {
+    pub seed: u64,
+    pub participants: u32,
+    pub session: SessionConfig,
+}
+
+impl Default for ExperimentConfig {
+    fn default() -> Self {
+        ExperimentConfig {
+            seed: 1,
+            participants: 9,
+            session: SessionConfig::default(),
+        }
+    }
+}
+
+impl ExperimentConfig {
+    /// The participants of the experiment.
+    pub fn population(&self) -> Vec<ParticipantSpec> {
+        let base = default_population();
+        (0..self.participants as usize)
+            .map(|i| ParticipantSpec {
+                id: i as u32 + 1,
+                params: base[i % base.len()].params.clone(),
+            })
+            .collect()
+    }
+}
+
 /// One simulated person.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields)]

@@ -1,0 +1,102 @@
+//! Arm motion: the simulated UR5. At the robot's turn it picks one of its edges by the robot
+//! policy (uniform random, seeded), publishes the motion start with its target, and presses
+//! after the motion time of the button's place on its board (the core's `MotionModel`).
+
+use std::collections::BTreeMap;
+
+use aware_core::agent::{RobotAgent, RobotOutput};
+use aware_core::rules::Event;
+use aware_core::sim::{ExperimentConfig, robot_seed};
+use aware_core::task::TaskGraph;
+use aware_interfaces::messages::*;
+use aware_interfaces::services;
+use aware_runtime::{
+    EpisodeStream, Exit, Next, RuntimeError, ServiceArgs, announce_ready, run_loop,
+};
+
+#[derive(Debug, Default, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+struct File {
+    #[serde(default)]
+    experiment: ExperimentConfig,
+    /// The arm has no settings of its own yet; an empty table is accepted.
+    #[serde(default, rename = "process")]
+    _process: toml::Table,
+}
+
+/// Runs the arm until a signal arrives.
+pub fn run(args: &ServiceArgs) -> Result<Exit, RuntimeError> {
+    let file: File = args.parse()?;
+    let config = file.experiment;
+    let clock = args.clock();
+    let rt = args.runtime()?;
+    let graphs = rt.subscriber::<TaskGraphMsg>(services::TASK_GRAPH)?;
+    let events = rt.subscriber::<TaskEventMsg>(services::TASK_EVENTS)?;
+    let motion = rt.publisher::<RobotMotionMsg>(services::ARM_MOTION)?;
+    let _ready = announce_ready(&rt)?;
+    let mut arms: BTreeMap<u32, RobotAgent> = config
+        .population()
+        .iter()
+        .map(|p| {
+            let agent = RobotAgent::new(
+                config.session.robot,
+                config.session.motion.clone(),
+                robot_seed(config.seed, p.id),
+            );
+            (p.id, agent)
+        })
+        .collect();
+    let mut stream = EpisodeStream::default();
+    let mut current: Option<(u32, TaskGraph)> = None;
+    let mut seq = 0u64;
+    let listeners = [graphs.listener(), events.listener()];
+    run_loop(&listeners, || {
+        stream.feed(&graphs, &events, |item| {
+            let Some(arm) = arms.get_mut(&item.participant) else {
+                return;
+            };
+            if matches!(item.event, Event::PreviewStart) {
+                arm.begin_episode(item.task);
+                current = Some((item.participant, item.task.clone()));
+            }
+            arm.on_event(item.task, item.t_ns, &item.event);
+        })?;
+        let Some((pid, task)) = &current else {
+            return Ok(Next::Wait(None));
+        };
+        let Some(arm) = arms.get_mut(pid) else {
+            return Ok(Next::Wait(None));
+        };
+        loop {
+            let Some(due) = arm.next_deadline() else {
+                return Ok(Next::Wait(None));
+            };
+            let now = clock.now_ns();
+            if now < due {
+                return Ok(Next::Wait(Some(clock.until(due))));
+            }
+            let msg = match arm.on_deadline(task, now) {
+                Some(RobotOutput::MotionStart {
+                    target,
+                    duration_ns,
+                }) => RobotMotionMsg {
+                    seq,
+                    t_ns: now,
+                    kind: motion_kind::MOTION_START,
+                    colour: target.index() as u8,
+                    duration_ns,
+                },
+                Some(RobotOutput::Press(c)) => RobotMotionMsg {
+                    seq,
+                    t_ns: now,
+                    kind: motion_kind::PRESS,
+                    colour: c.index() as u8,
+                    duration_ns: 0,
+                },
+                None => continue,
+            };
+            motion.send(msg)?;
+            seq += 1;
+        }
+    })
+}

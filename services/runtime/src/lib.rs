@@ -1,0 +1,574 @@
+//! The runtime every process of the graph shares, so that a service's own code is only its
+//! logic: the iceoryx2 domain of a run, node creation (with the stale resources of crashed
+//! processes cleaned away), publishers that wake their subscribers, subscribers that count what
+//! they could not read, the event-driven wait loop, and the experiment clock.
+//!
+//! A port pair is a publish-subscribe service plus an event service of the same name: a
+//! publisher sends its sample and then notifies; a subscriber's listener is attached to the
+//! loop's WaitSet, so a process sleeps in the kernel until one of its inputs has data or its
+//! next deadline passes. Nothing spins and nothing polls.
+
+use std::fmt::Debug;
+use std::time::{Duration, Instant};
+
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::*;
+use iceoryx2::service::messaging_pattern::MessagingPattern;
+use iceoryx2::waitset::WaitSetRunResult;
+
+/// Samples a subscriber can hold before its publisher waits: large enough for the recorder and
+/// the slowest consumer; publishers retry rather than drop.
+pub const BUFFER: usize = 4096;
+
+/// What can go wrong in the runtime, with the service or node it concerns.
+#[derive(Debug, thiserror::Error)]
+pub enum RuntimeError {
+    #[error("invalid domain {0:?}: use letters, digits, '-' and '_' (at most 64)")]
+    Domain(String),
+    #[error("invalid name {0:?}")]
+    Name(String),
+    #[error("node {node}: {what}")]
+    Node { node: String, what: String },
+    #[error("service {service}: {what}")]
+    Service { service: String, what: String },
+    #[error("waiting failed: {0}")]
+    Wait(String),
+    #[error("config of {process}: {what}")]
+    Config { process: String, what: String },
+}
+
+fn service_err(service: &str, e: impl Debug) -> RuntimeError {
+    RuntimeError::Service {
+        service: service.to_string(),
+        what: format!("{e:?}"),
+    }
+}
+
+/// The iceoryx2 configuration of one domain: every shared-memory resource of the run carries
+/// the prefix `aware_<domain>_`, so two graphs on one machine never see each other.
+pub fn domain_config(domain: &str) -> Result<iceoryx2::config::Config, RuntimeError> {
+    let ok = !domain.is_empty()
+        && domain.len() <= 64
+        && domain
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_');
+    if !ok {
+        return Err(RuntimeError::Domain(domain.to_string()));
+    }
+    let mut config = iceoryx2::config::Config::default();
+    let prefix = format!("aware_{domain}_");
+    config.global.prefix =
+        FileName::new(prefix.as_bytes()).map_err(|_| RuntimeError::Domain(domain.to_string()))?;
+    Ok(config)
+}
+
+/// Removes what crashed processes of `domain` left in shared memory. Returns how many dead
+/// nodes were cleaned.
+pub fn clean_stale(config: &iceoryx2::config::Config) -> usize {
+    let mut cleaned = 0;
+    let _ = Node::<ipc::Service>::list(config, |state| {
+        if let NodeState::Dead(view) = state
+            && view.try_remove_stale_resources().is_ok()
+        {
+            cleaned += 1;
+        }
+        CallbackProgression::Continue
+    });
+    cleaned
+}
+
+/// Whether the publish-subscribe service `name` exists in the domain of `config`.
+pub fn service_exists(config: &iceoryx2::config::Config, name: &str) -> bool {
+    let Ok(service_name) = ServiceName::new(name) else {
+        return false;
+    };
+    <ipc::Service as iceoryx2::service::Service>::does_exist(
+        &service_name,
+        config,
+        MessagingPattern::PublishSubscribe,
+    )
+    .unwrap_or(false)
+}
+
+/// One process's place in the graph: its node in its domain.
+pub struct Runtime {
+    node: Node<ipc::Service>,
+    config: iceoryx2::config::Config,
+    name: String,
+}
+
+impl Debug for Runtime {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Runtime").field("name", &self.name).finish()
+    }
+}
+
+impl Runtime {
+    /// Joins `domain` as the node `name`, after cleaning what crashed processes left.
+    pub fn new(name: &str, domain: &str) -> Result<Runtime, RuntimeError> {
+        let config = domain_config(domain)?;
+        let cleaned = clean_stale(&config);
+        if cleaned > 0 {
+            tracing::info!(cleaned, domain, "removed stale resources of dead nodes");
+        }
+        let node_name = NodeName::new(name).map_err(|_| RuntimeError::Name(name.to_string()))?;
+        let node = NodeBuilder::new()
+            .name(&node_name)
+            .config(&config)
+            // The wait loop reports SIGINT/SIGTERM; the node must not swallow them.
+            .signal_handling_mode(SignalHandlingMode::HandleTerminationRequests)
+            .create::<ipc::Service>()
+            .map_err(|e| RuntimeError::Node {
+                node: name.to_string(),
+                what: format!("{e:?}"),
+            })?;
+        Ok(Runtime {
+            node,
+            config,
+            name: name.to_string(),
+        })
+    }
+
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    pub fn config(&self) -> &iceoryx2::config::Config {
+        &self.config
+    }
+
+    fn pubsub<T: ZeroCopySend + Debug + 'static>(
+        &self,
+        service: &str,
+    ) -> Result<
+        iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, T, ()>,
+        RuntimeError,
+    > {
+        let name = ServiceName::new(service).map_err(|e| service_err(service, e))?;
+        self.node
+            .service_builder(&name)
+            .publish_subscribe::<T>()
+            .subscriber_max_buffer_size(BUFFER)
+            .enable_safe_overflow(false)
+            .max_publishers(16)
+            .max_subscribers(16)
+            .max_nodes(64)
+            .open_or_create()
+            .map_err(|e| service_err(service, e))
+    }
+
+    fn event(
+        &self,
+        service: &str,
+    ) -> Result<iceoryx2::service::port_factory::event::PortFactory<ipc::Service>, RuntimeError>
+    {
+        let name = ServiceName::new(service).map_err(|e| service_err(service, e))?;
+        self.node
+            .service_builder(&name)
+            .event()
+            .max_notifiers(32)
+            .max_listeners(32)
+            .max_nodes(64)
+            .open_or_create()
+            .map_err(|e| service_err(service, e))
+    }
+
+    /// A publisher on `service` that wakes its subscribers.
+    pub fn publisher<T: ZeroCopySend + Debug + 'static>(
+        &self,
+        service: &'static str,
+    ) -> Result<Pub<T>, RuntimeError> {
+        let publisher = self
+            .pubsub::<T>(service)?
+            .publisher_builder()
+            .backpressure_strategy(BackpressureStrategy::RetryUntilDelivered)
+            .create()
+            .map_err(|e| service_err(service, e))?;
+        let notifier = self
+            .event(service)?
+            .notifier_builder()
+            .create()
+            .map_err(|e| service_err(service, e))?;
+        Ok(Pub {
+            service,
+            publisher,
+            notifier,
+        })
+    }
+
+    /// A subscriber on `service` with its listener.
+    pub fn subscriber<T: ZeroCopySend + Debug + 'static>(
+        &self,
+        service: &'static str,
+    ) -> Result<Sub<T>, RuntimeError> {
+        let subscriber = self
+            .pubsub::<T>(service)?
+            .subscriber_builder()
+            .buffer_size(BUFFER)
+            .create()
+            .map_err(|e| service_err(service, e))?;
+        let listener = self
+            .event(service)?
+            .listener_builder()
+            .create()
+            .map_err(|e| service_err(service, e))?;
+        Ok(Sub {
+            service,
+            subscriber,
+            listener,
+        })
+    }
+}
+
+/// A publisher that notifies after each sample.
+pub struct Pub<T: ZeroCopySend + Debug + 'static> {
+    service: &'static str,
+    publisher: Publisher<ipc::Service, T, ()>,
+    notifier: Notifier<ipc::Service>,
+}
+
+impl<T: ZeroCopySend + Debug + 'static> Debug for Pub<T> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Pub")
+            .field("service", &self.service)
+            .finish()
+    }
+}
+
+impl<T: ZeroCopySend + Debug + 'static> Pub<T> {
+    /// Sends `value` (written straight into shared memory) and wakes the subscribers.
+    pub fn send(&self, value: T) -> Result<(), RuntimeError> {
+        let sample = self
+            .publisher
+            .loan_uninit()
+            .map_err(|e| service_err(self.service, e))?;
+        sample
+            .write_payload(value)
+            .send()
+            .map_err(|e| service_err(self.service, e))?;
+        self.notifier
+            .notify()
+            .map_err(|e| service_err(self.service, e))?;
+        Ok(())
+    }
+}
+
+/// A subscriber with its listener.
+pub struct Sub<T: ZeroCopySend + Debug + 'static> {
+    service: &'static str,
+    subscriber: Subscriber<ipc::Service, T, ()>,
+    listener: Listener<ipc::Service>,
+}
+
+impl<T: ZeroCopySend + Debug + 'static> Debug for Sub<T> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Sub")
+            .field("service", &self.service)
+            .finish()
+    }
+}
+
+impl<T: ZeroCopySend + Debug + 'static> Sub<T> {
+    /// Calls `f` for every sample waiting, in order; returns how many there were.
+    pub fn drain(&self, mut f: impl FnMut(&T)) -> Result<usize, RuntimeError> {
+        let mut n = 0;
+        while let Some(sample) = self
+            .subscriber
+            .receive()
+            .map_err(|e| service_err(self.service, e))?
+        {
+            f(&sample);
+            n += 1;
+        }
+        Ok(n)
+    }
+
+    pub fn listener(&self) -> &Listener<ipc::Service> {
+        &self.listener
+    }
+
+    pub fn service(&self) -> &'static str {
+        self.service
+    }
+}
+
+/// What the loop's step asks for next.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Next {
+    /// Sleep until an input has data or, if given, this much time has passed.
+    Wait(Option<Duration>),
+    /// Leave the loop.
+    Stop,
+}
+
+/// Why the loop ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Exit {
+    /// The step asked to stop.
+    Done,
+    /// SIGINT or SIGTERM.
+    Signal,
+}
+
+/// Runs `step` once, then again after every wake-up (an input has data, or the timeout it
+/// asked for passed), until it stops or a termination signal arrives. Every listener's
+/// notifications are consumed before `step` runs, so the step only drains its subscribers.
+pub fn run_loop(
+    listeners: &[&Listener<ipc::Service>],
+    mut step: impl FnMut() -> Result<Next, RuntimeError>,
+) -> Result<Exit, RuntimeError> {
+    let waitset = WaitSetBuilder::new()
+        .signal_handling_mode(SignalHandlingMode::HandleTerminationRequests)
+        .create::<ipc::Service>()
+        .map_err(|e| RuntimeError::Wait(format!("{e:?}")))?;
+    let mut guards = Vec::with_capacity(listeners.len());
+    for l in listeners {
+        guards.push(
+            waitset
+                .attach_notification(*l)
+                .map_err(|e| RuntimeError::Wait(format!("{e:?}")))?,
+        );
+    }
+    let mut next = step()?;
+    loop {
+        let timeout = match next {
+            Next::Stop => return Ok(Exit::Done),
+            Next::Wait(t) => t,
+        };
+        let on_event = |_: WaitSetAttachmentId<ipc::Service>| CallbackProgression::Stop;
+        let result = match timeout {
+            Some(t) => waitset.wait_and_process_once_with_timeout(on_event, t),
+            None => waitset.wait_and_process_once(on_event),
+        }
+        .map_err(|e| RuntimeError::Wait(format!("{e:?}")))?;
+        if matches!(
+            result,
+            WaitSetRunResult::Interrupt | WaitSetRunResult::TerminationRequest
+        ) {
+            return Ok(Exit::Signal);
+        }
+        for l in listeners {
+            let _ = l.try_wait(|_| {});
+        }
+        next = step()?;
+    }
+}
+
+/// Nanoseconds of CLOCK_MONOTONIC: the same clock in every process of the machine, so that the
+/// launcher can hand all processes one experiment origin.
+pub fn monotonic_ns() -> u64 {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: clock_gettime writes one timespec into the valid, exclusively borrowed `ts`.
+    #[allow(unsafe_code)]
+    let rc = unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
+    if rc != 0 {
+        return 0;
+    }
+    (ts.tv_sec as u64).saturating_mul(1_000_000_000) + ts.tv_nsec as u64
+}
+
+/// Experiment time: nanoseconds since a shared origin, scaled by `speed` (20 = twenty times
+/// faster than real time). Live and scaled runs take the same code path.
+#[derive(Debug, Clone, Copy)]
+pub struct ExperimentClock {
+    origin_ns: u64,
+    speed: f64,
+}
+
+impl ExperimentClock {
+    pub fn new(origin_ns: u64, speed: f64) -> ExperimentClock {
+        ExperimentClock {
+            origin_ns,
+            speed: if speed.is_finite() && speed > 0.0 {
+                speed
+            } else {
+                1.0
+            },
+        }
+    }
+
+    /// A clock whose origin is now.
+    pub fn starting_now(speed: f64) -> ExperimentClock {
+        ExperimentClock::new(monotonic_ns(), speed)
+    }
+
+    pub fn origin_ns(&self) -> u64 {
+        self.origin_ns
+    }
+
+    pub fn speed(&self) -> f64 {
+        self.speed
+    }
+
+    /// Experiment time now.
+    pub fn now_ns(&self) -> u64 {
+        (monotonic_ns().saturating_sub(self.origin_ns) as f64 * self.speed) as u64
+    }
+
+    /// The wall-clock wait until experiment time `t_ns` (zero if it has passed).
+    pub fn until(&self, t_ns: u64) -> Duration {
+        let now = self.now_ns();
+        Duration::from_nanos((t_ns.saturating_sub(now) as f64 / self.speed).ceil() as u64)
+    }
+}
+
+/// Wall-clock instants for measurements (not experiment time).
+pub fn wall_now() -> Instant {
+    Instant::now()
+}
+
+/// How the launcher starts a service process: its name, the domain, the shared experiment
+/// clock, and its configuration (TOML text: `[experiment]` and `[process]` tables).
+#[derive(Debug, Clone)]
+pub struct ServiceArgs {
+    pub name: String,
+    pub domain: String,
+    pub origin_ns: u64,
+    pub speed: f64,
+    pub config: String,
+}
+
+impl ServiceArgs {
+    /// The experiment clock of the run.
+    pub fn clock(&self) -> ExperimentClock {
+        ExperimentClock::new(self.origin_ns, self.speed)
+    }
+
+    /// The configuration, parsed (unknown keys are refused by the target type).
+    pub fn parse<T: serde::de::DeserializeOwned>(&self) -> Result<T, RuntimeError> {
+        toml::from_str(&self.config).map_err(|e| RuntimeError::Config {
+            process: self.name.clone(),
+            what: e.to_string(),
+        })
+    }
+
+    /// Joins the domain as this process.
+    pub fn runtime(&self) -> Result<Runtime, RuntimeError> {
+        Runtime::new(&self.name, &self.domain)
+    }
+}
+
+/// Tells the launcher that this process's ports are up.
+pub fn announce_ready(
+    rt: &Runtime,
+) -> Result<Pub<aware_interfaces::messages::ReadyMsg>, RuntimeError> {
+    let ready = rt.publisher::<aware_interfaces::messages::ReadyMsg>(
+        aware_interfaces::services::LAUNCH_READY,
+    )?;
+    let mut msg = aware_interfaces::messages::ReadyMsg {
+        pid: std::process::id(),
+        ..Default::default()
+    };
+    msg.name = iceoryx2_bb_container::string::StaticString::from_str_truncated(rt.name())
+        .unwrap_or_default();
+    ready.send(msg)?;
+    Ok(ready)
+}
+
+/// Counts and reports messages that could not be used, by source.
+#[derive(Debug, Default)]
+pub struct Rejects {
+    pub count: u64,
+}
+
+impl Rejects {
+    /// Logs one rejected message from `source` (the first few loudly, then every 100th).
+    pub fn reject(&mut self, source: &str, why: &dyn std::fmt::Display) {
+        self.count += 1;
+        if self.count <= 10 || self.count.is_multiple_of(100) {
+            tracing::warn!(source, rejected = self.count, "dropped a message: {why}");
+        }
+    }
+}
+
+/// The authoritative stream as a consumer sees it: each episode's task, then its events in
+/// order. An event that overtakes its episode's task (they travel on two services) waits for
+/// it; gaps in the sequence numbers and messages that do not decode are counted and logged.
+#[derive(Debug, Default)]
+pub struct EpisodeStream {
+    /// The most recent tasks (an episode's last events may arrive after the next task).
+    tasks: std::collections::VecDeque<(u32, u32, aware_core::task::TaskGraph)>,
+    pending: std::collections::VecDeque<aware_interfaces::messages::TaskEventMsg>,
+    next_seq: Option<u64>,
+    /// Events missing from the sequence.
+    pub gaps: u64,
+    pub rejects: Rejects,
+}
+
+/// One event of the stream, with its episode's task.
+#[derive(Debug)]
+pub struct StreamItem<'a> {
+    pub participant: u32,
+    pub episode: u32,
+    pub seq: u64,
+    pub t_ns: u64,
+    pub event: aware_core::rules::Event,
+    pub task: &'a aware_core::task::TaskGraph,
+}
+
+impl EpisodeStream {
+    /// Reads what has arrived on the two services and hands each event to `f`, in order.
+    pub fn feed(
+        &mut self,
+        graphs: &Sub<aware_interfaces::messages::TaskGraphMsg>,
+        events: &Sub<aware_interfaces::messages::TaskEventMsg>,
+        mut f: impl FnMut(StreamItem<'_>),
+    ) -> Result<(), RuntimeError> {
+        let mut new_graphs = Vec::new();
+        graphs.drain(|g| new_graphs.push(g.clone()))?;
+        events.drain(|e| self.pending.push_back(*e))?;
+        for g in new_graphs {
+            match g.to_task() {
+                Ok(t) => {
+                    self.tasks.push_back((g.participant, g.episode, t));
+                    if self.tasks.len() > 4 {
+                        self.tasks.pop_front();
+                    }
+                }
+                Err(e) => self.rejects.reject(graphs.service(), &e),
+            }
+        }
+        while let Some(e) = self.pending.front().copied() {
+            let Some((_, _, task)) = self
+                .tasks
+                .iter()
+                .find(|(p, k, _)| (*p, *k) == (e.participant, e.episode))
+            else {
+                // Its task has not come yet; it will (the publisher sends it first).
+                if self.pending.len() > 10_000 {
+                    self.pending.pop_front();
+                    self.rejects
+                        .reject(events.service(), &"event without its task");
+                    continue;
+                }
+                break;
+            };
+            self.pending.pop_front();
+            if let Some(expected) = self.next_seq
+                && e.seq != expected
+            {
+                self.gaps += e.seq.saturating_sub(expected);
+                tracing::warn!(expected, got = e.seq, "gap in the event stream");
+            }
+            self.next_seq = Some(e.seq + 1);
+            match e.to_event() {
+                Ok(event) => f(StreamItem {
+                    participant: e.participant,
+                    episode: e.episode,
+                    seq: e.seq,
+                    t_ns: e.t_ns,
+                    event,
+                    task,
+                }),
+                Err(err) => self.rejects.reject(events.service(), &err),
+            }
+        }
+        Ok(())
+    }
+}

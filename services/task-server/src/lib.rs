@@ -1,0 +1,252 @@
+//! The task server: generates each episode's task, owns the true state, applies the rules
+//! (preview, gathering delays, mistakes, score) and is the sequencer — every accepted input
+//! becomes one numbered event on the one authoritative stream (`aware/task/events`), stamped
+//! with its experiment time on arrival. The filter and the arbiter are pure functions of that
+//! stream.
+
+use aware_core::rules::{Episode, Event, TimedEvent};
+use aware_core::sim::{ExperimentConfig, session_tasks};
+use aware_core::task::TaskGraph;
+use aware_interfaces::messages::*;
+use aware_interfaces::services;
+use aware_runtime::{Exit, Next, Rejects, RuntimeError, ServiceArgs, announce_ready, run_loop};
+
+#[derive(Debug, Default, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+struct File {
+    #[serde(default)]
+    experiment: ExperimentConfig,
+    #[serde(default)]
+    process: Settings,
+}
+
+#[derive(Debug, Default, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
+struct Settings {
+    /// Start at once instead of waiting for the launcher's START.
+    autostart: bool,
+}
+
+#[allow(clippy::large_enum_variant)] // one value, held for the whole run
+enum Phase {
+    Waiting,
+    Running { slot: usize, episode: Episode },
+    Gap { slot: usize, until_ns: u64 },
+    Done,
+}
+
+/// Runs the task server until the session ends or a signal arrives.
+pub fn run(args: &ServiceArgs) -> Result<Exit, RuntimeError> {
+    let file: File = args.parse()?;
+    let config = file.experiment;
+    let clock = args.clock();
+    let rt = args.runtime()?;
+    let graph_out = rt.publisher::<TaskGraphMsg>(services::TASK_GRAPH)?;
+    let events_out = rt.publisher::<TaskEventMsg>(services::TASK_EVENTS)?;
+    let screen_out = rt.publisher::<ScreenMsg>(services::SCREEN)?;
+    let control_out = rt.publisher::<ControlMsg>(services::LAUNCH_CONTROL)?;
+    let buttons = rt.subscriber::<ButtonMsg>(services::BOARD_BUTTONS)?;
+    let motion = rt.subscriber::<RobotMotionMsg>(services::ARM_MOTION)?;
+    let control = rt.subscriber::<ControlMsg>(services::LAUNCH_CONTROL)?;
+    let _ready = announce_ready(&rt)?;
+
+    let tasks: Vec<TaskGraph> = session_tasks(&config.session, config.seed)
+        .map_err(|e| RuntimeError::Config {
+            process: args.name.clone(),
+            what: e.to_string(),
+        })?
+        .into_iter()
+        .map(|(_, t)| t)
+        .collect();
+    let people: Vec<u32> = config.population().iter().map(|p| p.id).collect();
+    let slots = people.len() * tasks.len();
+    let mut phase = if file.process.autostart {
+        Phase::Gap {
+            slot: 0,
+            until_ns: 0,
+        }
+    } else {
+        Phase::Waiting
+    };
+    let mut seq = 0u64;
+    let mut last_ns = 0u64;
+    let mut rejects = Rejects::default();
+    let mut screen = ScreenMsg::default();
+    let gap_ns = config.session.episode_gap_ms * 1_000_000;
+    let mut out: Vec<TimedEvent> = Vec::new();
+    let listeners = [buttons.listener(), motion.listener(), control.listener()];
+    let where_of = |slot: usize| (people[slot / tasks.len()], slot % tasks.len());
+
+    run_loop(&listeners, || {
+        let now = clock.now_ns().max(last_ns);
+        last_ns = now;
+        control.drain(|c| {
+            if c.kind == control_kind::START && matches!(phase, Phase::Waiting) {
+                phase = Phase::Gap {
+                    slot: 0,
+                    until_ns: now,
+                };
+            }
+        })?;
+        if let Phase::Running { episode, .. } = &mut phase {
+            buttons.drain(|b| match b.input() {
+                Ok(input) => {
+                    let r = match input {
+                        ButtonInput::Press(c) => episode.human_press(now, c, &mut out),
+                        ButtonInput::Hold(k) => episode.gather_start(now, k, &mut out),
+                        ButtonInput::Release(k) => episode.gather_end(now, k, &mut out),
+                    };
+                    if let Err(e) = r {
+                        rejects.reject("board", &e);
+                    }
+                }
+                Err(e) => rejects.reject("board", &e),
+            })?;
+            motion.drain(|m| {
+                let r = match (
+                    m.kind,
+                    aware_core::task::Colour::from_index(usize::from(m.colour)),
+                ) {
+                    (motion_kind::MOTION_START, Some(c)) => {
+                        episode.robot_motion_start(now, c, m.duration_ns, &mut out)
+                    }
+                    (motion_kind::PRESS, Some(c)) => episode.robot_press(now, c, &mut out),
+                    _ => {
+                        rejects.reject(
+                            "arm",
+                            &format!("kind {} colour {} out of range", m.kind, m.colour),
+                        );
+                        return;
+                    }
+                };
+                if let Err(e) = r {
+                    rejects.reject("arm", &e);
+                }
+            })?;
+            episode.advance(now, &mut out);
+        } else {
+            // Inputs between episodes belong to no episode.
+            buttons.drain(|_| rejects.reject("board", &"input between episodes"))?;
+            motion.drain(|_| rejects.reject("arm", &"input between episodes"))?;
+        }
+        // Publish what happened, in order, numbered.
+        let (pid, k) = match &phase {
+            Phase::Running { slot, .. } => where_of(*slot),
+            _ => (0, 0),
+        };
+        for e in out.drain(..) {
+            events_out.send(TaskEventMsg::from_event(
+                seq, e.t_ns, pid, k as u32, &e.event,
+            ))?;
+            seq += 1;
+            if let Phase::Running { episode, .. } = &phase {
+                let next = screen_for(episode, seq - 1, e.t_ns, &e.event);
+                if next.content != screen.content
+                    || next.state != screen.state
+                    || next.robot_target != screen.robot_target
+                {
+                    screen = next.clone();
+                    screen_out.send(next)?;
+                }
+            }
+        }
+        // Move between episodes.
+        loop {
+            match &mut phase {
+                Phase::Running { slot, episode } if episode.is_done() => {
+                    let slot = *slot;
+                    phase = Phase::Gap {
+                        slot: slot + 1,
+                        until_ns: now + gap_ns,
+                    };
+                }
+                Phase::Gap { slot, until_ns } if *until_ns <= now => {
+                    let slot = *slot;
+                    if slot >= slots {
+                        control_out.send(ControlMsg {
+                            kind: control_kind::SESSION_END,
+                            events: seq,
+                        })?;
+                        tracing::info!(events = seq, rejected = rejects.count, "session over");
+                        phase = Phase::Done;
+                        continue;
+                    }
+                    let (pid, k) = where_of(slot);
+                    let task = tasks[k].clone();
+                    let msg = TaskGraphMsg::from_task(pid, k as u32, &task).map_err(|e| {
+                        RuntimeError::Config {
+                            process: "task-server".into(),
+                            what: e.to_string(),
+                        }
+                    })?;
+                    graph_out.send(msg)?;
+                    let episode = Episode::start(task, config.session.rules.clone(), now, &mut out);
+                    for e in out.drain(..) {
+                        events_out.send(TaskEventMsg::from_event(
+                            seq, e.t_ns, pid, k as u32, &e.event,
+                        ))?;
+                        seq += 1;
+                    }
+                    screen = ScreenMsg {
+                        seq: seq - 1,
+                        t_ns: now,
+                        content: screen_content::TASK,
+                        robot_target: NO_COLOUR,
+                        last_colour: NO_COLOUR,
+                        ..Default::default()
+                    };
+                    screen_out.send(screen.clone())?;
+                    phase = Phase::Running { slot, episode };
+                }
+                _ => break,
+            }
+        }
+        tracing::debug!(now, seq, "step");
+        Ok(match &phase {
+            Phase::Done => Next::Stop,
+            Phase::Waiting => Next::Wait(None),
+            Phase::Gap { until_ns, .. } => Next::Wait(Some(clock.until(*until_ns))),
+            Phase::Running { episode, .. } => {
+                Next::Wait(episode.next_deadline().map(|t| clock.until(t)))
+            }
+        })
+    })
+}
+
+/// What the screen shows after `event`.
+fn screen_for(episode: &Episode, seq: u64, t_ns: u64, event: &Event) -> ScreenMsg {
+    let task = episode.task();
+    let mut s = ScreenMsg {
+        seq,
+        t_ns,
+        content: screen_content::BLANK,
+        last_colour: NO_COLOUR,
+        robot_target: episode
+            .robot_target()
+            .map_or(NO_COLOUR, |c| c.index() as u8),
+        state: episode.state().0,
+        ..Default::default()
+    };
+    if matches!(event, Event::PreviewStart) {
+        s.content = screen_content::TASK;
+    } else if episode.display_shown() {
+        s.content = match episode.held() {
+            Some(aware_core::rules::GatherKind::Task) => screen_content::TASK,
+            Some(aware_core::rules::GatherKind::State) => screen_content::STATE,
+            Some(aware_core::rules::GatherKind::Robot) => screen_content::ROBOT,
+            None => screen_content::BLANK,
+        };
+    }
+    if let Some(&e) = task.incoming(episode.state()).first() {
+        s.last_colour = task.edge(e).colour.index() as u8;
+    }
+    for &e in task.outgoing(episode.state()) {
+        let _ = iceoryx2_push(&mut s, task.edge(e).colour.index() as u8);
+    }
+    s
+}
+
+fn iceoryx2_push(s: &mut ScreenMsg, colour: u8) -> bool {
+    use aware_interfaces::messages::Vector;
+    s.next_colours.push(colour).is_ok()
+}
