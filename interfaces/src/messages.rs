@@ -435,6 +435,8 @@ pub struct ScreenMsg {
     pub last_colour: u8,
     /// The robot's target, or [`NO_COLOUR`] if it is not moving.
     pub robot_target: u8,
+    /// Whose turn it is in `state`: 0 the robot's, 1 the human's, 2 none (the goal).
+    pub turn: u8,
     pub state: u16,
     /// Colours of the next actions from `state`.
     pub next_colours: StaticVec<u8, 9>,

@@ -143,6 +143,7 @@ struct ProcessPlan {
     env: BTreeMap<String, String>,
     builtin: Option<String>,
     publishes: Vec<String>,
+    subscribes: Vec<String>,
     needs: Vec<String>,
     config: String,
     restart: Restart,
@@ -161,7 +162,26 @@ struct Plan {
     stop_timeout: Duration,
 }
 
+/// What the launcher itself reads (for the live output, the log and the checks).
+const LAUNCHER_SUBSCRIBES: [&str; 6] = [
+    services::LAUNCH_READY,
+    services::LAUNCH_CONTROL,
+    services::TASK_GRAPH,
+    services::TASK_EVENTS,
+    services::BELIEF_PREDICTION,
+    services::SA_ASSESSMENT,
+];
+
 const BUILTINS: [&str; 5] = ["task-server", "board", "arm", "belief", "arbiter"];
+
+/// What a built-in subscribes to (a superset of what it needs).
+fn builtin_subscribes(service: &str, config: &toml::Table) -> Vec<&'static str> {
+    use services::*;
+    match service {
+        "task-server" => vec![BOARD_BUTTONS, ARM_MOTION, LAUNCH_CONTROL],
+        _ => builtin_ports(service, config).1,
+    }
+}
 
 /// What a built-in publishes and needs.
 fn builtin_ports(service: &str, config: &toml::Table) -> (Vec<&'static str>, Vec<&'static str>) {
@@ -305,6 +325,13 @@ fn load_plan(path: &Path, over: &Overrides) -> Result<Plan> {
             ("process".to_string(), toml::Value::Table(p.config.clone())),
         ]))
         .context("serialising a process config")?;
+        let subscribes: Vec<String> = match &p.service {
+            Some(s) => builtin_subscribes(s.get_ref(), &p.config)
+                .iter()
+                .map(|x| x.to_string())
+                .collect(),
+            None => p.needs.iter().map(|n| n.get_ref().clone()).collect(),
+        };
         let (program, args, builtin, publishes, needs) = match (&p.service, &p.exec) {
             (Some(s), None) => {
                 let service = s.get_ref();
@@ -370,6 +397,7 @@ fn load_plan(path: &Path, over: &Overrides) -> Result<Plan> {
             env: p.env.clone(),
             builtin,
             publishes,
+            subscribes,
             needs,
             config: process_config,
             restart: p.restart,
@@ -492,9 +520,10 @@ fn describe(plan: &Plan) -> String {
             }
         };
         s.push_str(&format!(
-            "  {:<12} {what}\n               publishes: {}\n               needs:     {}\n               restart:   {restart}{}\n",
+            "  {:<12} {what}\n               publishes:  {}\n               subscribes: {}\n               needs:      {}\n               restart:    {restart}{}\n",
             p.name,
             if p.publishes.is_empty() { "-".into() } else { p.publishes.join(", ") },
+            if p.subscribes.is_empty() { "-".into() } else { p.subscribes.join(", ") },
             if p.needs.is_empty() { "-".into() } else { p.needs.join(", ") },
             if p.required { ", required" } else { "" }
         ));
@@ -516,17 +545,20 @@ fn describe(plan: &Plan) -> String {
                 .collect()
         };
         let type_name = services::find(&service).map_or("(custom)", |s| s.type_name);
-        s.push_str(&format!(
-            "  {service:<26} {type_name:<26} published by {}; needed by {}\n",
-            by(&|p| &p.publishes).join(", "),
-            {
-                let n = by(&|p| &p.needs);
-                if n.is_empty() {
-                    "-".into()
-                } else {
-                    n.join(", ")
-                }
+        let subs = {
+            let mut n = by(&|p| &p.subscribes);
+            if LAUNCHER_SUBSCRIBES.contains(&service.as_str()) {
+                n.push("launcher".into());
             }
+            if n.is_empty() {
+                "-".into()
+            } else {
+                n.join(", ")
+            }
+        };
+        s.push_str(&format!(
+            "  {service:<26} {type_name:<26} published by {}; subscribed by {subs}\n",
+            by(&|p| &p.publishes).join(", "),
         ));
     }
     s
@@ -542,8 +574,13 @@ fn dot(plan: &Plan) -> String {
                 p.name
             ));
         }
-        for need in &p.needs {
-            s.push_str(&format!("  \"{need}\" -> \"{}\" [style=dashed];\n", p.name));
+        for sub in &p.subscribes {
+            let style = if p.needs.contains(sub) {
+                "solid"
+            } else {
+                "dashed"
+            };
+            s.push_str(&format!("  \"{sub}\" -> \"{}\" [style={style}];\n", p.name));
         }
     }
     s.push_str("}\n");
@@ -796,6 +833,11 @@ struct Collected {
     last_assessment: Option<SaAssessmentMsg>,
     /// The sequence number of each event of each episode.
     episode_seqs: Vec<Vec<u64>>,
+    /// When the launcher received each event, and how long after it the prediction and the
+    /// assessment of that event arrived (µs).
+    event_seen: BTreeMap<u64, Instant>,
+    prediction_lag_us: Vec<f64>,
+    assessment_lag_us: Vec<f64>,
 }
 
 pub fn launch(args: LaunchArgs) -> Result<ExitCode> {
@@ -1066,6 +1108,7 @@ pub fn launch(args: LaunchArgs) -> Result<ExitCode> {
             })?;
             let mut stream_error = None;
             events.drain(|e| {
+                collected.event_seen.insert(e.seq, Instant::now());
                 collected.events += 1;
                 collected.event_seqs.push((e.seq, false));
                 let Ok(event) = e.to_event() else { return };
@@ -1114,12 +1157,20 @@ pub fn launch(args: LaunchArgs) -> Result<ExitCode> {
                 tracing::warn!("{e}");
             }
             predictions.drain(|p| {
+                if let Some(seen) = collected.event_seen.get(&p.seq) {
+                    collected.prediction_lag_us.push(seen.elapsed().as_secs_f64() * 1e6);
+                }
                 collected.predictions.insert(p.seq, p.p_action);
                 if let Some(w) = log_writer.as_mut() {
                     let _ = writeln!(w, "{}", serde_json::json!({"seq": p.seq, "t_ns": p.t_ns, "p_action": p.p_action.to_vec()}));
                 }
             })?;
             assessments.drain(|a| {
+                if let Some(seen) = collected.event_seen.get(&a.seq) {
+                    collected
+                        .assessment_lag_us
+                        .push(seen.elapsed().as_secs_f64() * 1e6);
+                }
                 collected.assessments += 1;
                 collected.last_assessment = Some(*a);
             })?;
@@ -1266,6 +1317,17 @@ fn summary(plan: &Plan, c: &Collected, elapsed: Duration) {
         c.event_seqs.len() - missing,
         c.events
     );
+    for (what, lags) in [
+        ("prediction", &c.prediction_lag_us),
+        ("assessment", &c.assessment_lag_us),
+    ] {
+        if let Some((p50, p99, max)) = percentiles(lags) {
+            eprintln!(
+                "  {what} after its event (both as the launcher saw them): p50 {p50:.0} µs, p99 {p99:.0} µs, max {max:.0} µs over {} events",
+                lags.len()
+            );
+        }
+    }
     // The live predictions at each human action, and the same computed offline from the
     // logged stream: they must be equal bit for bit.
     let filter_config = filter_config_of(plan);
@@ -1316,6 +1378,17 @@ fn summary(plan: &Plan, c: &Collected, elapsed: Duration) {
             offline.len()
         );
     }
+}
+
+/// p50, p99 and max of `v`.
+fn percentiles(v: &[f64]) -> Option<(f64, f64, f64)> {
+    if v.is_empty() {
+        return None;
+    }
+    let mut v = v.to_vec();
+    v.sort_by(|a, b| a.total_cmp(b));
+    let at = |q: f64| v[((v.len() - 1) as f64 * q).round() as usize];
+    Some((at(0.5), at(0.99), v[v.len() - 1]))
 }
 
 fn has_belief(plan: &Plan) -> bool {

@@ -158,8 +158,13 @@ pub fn screen_line(s: &ScreenMsg) -> String {
         screen_content::TASK => "screen task".to_string(),
         screen_content::STATE => {
             let next: Vec<&str> = s.next_colours.iter().map(|&c| colour_name(c)).collect();
+            let turn = match s.turn {
+                0 => "robot",
+                1 => "human",
+                _ => "none",
+            };
             format!(
-                "screen state {} last={} next={}",
+                "screen state {} turn={turn} last={} next={}",
                 s.state,
                 colour_name(s.last_colour),
                 next.join(",")

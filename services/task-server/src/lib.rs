@@ -225,6 +225,11 @@ fn screen_for(episode: &Episode, seq: u64, t_ns: u64, event: &Event) -> ScreenMs
             .robot_target()
             .map_or(NO_COLOUR, |c| c.index() as u8),
         state: episode.state().0,
+        turn: match episode.turn() {
+            Some(aware_core::task::Actor::Robot) => 0,
+            Some(aware_core::task::Actor::Human) => 1,
+            None => 2,
+        },
         ..Default::default()
     };
     if matches!(event, Event::PreviewStart) {

@@ -1,0 +1,546 @@
+//! The process graph end to end: real processes on iceoryx2, each test in its own domain.
+#![allow(clippy::expect_used, clippy::unwrap_used)] // a failing test may panic
+
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::mpsc;
+use std::time::{Duration, Instant};
+
+use aware_core::belief::{BeliefFilter, FilterConfig};
+
+fn repo() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn domain(test: &str) -> String {
+    format!("t{}-{test}", std::process::id())
+}
+
+/// A running launcher whose stderr lines arrive on a channel.
+struct Launch {
+    child: Child,
+    lines: mpsc::Receiver<String>,
+    seen: Vec<String>,
+}
+
+impl Launch {
+    fn start(args: &[&str]) -> Launch {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_aware"))
+            .arg("launch")
+            .args(args)
+            .env_remove("RUST_LOG")
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .expect("the launcher starts");
+        let stderr = child.stderr.take().unwrap();
+        let (tx, rx) = mpsc::channel();
+        std::thread::spawn(move || {
+            for line in BufReader::new(stderr).lines().map_while(Result::ok) {
+                if tx.send(line).is_err() {
+                    break;
+                }
+            }
+        });
+        Launch {
+            child,
+            lines: rx,
+            seen: Vec::new(),
+        }
+    }
+
+    /// Waits for a line containing `needle`, and returns it.
+    fn wait_for(&mut self, needle: &str, timeout: Duration) -> String {
+        let deadline = Instant::now() + timeout;
+        loop {
+            let left = deadline.saturating_duration_since(Instant::now());
+            match self.lines.recv_timeout(left) {
+                Ok(line) => {
+                    self.seen.push(line.clone());
+                    if line.contains(needle) {
+                        return line;
+                    }
+                }
+                Err(_) => panic!(
+                    "no line with {needle:?} within {timeout:?}; saw:\n{}",
+                    self.seen.join("\n")
+                ),
+            }
+        }
+    }
+
+    /// Waits for the launcher to exit; returns its code and all its stderr.
+    fn finish(mut self, timeout: Duration) -> (Option<i32>, String) {
+        let deadline = Instant::now() + timeout;
+        loop {
+            if let Some(status) = self.child.try_wait().unwrap() {
+                while let Ok(line) = self.lines.recv_timeout(Duration::from_millis(200)) {
+                    self.seen.push(line);
+                }
+                return (status.code(), self.seen.join("\n"));
+            }
+            if Instant::now() > deadline {
+                let _ = self.child.kill();
+                panic!(
+                    "the launcher did not finish within {timeout:?}; saw:\n{}",
+                    self.seen.join("\n")
+                );
+            }
+            while let Ok(line) = self.lines.try_recv() {
+                self.seen.push(line);
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+
+    /// The pids of the started processes (from "started NAME pid N" lines seen so far).
+    fn pids(&self) -> Vec<(String, u32)> {
+        self.seen
+            .iter()
+            .filter_map(|l| {
+                let l = l.trim();
+                let rest = l
+                    .strip_prefix("started ")
+                    .or_else(|| l.strip_prefix("restarted "))?;
+                let mut words = rest.split_whitespace();
+                let name = words.next()?.to_string();
+                let pid = rest
+                    .rsplit(|c: char| !c.is_ascii_digit())
+                    .find(|w| !w.is_empty())?;
+                Some((name, pid.parse().ok()?))
+            })
+            .collect()
+    }
+}
+
+fn alive(pid: u32) -> bool {
+    match std::fs::read_to_string(format!("/proc/{pid}/stat")) {
+        Ok(stat) => !stat
+            .rsplit(')')
+            .next()
+            .is_some_and(|rest| rest.trim_start().starts_with('Z')),
+        Err(_) => false,
+    }
+}
+
+fn wait_all_gone(pids: &[(String, u32)], timeout: Duration) {
+    let deadline = Instant::now() + timeout;
+    while pids.iter().any(|(_, p)| alive(*p)) {
+        assert!(
+            Instant::now() < deadline,
+            "processes left behind: {:?}",
+            pids.iter().filter(|(_, p)| alive(*p)).collect::<Vec<_>>()
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+fn p(path: &Path) -> &str {
+    path.to_str().unwrap()
+}
+
+#[test]
+fn a_simulated_session_runs_and_the_live_filter_equals_the_offline_one() {
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("live.jsonl");
+    let preds = dir.path().join("live.pred.jsonl");
+    let d = domain("session");
+    let launch = Launch::start(&[
+        p(&repo().join("launch/sim.toml")),
+        "--domain",
+        &d,
+        "--participants",
+        "2",
+        "--episodes",
+        "2",
+        "--habituation",
+        "1",
+        "--speed",
+        "100",
+        "--log",
+        p(&log),
+        "--predictions",
+        p(&preds),
+    ]);
+    let (code, stderr) = launch.finish(Duration::from_secs(120));
+    assert_eq!(code, Some(0), "{stderr}");
+    assert!(stderr.contains("graph ready"), "{stderr}");
+    assert!(stderr.contains("episode 6/6"), "{stderr}");
+
+    // Every episode completed.
+    let loaded =
+        aware_interfaces::log::read_log(BufReader::new(std::fs::File::open(&log).unwrap()))
+            .unwrap();
+    assert!(loaded.problems.is_empty(), "{:?}", loaded.problems);
+    assert_eq!(loaded.episodes.len(), 6);
+    for ep in &loaded.episodes {
+        assert!(matches!(
+            ep.events.last().unwrap().event,
+            aware_core::rules::Event::EpisodeEnd { .. }
+        ));
+    }
+    // Every event reached the filter, and its outputs equal the offline filter's on the same
+    // stream, bit for bit.
+    let live: Vec<(u64, Vec<f64>)> = std::fs::read_to_string(&preds)
+        .unwrap()
+        .lines()
+        .map(|l| {
+            let v: serde_json::Value = serde_json::from_str(l).unwrap();
+            let probs = v["p_action"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|x| x.as_f64().unwrap())
+                .collect();
+            (v["seq"].as_u64().unwrap(), probs)
+        })
+        .collect();
+    let events: usize = loaded.episodes.iter().map(|e| e.events.len()).sum();
+    assert_eq!(live.len(), events, "one prediction per event");
+    let mut filter = BeliefFilter::new(FilterConfig::default());
+    let mut k = 0;
+    for ep in &loaded.episodes {
+        filter.start_episode(&ep.task);
+        for e in &ep.events {
+            filter.update(e.t_ns, &e.event);
+            let offline = filter.predict();
+            assert_eq!(live[k].0, k as u64, "sequence numbers without gaps");
+            for (a, b) in live[k].1.iter().zip(offline.iter()) {
+                assert_eq!(
+                    a.to_bits(),
+                    b.to_bits(),
+                    "event {k}: live {:?} offline {offline:?}",
+                    live[k].1
+                );
+            }
+            k += 1;
+        }
+    }
+    assert!(
+        stderr.contains("live filter outputs equal the offline filter's"),
+        "{stderr}"
+    );
+    // Latency sanity, generous: a polling loop or a sleep on the hot path would miss it.
+    let line = stderr
+        .lines()
+        .find(|l| l.contains("prediction after its event"))
+        .unwrap();
+    let p50: f64 = line
+        .split("p50 ")
+        .nth(1)
+        .unwrap()
+        .split(' ')
+        .next()
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert!(p50 < 20_000.0, "median hop latency {p50} µs: {line}");
+    // The graph is gone.
+    wait_all_gone(&Launch::pids_of(&stderr), Duration::from_secs(5));
+}
+
+impl Launch {
+    fn pids_of(stderr: &str) -> Vec<(String, u32)> {
+        let l = Launch {
+            child: Command::new("true").spawn().unwrap(),
+            lines: mpsc::channel().1,
+            seen: stderr.lines().map(String::from).collect(),
+        };
+        l.pids()
+    }
+}
+
+#[test]
+fn a_killed_process_comes_back_and_ctrl_c_stops_the_graph_in_order() {
+    let d = domain("restart");
+    let mut launch = Launch::start(&[
+        p(&repo().join("launch/sim.toml")),
+        "--domain",
+        &d,
+        "--participants",
+        "1",
+        "--episodes",
+        "50",
+        "--speed",
+        "1",
+    ]);
+    launch.wait_for("graph ready", Duration::from_secs(30));
+    let pids = launch.pids();
+    assert_eq!(pids.len(), 5, "{pids:?}");
+    let (_, board) = pids.iter().find(|(n, _)| n == "board").cloned().unwrap();
+    unsafe_kill(board, 9);
+    let restarted = launch.wait_for("restarted board", Duration::from_secs(10));
+    assert!(restarted.contains("pid"), "{restarted}");
+    let all = launch.pids();
+    assert_eq!(all.len(), 6, "{all:?}");
+    // Ctrl-C.
+    unsafe_kill(launch.child.id(), 2);
+    let (code, stderr) = launch.finish(Duration::from_secs(30));
+    assert_eq!(code, Some(130), "{stderr}");
+    assert!(
+        stderr.contains("died") && stderr.contains("restarting"),
+        "{stderr}"
+    );
+    assert!(
+        stderr.contains("interrupted; the graph is stopped"),
+        "{stderr}"
+    );
+    wait_all_gone(&all, Duration::from_secs(5));
+}
+
+#[test]
+fn killing_the_launcher_leaves_no_process_behind() {
+    let d = domain("orphans");
+    let mut launch = Launch::start(&[
+        p(&repo().join("launch/sim.toml")),
+        "--domain",
+        &d,
+        "--participants",
+        "1",
+        "--episodes",
+        "50",
+        "--speed",
+        "1",
+    ]);
+    launch.wait_for("graph ready", Duration::from_secs(30));
+    let pids = launch.pids();
+    assert_eq!(pids.len(), 5);
+    launch.child.kill().unwrap();
+    let _ = launch.child.wait();
+    wait_all_gone(&pids, Duration::from_secs(5));
+}
+
+#[test]
+fn a_required_process_that_cannot_be_kept_alive_stops_the_graph() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("dies.toml");
+    std::fs::write(
+        &file,
+        "[experiment]\nparticipants = 1\nepisodes = 50\n\n\
+         [[process]]\nname = \"task-server\"\nservice = \"task-server\"\n\n\
+         [[process]]\nname = \"flaky\"\nexec = \"false\"\nrestart = { on_failure = { max_restarts = 1, backoff_ms = 10 } }\n",
+    )
+    .unwrap();
+    let d = domain("dies");
+    let launch = Launch::start(&[p(&file), "--domain", &d]);
+    let (code, stderr) = launch.finish(Duration::from_secs(30));
+    assert_eq!(code, Some(1), "{stderr}");
+    assert!(stderr.contains("restarting in 10 ms (1 of 1)"), "{stderr}");
+    assert!(
+        stderr.contains("required process flaky died (exit code 1) and cannot be kept alive"),
+        "{stderr}"
+    );
+    wait_all_gone(&Launch::pids_of(&stderr), Duration::from_secs(5));
+}
+
+#[test]
+fn two_graphs_on_one_machine_do_not_see_each_other() {
+    let args = |d: &str| {
+        vec![
+            p(&repo().join("launch/sim.toml")).to_string(),
+            "--domain".into(),
+            d.to_string(),
+            "--participants".into(),
+            "1".into(),
+            "--episodes".into(),
+            "2".into(),
+            "--habituation".into(),
+            "0".into(),
+            "--speed".into(),
+            "100".into(),
+        ]
+    };
+    let (a, b) = (domain("twin-a"), domain("twin-b"));
+    let la = args(&a);
+    let lb = args(&b);
+    let first = Launch::start(&la.iter().map(String::as_str).collect::<Vec<_>>());
+    let second = Launch::start(&lb.iter().map(String::as_str).collect::<Vec<_>>());
+    for launch in [first, second] {
+        let (code, stderr) = launch.finish(Duration::from_secs(60));
+        assert_eq!(code, Some(0), "{stderr}");
+        // Each saw exactly its own two episodes.
+        assert!(stderr.contains("session: 2 episodes"), "{stderr}");
+        assert!(stderr.contains("the filter answered"), "{stderr}");
+    }
+}
+
+#[test]
+fn bad_launch_files_are_refused_with_file_line_and_key_before_anything_starts() {
+    let dir = tempfile::tempdir().unwrap();
+    let cases = [
+        ("[experiment]\nspeeed = 2\n", "unknown field `speeed`"),
+        (
+            "[[process]]\nname = \"a\"\nservice = \"task-server\"\n[[process]]\nname = \"a\"\nservice = \"belief\"\n",
+            "bad.toml:5: process name \"a\" is used twice (first at line 2)",
+        ),
+        (
+            "[[process]]\nname = \"driver\"\nexec = \"./no-such-driver\"\n",
+            "bad.toml:3: exec = \"./no-such-driver\": no such executable",
+        ),
+        (
+            "[[process]]\nname = \"x\"\nservice = \"plotter\"\n",
+            "bad.toml:3: service = \"plotter\" is not a built-in service",
+        ),
+        (
+            "[[process]]\nname = \"p\"\nexec = \"true\"\npublishes = [\"lab/p\"]\nneeds = [\"lab/q\"]\n\
+             [[process]]\nname = \"q\"\nexec = \"true\"\npublishes = [\"lab/q\"]\nneeds = [\"lab/p\"]\n",
+            "the required services form a cycle: p (line 2) -> q (line 7) -> p (line 2)",
+        ),
+    ];
+    for (text, expected) in cases {
+        let file = dir.path().join("bad.toml");
+        std::fs::write(&file, text).unwrap();
+        let out = Command::new(env!("CARGO_BIN_EXE_aware"))
+            .args(["launch", p(&file)])
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{text}: {err}");
+        assert!(
+            err.contains(expected),
+            "{err:?} should contain {expected:?}"
+        );
+        assert!(err.contains("bad.toml"), "{err}");
+        assert!(!err.contains("started"), "nothing starts: {err}");
+    }
+    // The unknown key is reported with its line.
+    std::fs::write(
+        dir.path().join("bad.toml"),
+        "[experiment]\nseed = 1\nspeeed = 2\n",
+    )
+    .unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_aware"))
+        .args(["launch", p(&dir.path().join("bad.toml"))])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("line 3"), "{err}");
+}
+
+#[test]
+fn dry_run_and_graph_show_who_publishes_and_subscribes_what() {
+    let out = Command::new(env!("CARGO_BIN_EXE_aware"))
+        .args(["launch", p(&repo().join("launch/sim.toml")), "--dry-run"])
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        text.contains("aware/task/events") && text.contains("aware.TaskEvent.v1"),
+        "{text}"
+    );
+    assert!(
+        text.contains("subscribed by board, arm, belief, arbiter, launcher"),
+        "{text}"
+    );
+    let dot = Command::new(env!("CARGO_BIN_EXE_aware"))
+        .args(["graph", p(&repo().join("launch/lab.toml"))])
+        .output()
+        .unwrap();
+    let dot = String::from_utf8_lossy(&dot.stdout);
+    assert!(dot.starts_with("digraph aware"), "{dot}");
+    assert!(
+        dot.contains("\"task-server\" -> \"aware/task/events\""),
+        "{dot}"
+    );
+    assert!(dot.contains("\"aware/task/screen\" -> \"board\""), "{dot}");
+}
+
+fn unsafe_kill(pid: u32, sig: i32) {
+    let status = Command::new("kill")
+        .arg(format!("-{sig}"))
+        .arg(pid.to_string())
+        .status()
+        .unwrap();
+    assert!(status.success());
+}
+
+/// A lab's bridge, scripted: it speaks the line protocol on the launcher's stdin/stdout and
+/// plays a whole episode by asking for the state before every press.
+#[test]
+fn the_line_protocol_board_plays_an_episode() {
+    use std::io::Write;
+    let d = domain("lines");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_aware"))
+        .args([
+            "launch",
+            p(&repo().join("launch/lab.toml")),
+            "--domain",
+            &d,
+            "--participants",
+            "1",
+            "--episodes",
+            "1",
+            "--habituation",
+            "0",
+            "--speed",
+            "10",
+        ])
+        .env_remove("RUST_LOG")
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut stdin = child.stdin.take().unwrap();
+    let stdout = BufReader::new(child.stdout.take().unwrap());
+    let (tx, rx) = mpsc::channel::<String>();
+    std::thread::spawn(move || {
+        for line in stdout.lines().map_while(Result::ok) {
+            if tx.send(line).is_err() {
+                break;
+            }
+        }
+    });
+    let mut seen = Vec::new();
+    let mut next_line = |needles: &[&str]| -> String {
+        loop {
+            match rx.recv_timeout(Duration::from_secs(30)) {
+                Ok(l) => {
+                    seen.push(l.clone());
+                    if needles.iter().any(|n| l.contains(n)) {
+                        return l;
+                    }
+                }
+                Err(_) => panic!("no {needles:?}; stdout so far: {seen:?}"),
+            }
+        }
+    };
+    next_line(&["episode 1 0 start"]);
+    std::thread::sleep(Duration::from_millis(400)); // the preview (3 s at x10)
+    writeln!(stdin, "press white").unwrap(); // a bad line is reported on stderr and skipped
+    let mut presses = 0;
+    let end = loop {
+        writeln!(stdin, "hold state").unwrap();
+        let screen = next_line(&["screen state", "episode 1 0 end"]);
+        if screen.contains("end") {
+            break screen;
+        }
+        writeln!(stdin, "release state").unwrap();
+        if screen.contains("turn=human") {
+            let next = screen.split("next=").nth(1).unwrap();
+            let colour = next.split(',').next().unwrap();
+            writeln!(stdin, "press {colour}").unwrap();
+            presses += 1;
+        } else {
+            let heard = next_line(&["sound", "episode 1 0 end"]);
+            if heard.contains("end") {
+                break heard;
+            }
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    assert!(end.contains("mistakes=0"), "{end}");
+    assert!(presses >= 1);
+    drop(stdin);
+    let out = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(0), "{stderr}");
+    assert!(
+        stderr.contains("board: stdin line 1: unknown button \"white\""),
+        "{stderr}"
+    );
+    assert!(stderr.contains("session: 1 episodes"), "{stderr}");
+}
