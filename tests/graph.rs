@@ -14,7 +14,7 @@ fn repo() -> PathBuf {
 }
 
 fn domain(test: &str) -> String {
-    format!("t{}-{test}", std::process::id())
+    format!("t{}-{}", std::process::id(), test.replace('_', "-"))
 }
 
 /// A running launcher whose stderr lines arrive on a channel.
@@ -168,6 +168,17 @@ fn a_simulated_session_runs_and_the_live_filter_equals_the_offline_one() {
     assert_eq!(code, Some(0), "{stderr}");
     assert!(stderr.contains("graph ready"), "{stderr}");
     assert!(stderr.contains("episode 6/6"), "{stderr}");
+    // A finished graph leaves nothing in shared memory.
+    let left = std::fs::read_dir("/dev/shm")
+        .unwrap()
+        .flatten()
+        .filter(|e| {
+            e.file_name()
+                .to_string_lossy()
+                .starts_with(&format!("aware_{d}_"))
+        })
+        .count();
+    assert_eq!(left, 0, "files of domain {d} left in /dev/shm");
 
     // Every episode completed.
     let loaded =
@@ -310,6 +321,31 @@ fn killing_the_launcher_leaves_no_process_behind() {
     launch.child.kill().unwrap();
     let _ = launch.child.wait();
     wait_all_gone(&pids, Duration::from_secs(5));
+    // What the killed graph left in shared memory is cleaned (the next launcher does it too).
+    let shm = || {
+        std::fs::read_dir("/dev/shm")
+            .map(|r| {
+                r.flatten()
+                    .filter(|e| {
+                        e.file_name()
+                            .to_string_lossy()
+                            .starts_with(&format!("aware_{d}_"))
+                    })
+                    .count()
+            })
+            .unwrap_or(0)
+    };
+    assert!(shm() > 0, "a killed graph leaves shared memory behind");
+    let out = Command::new(env!("CARGO_BIN_EXE_aware"))
+        .args(["clean", "--domain", &d])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(shm(), 0);
 }
 
 #[test]

@@ -846,6 +846,15 @@ pub fn launch(args: LaunchArgs) -> Result<ExitCode> {
         print!("{}", describe(&plan));
         return Ok(ExitCode::SUCCESS);
     }
+    // What crashed or killed graphs left behind (their nodes are all dead).
+    for d in aware_runtime::abandoned_domains(Duration::from_secs(30)) {
+        if d != plan.domain {
+            let config = aware_runtime::domain_config(&d)?;
+            aware_runtime::clean_stale(&config);
+            let removed = aware_runtime::remove_domain(&d);
+            tracing::info!(domain = d, removed, "cleaned an abandoned domain");
+        }
+    }
     let config = aware_runtime::domain_config(&plan.domain)?;
     let cleaned = aware_runtime::clean_stale(&config);
     if cleaned > 0 {
@@ -1206,8 +1215,22 @@ pub fn launch(args: LaunchArgs) -> Result<ExitCode> {
     if let Some(w) = log_writer.as_mut() {
         w.flush()?;
     }
-    // Stop in reverse start order: SIGINT, then SIGTERM, then SIGKILL.
+    // Stop in reverse start order: SIGINT, then SIGTERM, then SIGKILL; then leave nothing of
+    // the domain behind.
     stop_all(&mut children, &rx, plan.stop_timeout, quiet);
+    drop((
+        ready,
+        control_in,
+        control_out,
+        graphs,
+        events,
+        predictions,
+        assessments,
+    ));
+    drop(rt);
+    aware_runtime::clean_stale(&config);
+    let removed = aware_runtime::remove_domain(&plan.domain);
+    tracing::debug!(removed, domain = plan.domain, "removed the domain's files");
     if exit == Exit::Signal {
         eprintln!("interrupted; the graph is stopped");
     }
@@ -1406,4 +1429,44 @@ fn filter_config_of(plan: &Plan) -> FilterConfig {
         .and_then(|t| t.get("process").cloned())
         .and_then(|v| v.try_into::<FilterConfig>().ok())
         .unwrap_or_default()
+}
+
+#[derive(Debug, clap::Args)]
+pub struct CleanArgs {
+    /// Clean this domain (refused while a process of it lives); default: every abandoned one
+    #[arg(long)]
+    domain: Option<String>,
+}
+
+/// `aware clean`: removes the shared memory and files of domains whose processes are all dead.
+pub fn clean(args: CleanArgs) -> Result<ExitCode> {
+    let domains = match args.domain {
+        Some(d) => {
+            let config = aware_runtime::domain_config(&d)?;
+            aware_runtime::clean_stale(&config);
+            let mut alive = 0;
+            let _ =
+                iceoryx2::prelude::Node::<iceoryx2::prelude::ipc::Service>::list(&config, |s| {
+                    if matches!(s, iceoryx2::prelude::NodeState::Alive(_)) {
+                        alive += 1;
+                    }
+                    iceoryx2::prelude::CallbackProgression::Continue
+                });
+            if alive > 0 {
+                bail!("domain {d} has {alive} live processes; stop its graph first");
+            }
+            vec![d]
+        }
+        None => aware_runtime::abandoned_domains(Duration::ZERO),
+    };
+    for d in &domains {
+        let config = aware_runtime::domain_config(d)?;
+        aware_runtime::clean_stale(&config);
+        let removed = aware_runtime::remove_domain(d);
+        println!("domain {d}: removed {removed} files");
+    }
+    if domains.is_empty() {
+        println!("nothing to clean");
+    }
+    Ok(ExitCode::SUCCESS)
 }

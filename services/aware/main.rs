@@ -46,6 +46,8 @@ enum Command {
     Launch(launch::LaunchArgs),
     /// Write the process graph of a launch file as Graphviz DOT
     Graph(launch::GraphArgs),
+    /// Remove what crashed graphs left in shared memory
+    Clean(launch::CleanArgs),
     /// Run one built-in process of the graph (the launcher starts these)
     #[command(hide = true)]
     Service(launch::ServiceCmd),
@@ -65,6 +67,7 @@ fn main() -> ExitCode {
         Command::Launch(args) => launch::launch(args),
         Command::Graph(args) => launch::graph(args),
         Command::Service(args) => launch::service(args),
+        Command::Clean(args) => launch::clean(args),
     };
     match result {
         Ok(code) => code,

@@ -26,7 +26,7 @@ pub const BUFFER: usize = 4096;
 /// What can go wrong in the runtime, with the service or node it concerns.
 #[derive(Debug, thiserror::Error)]
 pub enum RuntimeError {
-    #[error("invalid domain {0:?}: use letters, digits, '-' and '_' (at most 64)")]
+    #[error("invalid domain {0:?}: use letters, digits and '-' (at most 64)")]
     Domain(String),
     #[error("invalid name {0:?}")]
     Name(String),
@@ -54,7 +54,7 @@ pub fn domain_config(domain: &str) -> Result<iceoryx2::config::Config, RuntimeEr
         && domain.len() <= 64
         && domain
             .chars()
-            .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_');
+            .all(|c| c.is_ascii_alphanumeric() || c == '-');
     if !ok {
         return Err(RuntimeError::Domain(domain.to_string()));
     }
@@ -78,6 +78,108 @@ pub fn clean_stale(config: &iceoryx2::config::Config) -> usize {
         CallbackProgression::Continue
     });
     cleaned
+}
+
+/// Where iceoryx2 keeps the files of a domain: shared memory, and its root directory (event
+/// sockets, service and node records).
+fn domain_roots(config: &iceoryx2::config::Config) -> Vec<std::path::PathBuf> {
+    let root = std::path::PathBuf::from(config.global.root_path().to_string());
+    vec![std::path::PathBuf::from("/dev/shm"), root]
+}
+
+fn collect_files(
+    dir: &std::path::Path,
+    prefix: &str,
+    out: &mut Vec<std::path::PathBuf>,
+    depth: usize,
+) {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return;
+    };
+    for entry in entries.flatten() {
+        let path = entry.path();
+        let name = entry.file_name().to_string_lossy().into_owned();
+        if entry.file_type().is_ok_and(|t| t.is_dir()) {
+            if depth > 0 {
+                collect_files(&path, prefix, out, depth - 1);
+            }
+        } else if name.starts_with(prefix) {
+            out.push(path);
+        }
+    }
+}
+
+/// Removes every file of `domain`. Only call it when no process of the domain lives: the
+/// launcher does so after it has stopped its graph, and for domains whose nodes are all dead.
+pub fn remove_domain(domain: &str) -> usize {
+    let Ok(config) = domain_config(domain) else {
+        return 0;
+    };
+    let prefix = format!("aware_{domain}_");
+    let mut files = Vec::new();
+    for root in domain_roots(&config) {
+        collect_files(&root, &prefix, &mut files, 3);
+    }
+    files
+        .iter()
+        .filter(|f| std::fs::remove_file(f).is_ok())
+        .count()
+}
+
+/// The domains that left files behind but have no live node (their graph crashed or was
+/// killed) and whose files are older than `min_age` (a graph that is just starting has files
+/// before its first node): cleaned by the next launcher.
+pub fn abandoned_domains(min_age: Duration) -> Vec<String> {
+    let config = iceoryx2::config::Config::default();
+    let mut files = Vec::new();
+    for root in domain_roots(&config) {
+        collect_files(&root, "aware_", &mut files, 3);
+    }
+    let young = |f: &std::path::PathBuf| {
+        std::fs::metadata(f)
+            .and_then(|m| m.modified())
+            .ok()
+            .and_then(|t| t.elapsed().ok())
+            .is_none_or(|age| age < min_age)
+    };
+    let domain_of = |f: &std::path::PathBuf| -> Option<String> {
+        let name = f.file_name()?.to_string_lossy().into_owned();
+        let rest = name.strip_prefix("aware_")?;
+        Some(rest.split('_').next()?.to_string())
+    };
+    let recent: Vec<String> = files
+        .iter()
+        .filter(|f| young(f))
+        .filter_map(domain_of)
+        .collect();
+    let mut domains: Vec<String> = files
+        .iter()
+        .filter_map(|f| {
+            let name = f.file_name()?.to_string_lossy().into_owned();
+            let rest = name.strip_prefix("aware_")?;
+            Some(rest.split('_').next()?.to_string())
+        })
+        .collect();
+    domains.sort();
+    domains.dedup();
+    domains
+        .into_iter()
+        .filter(|d| !recent.contains(d))
+        .filter(|d| {
+            let Ok(config) = domain_config(d) else {
+                return false;
+            };
+            let mut alive = false;
+            let _ = Node::<ipc::Service>::list(&config, |state| {
+                if matches!(state, NodeState::Alive(_)) {
+                    alive = true;
+                    return CallbackProgression::Stop;
+                }
+                CallbackProgression::Continue
+            });
+            !alive
+        })
+        .collect()
 }
 
 /// Whether the publish-subscribe service `name` exists in the domain of `config`.
