@@ -793,10 +793,16 @@ fn spawn(
 #[derive(Clone)]
 struct WakeSender {
     domain: String,
+    /// Set once the launcher stops the graph: it waits on the channel then, and a late node
+    /// would outlive the domain's cleanup.
+    closing: std::sync::Arc<std::sync::atomic::AtomicBool>,
 }
 
 impl WakeSender {
     fn wake(&self) {
+        if self.closing.load(std::sync::atomic::Ordering::SeqCst) {
+            return;
+        }
         if let Ok(rt) = Runtime::new(
             &format!("launcher-wake-{}", std::process::id()),
             &self.domain,
@@ -876,6 +882,7 @@ pub fn launch(args: LaunchArgs) -> Result<ExitCode> {
     let (tx, rx) = mpsc::channel::<Notice>();
     let wake = WakeSender {
         domain: plan.domain.clone(),
+        closing: Default::default(),
     };
     let mut children: Vec<Child> = Vec::new();
     let started = Instant::now();
@@ -1217,6 +1224,8 @@ pub fn launch(args: LaunchArgs) -> Result<ExitCode> {
     }
     // Stop in reverse start order: SIGINT, then SIGTERM, then SIGKILL; then leave nothing of
     // the domain behind.
+    wake.closing
+        .store(true, std::sync::atomic::Ordering::SeqCst);
     stop_all(&mut children, &rx, plan.stop_timeout, quiet);
     drop((
         ready,
