@@ -994,6 +994,7 @@ pub fn launch(args: LaunchArgs) -> Result<ExitCode> {
         .iter()
         .any(|p| p.builtin.as_deref() == Some("belief"));
     let mut current_seqs: Vec<u64> = Vec::new();
+    let (mut episode_hits, mut episode_actions) = (0usize, 0usize);
 
     let exit = if failure.is_some() {
         Exit::Done
@@ -1149,6 +1150,17 @@ pub fn launch(args: LaunchArgs) -> Result<ExitCode> {
                         None => stream_error = Some(format!("event {} came before its task", e.seq)),
                     }
                 }
+                if matches!(event, Event::PreviewStart) {
+                    episode_hits = 0;
+                    episode_actions = 0;
+                }
+                if let Some(actual) = aware_core::eval::action_of(&event) {
+                    episode_actions += 1;
+                    let predicted = e.seq.checked_sub(1).and_then(|s| collected.predictions.get(&s));
+                    if predicted.is_some_and(|p| aware_core::eval::argmax(p) == actual.index()) {
+                        episode_hits += 1;
+                    }
+                }
                 if let Some(ep) = current.as_mut() {
                     ep.events.push(LoggedEvent { t_ns: e.t_ns, event, decision: None });
                     current_seqs.push(e.seq);
@@ -1156,11 +1168,16 @@ pub fn launch(args: LaunchArgs) -> Result<ExitCode> {
                         && !quiet
                     {
                         let done = collected.episodes.len() + 1;
+                        let prediction = if episode_actions > 0 {
+                            format!("; filter predicted {episode_hits}/{episode_actions} actions")
+                        } else {
+                            String::new()
+                        };
                         let sa = collected.last_assessment.map_or(String::new(), |a| {
                             format!("; SA {} (regret {:.2})", if a.aware == 1 { "aware" } else { "not aware" }, a.regret)
                         });
                         eprintln!(
-                            "episode {done}/{total_episodes}: participant {} #{}{}: {:.1} s, {mistakes} mistakes, score {score:.2}{sa}",
+                            "episode {done}/{total_episodes}: participant {} #{}{}: {:.1} s, {mistakes} mistakes, score {score:.2}{prediction}{sa}",
                             e.participant,
                             e.episode,
                             if ep.habituation { " (habituation)" } else { "" },
