@@ -580,3 +580,69 @@ fn the_line_protocol_board_plays_an_episode() {
     );
     assert!(stderr.contains("session: 1 episodes"), "{stderr}");
 }
+
+/// A message with an out-of-range field is counted, logged with its source, and dropped; the
+/// graph goes on. A task loaded from a file is played in every episode.
+#[test]
+fn a_bad_message_is_dropped_with_its_source_and_a_task_file_is_played() {
+    use aware_interfaces::messages::{ButtonInput, ButtonMsg};
+    let dir = tempfile::tempdir().unwrap();
+    let task = dir.path().join("task.json");
+    let out = Command::new(env!("CARGO_BIN_EXE_aware"))
+        .args(["task", "generate", "--seed", "11", "-o", p(&task)])
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    let file = dir.path().join("fixed.toml");
+    let sim = std::fs::read_to_string(repo().join("launch/sim.toml")).unwrap();
+    let fixed = sim.replace(
+        "name = \"task-server\"       # the sequencer: owns the rules and the one event stream\nservice = \"task-server\"",
+        &format!("name = \"task-server\"\nservice = \"task-server\"\nconfig = {{ task_file = {:?} }}", p(&task)),
+    );
+    assert_ne!(fixed, sim, "the launch file was patched");
+    std::fs::write(&file, fixed).unwrap();
+    let log = dir.path().join("live.jsonl");
+    let d = domain("badmsg");
+    let mut launch = Launch::start(&[
+        p(&file),
+        "--domain",
+        &d,
+        "--participants",
+        "1",
+        "--episodes",
+        "3",
+        "--habituation",
+        "0",
+        "--speed",
+        "20",
+        "--log",
+        p(&log),
+    ]);
+    launch.wait_for("graph ready", Duration::from_secs(30));
+    // A board message with colour 42, from this test's own node in the graph's domain.
+    let rt = aware_runtime::Runtime::new("intruder", &d).unwrap();
+    let buttons = rt
+        .publisher::<ButtonMsg>(aware_interfaces::services::BOARD_BUTTONS)
+        .unwrap();
+    let mut bad = ButtonMsg::new(0, 0, ButtonInput::Press(aware_core::task::Colour::Red));
+    bad.colour = 42;
+    buttons.send(bad).unwrap();
+    let line = launch.wait_for("dropped a message", Duration::from_secs(10));
+    assert!(
+        line.contains("source=\"board\"") || line.contains("source=board"),
+        "{line}"
+    );
+    assert!(line.contains("colour = 42 is out of range"), "{line}");
+    drop(buttons);
+    drop(rt);
+    let (code, stderr) = launch.finish(Duration::from_secs(60));
+    assert_eq!(code, Some(0), "{stderr}");
+    let loaded =
+        aware_interfaces::log::read_log(BufReader::new(std::fs::File::open(&log).unwrap()))
+            .unwrap();
+    assert_eq!(loaded.episodes.len(), 3);
+    let expected = aware_core::generate::generate_task(11, &Default::default()).unwrap();
+    for ep in &loaded.episodes {
+        assert_eq!(ep.task, expected);
+    }
+}

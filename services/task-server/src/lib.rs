@@ -25,6 +25,19 @@ struct File {
 struct Settings {
     /// Start at once instead of waiting for the launcher's START.
     autostart: bool,
+    /// Play this task (JSON, as `aware task generate` writes it) in every episode instead of
+    /// generating one per episode.
+    task_file: Option<String>,
+}
+
+/// The task of every episode from `path`.
+fn load_task(path: &str) -> Result<TaskGraph, String> {
+    let text = std::fs::read_to_string(path).map_err(|e| format!("cannot read {path}: {e}"))?;
+    let record: aware_interfaces::log::TaskRecord =
+        serde_json::from_str(&text).map_err(|e| format!("{path} is not a task record: {e}"))?;
+    record
+        .to_task()
+        .map_err(|e| format!("{path} is not a valid task: {e}"))
 }
 
 #[allow(clippy::large_enum_variant)] // one value, held for the whole run
@@ -50,14 +63,22 @@ pub fn run(args: &ServiceArgs) -> Result<Exit, RuntimeError> {
     let control = rt.subscriber::<ControlMsg>(services::LAUNCH_CONTROL)?;
     let _ready = announce_ready(&rt)?;
 
-    let tasks: Vec<TaskGraph> = session_tasks(&config.session, config.seed)
-        .map_err(|e| RuntimeError::Config {
-            process: args.name.clone(),
-            what: e.to_string(),
-        })?
-        .into_iter()
-        .map(|(_, t)| t)
-        .collect();
+    let config_error = |what: String| RuntimeError::Config {
+        process: args.name.clone(),
+        what,
+    };
+    let tasks: Vec<TaskGraph> = match &file.process.task_file {
+        Some(path) => {
+            let task = load_task(path).map_err(config_error)?;
+            let n = config.session.habituation_episodes + config.session.episodes;
+            vec![task; n]
+        }
+        None => session_tasks(&config.session, config.seed)
+            .map_err(|e| config_error(e.to_string()))?
+            .into_iter()
+            .map(|(_, t)| t)
+            .collect(),
+    };
     let people: Vec<u32> = config.population().iter().map(|p| p.id).collect();
     let slots = people.len() * tasks.len();
     let mut phase = if file.process.autostart {
