@@ -4,6 +4,8 @@ use std::path::Path;
 
 use anyhow::{Context, Result, anyhow};
 use plotters::coord::Shift;
+use plotters::coord::cartesian::Cartesian2d;
+use plotters::coord::ranged1d::{Ranged, ValueFormatter};
 use plotters::prelude::*;
 
 /// One line of a line chart.
@@ -54,7 +56,7 @@ pub fn line_panels(title: &str, panels: &[Panel], width: u32, height: u32) -> Re
     Ok(svg)
 }
 
-fn draw_panel(panel: &Panel, area: &DrawingArea<SVGBackend, Shift>) -> Result<()> {
+fn draw_panel<'a>(panel: &'a Panel, area: &DrawingArea<SVGBackend<'a>, Shift>) -> Result<()> {
     let xs = panel
         .series
         .iter()
@@ -73,80 +75,63 @@ fn draw_panel(panel: &Panel, area: &DrawingArea<SVGBackend, Shift>) -> Result<()
         .margin(12)
         .x_label_area_size(36)
         .y_label_area_size(44);
-    let style = |s: &Series| ShapeStyle::from(&s.colour).stroke_width(2);
     if panel.log_x {
-        let mut chart = builder
+        let chart = builder
             .build_cartesian_2d((lo..hi).log_scale(), 0.0..1.0)
             .map_err(err)?;
-        chart
-            .configure_mesh()
-            .x_desc(&panel.x_label)
-            .y_desc("rate")
-            .max_light_lines(1)
-            .draw()
-            .map_err(err)?;
-        for s in &panel.series {
-            chart
-                .draw_series(
-                    segments(s)
-                        .into_iter()
-                        .map(|seg| PathElement::new(seg, style(s))),
-                )
-                .map_err(err)?
-                .label(&s.label)
-                .legend(legend(s));
-            chart
-                .draw_series(
-                    s.points
-                        .iter()
-                        .map(|&p| Circle::new(p, 3, style(s).filled())),
-                )
-                .map_err(err)?;
-        }
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .label_font(("sans-serif", 11))
-            .position(SeriesLabelPosition::LowerRight)
-            .draw()
-            .map_err(err)?;
+        draw_lines(chart, panel)
     } else {
-        let mut chart = builder.build_cartesian_2d(lo..hi, 0.0..1.0).map_err(err)?;
+        let chart = builder.build_cartesian_2d(lo..hi, 0.0..1.0).map_err(err)?;
+        draw_lines(chart, panel)
+    }
+}
+
+/// The mesh, the lines, their points and the legend of one panel, on either x axis.
+fn draw_lines<'a, X>(
+    mut chart: ChartContext<
+        'a,
+        SVGBackend<'a>,
+        Cartesian2d<X, plotters::coord::types::RangedCoordf64>,
+    >,
+    panel: &'a Panel,
+) -> Result<()>
+where
+    X: Ranged<ValueType = f64> + ValueFormatter<f64>,
+{
+    let style = |s: &Series| ShapeStyle::from(&s.colour).stroke_width(2);
+    chart
+        .configure_mesh()
+        .x_desc(&panel.x_label)
+        .y_desc("rate")
+        .max_light_lines(1)
+        .draw()
+        .map_err(err)?;
+    for s in &panel.series {
         chart
-            .configure_mesh()
-            .x_desc(&panel.x_label)
-            .y_desc("rate")
-            .max_light_lines(1)
-            .draw()
-            .map_err(err)?;
-        for s in &panel.series {
-            chart
-                .draw_series(
-                    segments(s)
-                        .into_iter()
-                        .map(|seg| PathElement::new(seg, style(s))),
-                )
-                .map_err(err)?
-                .label(&s.label)
-                .legend(legend(s));
-            chart
-                .draw_series(
-                    s.points
-                        .iter()
-                        .map(|&p| Circle::new(p, 3, style(s).filled())),
-                )
-                .map_err(err)?;
-        }
+            .draw_series(
+                segments(s)
+                    .into_iter()
+                    .map(|seg| PathElement::new(seg, style(s))),
+            )
+            .map_err(err)?
+            .label(&s.label)
+            .legend(legend(s));
         chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .label_font(("sans-serif", 11))
-            .position(SeriesLabelPosition::LowerRight)
-            .draw()
+            .draw_series(
+                s.points
+                    .iter()
+                    .map(|&p| Circle::new(p, 3, style(s).filled())),
+            )
             .map_err(err)?;
     }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 11))
+        .position(SeriesLabelPosition::LowerRight)
+        .draw()
+        .map_err(err)?;
     Ok(())
 }
 

@@ -746,32 +746,11 @@ fn softmax<const N: usize>(utility: &[f64; N], beta: f64) -> [f64; N] {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::task::{BoardLayout, Edge, TaskSpec};
 
     const S: u64 = 1_000_000_000;
 
     fn diamond() -> TaskGraph {
-        let e = |from: u16, to: u16, actor, colour| Edge {
-            from: StateId(from),
-            to: StateId(to),
-            actor,
-            colour,
-        };
-        TaskGraph::new(TaskSpec {
-            n_states: 5,
-            start: StateId(0),
-            goal: StateId(4),
-            edges: vec![
-                e(0, 1, Actor::Robot, Colour::Yellow),
-                e(0, 2, Actor::Robot, Colour::Red),
-                e(1, 3, Actor::Human, Colour::Purple),
-                e(2, 3, Actor::Human, Colour::LightBlue),
-                e(3, 4, Actor::Robot, Colour::Green),
-            ],
-            human_board: BoardLayout::CANONICAL,
-            robot_board: BoardLayout::CANONICAL,
-        })
-        .unwrap()
+        crate::task::fixtures::diamond()
     }
 
     #[test]

@@ -636,6 +636,18 @@ fn reach<I: Iterator<Item = StateId>>(
     seen
 }
 
+/// Tasks for the tests of the whole crate.
+#[cfg(test)]
+pub(crate) mod fixtures {
+    use super::*;
+
+    /// The paper's Fig. 3 in spirit: the robot branches at the start (yellow -> 1, red -> 2),
+    /// the human presses purple (1) or light blue (2) into 3, the robot green into the goal 4.
+    pub(crate) fn diamond() -> TaskGraph {
+        TaskGraph::new(tests::diamond()).unwrap()
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
