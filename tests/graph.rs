@@ -646,3 +646,46 @@ fn a_bad_message_is_dropped_with_its_source_and_a_task_file_is_played() {
         assert_eq!(ep.task, expected);
     }
 }
+
+/// The latency harness end to end, with generous bounds: nothing is lost, and the median
+/// board-to-assessment time stays far below what a polling loop or a sleep on the hot path
+/// would give (the benchmark itself prints the real figures).
+#[test]
+fn the_latency_harness_loses_nothing_and_has_no_sleep_on_the_hot_path() {
+    let out = Command::new(env!("CARGO_BIN_EXE_aware"))
+        .args([
+            "bench", "latency", "--events", "300", "--rate", "500", "--pings", "100", "--json",
+        ])
+        .env_remove("RUST_LOG")
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let run = &v["runs"][0];
+    assert_eq!(run["presses"], 300);
+    assert_eq!(run["lost"]["events"], 0);
+    assert_eq!(run["lost"]["predictions"], 0);
+    assert_eq!(run["lost"]["assessments"], 0);
+    let stages = run["stages"].as_array().unwrap();
+    assert_eq!(stages.len(), 4);
+    let assessment = stages
+        .iter()
+        .find(|s| s["stage"].as_str().unwrap().starts_with("arbiter"))
+        .unwrap();
+    assert_eq!(assessment["n"], 300);
+    let p50 = assessment["p50_us"].as_f64().unwrap();
+    assert!(
+        p50 > 0.0 && p50 < 20_000.0,
+        "median board-to-assessment {p50} µs"
+    );
+    assert!(
+        v["floor_one_way_us"]["unix_datagram"]["p50"]
+            .as_f64()
+            .unwrap()
+            > 0.0
+    );
+}

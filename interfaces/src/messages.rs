@@ -554,6 +554,24 @@ pub struct ReadyMsg {
     pub name: iceoryx2_bb_container::string::StaticString<64>,
 }
 
+/// A ping or pong of the latency benchmark's floor measurement.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize, ZeroCopySend)]
+#[type_name("aware.BenchPing.v1")]
+#[repr(C)]
+pub struct BenchPingMsg {
+    pub seq: u64,
+    pub sent_ns: u64,
+}
+
+/// The answer to a [`BenchPingMsg`].
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize, ZeroCopySend)]
+#[type_name("aware.BenchPong.v1")]
+#[repr(C)]
+pub struct BenchPongMsg {
+    pub seq: u64,
+    pub sent_ns: u64,
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -699,6 +717,8 @@ mod tests {
             kind: control_kind::SESSION_END,
             events: 1234,
         });
+        round_trip(&BenchPingMsg { seq: 3, sent_ns: 4 });
+        round_trip(&BenchPongMsg { seq: 3, sent_ns: 4 });
         round_trip(&ReadyMsg {
             pid: 77,
             name: "belief".try_into().unwrap(),
@@ -748,6 +768,8 @@ mod tests {
                 <InterventionMsg as iceoryx2::prelude::ZeroCopySend>::type_name(),
                 <ControlMsg as iceoryx2::prelude::ZeroCopySend>::type_name(),
                 <ReadyMsg as iceoryx2::prelude::ZeroCopySend>::type_name(),
+                <BenchPingMsg as iceoryx2::prelude::ZeroCopySend>::type_name(),
+                <BenchPongMsg as iceoryx2::prelude::ZeroCopySend>::type_name(),
             ]
         };
         let mut sorted = names.to_vec();

@@ -51,6 +51,8 @@ services! {
     SA_INTERVENTION = "aware/sa/intervention", InterventionMsg, "SA arbiter";
     LAUNCH_CONTROL = "aware/launch/control", ControlMsg, "launcher and task server";
     LAUNCH_READY = "aware/launch/ready", ReadyMsg, "every process";
+    BENCH_PING = "aware/bench/ping", BenchPingMsg, "latency benchmark";
+    BENCH_PONG = "aware/bench/pong", BenchPongMsg, "latency benchmark's echo";
 }
 
 /// The service with `name`, if the graph has one.

@@ -136,7 +136,7 @@ enum StdioMode {
 
 /// A process of the resolved graph.
 #[derive(Debug, Clone)]
-struct ProcessPlan {
+pub(crate) struct ProcessPlan {
     name: String,
     program: PathBuf,
     args: Vec<String>,
@@ -149,16 +149,18 @@ struct ProcessPlan {
     restart: Restart,
     required: bool,
     stdio: StdioMode,
+    /// CPUs the process may run on (empty: any).
+    pub(crate) cpus: Vec<usize>,
 }
 
 /// The resolved graph: processes in start order.
 #[derive(Debug)]
-struct Plan {
+pub(crate) struct Plan {
     file: PathBuf,
-    domain: String,
+    pub(crate) domain: String,
     experiment: ExperimentConfig,
     speed: f64,
-    processes: Vec<ProcessPlan>,
+    pub(crate) processes: Vec<ProcessPlan>,
     stop_timeout: Duration,
 }
 
@@ -253,7 +255,7 @@ pub struct Overrides {
     seed: Option<u64>,
 }
 
-fn load_plan(path: &Path, over: &Overrides) -> Result<Plan> {
+pub(crate) fn load_plan(path: &Path, over: &Overrides) -> Result<Plan> {
     let text =
         std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
     let file: LaunchFile = toml::from_str(&text).map_err(|e| anyhow!("{}: {e}", path.display()))?;
@@ -403,6 +405,7 @@ fn load_plan(path: &Path, over: &Overrides) -> Result<Plan> {
             restart: p.restart,
             required: p.required,
             stdio: p.stdio,
+            cpus: Vec::new(),
         });
     }
     if plans.is_empty() {
@@ -677,7 +680,7 @@ pub struct LaunchArgs {
 }
 
 /// Notices of children, from their supervisor threads.
-enum Notice {
+pub(crate) enum Notice {
     Exited {
         name: String,
         pid: u32,
@@ -690,7 +693,7 @@ enum Notice {
     },
 }
 
-struct Child {
+pub(crate) struct Child {
     plan: ProcessPlan,
     pid: Option<u32>,
     restarts: u32,
@@ -698,7 +701,27 @@ struct Child {
     alive: bool,
 }
 
-fn spawn(
+impl Child {
+    pub(crate) fn started(plan: ProcessPlan, pid: u32) -> Child {
+        Child {
+            plan,
+            pid: Some(pid),
+            restarts: 0,
+            restart_at: None,
+            alive: true,
+        }
+    }
+
+    pub(crate) fn pid(&self) -> Option<u32> {
+        self.pid
+    }
+
+    pub(crate) fn name(&self) -> &str {
+        &self.plan.name
+    }
+}
+
+pub(crate) fn spawn(
     plan: &ProcessPlan,
     domain: &str,
     origin_ns: u64,
@@ -743,11 +766,15 @@ fn spawn(
         // SAFETY: between fork and exec only async-signal-safe calls are allowed; prctl is one.
         // The child gets SIGKILL when this (supervisor) thread's process dies, so no process of
         // the graph outlives the launcher, not even after a SIGKILL of the launcher.
+        let cpus = plan.cpus.clone();
         #[allow(unsafe_code)]
         unsafe {
-            cmd.pre_exec(|| {
+            cmd.pre_exec(move || {
                 if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL) != 0 {
                     return Err(std::io::Error::last_os_error());
+                }
+                if !cpus.is_empty() {
+                    set_affinity(&cpus)?;
                 }
                 Ok(())
             });
@@ -789,9 +816,27 @@ fn spawn(
     }
 }
 
+/// Restricts the calling thread (and what it forks) to `cpus`.
+pub(crate) fn set_affinity(cpus: &[usize]) -> std::io::Result<()> {
+    // SAFETY: cpu_set_t is plain data; CPU_ZERO/CPU_SET write within it; sched_setaffinity
+    // reads it. All async-signal-safe (used between fork and exec).
+    #[allow(unsafe_code)]
+    unsafe {
+        let mut set: libc::cpu_set_t = std::mem::zeroed();
+        libc::CPU_ZERO(&mut set);
+        for &c in cpus {
+            libc::CPU_SET(c, &mut set);
+        }
+        if libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set) != 0 {
+            return Err(std::io::Error::last_os_error());
+        }
+    }
+    Ok(())
+}
+
 /// Wakes the launcher's wait loop from a supervisor thread (through a notifier of its own).
 #[derive(Clone)]
-struct WakeSender {
+pub(crate) struct WakeSender {
     domain: String,
     /// Set once the launcher stops the graph: it waits on the channel then, and a late node
     /// would outlive the domain's cleanup.
@@ -799,6 +844,19 @@ struct WakeSender {
 }
 
 impl WakeSender {
+    pub(crate) fn new(domain: &str) -> WakeSender {
+        WakeSender {
+            domain: domain.to_string(),
+            closing: Default::default(),
+        }
+    }
+
+    /// No more wake-ups: the graph is being stopped.
+    pub(crate) fn close(&self) {
+        self.closing
+            .store(true, std::sync::atomic::Ordering::SeqCst);
+    }
+
     fn wake(&self) {
         if self.closing.load(std::sync::atomic::Ordering::SeqCst) {
             return;
@@ -880,10 +938,7 @@ pub fn launch(args: LaunchArgs) -> Result<ExitCode> {
 
     let origin_ns = aware_runtime::monotonic_ns();
     let (tx, rx) = mpsc::channel::<Notice>();
-    let wake = WakeSender {
-        domain: plan.domain.clone(),
-        closing: Default::default(),
-    };
+    let wake = WakeSender::new(&plan.domain);
     let mut children: Vec<Child> = Vec::new();
     let started = Instant::now();
     let say = |quiet: bool, text: String| {
@@ -1290,7 +1345,12 @@ pub fn launch(args: LaunchArgs) -> Result<ExitCode> {
     })
 }
 
-fn stop_all(children: &mut [Child], rx: &mpsc::Receiver<Notice>, timeout: Duration, quiet: bool) {
+pub(crate) fn stop_all(
+    children: &mut [Child],
+    rx: &mpsc::Receiver<Notice>,
+    timeout: Duration,
+    quiet: bool,
+) {
     // Any exit notice marks its child dead, whichever child we are waiting for.
     fn absorb(children: &mut [Child], n: Notice) {
         if let Notice::Exited { name, pid, .. } = n
@@ -1430,7 +1490,7 @@ fn summary(plan: &Plan, c: &Collected, elapsed: Duration) {
 }
 
 /// p50, p99 and max of `v`.
-fn percentiles(v: &[f64]) -> Option<(f64, f64, f64)> {
+pub(crate) fn percentiles(v: &[f64]) -> Option<(f64, f64, f64)> {
     if v.is_empty() {
         return None;
     }

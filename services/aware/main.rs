@@ -1,6 +1,7 @@
 //! `aware`: the one command-line tool of the project. Each subcommand lives in its own module;
 //! this file only parses the command line, installs tracing, and turns errors into exit codes.
 
+mod bench;
 mod eval;
 mod launch;
 mod plot;
@@ -48,6 +49,9 @@ enum Command {
     Graph(launch::GraphArgs),
     /// Remove what crashed graphs left in shared memory
     Clean(launch::CleanArgs),
+    /// Benchmarks: `aware bench latency` measures the process graph against the machine's floor
+    #[command(subcommand)]
+    Bench(bench::BenchCommand),
     /// Run one built-in process of the graph (the launcher starts these)
     #[command(hide = true)]
     Service(launch::ServiceCmd),
@@ -68,6 +72,7 @@ fn main() -> ExitCode {
         Command::Graph(args) => launch::graph(args),
         Command::Service(args) => launch::service(args),
         Command::Clean(args) => launch::clean(args),
+        Command::Bench(cmd) => bench::run(cmd),
     };
     match result {
         Ok(code) => code,

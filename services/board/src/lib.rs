@@ -29,10 +29,26 @@ struct File {
     process: Settings,
 }
 
-#[derive(Debug, Default, serde::Deserialize)]
+#[derive(Debug, serde::Deserialize)]
 #[serde(deny_unknown_fields, default)]
 struct Settings {
     backend: Backend,
+    /// `bench`: how many presses, how many per second, and of which colour (one that is no
+    /// transition anywhere, so that every press is a mistake and the episode never ends).
+    events: u64,
+    rate_hz: f64,
+    colour: String,
+}
+
+impl Default for Settings {
+    fn default() -> Self {
+        Settings {
+            backend: Backend::Sim,
+            events: 10_000,
+            rate_hz: 200.0,
+            colour: "brown".into(),
+        }
+    }
 }
 
 #[derive(Debug, Default, Clone, Copy, PartialEq, Eq, serde::Deserialize)]
@@ -41,6 +57,8 @@ enum Backend {
     #[default]
     Sim,
     Lines,
+    /// The latency benchmark's load: presses at a fixed rate.
+    Bench,
 }
 
 /// Runs the board until a signal arrives.
@@ -49,6 +67,7 @@ pub fn run(args: &ServiceArgs) -> Result<Exit, RuntimeError> {
     match file.process.backend {
         Backend::Sim => run_sim(args, &file.experiment),
         Backend::Lines => run_lines(args),
+        Backend::Bench => run_bench(args, &file.process),
     }
 }
 
@@ -111,6 +130,52 @@ fn run_sim(args: &ServiceArgs, config: &ExperimentConfig) -> Result<Exit, Runtim
             buttons.send(ButtonMsg::new(seq, now, input))?;
             seq += 1;
         }
+    })
+}
+
+fn run_bench(args: &ServiceArgs, settings: &Settings) -> Result<Exit, RuntimeError> {
+    let colour = Colour::from_name(&settings.colour).ok_or_else(|| RuntimeError::Config {
+        process: args.name.clone(),
+        what: format!("unknown colour {:?}", settings.colour),
+    })?;
+    let clock = args.clock();
+    let rt = args.runtime()?;
+    let events = rt.subscriber::<TaskEventMsg>(services::TASK_EVENTS)?;
+    let buttons = rt.publisher::<ButtonMsg>(services::BOARD_BUTTONS)?;
+    let _ready = announce_ready(&rt)?;
+    let period = std::time::Duration::from_secs_f64(1.0 / settings.rate_hz.max(0.001));
+    // Wait for the episode to run, then stop listening: the load generator must not add a
+    // process to wake for every event it causes.
+    let mut running = false;
+    let exit = run_loop(&[events.listener()], || {
+        events.drain(|e| running |= e.kind == event_kind::PREVIEW_END)?;
+        Ok(if running {
+            Next::Stop
+        } else {
+            Next::Wait(None)
+        })
+    })?;
+    if exit == Exit::Signal {
+        return Ok(exit);
+    }
+    drop(events);
+    // The presses, paced by the clock (this is the human, not the graph under test).
+    let mut next = std::time::Instant::now();
+    for sent in 0..settings.events {
+        let wait = next.saturating_duration_since(std::time::Instant::now());
+        std::thread::sleep(wait);
+        buttons.send(ButtonMsg::new(
+            sent,
+            clock.now_ns(),
+            ButtonInput::Press(colour),
+        ))?;
+        next += period;
+    }
+    // Then sleep until stopped (the control service carries nothing for the board).
+    let control = rt.subscriber::<ControlMsg>(services::LAUNCH_CONTROL)?;
+    run_loop(&[control.listener()], || {
+        control.drain(|_| {})?;
+        Ok(Next::Wait(None))
     })
 }
 
