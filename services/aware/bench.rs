@@ -60,6 +60,9 @@ pub struct LatencyArgs {
     /// Print one JSON object instead of tables
     #[arg(long)]
     json: bool,
+    /// Also run with every process spinning this long (µs) before it sleeps (repeatable)
+    #[arg(long)]
+    spin_us: Vec<u64>,
 }
 
 pub fn run(cmd: BenchCommand) -> Result<ExitCode> {
@@ -260,9 +263,12 @@ fn latency(args: LatencyArgs) -> Result<ExitCode> {
     let (iox_p50, iox_p99, _) = percentiles(&iox).unwrap_or_default();
     let floor_us = uds_p50.min(iox_p50).max(1e-3);
 
-    let mut runs = vec![run_graph(&args, dir.path(), false, floor_us)?];
+    let mut runs = vec![run_graph(&args, dir.path(), false, 0, floor_us)?];
     if args.hog {
-        runs.push(run_graph(&args, dir.path(), true, floor_us)?);
+        runs.push(run_graph(&args, dir.path(), true, 0, floor_us)?);
+    }
+    for &spin in &args.spin_us {
+        runs.push(run_graph(&args, dir.path(), false, spin, floor_us)?);
     }
     if args.json {
         let out = serde_json::json!({
@@ -287,6 +293,7 @@ fn latency(args: LatencyArgs) -> Result<ExitCode> {
 
 struct RunReport {
     hog: bool,
+    spin_us: u64,
     sent: u64,
     stages: Vec<Stage>,
     lost_events: u64,
@@ -373,7 +380,7 @@ impl RunReport {
             })
             .collect();
         serde_json::json!({
-            "hog": self.hog, "presses": self.sent, "seconds": self.seconds,
+            "hog": self.hog, "spin_us": self.spin_us, "presses": self.sent, "seconds": self.seconds,
             "lost": {"events": self.lost_events, "predictions": self.lost_predictions, "assessments": self.lost_assessments},
             "stages": stages,
             "cpu_idle_percent": self.idle_cpu.iter().map(|(n, p)| serde_json::json!({"process": n, "percent": p})).collect::<Vec<_>>(),
@@ -382,7 +389,13 @@ impl RunReport {
     }
 }
 
-fn run_graph(args: &LatencyArgs, dir: &Path, hog: bool, floor_us: f64) -> Result<RunReport> {
+fn run_graph(
+    args: &LatencyArgs,
+    dir: &Path,
+    hog: bool,
+    spin_us: u64,
+    floor_us: f64,
+) -> Result<RunReport> {
     // One episode that never ends: the human's only button is red, the board presses brown.
     let task = dir.join("bench-task.json");
     std::fs::write(
@@ -409,6 +422,9 @@ fn run_graph(args: &LatencyArgs, dir: &Path, hog: bool, floor_us: f64) -> Result
     let mut plan = load_plan(&launch, &over)?;
     for p in plan.processes.iter_mut() {
         p.cpus = args.cpus.clone();
+        if spin_us > 0 {
+            p.env.insert("AWARE_SPIN_US".into(), spin_us.to_string());
+        }
     }
     let rt = Runtime::new("bench", &plan.domain)?;
     let ready = rt.subscriber::<ReadyMsg>(services::LAUNCH_READY)?;
@@ -543,6 +559,7 @@ fn run_graph(args: &LatencyArgs, dir: &Path, hog: bool, floor_us: f64) -> Result
     let assessment_lag = lag(&assessment_seen);
     let report = RunReport {
         hog,
+        spin_us,
         sent: sent_at.len() as u64,
         lost_events: (sent_at.len() as u64).saturating_sub(press_seq.len() as u64),
         lost_predictions: press_seq

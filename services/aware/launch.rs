@@ -140,7 +140,7 @@ pub(crate) struct ProcessPlan {
     name: String,
     program: PathBuf,
     args: Vec<String>,
-    env: BTreeMap<String, String>,
+    pub(crate) env: BTreeMap<String, String>,
     builtin: Option<String>,
     publishes: Vec<String>,
     subscribes: Vec<String>,

@@ -434,12 +434,19 @@ pub fn run_loop(
                 .map_err(|e| RuntimeError::Wait(format!("{e:?}")))?,
         );
     }
+    let spin = spin_window();
     let mut next = step()?;
     loop {
         let timeout = match next {
             Next::Stop => return Ok(Exit::Done),
             Next::Wait(t) => t,
         };
+        // Optionally spin a little before sleeping: a wake-up from an idle core is what costs
+        // on a small VM. Off by default (AWARE_SPIN_US); it trades CPU for latency.
+        if !spin.is_zero() && spin_once(listeners, spin.min(timeout.unwrap_or(spin))) {
+            next = step()?;
+            continue;
+        }
         let on_event = |_: WaitSetAttachmentId<ipc::Service>| CallbackProgression::Stop;
         let result = match timeout {
             Some(t) => waitset.wait_and_process_once_with_timeout(on_event, t),
@@ -456,6 +463,34 @@ pub fn run_loop(
             let _ = l.try_wait(|_| {});
         }
         next = step()?;
+    }
+}
+
+/// How long a loop spins before it sleeps, from `AWARE_SPIN_US` (default 0: never).
+pub fn spin_window() -> Duration {
+    std::env::var("AWARE_SPIN_US")
+        .ok()
+        .and_then(|v| v.parse::<u64>().ok())
+        .map_or(Duration::ZERO, Duration::from_micros)
+}
+
+/// Polls the listeners for up to `window`; true if one had a notification (now consumed).
+fn spin_once(listeners: &[&Listener<ipc::Service>], window: Duration) -> bool {
+    let until = Instant::now() + window;
+    loop {
+        let mut woke = false;
+        for l in listeners {
+            if l.try_wait(|_| {}).is_ok_and(|n| n > 0) {
+                woke = true;
+            }
+        }
+        if woke {
+            return true;
+        }
+        if Instant::now() >= until {
+            return false;
+        }
+        std::hint::spin_loop();
     }
 }
 
