@@ -63,6 +63,9 @@ pub struct LatencyArgs {
     /// Also run with every process spinning this long (µs) before it sleeps (repeatable)
     #[arg(long)]
     spin_us: Vec<u64>,
+    /// Pin each process to one of the CPUs, round robin, instead of letting them share all
+    #[arg(long)]
+    pin: bool,
 }
 
 pub fn run(cmd: BenchCommand) -> Result<ExitCode> {
@@ -420,8 +423,12 @@ fn run_graph(
     )?;
     let over = Overrides::default();
     let mut plan = load_plan(&launch, &over)?;
-    for p in plan.processes.iter_mut() {
-        p.cpus = args.cpus.clone();
+    for (i, p) in plan.processes.iter_mut().enumerate() {
+        p.cpus = if args.pin && !args.cpus.is_empty() {
+            vec![args.cpus[i % args.cpus.len()]]
+        } else {
+            args.cpus.clone()
+        };
         if spin_us > 0 {
             p.env.insert("AWARE_SPIN_US".into(), spin_us.to_string());
         }
