@@ -217,6 +217,9 @@ pub struct TaskEventMsg {
     pub mistakes: u32,
     pub duration_ns: u64,
     pub score: f64,
+    /// For an event caused by an input: the input's own stamp (when its sender published it,
+    /// experiment time), for latency measurements; 0 otherwise.
+    pub input_ns: u64,
 }
 
 impl TaskEventMsg {

@@ -436,7 +436,6 @@ fn run_graph(
     let rt = Runtime::new("bench", &plan.domain)?;
     let ready = rt.subscriber::<ReadyMsg>(services::LAUNCH_READY)?;
     let control = rt.publisher::<ControlMsg>(services::LAUNCH_CONTROL)?;
-    let buttons = rt.subscriber::<ButtonMsg>(services::BOARD_BUTTONS)?;
     let events = rt.subscriber::<TaskEventMsg>(services::TASK_EVENTS)?;
     let predictions = rt.subscriber::<ActionPredictionMsg>(services::BELIEF_PREDICTION)?;
     let assessments = rt.subscriber::<SaAssessmentMsg>(services::SA_ASSESSMENT)?;
@@ -509,23 +508,21 @@ fn run_graph(
     let clock = aware_runtime::ExperimentClock::new(origin, 1.0);
     let expected = args.events;
     let limit = Duration::from_secs_f64(args.events as f64 / args.rate + 10.0);
+    // The harness does not listen to the board: the sequenced event carries the press's own
+    // stamp (input_ns), so the board wakes nobody but the task server.
     let listeners = [
-        buttons.listener(),
         events.listener(),
         predictions.listener(),
         assessments.listener(),
     ];
     run_loop(&listeners, || {
         let now = clock.now_ns();
-        buttons.drain(|b| sent_at.push(b.t_ns))?;
         events.drain(|e| {
             if e.kind == event_kind::HUMAN_PRESS {
-                let k = press_seq.len();
                 press_seq.push(e.seq);
-                if let Some(&sent) = sent_at.get(k) {
-                    at_server.push(e.t_ns.saturating_sub(sent) as f64 / 1e3);
-                    event_seen.push(now.saturating_sub(sent) as f64 / 1e3);
-                }
+                sent_at.push(e.input_ns);
+                at_server.push(e.t_ns.saturating_sub(e.input_ns) as f64 / 1e3);
+                event_seen.push(now.saturating_sub(e.input_ns) as f64 / 1e3);
             }
         })?;
         predictions.drain(|p| {
@@ -567,8 +564,8 @@ fn run_graph(
     let report = RunReport {
         hog,
         spin_us,
-        sent: sent_at.len() as u64,
-        lost_events: (sent_at.len() as u64).saturating_sub(press_seq.len() as u64),
+        sent: args.events,
+        lost_events: args.events.saturating_sub(press_seq.len() as u64),
         lost_predictions: press_seq
             .iter()
             .filter(|s| !prediction_seen.contains_key(s))
@@ -610,15 +607,7 @@ fn run_graph(
     }
     wake.close();
     stop_all(&mut children, &rx, Duration::from_secs(2), true);
-    drop((
-        ready,
-        control,
-        buttons,
-        events,
-        predictions,
-        assessments,
-        rt,
-    ));
+    drop((ready, control, events, predictions, assessments, rt));
     aware_runtime::remove_domain(&plan.domain);
     Ok(report)
 }

@@ -95,6 +95,8 @@ pub fn run(args: &ServiceArgs) -> Result<Exit, RuntimeError> {
     let mut screen = ScreenMsg::default();
     let gap_ns = config.session.episode_gap_ms * 1_000_000;
     let mut out: Vec<TimedEvent> = Vec::new();
+    // The stamp of the input that caused each event of `out` (0 for timers).
+    let mut sources: Vec<u64> = Vec::new();
     let listeners = [buttons.listener(), motion.listener(), control.listener()];
     let where_of = |slot: usize| (people[slot / tasks.len()], slot % tasks.len());
 
@@ -120,6 +122,7 @@ pub fn run(args: &ServiceArgs) -> Result<Exit, RuntimeError> {
                     if let Err(e) = r {
                         rejects.reject("board", &e);
                     }
+                    sources.resize(out.len(), b.t_ns);
                 }
                 Err(e) => rejects.reject("board", &e),
             })?;
@@ -143,6 +146,7 @@ pub fn run(args: &ServiceArgs) -> Result<Exit, RuntimeError> {
                 if let Err(e) = r {
                     rejects.reject("arm", &e);
                 }
+                sources.resize(out.len(), m.t_ns);
             })?;
             episode.advance(now, &mut out);
         } else {
@@ -155,10 +159,11 @@ pub fn run(args: &ServiceArgs) -> Result<Exit, RuntimeError> {
             Phase::Running { slot, .. } => where_of(*slot),
             _ => (0, 0),
         };
-        for e in out.drain(..) {
-            events_out.send(TaskEventMsg::from_event(
-                seq, e.t_ns, pid, k as u32, &e.event,
-            ))?;
+        sources.resize(out.len(), 0);
+        for (e, source) in out.drain(..).zip(sources.drain(..)) {
+            let mut msg = TaskEventMsg::from_event(seq, e.t_ns, pid, k as u32, &e.event);
+            msg.input_ns = source;
+            events_out.send(msg)?;
             seq += 1;
             if let Phase::Running { episode, .. } = &phase {
                 let next = screen_for(episode, seq - 1, e.t_ns, &e.event);
