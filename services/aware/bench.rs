@@ -66,6 +66,9 @@ pub struct LatencyArgs {
     /// Pin each process to one of the CPUs, round robin, instead of letting them share all
     #[arg(long)]
     pin: bool,
+    /// Also run the fused graph: the arbiter publishes the filter's outputs, no belief process
+    #[arg(long)]
+    fused: bool,
 }
 
 pub fn run(cmd: BenchCommand) -> Result<ExitCode> {
@@ -273,6 +276,11 @@ fn latency(args: LatencyArgs) -> Result<ExitCode> {
     for &spin in &args.spin_us {
         runs.push(run_graph(&args, dir.path(), false, spin, floor_us)?);
     }
+    if args.fused {
+        let mut fused = run_graph_with(&args, dir.path(), false, 0, floor_us, true)?;
+        fused.fused = true;
+        runs.push(fused);
+    }
     if args.json {
         let out = serde_json::json!({
             "floor_one_way_us": {
@@ -295,6 +303,7 @@ fn latency(args: LatencyArgs) -> Result<ExitCode> {
 }
 
 struct RunReport {
+    fused: bool,
     hog: bool,
     spin_us: u64,
     sent: u64,
@@ -383,7 +392,7 @@ impl RunReport {
             })
             .collect();
         serde_json::json!({
-            "hog": self.hog, "spin_us": self.spin_us, "presses": self.sent, "seconds": self.seconds,
+            "hog": self.hog, "fused": self.fused, "spin_us": self.spin_us, "presses": self.sent, "seconds": self.seconds,
             "lost": {"events": self.lost_events, "predictions": self.lost_predictions, "assessments": self.lost_assessments},
             "stages": stages,
             "cpu_idle_percent": self.idle_cpu.iter().map(|(n, p)| serde_json::json!({"process": n, "percent": p})).collect::<Vec<_>>(),
@@ -398,6 +407,17 @@ fn run_graph(
     hog: bool,
     spin_us: u64,
     floor_us: f64,
+) -> Result<RunReport> {
+    run_graph_with(args, dir, hog, spin_us, floor_us, false)
+}
+
+fn run_graph_with(
+    args: &LatencyArgs,
+    dir: &Path,
+    hog: bool,
+    spin_us: u64,
+    floor_us: f64,
+    fused: bool,
 ) -> Result<RunReport> {
     // One episode that never ends: the human's only button is red, the board presses brown.
     let task = dir.join("bench-task.json");
@@ -414,11 +434,15 @@ fn run_graph(
             "[experiment]\nparticipants = 1\nhabituation = 0\nepisodes = 1\nspeed = 1.0\n[experiment.session.rules]\npreview_ms = 0\n\n\
              [[process]]\nname = \"task-server\"\nservice = \"task-server\"\nconfig = {{ task_file = {:?} }}\n\n\
              [[process]]\nname = \"board\"\nservice = \"board\"\nconfig = {{ backend = \"bench\", events = {}, rate_hz = {}, colour = \"brown\" }}\n\n\
-             [[process]]\nname = \"belief\"\nservice = \"belief\"\n\n\
-             [[process]]\nname = \"arbiter\"\nservice = \"arbiter\"\n",
+             {}",
             task.to_string_lossy(),
             args.events,
-            args.rate
+            args.rate,
+            if fused {
+                "[[process]]\nname = \"arbiter\"\nservice = \"arbiter\"\nconfig = { publish_filter = true }\n"
+            } else {
+                "[[process]]\nname = \"belief\"\nservice = \"belief\"\n\n[[process]]\nname = \"arbiter\"\nservice = \"arbiter\"\n"
+            }
         ),
     )?;
     let over = Overrides::default();
@@ -562,6 +586,7 @@ fn run_graph(
     let prediction_lag = lag(&prediction_seen);
     let assessment_lag = lag(&assessment_seen);
     let report = RunReport {
+        fused: false,
         hog,
         spin_us,
         sent: args.events,

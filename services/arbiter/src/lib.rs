@@ -28,6 +28,9 @@ struct Settings {
     threshold: f64,
     /// The filter the arbiter infers the belief with.
     filter: FilterConfig,
+    /// Also publish the filter's prediction and estimate: one process for belief and SA, one
+    /// hop and one listener fewer on the hot path (run it without a belief process).
+    publish_filter: bool,
 }
 
 impl Default for Settings {
@@ -35,6 +38,7 @@ impl Default for Settings {
         Settings {
             threshold: 0.25,
             filter: FilterConfig::default(),
+            publish_filter: false,
         }
     }
 }
@@ -76,6 +80,14 @@ pub fn run(args: &ServiceArgs) -> Result<Exit, RuntimeError> {
     let graphs = rt.subscriber::<TaskGraphMsg>(services::TASK_GRAPH)?;
     let events = rt.subscriber::<TaskEventMsg>(services::TASK_EVENTS)?;
     let out = rt.publisher::<SaAssessmentMsg>(services::SA_ASSESSMENT)?;
+    let filter_out = if settings.publish_filter {
+        Some((
+            rt.publisher::<ActionPredictionMsg>(services::BELIEF_PREDICTION)?,
+            rt.publisher::<BeliefEstimateMsg>(services::BELIEF_ESTIMATE)?,
+        ))
+    } else {
+        None
+    };
     let _ready = announce_ready(&rt)?;
     let mut filter = BeliefFilter::new(settings.filter.clone());
     let mut stream = EpisodeStream::default();
@@ -87,12 +99,22 @@ pub fn run(args: &ServiceArgs) -> Result<Exit, RuntimeError> {
                 filter.start_episode(item.task);
             }
             filter.update(item.t_ns, &item.event);
-            if let Err(e) = out.send(assessment_msg(
+            let mut sent = out.send(assessment_msg(
                 &filter,
                 settings.threshold,
                 item.seq,
                 item.t_ns,
-            )) {
+            ));
+            if let Some((predictions, estimates)) = &filter_out {
+                sent = sent
+                    .and_then(|()| {
+                        predictions.send(aware_belief::prediction_msg(&filter, item.seq, item.t_ns))
+                    })
+                    .and_then(|()| {
+                        estimates.send(aware_belief::estimate_msg(&filter, item.seq, item.t_ns))
+                    });
+            }
+            if let Err(e) = sent {
                 failure.get_or_insert(e);
             }
         })?;
