@@ -103,10 +103,15 @@ fn pong(mode: &str, domain: &str, socket: &str) -> Result<ExitCode> {
             let mut buf = [0u8; 16];
             loop {
                 let n = me.recv(&mut buf)?;
+                let arrived = now_ns();
                 if n == 1 {
                     return Ok(ExitCode::SUCCESS);
                 }
-                me.send_to(&buf[..n], format!("{socket}.ping"))?;
+                // Answer with the one-way time: the ping's stamp is CLOCK_MONOTONIC, shared.
+                let mut stamp = [0u8; 8];
+                stamp.copy_from_slice(&buf[..8]);
+                let one_way = arrived.saturating_sub(u64::from_le_bytes(stamp));
+                me.send_to(&one_way.to_le_bytes(), format!("{socket}.ping"))?;
             }
         }
         "iox" => {
@@ -116,13 +121,15 @@ fn pong(mode: &str, domain: &str, socket: &str) -> Result<ExitCode> {
             let _ready = aware_runtime::announce_ready(&rt)?;
             let mut stop = false;
             run_loop(&[ping.listener()], || {
+                let arrived = now_ns();
                 ping.drain(|p| {
                     if p.seq == u64::MAX {
                         stop = true;
                     } else {
+                        // Answer with the one-way time (shared CLOCK_MONOTONIC).
                         let _ = pong.send(BenchPongMsg {
                             seq: p.seq,
-                            sent_ns: p.sent_ns,
+                            sent_ns: arrived.saturating_sub(p.sent_ns),
                         });
                     }
                 })?;
@@ -134,7 +141,9 @@ fn pong(mode: &str, domain: &str, socket: &str) -> Result<ExitCode> {
     }
 }
 
-/// One-way latency samples (half round trips, µs) of a blocking ping between two processes.
+/// One-way latency samples (µs) of a blocking ping between two processes: the echo stamps
+/// the arrival against the ping's CLOCK_MONOTONIC stamp (one clock for the whole machine), so
+/// each sample is one wake-up of a process that slept since the last ping, as in the graph.
 fn floor(mode: &str, pings: u64, rate: f64, cpus: &[usize], dir: &Path) -> Result<Vec<f64>> {
     // Paced like the graph's load: back-to-back pings keep both cores awake and measure a
     // wake-up the graph never gets.
@@ -174,11 +183,12 @@ fn floor(mode: &str, pings: u64, rate: f64, cpus: &[usize], dir: &Path) -> Resul
             let mut buf = [0u8; 16];
             for i in 0..pings + 100 {
                 std::thread::sleep(gap);
-                let t0 = Instant::now();
-                me.send_to(&i.to_le_bytes(), &target)?;
-                me.recv(&mut buf)?;
-                if i >= 100 {
-                    samples.push(t0.elapsed().as_secs_f64() * 1e6 / 2.0);
+                me.send_to(&now_ns().to_le_bytes(), &target)?;
+                let n = me.recv(&mut buf)?;
+                if i >= 100 && n >= 8 {
+                    let mut v = [0u8; 8];
+                    v.copy_from_slice(&buf[..8]);
+                    samples.push(u64::from_le_bytes(v) as f64 / 1e3);
                 }
             }
             me.send_to(&[0u8], &target)?;
@@ -267,7 +277,8 @@ fn latency(args: LatencyArgs) -> Result<ExitCode> {
     let iox = floor("iox", args.pings, args.rate, &args.cpus, dir.path())?;
     let (uds_p50, uds_p99, _) = percentiles(&uds).unwrap_or_default();
     let (iox_p50, iox_p99, _) = percentiles(&iox).unwrap_or_default();
-    let floor_us = uds_p50.min(iox_p50).max(1e-3);
+    // The graph's hops are iceoryx2 event wake-ups: its floor is theirs.
+    let floor_us = iox_p50.max(1e-3);
 
     let mut runs = vec![run_graph(&args, dir.path(), false, 0, floor_us)?];
     if args.hog {
@@ -292,7 +303,7 @@ fn latency(args: LatencyArgs) -> Result<ExitCode> {
         println!("{out:#}");
     } else {
         println!(
-            "floor, one hop between two processes (half a blocking round trip, {} pings at {} Hz): unix datagram p50 {uds_p50:.1} µs p99 {uds_p99:.1} µs; iceoryx2 events p50 {iox_p50:.1} µs p99 {iox_p99:.1} µs",
+            "floor, one hop between two processes (one way, {} pings at {} Hz): unix datagram p50 {uds_p50:.1} µs p99 {uds_p99:.1} µs; iceoryx2 events p50 {iox_p50:.1} µs p99 {iox_p99:.1} µs",
             args.pings, args.rate
         );
         for r in &runs {
@@ -340,7 +351,7 @@ impl RunReport {
             "p90 µs",
             "p99 µs",
             "max µs",
-            "p50/(hops*floor)"
+            "p50/(hops*iox floor)"
         );
         for s in &self.stages {
             let mut v = s.samples.clone();
