@@ -420,6 +420,10 @@ fn bad_launch_files_are_refused_with_file_line_and_key_before_anything_starts() 
             "bad.toml:3: service = \"plotter\" is not a built-in service",
         ),
         (
+            "[[process]]\nname = \"ts\"\nservice = \"task-server\"\nrestart = { on_failure = { max_restarts = 1 } }\n",
+            "bad.toml:2: the task-server cannot be restarted",
+        ),
+        (
             "[[process]]\nname = \"p\"\nexec = \"true\"\npublishes = [\"lab/p\"]\nneeds = [\"lab/q\"]\n\
              [[process]]\nname = \"q\"\nexec = \"true\"\npublishes = [\"lab/q\"]\nneeds = [\"lab/p\"]\n",
             "the required services form a cycle: p (line 2) -> q (line 7) -> p (line 2)",
@@ -439,7 +443,7 @@ fn bad_launch_files_are_refused_with_file_line_and_key_before_anything_starts() 
             "{err:?} should contain {expected:?}"
         );
         assert!(err.contains("bad.toml"), "{err}");
-        assert!(!err.contains("started"), "nothing starts: {err}");
+        assert!(!err.contains("  started "), "nothing starts: {err}");
     }
     // The unknown key is reported with its line.
     std::fs::write(
@@ -688,4 +692,37 @@ fn the_latency_harness_loses_nothing_and_has_no_sleep_on_the_hot_path() {
             .unwrap()
             > 0.0
     );
+}
+
+/// A task server stopped from outside before the session ended is a failure, not an end.
+#[test]
+fn a_task_server_killed_mid_session_stops_the_graph_with_an_error() {
+    let d = domain("ts-killed");
+    let mut launch = Launch::start(&[
+        p(&repo().join("launch/sim.toml")),
+        "--domain",
+        &d,
+        "--participants",
+        "1",
+        "--episodes",
+        "50",
+        "--speed",
+        "1",
+    ]);
+    launch.wait_for("graph ready", Duration::from_secs(30));
+    let pids = launch.pids();
+    let (_, server) = pids
+        .iter()
+        .find(|(n, _)| n == "task-server")
+        .cloned()
+        .unwrap();
+    unsafe_kill(server, 15);
+    let (code, stderr) = launch.finish(Duration::from_secs(30));
+    assert_eq!(code, Some(1), "{stderr}");
+    assert!(
+        stderr.contains("required process task-server died (")
+            && stderr.contains("cannot be kept alive"),
+        "{stderr}"
+    );
+    wait_all_gone(&pids, Duration::from_secs(5));
 }

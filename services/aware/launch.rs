@@ -344,6 +344,12 @@ pub(crate) fn load_plan(path: &Path, over: &Overrides) -> Result<Plan> {
                         BUILTINS.join(", ")
                     );
                 }
+                if service == "task-server" && p.restart != Restart::Never {
+                    bail!(
+                        "{}: the task-server cannot be restarted (it owns the session: the true state, the sequence numbers); use restart = \"never\"",
+                        at(p.name.span())
+                    );
+                }
                 let (publishes, needs) = builtin_ports(service, &p.config);
                 (
                     me.clone(),
@@ -650,7 +656,11 @@ pub fn service(cmd: ServiceCmd) -> Result<ExitCode> {
     }
     .with_context(|| format!("{} failed", args.name))?;
     tracing::info!(process = args.name, ?exit, "stopped");
-    Ok(ExitCode::SUCCESS)
+    // Stopped by a signal is not a normal end: the launcher must not take it for one.
+    Ok(match exit {
+        Exit::Done => ExitCode::SUCCESS,
+        Exit::Signal => ExitCode::from(130),
+    })
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -841,6 +851,8 @@ pub(crate) struct WakeSender {
     /// Set once the launcher stops the graph: it waits on the channel then, and a late node
     /// would outlive the domain's cleanup.
     closing: std::sync::Arc<std::sync::atomic::AtomicBool>,
+    /// Wake-ups under way (each makes a short-lived node in the domain).
+    in_flight: std::sync::Arc<std::sync::atomic::AtomicUsize>,
 }
 
 impl WakeSender {
@@ -848,40 +860,50 @@ impl WakeSender {
         WakeSender {
             domain: domain.to_string(),
             closing: Default::default(),
+            in_flight: Default::default(),
         }
     }
 
-    /// No more wake-ups: the graph is being stopped.
+    /// No more wake-ups: the graph is being stopped. Returns once none is under way.
     pub(crate) fn close(&self) {
-        self.closing
-            .store(true, std::sync::atomic::Ordering::SeqCst);
+        use std::sync::atomic::Ordering::SeqCst;
+        self.closing.store(true, SeqCst);
+        let deadline = Instant::now() + Duration::from_secs(2);
+        while self.in_flight.load(SeqCst) > 0 && Instant::now() < deadline {
+            std::thread::sleep(Duration::from_millis(1));
+        }
     }
 
     fn wake(&self) {
-        if self.closing.load(std::sync::atomic::Ordering::SeqCst) {
-            return;
-        }
-        if let Ok(rt) = Runtime::new(
-            &format!("launcher-wake-{}", std::process::id()),
-            &self.domain,
-        ) && let Ok(p) = rt.publisher::<ControlMsg>(services::LAUNCH_CONTROL)
+        use std::sync::atomic::Ordering::SeqCst;
+        self.in_flight.fetch_add(1, SeqCst);
+        if !self.closing.load(SeqCst)
+            && let Ok(rt) = Runtime::new(
+                &format!("launcher-wake-{}", std::process::id()),
+                &self.domain,
+            )
+            && let Ok(p) = rt.publisher::<ControlMsg>(services::LAUNCH_CONTROL)
         {
             let _ = p.send(ControlMsg {
                 kind: CONTROL_CHILD_EXIT,
                 events: 0,
             });
         }
+        self.in_flight.fetch_sub(1, SeqCst);
     }
 }
 
 /// A control code private to the launcher: a child exited.
 const CONTROL_CHILD_EXIT: u8 = 200;
 
+/// Signals the process group of `pid` (each child leads its own), so that whatever a driver
+/// script started goes with it.
 fn signal(pid: u32, sig: i32) {
-    // SAFETY: kill has no memory effects; a pid that has gone is reported as ESRCH and ignored.
+    // SAFETY: kill has no memory effects; a group that has gone is reported as ESRCH and
+    // ignored.
     #[allow(unsafe_code)]
     unsafe {
-        libc::kill(pid as i32, sig);
+        libc::kill(-(pid as i32), sig);
     }
 }
 
@@ -1055,6 +1077,12 @@ pub fn launch(args: LaunchArgs) -> Result<ExitCode> {
         Exit::Done
     } else {
         run_loop(&listeners, || {
+            // The session's end first: the task server says so before it exits.
+            control_in.drain(|c| {
+                if c.kind == control_kind::SESSION_END {
+                    session_end = Some((Instant::now(), c.events));
+                }
+            })?;
             // Children.
             while let Ok(n) = rx.try_recv() {
                 let (name, detail) = match n {
@@ -1071,10 +1099,7 @@ pub fn launch(args: LaunchArgs) -> Result<ExitCode> {
                         {
                             c.alive = false;
                             c.pid = None;
-                            if done_ok
-                                || (code == Some(0)
-                                    && c.plan.builtin.as_deref() == Some("task-server"))
-                            {
+                            if done_ok {
                                 continue;
                             }
                         }
@@ -1173,36 +1198,48 @@ pub fn launch(args: LaunchArgs) -> Result<ExitCode> {
                 return Ok(Next::Stop);
             }
             // The stream.
+            // Events first, then graphs: the task server sends each graph before its events,
+            // so every event read now has its graph among those read after it.
+            let mut arrived: Vec<TaskEventMsg> = Vec::new();
+            events.drain(|e| arrived.push(*e))?;
             graphs.drain(|g| {
                 if let Ok(t) = g.to_task() {
                     collected.tasks.insert((g.participant, g.episode), t);
                 }
             })?;
             let mut stream_error = None;
-            events.drain(|e| {
+            for e in &arrived {
                 collected.event_seen.insert(e.seq, Instant::now());
                 collected.events += 1;
                 collected.event_seqs.push((e.seq, false));
-                let Ok(event) = e.to_event() else { return };
+                let Ok(event) = e.to_event() else { continue };
                 if matches!(event, Event::PreviewStart) {
                     if let Some(done) = current.take() {
                         collected.episodes.push(done);
-                        collected.episode_seqs.push(std::mem::take(&mut current_seqs));
+                        collected
+                            .episode_seqs
+                            .push(std::mem::take(&mut current_seqs));
                     }
                     match collected.tasks.get(&(e.participant, e.episode)) {
                         Some(task) => {
                             current = Some(EpisodeRecord {
                                 participant: e.participant,
                                 index: e.episode,
-                                habituation: (e.episode as usize) < plan.experiment.session.habituation_episodes,
-                                task_seed: aware_core::sim::task_seed(plan.experiment.seed, e.episode as usize),
+                                habituation: (e.episode as usize)
+                                    < plan.experiment.session.habituation_episodes,
+                                task_seed: aware_core::sim::task_seed(
+                                    plan.experiment.seed,
+                                    e.episode as usize,
+                                ),
                                 task: task.clone(),
                                 start_ns: e.t_ns,
                                 events: Vec::new(),
                                 timed_out: false,
                             })
                         }
-                        None => stream_error = Some(format!("event {} came before its task", e.seq)),
+                        None => {
+                            stream_error = Some(format!("event {} came before its task", e.seq))
+                        }
                     }
                 }
                 if matches!(event, Event::PreviewStart) {
@@ -1211,15 +1248,26 @@ pub fn launch(args: LaunchArgs) -> Result<ExitCode> {
                 }
                 if let Some(actual) = aware_core::eval::action_of(&event) {
                     episode_actions += 1;
-                    let predicted = e.seq.checked_sub(1).and_then(|s| collected.predictions.get(&s));
+                    let predicted = e
+                        .seq
+                        .checked_sub(1)
+                        .and_then(|s| collected.predictions.get(&s));
                     if predicted.is_some_and(|p| aware_core::eval::argmax(p) == actual.index()) {
                         episode_hits += 1;
                     }
                 }
                 if let Some(ep) = current.as_mut() {
-                    ep.events.push(LoggedEvent { t_ns: e.t_ns, event, decision: None });
+                    ep.events.push(LoggedEvent {
+                        t_ns: e.t_ns,
+                        event,
+                        decision: None,
+                    });
                     current_seqs.push(e.seq);
-                    if let Event::EpisodeEnd { mistakes, duration_ns, score } = event
+                    if let Event::EpisodeEnd {
+                        mistakes,
+                        duration_ns,
+                        score,
+                    } = event
                         && !quiet
                     {
                         let done = collected.episodes.len() + 1;
@@ -1229,7 +1277,11 @@ pub fn launch(args: LaunchArgs) -> Result<ExitCode> {
                             String::new()
                         };
                         let sa = collected.last_assessment.map_or(String::new(), |a| {
-                            format!("; SA {} (regret {:.2})", if a.aware == 1 { "aware" } else { "not aware" }, a.regret)
+                            format!(
+                                "; SA {} (regret {:.2})",
+                                if a.aware == 1 { "aware" } else { "not aware" },
+                                a.regret
+                            )
                         });
                         eprintln!(
                             "episode {done}/{total_episodes}: participant {} #{}{}: {:.1} s, {mistakes} mistakes, score {score:.2}{prediction}{sa}",
@@ -1240,7 +1292,7 @@ pub fn launch(args: LaunchArgs) -> Result<ExitCode> {
                         );
                     }
                 }
-            })?;
+            }
             if let Some(e) = stream_error {
                 tracing::warn!("{e}");
             }
@@ -1261,11 +1313,6 @@ pub fn launch(args: LaunchArgs) -> Result<ExitCode> {
                 }
                 collected.assessments += 1;
                 collected.last_assessment = Some(*a);
-            })?;
-            control_in.drain(|c| {
-                if c.kind == control_kind::SESSION_END {
-                    session_end = Some((Instant::now(), c.events));
-                }
             })?;
             // The end: once the filter has answered every event (or a grace period passed).
             if let Some((at, n)) = session_end {

@@ -207,6 +207,9 @@ impl Known {
             let n = usize::from(self.len);
             self.edges.copy_within(i + 1..n, i);
             self.since_ns.copy_within(i + 1..n, i);
+            // Clear the vacated slot: equal sets must compare equal, whole arrays included.
+            self.edges[n - 1] = 0;
+            self.since_ns[n - 1] = 0;
             self.len -= 1;
         }
     }
@@ -766,7 +769,12 @@ impl BeliefFilter {
                 // The human thought it was its own turn: all it knows is that some robot
                 // state pressed.
                 let modes = &self.tables.robot_modes;
-                let k = modes.len().max(1) as f64;
+                if modes.is_empty() {
+                    // A task without robot states: nothing to move to; keep the hypothesis.
+                    self.scratch.push(base);
+                    continue;
+                }
+                let k = modes.len() as f64;
                 for &s in modes {
                     let mut g = base;
                     g.weight /= k;
@@ -1242,6 +1250,16 @@ mod tests {
         assert!(f.hypotheses() <= 16);
         let total: f64 = f.estimate().p_state.iter().sum();
         assert!((total - 1.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn a_known_set_emptied_by_removal_equals_the_empty_set() {
+        let mut k = Known::EMPTY;
+        k.insert(EdgeId(3), 5, 4);
+        k.insert(EdgeId(1), 6, 4);
+        k.remove(EdgeId(1));
+        k.remove(EdgeId(3));
+        assert_eq!(k, Known::EMPTY);
     }
 
     #[test]

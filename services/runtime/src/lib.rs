@@ -662,12 +662,7 @@ impl EpisodeStream {
         events.drain(|e| self.pending.push_back(*e))?;
         for g in new_graphs {
             match g.to_task() {
-                Ok(t) => {
-                    self.tasks.push_back((g.participant, g.episode, t));
-                    if self.tasks.len() > 4 {
-                        self.tasks.pop_front();
-                    }
-                }
+                Ok(t) => self.tasks.push_back((g.participant, g.episode, t)),
                 Err(e) => self.rejects.reject(graphs.service(), &e),
             }
         }
@@ -705,6 +700,10 @@ impl EpisodeStream {
                 }),
                 Err(err) => self.rejects.reject(events.service(), &err),
             }
+        }
+        // Keep a few recent tasks (after the events that needed them were handled).
+        while self.tasks.len() > 4 {
+            self.tasks.pop_front();
         }
         Ok(())
     }
