@@ -953,10 +953,6 @@ pub fn launch(args: LaunchArgs) -> Result<ExitCode> {
     let ready = rt.subscriber::<ReadyMsg>(services::LAUNCH_READY)?;
     let control_in = rt.subscriber::<ControlMsg>(services::LAUNCH_CONTROL)?;
     let control_out = rt.publisher::<ControlMsg>(services::LAUNCH_CONTROL)?;
-    let graphs = rt.subscriber::<TaskGraphMsg>(services::TASK_GRAPH)?;
-    let events = rt.subscriber::<TaskEventMsg>(services::TASK_EVENTS)?;
-    let predictions = rt.subscriber::<ActionPredictionMsg>(services::BELIEF_PREDICTION)?;
-    let assessments = rt.subscriber::<SaAssessmentMsg>(services::SA_ASSESSMENT)?;
 
     let origin_ns = aware_runtime::monotonic_ns();
     let (tx, rx) = mpsc::channel::<Notice>();
@@ -1037,6 +1033,13 @@ pub fn launch(args: LaunchArgs) -> Result<ExitCode> {
         }
     }
 
+    // Only now the stream's subscribers: had the launcher opened these services first, "the
+    // services a process needs exist" would hold before their publishers started. The session
+    // starts after every process is ready, so nothing is missed.
+    let graphs = rt.subscriber::<TaskGraphMsg>(services::TASK_GRAPH)?;
+    let events = rt.subscriber::<TaskEventMsg>(services::TASK_EVENTS)?;
+    let predictions = rt.subscriber::<ActionPredictionMsg>(services::BELIEF_PREDICTION)?;
+    let assessments = rt.subscriber::<SaAssessmentMsg>(services::SA_ASSESSMENT)?;
     let expected_ready: Vec<String> = plan
         .processes
         .iter()
