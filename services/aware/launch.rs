@@ -957,6 +957,16 @@ pub fn launch(args: LaunchArgs) -> Result<ExitCode> {
     let origin_ns = aware_runtime::monotonic_ns();
     let (tx, rx) = mpsc::channel::<Notice>();
     let wake = WakeSender::new(&plan.domain);
+    let start = |p: &ProcessPlan| {
+        spawn(
+            p,
+            &plan.domain,
+            origin_ns,
+            plan.speed,
+            tx.clone(),
+            wake.clone(),
+        )
+    };
     let mut children: Vec<Child> = Vec::new();
     let started = Instant::now();
     let say = |quiet: bool, text: String| {
@@ -1008,23 +1018,10 @@ pub fn launch(args: LaunchArgs) -> Result<ExitCode> {
         if failure.is_some() {
             break;
         }
-        match spawn(
-            p,
-            &plan.domain,
-            origin_ns,
-            plan.speed,
-            tx.clone(),
-            wake.clone(),
-        ) {
+        match start(p) {
             Ok(pid) => {
                 say(args.quiet, format!("  started {:<12} pid {pid}", p.name));
-                children.push(Child {
-                    plan: p.clone(),
-                    pid: Some(pid),
-                    restarts: 0,
-                    restart_at: None,
-                    alive: true,
-                });
+                children.push(Child::started(p.clone(), pid));
             }
             Err(e) => {
                 failure = Some(e.to_string());
@@ -1148,14 +1145,7 @@ pub fn launch(args: LaunchArgs) -> Result<ExitCode> {
                     && Instant::now() >= at
                 {
                     c.restart_at = None;
-                    match spawn(
-                        &c.plan,
-                        &plan.domain,
-                        origin_ns,
-                        plan.speed,
-                        tx.clone(),
-                        wake.clone(),
-                    ) {
+                    match start(&c.plan) {
                         Ok(pid) => {
                             c.pid = Some(pid);
                             c.alive = true;

@@ -11,7 +11,7 @@ use aware_core::task::TaskGraph;
 use aware_interfaces::messages::*;
 use aware_interfaces::services;
 use aware_runtime::{
-    EpisodeStream, Exit, Next, RuntimeError, ServiceArgs, announce_ready, run_loop,
+    EpisodeStream, Exit, Next, RuntimeError, ServiceArgs, announce_ready, fire_due, run_loop,
 };
 
 #[derive(Debug, Default, serde::Deserialize)]
@@ -67,36 +67,29 @@ pub fn run(args: &ServiceArgs) -> Result<Exit, RuntimeError> {
         let Some(arm) = arms.get_mut(pid) else {
             return Ok(Next::Wait(None));
         };
-        loop {
-            let Some(due) = arm.next_deadline() else {
-                return Ok(Next::Wait(None));
-            };
-            let now = clock.now_ns();
-            if now < due {
-                return Ok(Next::Wait(Some(clock.until(due))));
-            }
-            let msg = match arm.on_deadline(task, now) {
-                Some(RobotOutput::MotionStart {
-                    target,
-                    duration_ns,
-                }) => RobotMotionMsg {
+        fire_due(
+            &clock,
+            arm,
+            |a| a.next_deadline(),
+            |a, now| a.on_deadline(task, now),
+            |out, now| {
+                let (kind, colour, duration_ns) = match out {
+                    RobotOutput::MotionStart {
+                        target,
+                        duration_ns,
+                    } => (motion_kind::MOTION_START, target, duration_ns),
+                    RobotOutput::Press(c) => (motion_kind::PRESS, c, 0),
+                };
+                motion.send(RobotMotionMsg {
                     seq,
                     t_ns: now,
-                    kind: motion_kind::MOTION_START,
-                    colour: target.index() as u8,
+                    kind,
+                    colour: colour.index() as u8,
                     duration_ns,
-                },
-                Some(RobotOutput::Press(c)) => RobotMotionMsg {
-                    seq,
-                    t_ns: now,
-                    kind: motion_kind::PRESS,
-                    colour: c.index() as u8,
-                    duration_ns: 0,
-                },
-                None => continue,
-            };
-            motion.send(msg)?;
-            seq += 1;
-        }
+                })?;
+                seq += 1;
+                Ok(())
+            },
+        )
     })
 }

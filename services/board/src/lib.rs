@@ -17,7 +17,7 @@ use aware_core::task::{Colour, TaskGraph};
 use aware_interfaces::messages::*;
 use aware_interfaces::services;
 use aware_runtime::{
-    EpisodeStream, Exit, Next, RuntimeError, ServiceArgs, announce_ready, run_loop,
+    EpisodeStream, Exit, Next, RuntimeError, ServiceArgs, announce_ready, fire_due, run_loop,
 };
 
 #[derive(Debug, Default, serde::Deserialize)]
@@ -113,23 +113,22 @@ fn run_sim(args: &ServiceArgs, config: &ExperimentConfig) -> Result<Exit, Runtim
         let Some(agent) = people.get_mut(pid) else {
             return Ok(Next::Wait(None));
         };
-        loop {
-            let Some(due) = agent.next_deadline() else {
-                return Ok(Next::Wait(None));
-            };
-            let now = clock.now_ns();
-            if now < due {
-                return Ok(Next::Wait(Some(clock.until(due))));
-            }
-            let input = match agent.on_deadline(task, now) {
-                Some(HumanOutput::Press(c, _)) => ButtonInput::Press(c),
-                Some(HumanOutput::Hold(k, _)) => ButtonInput::Hold(k),
-                Some(HumanOutput::Release(k)) => ButtonInput::Release(k),
-                None => continue,
-            };
-            buttons.send(ButtonMsg::new(seq, now, input))?;
-            seq += 1;
-        }
+        fire_due(
+            &clock,
+            agent,
+            |a| a.next_deadline(),
+            |a, now| a.on_deadline(task, now),
+            |out, now| {
+                let input = match out {
+                    HumanOutput::Press(c, _) => ButtonInput::Press(c),
+                    HumanOutput::Hold(k, _) => ButtonInput::Hold(k),
+                    HumanOutput::Release(k) => ButtonInput::Release(k),
+                };
+                buttons.send(ButtonMsg::new(seq, now, input))?;
+                seq += 1;
+                Ok(())
+            },
+        )
     })
 }
 

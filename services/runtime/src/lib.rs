@@ -555,6 +555,30 @@ impl ExperimentClock {
     }
 }
 
+/// Fires every timer of `agent` that is due by the experiment clock, handing each output to
+/// `emit` with the time it fired, and says how long the loop may sleep until the next one.
+/// The board's and the arm's simulated agents are driven this one way.
+pub fn fire_due<A, O>(
+    clock: &ExperimentClock,
+    agent: &mut A,
+    deadline: impl Fn(&A) -> Option<u64>,
+    mut fire: impl FnMut(&mut A, u64) -> Option<O>,
+    mut emit: impl FnMut(O, u64) -> Result<(), RuntimeError>,
+) -> Result<Next, RuntimeError> {
+    loop {
+        let Some(due) = deadline(agent) else {
+            return Ok(Next::Wait(None));
+        };
+        let now = clock.now_ns();
+        if now < due {
+            return Ok(Next::Wait(Some(clock.until(due))));
+        }
+        if let Some(out) = fire(agent, now) {
+            emit(out, now)?;
+        }
+    }
+}
+
 /// Wall-clock instants for measurements (not experiment time).
 pub fn wall_now() -> Instant {
     Instant::now()
