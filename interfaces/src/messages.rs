@@ -12,6 +12,7 @@ use aware_core::task::{
 };
 use iceoryx2::prelude::ZeroCopySend;
 pub use iceoryx2_bb_container::vector::{StaticVec, Vector};
+use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
 /// The most states a task may have to travel in a message.
@@ -80,7 +81,9 @@ fn actor_from(code: u8) -> Result<Actor, MessageError> {
 }
 
 /// One edge of a task graph.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize, ZeroCopySend)]
+#[derive(
+    Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize, JsonSchema, ZeroCopySend,
+)]
 #[repr(C)]
 pub struct EdgeMsg {
     pub from: u16,
@@ -90,7 +93,7 @@ pub struct EdgeMsg {
 }
 
 /// The task of an episode, published by the task server when an episode begins.
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize, ZeroCopySend)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize, JsonSchema, ZeroCopySend)]
 #[type_name("aware.TaskGraph.v1")]
 #[repr(C)]
 pub struct TaskGraphMsg {
@@ -99,6 +102,7 @@ pub struct TaskGraphMsg {
     pub n_states: u16,
     pub start: u16,
     pub goal: u16,
+    #[schemars(with = "Vec<EdgeMsg>")]
     pub edges: StaticVec<EdgeMsg, MSG_MAX_EDGES>,
     pub human_board: [u8; 9],
     pub robot_board: [u8; 9],
@@ -196,7 +200,9 @@ pub mod event_kind {
 }
 
 /// One event of the authoritative, sequenced stream of the task server.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize, ZeroCopySend)]
+#[derive(
+    Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize, JsonSchema, ZeroCopySend,
+)]
 #[type_name("aware.TaskEvent.v1")]
 #[repr(C)]
 pub struct TaskEventMsg {
@@ -353,7 +359,9 @@ pub mod button_kind {
 }
 
 /// A button of the human board, as the board I/O reports it.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize, ZeroCopySend)]
+#[derive(
+    Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize, JsonSchema, ZeroCopySend,
+)]
 #[type_name("aware.Button.v1")]
 #[repr(C)]
 pub struct ButtonMsg {
@@ -425,7 +433,7 @@ pub mod screen_content {
 }
 
 /// What the screen shows, published by the task server whenever it changes.
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize, ZeroCopySend)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize, JsonSchema, ZeroCopySend)]
 #[type_name("aware.Screen.v1")]
 #[repr(C)]
 pub struct ScreenMsg {
@@ -442,6 +450,7 @@ pub struct ScreenMsg {
     pub turn: u8,
     pub state: u16,
     /// Colours of the next actions from `state`.
+    #[schemars(with = "Vec<u8>")]
     pub next_colours: StaticVec<u8, 9>,
 }
 
@@ -452,7 +461,9 @@ pub mod motion_kind {
 }
 
 /// The arm's report: a motion began, or a button was pressed (the sound).
-#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize, ZeroCopySend)]
+#[derive(
+    Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize, JsonSchema, ZeroCopySend,
+)]
 #[type_name("aware.RobotMotion.v1")]
 #[repr(C)]
 pub struct RobotMotionMsg {
@@ -465,7 +476,7 @@ pub struct RobotMotionMsg {
 }
 
 /// The belief filter's estimate of the human's belief after one event.
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize, ZeroCopySend)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize, JsonSchema, ZeroCopySend)]
 #[type_name("aware.BeliefEstimate.v1")]
 #[repr(C)]
 pub struct BeliefEstimateMsg {
@@ -473,17 +484,21 @@ pub struct BeliefEstimateMsg {
     pub seq: u64,
     pub t_ns: u64,
     /// p(μ_s = s) for every state s.
+    #[schemars(with = "Vec<f64>")]
     pub p_state: StaticVec<f64, MSG_MAX_STATES>,
     /// E[α_s].
     pub alpha_s_mean: f64,
     /// For every edge, the probability that the human knows its button.
+    #[schemars(with = "Vec<f64>")]
     pub p_edge_known: StaticVec<f64, MSG_MAX_EDGES>,
     /// The probability that the human knows the robot's current choice.
     pub p_robot_known: f64,
 }
 
 /// The filter's prediction of the human's next action after one event.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize, ZeroCopySend)]
+#[derive(
+    Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize, JsonSchema, ZeroCopySend,
+)]
 #[type_name("aware.ActionPrediction.v1")]
 #[repr(C)]
 pub struct ActionPredictionMsg {
@@ -502,7 +517,9 @@ pub mod missing_piece {
 }
 
 /// The SA arbiter's assessment of the human's situation awareness after one event.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize, ZeroCopySend)]
+#[derive(
+    Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize, JsonSchema, ZeroCopySend,
+)]
 #[type_name("aware.SaAssessment.v1")]
 #[repr(C)]
 pub struct SaAssessmentMsg {
@@ -517,7 +534,7 @@ pub struct SaAssessmentMsg {
 }
 
 /// What the arbiter tells the human.
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize, ZeroCopySend)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize, JsonSchema, ZeroCopySend)]
 #[type_name("aware.Intervention.v1")]
 #[repr(C)]
 pub struct InterventionMsg {
@@ -526,6 +543,7 @@ pub struct InterventionMsg {
     /// One of [`missing_piece`]: what is shown.
     pub shows: u8,
     pub state: u16,
+    #[schemars(with = "Vec<u8>")]
     pub colours: StaticVec<u8, 9>,
 }
 
@@ -538,7 +556,9 @@ pub mod control_kind {
 }
 
 /// Session control between the launcher and the task server.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize, ZeroCopySend)]
+#[derive(
+    Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize, JsonSchema, ZeroCopySend,
+)]
 #[type_name("aware.Control.v1")]
 #[repr(C)]
 pub struct ControlMsg {
@@ -549,16 +569,19 @@ pub struct ControlMsg {
 }
 
 /// A process tells the launcher that its ports are up.
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize, ZeroCopySend)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize, JsonSchema, ZeroCopySend)]
 #[type_name("aware.Ready.v1")]
 #[repr(C)]
 pub struct ReadyMsg {
     pub pid: u32,
+    #[schemars(with = "String")]
     pub name: iceoryx2_bb_container::string::StaticString<64>,
 }
 
 /// A ping or pong of the latency benchmark's floor measurement.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize, ZeroCopySend)]
+#[derive(
+    Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize, JsonSchema, ZeroCopySend,
+)]
 #[type_name("aware.BenchPing.v1")]
 #[repr(C)]
 pub struct BenchPingMsg {
@@ -567,7 +590,9 @@ pub struct BenchPingMsg {
 }
 
 /// The answer to a [`BenchPingMsg`].
-#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize, ZeroCopySend)]
+#[derive(
+    Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize, JsonSchema, ZeroCopySend,
+)]
 #[type_name("aware.BenchPong.v1")]
 #[repr(C)]
 pub struct BenchPongMsg {

@@ -3,7 +3,11 @@
 //! Names are the same in every graph; graphs are kept apart by their iceoryx2 domain (a
 //! per-run configuration prefix), not by their service names.
 
+use std::fmt::Debug;
+
 use iceoryx2::prelude::ZeroCopySend;
+use serde::Serialize;
+use serde::de::DeserializeOwned;
 
 use crate::messages::*;
 
@@ -26,6 +30,28 @@ fn type_name<T: ZeroCopySend>() -> &'static str {
     }
 }
 
+/// A message type of the graph, as the recorder and the player handle it without knowing it.
+pub trait Message:
+    ZeroCopySend + Debug + Clone + Serialize + DeserializeOwned + schemars::JsonSchema + Send + 'static
+{
+    /// The sequence number and the experiment time (ns) the message carries, if it has them.
+    fn stamp(&self) -> Stamp;
+}
+
+/// Where a message sits in its publisher's stream.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Stamp {
+    /// A counter that goes up by one per message of the service (a gap means a loss).
+    pub seq: Option<u64>,
+    pub t_ns: Option<u64>,
+}
+
+/// Code that is generic over the message type of a service (see [`visit`]).
+pub trait TopicVisitor {
+    type Output;
+    fn visit<T: Message>(&mut self, spec: ServiceSpec) -> Self::Output;
+}
+
 macro_rules! services {
     ($($konst:ident = $name:literal, $ty:ty, $publisher:literal;)*) => {
         $(
@@ -36,8 +62,63 @@ macro_rules! services {
         pub static ALL: std::sync::LazyLock<Vec<ServiceSpec>> = std::sync::LazyLock::new(|| vec![
             $(ServiceSpec { name: $name, type_name: type_name::<$ty>(), publisher: $publisher },)*
         ]);
+        /// Calls `v` with the message type of the service `name` (None: no such service).
+        pub fn visit<V: TopicVisitor>(name: &str, v: &mut V) -> Option<V::Output> {
+            let spec = find(name)?;
+            match name {
+                $($name => Some(v.visit::<$ty>(spec)),)*
+                _ => None,
+            }
+        }
     };
 }
+
+macro_rules! stamped {
+    ($($ty:ty: $seq:ident, $t:ident;)*) => {
+        $(impl Message for $ty {
+            fn stamp(&self) -> Stamp {
+                Stamp { seq: Some(self.$seq), t_ns: Some(self.$t) }
+            }
+        })*
+    };
+}
+
+macro_rules! timed {
+    ($($ty:ty: $t:ident;)*) => {
+        $(impl Message for $ty {
+            fn stamp(&self) -> Stamp {
+                Stamp { seq: None, t_ns: Some(self.$t) }
+            }
+        })*
+    };
+}
+
+macro_rules! unstamped {
+    ($($ty:ty),*) => {
+        $(impl Message for $ty {
+            fn stamp(&self) -> Stamp {
+                Stamp::default()
+            }
+        })*
+    };
+}
+
+stamped! {
+    TaskEventMsg: seq, t_ns;
+    ButtonMsg: seq, t_ns;
+    RobotMotionMsg: seq, t_ns;
+    BeliefEstimateMsg: seq, t_ns;
+    ActionPredictionMsg: seq, t_ns;
+    SaAssessmentMsg: seq, t_ns;
+    InterventionMsg: seq, t_ns;
+    BenchPingMsg: seq, sent_ns;
+    BenchPongMsg: seq, sent_ns;
+}
+// A screen's `seq` is the event it follows: several events may share one screen.
+timed! {
+    ScreenMsg: t_ns;
+}
+unstamped!(TaskGraphMsg, ControlMsg, ReadyMsg);
 
 services! {
     TASK_GRAPH = "aware/task/graph", TaskGraphMsg, "task server";

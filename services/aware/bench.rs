@@ -22,6 +22,8 @@ use crate::launch::{Notice, Overrides, load_plan, percentiles, set_affinity, spa
 pub enum BenchCommand {
     /// Latency of the process graph, and the machine's floor
     Latency(LatencyArgs),
+    /// Throughput of the recorder process under the graph's message mix
+    Record(crate::bench_record::RecordBenchArgs),
     /// The echo side of the floor measurement (the benchmark starts it)
     #[command(hide = true)]
     Pong {
@@ -74,6 +76,7 @@ pub struct LatencyArgs {
 pub fn run(cmd: BenchCommand) -> Result<ExitCode> {
     match cmd {
         BenchCommand::Latency(args) => latency(args),
+        BenchCommand::Record(args) => crate::bench_record::record_bench(args),
         BenchCommand::Pong {
             mode,
             domain,

@@ -20,7 +20,7 @@ use serde_json::json;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// The JSON Lines session log
+    /// The session: a JSON Lines log, or an MCAP recording (`aware launch --record`)
     file: PathBuf,
     /// Filter hyperparameters (TOML; see launch/filter.toml); defaults are the paper's
     #[arg(long, value_name = "FILE")]
@@ -57,29 +57,38 @@ pub fn load_filter_config(path: Option<&Path>) -> Result<FilterConfig> {
 
 /// Loads the episodes of a log, reporting problems on stderr (the bad episodes are skipped).
 pub fn load_episodes(file: &Path, with_habituation: bool) -> Result<(Vec<EpisodeRecord>, usize)> {
-    let f = File::open(file).with_context(|| format!("cannot open {}", file.display()))?;
-    let log =
-        read_log(BufReader::new(f)).with_context(|| format!("cannot read {}", file.display()))?;
-    for p in &log.problems {
-        eprintln!("{}:{p}", file.display());
-    }
-    if !log.skipped.is_empty() {
-        eprintln!(
-            "{}: {} episodes skipped because of the problems above; evaluating the other {}",
-            file.display(),
-            log.skipped.len(),
-            log.episodes.len()
-        );
-    }
-    let episodes: Vec<EpisodeRecord> = log
-        .episodes
+    let (all, skipped) = if crate::recording::is_mcap(file) {
+        let recording = crate::recording::open(file)?;
+        let session = aware_recorder::episodes::session(&recording);
+        for p in &session.problems {
+            eprintln!("{}: {p}", file.display());
+        }
+        (session.episodes, 0)
+    } else {
+        let f = File::open(file).with_context(|| format!("cannot open {}", file.display()))?;
+        let log = read_log(BufReader::new(f))
+            .with_context(|| format!("cannot read {}", file.display()))?;
+        for p in &log.problems {
+            eprintln!("{}:{p}", file.display());
+        }
+        if !log.skipped.is_empty() {
+            eprintln!(
+                "{}: {} episodes skipped because of the problems above; evaluating the other {}",
+                file.display(),
+                log.skipped.len(),
+                log.episodes.len()
+            );
+        }
+        (log.episodes, log.skipped.len())
+    };
+    let episodes: Vec<EpisodeRecord> = all
         .into_iter()
         .filter(|e| with_habituation || !e.habituation)
         .collect();
     if episodes.is_empty() {
         bail!("{}: no episode to evaluate", file.display());
     }
-    Ok((episodes, log.skipped.len()))
+    Ok((episodes, skipped))
 }
 
 /// One predictor's predictions, with its name and what it is.

@@ -20,6 +20,8 @@ use aware_core::summary::summarise;
 use aware_interfaces::log::{HeaderLine, LOG_FORMAT, LOG_VERSION, write_log};
 use aware_interfaces::messages::*;
 use aware_interfaces::services;
+use aware_recorder::play::PlayerConfig;
+use aware_recorder::record::RecorderConfig;
 use aware_runtime::{Exit, Next, Runtime, ServiceArgs, run_loop};
 
 // ---------------------------------------------------------------------------------------------
@@ -151,6 +153,8 @@ pub(crate) struct ProcessPlan {
     stdio: StdioMode,
     /// CPUs the process may run on (empty: any).
     pub(crate) cpus: Vec<usize>,
+    /// Stopped after every other process (the recorder: it must see everything).
+    stop_last: bool,
 }
 
 /// The resolved graph: processes in start order.
@@ -162,6 +166,8 @@ pub(crate) struct Plan {
     speed: f64,
     pub(crate) processes: Vec<ProcessPlan>,
     stop_timeout: Duration,
+    /// The recording `--record` writes.
+    recording: Option<PathBuf>,
 }
 
 /// What the launcher itself reads (for the live output, the log and the checks).
@@ -319,14 +325,7 @@ pub(crate) fn load_plan(path: &Path, over: &Overrides) -> Result<Plan> {
             );
         }
         names.insert(name.clone(), line_of(&text, p.name.span().start));
-        let process_config = toml::to_string(&toml::Table::from_iter([
-            (
-                "experiment".to_string(),
-                toml::Value::try_from(&experiment).context("serialising the experiment")?,
-            ),
-            ("process".to_string(), toml::Value::Table(p.config.clone())),
-        ]))
-        .context("serialising a process config")?;
+        let process_config = process_config(&experiment, p.config.clone())?;
         let subscribes: Vec<String> = match &p.service {
             Some(s) => builtin_subscribes(s.get_ref(), &p.config)
                 .iter()
@@ -412,6 +411,7 @@ pub(crate) fn load_plan(path: &Path, over: &Overrides) -> Result<Plan> {
             required: p.required,
             stdio: p.stdio,
             cpus: Vec::new(),
+            stop_last: false,
         });
     }
     if plans.is_empty() {
@@ -436,7 +436,144 @@ pub(crate) fn load_plan(path: &Path, over: &Overrides) -> Result<Plan> {
         speed,
         processes,
         stop_timeout: Duration::from_millis(file.graph.stop_timeout_ms.unwrap_or(2_000)),
+        recording: None,
     })
+}
+
+/// The configuration a process gets (AWARE_CONFIG): the experiment and its own table.
+fn process_config(experiment: &ExperimentConfig, own: toml::Table) -> Result<String> {
+    toml::to_string(&toml::Table::from_iter([
+        (
+            "experiment".to_string(),
+            toml::Value::try_from(experiment).context("serialising the experiment")?,
+        ),
+        ("process".to_string(), toml::Value::Table(own)),
+    ]))
+    .context("serialising a process config")
+}
+
+/// Recording and replacing, from the command line.
+#[derive(Debug, Default, Clone, clap::Args)]
+pub struct RecordOptions {
+    /// Record every topic to this MCAP file (without a value: recordings/aware-<time>.mcap)
+    #[arg(long, value_name = "FILE", num_args = 0..=1, default_missing_value = "")]
+    record: Option<PathBuf>,
+    /// Record only these topics (exact names, or prefixes ending in '*'); repeatable
+    #[arg(long, value_name = "PATTERN", requires = "record")]
+    record_include: Vec<String>,
+    /// Do not record these topics; repeatable (default: aware/bench/*)
+    #[arg(long, value_name = "PATTERN", requires = "record")]
+    record_exclude: Vec<String>,
+    /// Start players of a recording in place of these processes (comma-separated names)
+    #[arg(long, value_name = "NAMES", value_delimiter = ',', requires = "from")]
+    replace: Vec<String>,
+    /// The recording the players play (with --replace)
+    #[arg(long, value_name = "FILE", requires = "replace")]
+    from: Option<PathBuf>,
+    /// Players' pacing: recorded time runs this many times faster
+    #[arg(long, default_value_t = 1.0, requires = "replace")]
+    rate: f64,
+    /// Players publish as fast as the graph takes the messages (none is dropped)
+    #[arg(long, requires = "replace")]
+    max: bool,
+}
+
+/// Turns the named processes into players of the recording, and adds the recorder.
+fn apply_record_options(plan: &mut Plan, o: &RecordOptions) -> Result<()> {
+    let me = std::env::current_exe().context("cannot find the aware binary itself")?;
+    if let Some(from) = &o.from {
+        let recording = crate::recording::open(from)?;
+        for name in &o.replace {
+            let Some(p) = plan.processes.iter_mut().find(|p| &p.name == name) else {
+                let names: Vec<&str> = plan.processes.iter().map(|p| p.name.as_str()).collect();
+                bail!(
+                    "--replace {name}: {} has no process {name:?} (it has {})",
+                    plan.file.display(),
+                    names.join(", ")
+                );
+            };
+            if p.publishes.is_empty() {
+                bail!("--replace {name}: the process publishes nothing a recording could replay");
+            }
+            let config = PlayerConfig {
+                file: std::path::absolute(from)
+                    .unwrap_or_else(|_| from.clone())
+                    .to_string_lossy()
+                    .into_owned(),
+                topics: p.publishes.clone(),
+                rate: o.rate,
+                max: o.max,
+                wait_start: true,
+                ..Default::default()
+            };
+            aware_recorder::play::check(&recording, &config)
+                .map_err(|e| anyhow!("--replace {name}: {e}"))?;
+            let table = toml::Table::try_from(&config).context("serialising a player config")?;
+            p.config = process_config(&plan.experiment, table)?;
+            p.program = me.clone();
+            p.args = vec!["service".into(), "player".into()];
+            p.builtin = Some("player".into());
+            p.subscribes = vec![services::LAUNCH_CONTROL.to_string()];
+            p.needs = Vec::new();
+            p.restart = Restart::Never;
+            p.stdio = StdioMode::Null;
+        }
+    }
+    if let Some(out) = &o.record {
+        let out = if out.as_os_str().is_empty() {
+            crate::recording::default_name()
+        } else {
+            out.clone()
+        };
+        if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir)
+                .with_context(|| format!("cannot create {}", dir.display()))?;
+        }
+        let mut config = RecorderConfig {
+            output: std::path::absolute(&out)
+                .unwrap_or(out.clone())
+                .to_string_lossy()
+                .into_owned(),
+            include: o.record_include.clone(),
+            created_by: std::env::args().collect::<Vec<_>>().join(" "),
+            launch_file: std::path::absolute(&plan.file)
+                .ok()
+                .map(|p| p.to_string_lossy().into_owned()),
+            resolved: Some(describe(plan)),
+            processes: plan
+                .processes
+                .iter()
+                .map(|p| (p.name.clone(), p.config.clone()))
+                .collect(),
+            ..Default::default()
+        };
+        if !o.record_exclude.is_empty() {
+            config.exclude = o.record_exclude.clone();
+        }
+        let table = toml::Table::try_from(&config).context("serialising the recorder config")?;
+        let name = "recorder";
+        if plan.processes.iter().any(|p| p.name == name) {
+            bail!("--record: the launch file already has a process called {name:?}");
+        }
+        plan.processes.push(ProcessPlan {
+            name: name.into(),
+            program: me,
+            args: vec!["service".into(), "recorder".into()],
+            env: BTreeMap::new(),
+            builtin: Some("recorder".into()),
+            publishes: Vec::new(),
+            subscribes: services::ALL.iter().map(|s| s.name.to_string()).collect(),
+            needs: Vec::new(),
+            config: process_config(&plan.experiment, table)?,
+            restart: Restart::Never,
+            required: true,
+            stdio: StdioMode::Null,
+            cpus: Vec::new(),
+            stop_last: true,
+        });
+        plan.recording = Some(out);
+    }
+    Ok(())
 }
 
 /// Processes ordered so that each starts after the publishers of what it needs; a cycle is
@@ -647,12 +784,17 @@ pub fn service(cmd: ServiceCmd) -> Result<ExitCode> {
         config: std::env::var("AWARE_CONFIG").unwrap_or_default(),
     };
     let exit = match cmd.service.as_str() {
-        "task-server" => aware_task_server::run(&args),
-        "board" => aware_board::run(&args),
-        "arm" => aware_arm::run(&args),
-        "belief" => aware_belief::run(&args),
-        "arbiter" => aware_arbiter::run(&args),
-        other => bail!("unknown service {other:?} (one of {})", BUILTINS.join(", ")),
+        "task-server" => aware_task_server::run(&args).map_err(anyhow::Error::from),
+        "board" => aware_board::run(&args).map_err(anyhow::Error::from),
+        "arm" => aware_arm::run(&args).map_err(anyhow::Error::from),
+        "belief" => aware_belief::run(&args).map_err(anyhow::Error::from),
+        "arbiter" => aware_arbiter::run(&args).map_err(anyhow::Error::from),
+        "recorder" => aware_recorder::record::run(&args).map_err(anyhow::Error::from),
+        "player" => aware_recorder::play::run(&args).map_err(anyhow::Error::from),
+        other => bail!(
+            "unknown service {other:?} (one of {}, recorder, player)",
+            BUILTINS.join(", ")
+        ),
     }
     .with_context(|| format!("{} failed", args.name))?;
     tracing::info!(process = args.name, ?exit, "stopped");
@@ -672,6 +814,8 @@ pub struct LaunchArgs {
     file: PathBuf,
     #[command(flatten)]
     over: Overrides,
+    #[command(flatten)]
+    rec: RecordOptions,
     /// Print the resolved graph and exit
     #[arg(long)]
     dry_run: bool,
@@ -907,6 +1051,15 @@ fn signal(pid: u32, sig: i32) {
     }
 }
 
+/// Sends `sig` to the one process `pid`.
+pub(crate) fn signal_pid(pid: u32, sig: i32) {
+    // SAFETY: as in `signal`, for one process.
+    #[allow(unsafe_code)]
+    unsafe {
+        libc::kill(pid as i32, sig);
+    }
+}
+
 /// The collected stream, for the log and the summary.
 #[derive(Default)]
 struct Collected {
@@ -927,7 +1080,8 @@ struct Collected {
 }
 
 pub fn launch(args: LaunchArgs) -> Result<ExitCode> {
-    let plan = load_plan(&args.file, &args.over)?;
+    let mut plan = load_plan(&args.file, &args.over)?;
+    apply_record_options(&mut plan, &args.rec)?;
     if args.dry_run {
         print!("{}", describe(&plan));
         return Ok(ExitCode::SUCCESS);
@@ -1374,6 +1528,22 @@ pub fn launch(args: LaunchArgs) -> Result<ExitCode> {
             .with_context(|| format!("cannot write {}", path.display()))?;
     }
     summary(&plan, &collected, started.elapsed());
+    if let Some(path) = &plan.recording {
+        match aware_recorder::file::read(path) {
+            Ok(r) => eprintln!(
+                "recorded {}: {} messages, {} bytes{}",
+                path.display(),
+                r.messages.len(),
+                r.size,
+                if r.complete {
+                    ""
+                } else {
+                    " (not finished: see aware info)"
+                }
+            ),
+            Err(e) => eprintln!("warning: the recording is not readable: {e}"),
+        }
+    }
     if let Some(f) = failure {
         eprintln!("error: {f}");
         return Ok(ExitCode::from(1));
@@ -1404,7 +1574,10 @@ pub(crate) fn stop_all(
     while let Ok(n) = rx.try_recv() {
         absorb(children, n);
     }
-    for i in (0..children.len()).rev() {
+    // Reverse start order, but whoever must see everything (the recorder) last.
+    let mut order: Vec<usize> = (0..children.len()).rev().collect();
+    order.sort_by_key(|&i| children[i].plan.stop_last);
+    for i in order {
         let Some(pid) = children[i].pid else { continue };
         for (sig, name) in [
             (libc::SIGINT, "SIGINT"),
@@ -1570,14 +1743,7 @@ pub fn clean(args: CleanArgs) -> Result<ExitCode> {
         Some(d) => {
             let config = aware_runtime::domain_config(&d)?;
             aware_runtime::clean_stale(&config);
-            let mut alive = 0;
-            let _ =
-                iceoryx2::prelude::Node::<iceoryx2::prelude::ipc::Service>::list(&config, |s| {
-                    if matches!(s, iceoryx2::prelude::NodeState::Alive(_)) {
-                        alive += 1;
-                    }
-                    iceoryx2::prelude::CallbackProgression::Continue
-                });
+            let alive = aware_runtime::live_nodes(&d);
             if alive > 0 {
                 bail!("domain {d} has {alive} live processes; stop its graph first");
             }

@@ -2,10 +2,12 @@
 //! this file only parses the command line, installs tracing, and turns errors into exit codes.
 
 mod bench;
+mod bench_record;
 mod eval;
 mod launch;
 mod plot;
 mod plot_cmd;
+mod recording;
 mod simulate;
 mod sweep;
 mod task_cmd;
@@ -45,11 +47,21 @@ enum Command {
     Plot(plot_cmd::Args),
     /// Start the process graph of a launch file, supervise it, and stop it in order
     Launch(launch::LaunchArgs),
+    /// Record a running graph's topics to an MCAP file (attach by domain)
+    Record(recording::RecordArgs),
+    /// Publish a recording into a graph with the recorded pacing
+    Play(recording::PlayArgs),
+    /// Topics, counts, duration, episodes, drops and how a recording was made
+    Info(recording::InfoArgs),
+    /// Convert a recording to a JSON Lines session log or to JSON-encoded MCAP
+    Export(recording::ExportArgs),
+    /// Compare the messages of two recordings, byte for byte (exit 1 if they differ)
+    Compare(recording::CompareArgs),
     /// Write the process graph of a launch file as Graphviz DOT
     Graph(launch::GraphArgs),
     /// Remove what crashed graphs left in shared memory
     Clean(launch::CleanArgs),
-    /// Benchmarks: `aware bench latency` measures the process graph against the machine's floor
+    /// Benchmarks: `aware bench latency` (the graph against the machine's floor), `aware bench record`
     #[command(subcommand)]
     Bench(bench::BenchCommand),
     /// Run one built-in process of the graph (the launcher starts these)
@@ -70,6 +82,11 @@ fn main() -> ExitCode {
         Command::Plot(args) => plot_cmd::run(args),
         Command::Launch(args) => launch::launch(args),
         Command::Graph(args) => launch::graph(args),
+        Command::Record(args) => recording::record(args),
+        Command::Play(args) => recording::play(args),
+        Command::Info(args) => recording::info(args),
+        Command::Export(args) => recording::export(args),
+        Command::Compare(args) => recording::compare(args),
         Command::Service(args) => launch::service(args),
         Command::Clean(args) => launch::clean(args),
         Command::Bench(cmd) => bench::run(cmd),

@@ -126,6 +126,34 @@ pub fn remove_domain(domain: &str) -> usize {
         .count()
 }
 
+/// How many nodes of `domain` are alive.
+pub fn live_nodes(domain: &str) -> usize {
+    let Ok(config) = domain_config(domain) else {
+        return 0;
+    };
+    let mut alive = 0;
+    let _ = Node::<ipc::Service>::list(&config, |s| {
+        if matches!(s, NodeState::Alive(_)) {
+            alive += 1;
+        }
+        CallbackProgression::Continue
+    });
+    alive
+}
+
+/// For a tool that joined someone else's domain (`aware record`, `aware play`) and has left
+/// it: the last one out removes the domain's files; while a process of it lives, nothing.
+pub fn leave_domain(domain: &str) -> usize {
+    let Ok(config) = domain_config(domain) else {
+        return 0;
+    };
+    clean_stale(&config);
+    if live_nodes(domain) > 0 {
+        return 0;
+    }
+    remove_domain(domain)
+}
+
 /// The domains that left files behind but have no live node (their graph crashed or was
 /// killed) and whose files are older than `min_age` (a graph that is just starting has files
 /// before its first node): cleaned by the next launcher.

@@ -1,0 +1,192 @@
+//! Typed iceoryx2 ports behind one object type, so that the recorder and the player handle
+//! every service the same way: the type is chosen once, by the service's name, through
+//! `aware_interfaces::services::visit`.
+
+use aware_interfaces::codec;
+use aware_interfaces::services::{self, Message, ServiceSpec, Stamp, TopicVisitor};
+use aware_runtime::{Pub, Runtime, RuntimeError, Sub};
+use iceoryx2::port::listener::Listener;
+use iceoryx2::prelude::ipc;
+
+use crate::file::{RecordingError, Writer};
+
+/// A subscriber that hands out its samples encoded.
+pub trait RecordPort {
+    fn spec(&self) -> ServiceSpec;
+    fn listener(&self) -> &Listener<ipc::Service>;
+    /// Calls `f` with each waiting sample's stamp and bytes; returns how many there were.
+    fn drain(&self, f: &mut dyn FnMut(Stamp, &[u8])) -> Result<usize, RuntimeError>;
+    /// Adds this port's channel to `w`.
+    fn add_channel(&self, w: &mut Writer) -> Result<usize, RecordingError>;
+}
+
+struct TypedSub<T: Message> {
+    spec: ServiceSpec,
+    sub: Sub<T>,
+}
+
+impl<T: Message> RecordPort for TypedSub<T> {
+    fn spec(&self) -> ServiceSpec {
+        self.spec
+    }
+    fn listener(&self) -> &Listener<ipc::Service> {
+        self.sub.listener()
+    }
+    fn drain(&self, f: &mut dyn FnMut(Stamp, &[u8])) -> Result<usize, RuntimeError> {
+        let spec = self.spec;
+        self.sub.drain(|m| match codec::encode(m) {
+            Ok(bytes) => f(m.stamp(), &bytes),
+            // Every message type encodes; a failure is a bug worth a loud line, not a stop.
+            Err(e) => tracing::error!(service = spec.name, "cannot encode: {e}"),
+        })
+    }
+    fn add_channel(&self, w: &mut Writer) -> Result<usize, RecordingError> {
+        w.add_channel::<T>(self.spec)
+    }
+}
+
+/// A publisher that takes encoded samples.
+pub trait PlayPort {
+    fn spec(&self) -> ServiceSpec;
+    /// Decodes `bytes` and publishes the message.
+    fn send(&self, bytes: &[u8]) -> Result<(), PlayError>;
+    /// The control message's kind, if this is the control service and the bytes decode.
+    fn control_kind(&self, bytes: &[u8]) -> Option<u8>;
+}
+
+/// Why a recorded message could not be played.
+#[derive(Debug, thiserror::Error)]
+pub enum PlayError {
+    #[error("{service}: a recorded message does not decode: {what}")]
+    Decode { service: String, what: String },
+    #[error(transparent)]
+    Runtime(#[from] RuntimeError),
+}
+
+struct TypedPub<T: Message> {
+    spec: ServiceSpec,
+    publisher: Pub<T>,
+}
+
+impl<T: Message> PlayPort for TypedPub<T> {
+    fn spec(&self) -> ServiceSpec {
+        self.spec
+    }
+    fn send(&self, bytes: &[u8]) -> Result<(), PlayError> {
+        let value: T = codec::decode(bytes).map_err(|e| PlayError::Decode {
+            service: self.spec.name.to_string(),
+            what: e.to_string(),
+        })?;
+        Ok(self.publisher.send(value)?)
+    }
+    fn control_kind(&self, bytes: &[u8]) -> Option<u8> {
+        if self.spec.name != services::LAUNCH_CONTROL {
+            return None;
+        }
+        codec::decode::<aware_interfaces::messages::ControlMsg>(bytes)
+            .ok()
+            .map(|c| c.kind)
+    }
+}
+
+struct OpenSub<'a>(&'a Runtime);
+
+impl TopicVisitor for OpenSub<'_> {
+    type Output = Result<Box<dyn RecordPort>, RuntimeError>;
+    fn visit<T: Message>(&mut self, spec: ServiceSpec) -> Self::Output {
+        Ok(Box::new(TypedSub::<T> {
+            spec,
+            sub: self.0.subscriber::<T>(spec.name)?,
+        }))
+    }
+}
+
+struct OpenPub<'a>(&'a Runtime);
+
+impl TopicVisitor for OpenPub<'_> {
+    type Output = Result<Box<dyn PlayPort>, RuntimeError>;
+    fn visit<T: Message>(&mut self, spec: ServiceSpec) -> Self::Output {
+        Ok(Box::new(TypedPub::<T> {
+            spec,
+            publisher: self.0.publisher::<T>(spec.name)?,
+        }))
+    }
+}
+
+fn unknown(service: &str) -> RuntimeError {
+    RuntimeError::Service {
+        service: service.to_string(),
+        what: "no such service in this build".into(),
+    }
+}
+
+/// A recording subscriber on the service `name`.
+pub fn subscribe(rt: &Runtime, name: &str) -> Result<Box<dyn RecordPort>, RuntimeError> {
+    services::visit(name, &mut OpenSub(rt)).unwrap_or_else(|| Err(unknown(name)))
+}
+
+/// A playing publisher on the service `name`.
+pub fn publish(rt: &Runtime, name: &str) -> Result<Box<dyn PlayPort>, RuntimeError> {
+    services::visit(name, &mut OpenPub(rt)).unwrap_or_else(|| Err(unknown(name)))
+}
+
+struct Inspect<'a>(&'a [u8]);
+
+impl TopicVisitor for Inspect<'_> {
+    type Output = Result<(Stamp, serde_json::Value), String>;
+    fn visit<T: Message>(&mut self, _spec: ServiceSpec) -> Self::Output {
+        let value: T = codec::decode(self.0).map_err(|e| e.to_string())?;
+        let json = serde_json::to_value(&value).map_err(|e| e.to_string())?;
+        Ok((value.stamp(), json))
+    }
+}
+
+/// Decodes a recorded message of the service `topic`: its stamp and its JSON form.
+pub fn inspect(topic: &str, bytes: &[u8]) -> Result<(Stamp, serde_json::Value), String> {
+    services::visit(topic, &mut Inspect(bytes))
+        .unwrap_or_else(|| Err(format!("no service {topic} in this build")))
+}
+
+/// Whether `topic` matches `pattern`: the exact name, or a prefix ending in `*`.
+pub fn matches(pattern: &str, topic: &str) -> bool {
+    match pattern.strip_suffix('*') {
+        Some(prefix) => topic.starts_with(prefix),
+        None => pattern == topic,
+    }
+}
+
+/// The topics of `all` kept by the include patterns (none: every topic) minus the excludes.
+pub fn select<'a>(
+    all: impl IntoIterator<Item = &'a str>,
+    include: &[String],
+    exclude: &[String],
+) -> Vec<&'a str> {
+    all.into_iter()
+        .filter(|t| include.is_empty() || include.iter().any(|p| matches(p, t)))
+        .filter(|t| !exclude.iter().any(|p| matches(p, t)))
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn patterns_select_topics() {
+        let all = ["aware/task/events", "aware/task/graph", "aware/bench/ping"];
+        assert_eq!(select(all, &[], &[]).len(), 3);
+        assert_eq!(
+            select(all, &["aware/task/*".into()], &[]),
+            vec!["aware/task/events", "aware/task/graph"]
+        );
+        assert_eq!(
+            select(
+                all,
+                &[],
+                &["aware/bench/*".into(), "aware/task/graph".into()]
+            ),
+            vec!["aware/task/events"]
+        );
+        assert!(!matches("aware/task", "aware/task/events"));
+    }
+}

@@ -1,0 +1,471 @@
+//! Recordings end to end: record a launched graph to MCAP, look at it, replay it in place of
+//! processes, and read damaged files. Each launch runs in its own iceoryx2 domain.
+#![allow(clippy::expect_used, clippy::unwrap_used)] // a failing test may panic
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+use aware_interfaces::services;
+
+fn repo() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn domain(test: &str) -> String {
+    format!("r{}-{}", std::process::id(), test)
+}
+
+fn aware(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_aware"))
+        .args(args)
+        .current_dir(repo())
+        .env_remove("RUST_LOG")
+        .stdin(Stdio::null())
+        .output()
+        .expect("aware runs")
+}
+
+fn text(o: &Output) -> String {
+    format!(
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    )
+}
+
+fn p(path: &Path) -> &str {
+    path.to_str().unwrap()
+}
+
+/// A short simulated session (1 participant, 1 + 2 episodes) with `extra` arguments.
+fn launch(test: &str, extra: &[&str]) -> Output {
+    let d = domain(test);
+    let mut args = vec![
+        "launch",
+        "launch/sim.toml",
+        "--participants",
+        "1",
+        "--habituation",
+        "1",
+        "--episodes",
+        "2",
+        "--quiet",
+        "--domain",
+        &d,
+    ];
+    args.extend_from_slice(extra);
+    let out = aware(&args);
+    assert_eq!(out.status.code(), Some(0), "{}", text(&out));
+    out
+}
+
+fn info(file: &Path) -> serde_json::Value {
+    let out = aware(&["info", p(file), "--json"]);
+    assert!(out.status.success(), "{}", text(&out));
+    serde_json::from_slice(&out.stdout).unwrap()
+}
+
+fn count(info: &serde_json::Value, topic: &str) -> u64 {
+    info["topics"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|t| t["topic"] == topic)
+        .map_or(0, |t| t["messages"].as_u64().unwrap())
+}
+
+#[test]
+fn a_recorded_session_replays_into_the_filter_and_arbiter_byte_for_byte() {
+    let dir = tempfile::tempdir().unwrap();
+    let a = dir.path().join("a.mcap");
+    launch("replay-a", &["--record", p(&a)]);
+    let i = info(&a);
+    assert_eq!(i["complete"], true);
+    assert_eq!(i["episodes"], 3);
+    let events = count(&i, services::TASK_EVENTS);
+    assert!(events > 20, "{i}");
+    for t in [
+        services::BELIEF_PREDICTION,
+        services::BELIEF_ESTIMATE,
+        services::SA_ASSESSMENT,
+    ] {
+        assert_eq!(count(&i, t), events, "{t} answers every event");
+    }
+    assert!(
+        i["topics"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .all(|t| t["missing"] == 0)
+    );
+    assert!(
+        i["attachments"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|a| a.as_str().unwrap().starts_with("launch/sim.toml")),
+        "the launch file is stored: {i}"
+    );
+
+    // The task server, the board and the arm replaced by players: the filter and the arbiter
+    // run live on the recorded stream, as fast as they take it and at a recorded pace.
+    for (name, pace) in [("max", vec!["--max"]), ("rate", vec!["--rate", "4"])] {
+        let b = dir.path().join(format!("{name}.mcap"));
+        let mut args = vec![
+            "--replace",
+            "task-server,board,arm",
+            "--from",
+            p(&a),
+            "--record",
+            p(&b),
+        ];
+        args.extend(pace);
+        launch(&format!("replay-{name}"), &args);
+        let cmp = aware(&["compare", p(&a), p(&b)]);
+        assert!(cmp.status.success(), "{name}: {}", text(&cmp));
+        assert!(text(&cmp).contains("identical"), "{}", text(&cmp));
+        // And the replayed inputs are the recorded ones.
+        let cmp = aware(&[
+            "compare",
+            p(&a),
+            p(&b),
+            "--topics",
+            "aware/task/events,aware/task/graph",
+        ]);
+        assert!(cmp.status.success(), "{name}: {}", text(&cmp));
+    }
+
+    // A difference is found and named.
+    let other = dir.path().join("other.mcap");
+    launch("replay-other", &["--seed", "2", "--record", p(&other)]);
+    let cmp = aware(&["compare", p(&a), p(&other)]);
+    assert_eq!(cmp.status.code(), Some(1), "{}", text(&cmp));
+    assert!(text(&cmp).contains("DIFFERENT"), "{}", text(&cmp));
+}
+
+#[test]
+fn players_replace_the_board_and_the_arm_of_a_live_graph() {
+    let sample = repo().join("recordings/sample-session.mcap");
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("live.mcap");
+    let o = launch(
+        "replace-board",
+        &[
+            "--replace",
+            "board,arm",
+            "--from",
+            p(&sample),
+            "--record",
+            p(&out),
+        ],
+    );
+    let i = info(&out);
+    // The live task server sequenced the recorded presses into whole episodes.
+    assert_eq!(i["episodes"], 3, "{}\n{i}", text(&o));
+    assert_eq!(i["unfinished_episodes"], 0, "{i}");
+    let recorded = info(&sample);
+    assert_eq!(
+        count(&i, services::BOARD_BUTTONS),
+        count(&recorded, services::BOARD_BUTTONS)
+    );
+    // Naming a process the launch file does not have is refused, with the names it has.
+    let bad = aware(&[
+        "launch",
+        "launch/sim.toml",
+        "--replace",
+        "camera",
+        "--from",
+        p(&sample),
+    ]);
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(
+        text(&bad).contains("no process \"camera\"") && text(&bad).contains("board"),
+        "{}",
+        text(&bad)
+    );
+}
+
+#[test]
+fn the_shipped_recording_is_current_readable_by_python_and_exports() {
+    let sample = repo().join("recordings/sample-session.mcap");
+    let size = std::fs::metadata(&sample).unwrap().len();
+    assert!(size < 1 << 20, "the sample stays well under 1 MiB ({size})");
+    let r = aware_recorder::file::read(&sample).unwrap();
+    assert!(r.complete && r.damage.is_empty());
+    // Recorded with this build's message versions (else: regenerate it, see recordings/README.md).
+    r.check_versions(r.topics().map(|(_, c)| c.topic.as_str()))
+        .unwrap();
+
+    // The official Python reader agrees with our counts.
+    let py = Command::new("python3")
+        .arg(repo().join("tests/mcap_check.py"))
+        .arg(&sample)
+        .output()
+        .expect("python3 runs");
+    assert!(py.status.success(), "{}", text(&py));
+    let py: serde_json::Value = serde_json::from_slice(&py.stdout).unwrap();
+    let i = info(&sample);
+    assert_eq!(py["profile"], "aware");
+    for t in i["topics"].as_array().unwrap() {
+        let topic = t["topic"].as_str().unwrap();
+        assert_eq!(py["channels"][topic]["count"], t["messages"], "{topic}");
+        assert_eq!(py["channels"][topic]["schema"], t["schema"], "{topic}");
+        assert_eq!(py["channels"][topic]["message_encoding"], "bincode");
+    }
+
+    // JSON Lines: the same evaluation as the recording itself.
+    let dir = tempfile::tempdir().unwrap();
+    let jsonl = dir.path().join("s.jsonl");
+    let json_mcap = dir.path().join("s.json.mcap");
+    let o = aware(&[
+        "export",
+        p(&sample),
+        "--jsonl",
+        p(&jsonl),
+        "--mcap-json",
+        p(&json_mcap),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let from_log = aware(&["eval", p(&jsonl), "--json"]);
+    let from_mcap = aware(&["eval", p(&sample), "--json"]);
+    assert!(from_mcap.status.success(), "{}", text(&from_mcap));
+    let strip = |o: &Output| {
+        let mut v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        v.as_object_mut().unwrap().remove("elapsed_s");
+        v
+    };
+    assert_eq!(strip(&from_log), strip(&from_mcap));
+    let check = Command::new("python3")
+        .arg(repo().join("tests/schema_check.py"))
+        .arg(&jsonl)
+        .output()
+        .unwrap();
+    assert!(check.status.success(), "{}", text(&check));
+
+    // The JSON-encoded copy: every message parses and validates against its channel's schema.
+    let py = Command::new("python3")
+        .arg(repo().join("tests/mcap_check.py"))
+        .arg(&json_mcap)
+        .arg("--json")
+        .output()
+        .unwrap();
+    assert!(py.status.success(), "{}", text(&py));
+    let py: serde_json::Value = serde_json::from_slice(&py.stdout).unwrap();
+    assert_eq!(
+        py["channels"]["aware/task/events"]["message_encoding"],
+        "json"
+    );
+    assert_eq!(
+        py["channels"]["aware/task/events"]["count"],
+        count(&i, services::TASK_EVENTS)
+    );
+}
+
+/// Byte offsets of the chunk records of an MCAP file (walking its record framing).
+fn chunk_offsets(bytes: &[u8]) -> Vec<usize> {
+    let mut pos = 8;
+    let mut out = Vec::new();
+    while pos + 9 <= bytes.len() {
+        let len = u64::from_le_bytes(bytes[pos + 1..pos + 9].try_into().unwrap()) as usize;
+        match bytes[pos] {
+            0x06 => out.push(pos),
+            0x02 => break,
+            _ => {}
+        }
+        pos += 9 + len;
+    }
+    out
+}
+
+#[test]
+fn truncated_recordings_keep_what_came_before_the_damage_and_junk_is_refused() {
+    let sample = std::fs::read(repo().join("recordings/sample-session.mcap")).unwrap();
+    let whole = aware_recorder::file::parse(&sample).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+
+    // Cut off in the middle of the last chunk of messages.
+    let last_chunk = chunk_offsets(&sample).pop().unwrap();
+    let cut = dir.path().join("cut.mcap");
+    std::fs::write(&cut, &sample[..last_chunk + 30]).unwrap();
+    let i = info(&cut);
+    assert_eq!(i["complete"], false);
+    let damage = i["damage"][0].as_str().unwrap();
+    assert!(
+        damage.contains("at byte") && damage.contains("truncated"),
+        "{damage}"
+    );
+    let recovered = i["recovered_messages"].as_u64().unwrap();
+    assert!(
+        recovered > 0 && recovered < whole.messages.len() as u64,
+        "{i}"
+    );
+    // Evaluation goes on with what was recovered, and says so.
+    let e = aware(&["eval", p(&cut)]);
+    assert!(e.status.success(), "{}", text(&e));
+    assert!(text(&e).contains("recovered"), "{}", text(&e));
+
+    // Not MCAP at all: a clear error.
+    let junk = dir.path().join("junk.mcap");
+    std::fs::write(&junk, b"hello, world").unwrap();
+    let o = aware(&["info", p(&junk)]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(text(&o).contains("not an MCAP file"), "{}", text(&o));
+}
+
+#[test]
+fn a_killed_recorder_leaves_every_complete_chunk_readable() {
+    let d = domain("killed");
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("killed.mcap");
+    // A slower session, so that the recorder is killed in the middle of it.
+    let mut graph = Command::new(env!("CARGO_BIN_EXE_aware"))
+        .args([
+            "launch",
+            "launch/sim.toml",
+            "--participants",
+            "1",
+            "--habituation",
+            "0",
+            "--episodes",
+            "3",
+            "--speed",
+            "10",
+            "--quiet",
+            "--domain",
+            &d,
+        ])
+        .current_dir(repo())
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut recorder = Command::new(env!("CARGO_BIN_EXE_aware"))
+        .args(["record", "--domain", &d, "--flush-ms", "50", "-o", p(&out)])
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    // Wait until the session's chunks follow the first one (the channels), then SIGKILL.
+    let size = || std::fs::metadata(&out).map_or(0, |m| m.len());
+    let deadline = Instant::now() + Duration::from_secs(30);
+    while size() == 0 && Instant::now() < deadline {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    std::thread::sleep(Duration::from_millis(100));
+    let first = size();
+    while size() < first + 2_000 && Instant::now() < deadline {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    recorder.kill().unwrap();
+    recorder.wait().unwrap();
+    let status = graph.wait().unwrap();
+    assert!(status.success(), "the graph goes on without its recorder");
+
+    let i = info(&out);
+    assert_eq!(i["complete"], false, "{i}");
+    assert!(
+        i["damage"][0]
+            .as_str()
+            .unwrap()
+            .contains("without its footer")
+            || i["damage"][0].as_str().unwrap().contains("truncated"),
+        "{i}"
+    );
+    assert!(i["recovered_messages"].as_u64().unwrap() > 10, "{i}");
+    assert!(count(&i, services::TASK_EVENTS) > 0, "{i}");
+    let r = aware_recorder::file::read(&out).unwrap();
+    assert!(r.chunks >= 1);
+    // Nothing recovered is garbage: every message decodes.
+    for t in i["topics"].as_array().unwrap() {
+        assert_eq!(t["undecodable"], 0, "{t}");
+    }
+}
+
+#[test]
+fn a_recording_of_other_message_versions_is_refused_naming_topic_and_versions() {
+    use aware_interfaces::messages::ButtonMsg;
+    use aware_recorder::file::{About, Writer};
+    let dir = tempfile::tempdir().unwrap();
+    let old = dir.path().join("old.mcap");
+    let mut spec = services::find(services::BOARD_BUTTONS).unwrap();
+    spec.type_name = "aware.Button.v0";
+    let mut w = Writer::create(&old, &About::default()).unwrap();
+    let ch = w.add_channel::<ButtonMsg>(spec).unwrap();
+    let bytes = aware_interfaces::codec::encode(&ButtonMsg::default()).unwrap();
+    w.write(ch, Default::default(), 1, 1, &bytes).unwrap();
+    w.finish(&[]).unwrap();
+
+    let o = aware(&[
+        "launch",
+        "launch/sim.toml",
+        "--replace",
+        "board",
+        "--from",
+        p(&old),
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    let t = text(&o);
+    assert!(
+        t.contains("aware/board/buttons")
+            && t.contains("aware.Button.v0")
+            && t.contains("aware.Button.v1"),
+        "{t}"
+    );
+    let o = aware(&["play", p(&old), "--domain", &domain("old")]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains("aware.Button.v0"), "{}", text(&o));
+}
+
+#[test]
+fn play_publishes_a_recording_that_record_captures_and_ctrl_c_finishes() {
+    let sample = repo().join("recordings/sample-session.mcap");
+    let d = domain("playrec");
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("copy.mcap");
+    let mut recorder = Command::new(env!("CARGO_BIN_EXE_aware"))
+        .args(["record", "--domain", &d, "-o", p(&out)])
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    // The file is created once the recorder's subscribers are up.
+    let deadline = Instant::now() + Duration::from_secs(20);
+    while !out.exists() && Instant::now() < deadline {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let played = aware(&["play", p(&sample), "--domain", &d, "--max"]);
+    assert!(played.status.success(), "{}", text(&played));
+    assert!(text(&played).contains("played"), "{}", text(&played));
+    std::thread::sleep(Duration::from_millis(300));
+    let sent = Command::new("kill")
+        .args(["-INT", &recorder.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(sent.success());
+    let status = recorder.wait().unwrap();
+    assert!(
+        status.success(),
+        "Ctrl-C finishes the recording: {status:?}"
+    );
+    let i = info(&out);
+    assert_eq!(i["complete"], true, "{i}");
+    assert_eq!(i["episodes"], 3, "{i}");
+    // Everything but the ready messages and START was played, byte for byte.
+    let topics = [
+        services::TASK_GRAPH,
+        services::TASK_EVENTS,
+        services::SCREEN,
+        services::BOARD_BUTTONS,
+        services::ARM_MOTION,
+        services::BELIEF_PREDICTION,
+        services::BELIEF_ESTIMATE,
+        services::SA_ASSESSMENT,
+    ]
+    .join(",");
+    let cmp = aware(&["compare", p(&sample), p(&out), "--topics", &topics]);
+    assert!(cmp.status.success(), "{}", text(&cmp));
+}
