@@ -469,3 +469,79 @@ fn play_publishes_a_recording_that_record_captures_and_ctrl_c_finishes() {
     let cmp = aware(&["compare", p(&sample), p(&out), "--topics", &topics]);
     assert!(cmp.status.success(), "{}", text(&cmp));
 }
+
+#[test]
+fn interventions_flow_to_the_board_and_come_back_as_sequenced_events() {
+    let dir = tempfile::tempdir().unwrap();
+    // launch/sim.toml with the arbiter's interventions on.
+    let sim = std::fs::read_to_string(repo().join("launch/sim.toml")).unwrap();
+    let on = sim.replace(
+        "config = { threshold = 0.25 }",
+        "config = { threshold = 0.25, interventions = true, min_spacing_s = 2.0 }",
+    );
+    assert_ne!(on, sim, "launch/sim.toml configures the arbiter");
+    let file = dir.path().join("sim-interventions.toml");
+    std::fs::write(&file, on).unwrap();
+    let a = dir.path().join("a.mcap");
+    let d = domain("interventions");
+    let o = aware(&[
+        "launch",
+        p(&file),
+        "--participants",
+        "2",
+        "--habituation",
+        "0",
+        "--episodes",
+        "3",
+        "--quiet",
+        "--domain",
+        &d,
+        "--record",
+        p(&a),
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    let i = info(&a);
+    let sent = count(&i, services::SA_INTERVENTION);
+    assert!(sent > 0, "the arbiter intervened: {i}");
+    // They came back through the task server as `shown` events of the one stream.
+    let log = dir.path().join("a.jsonl");
+    let o = aware(&["export", p(&a), "--jsonl", p(&log)]);
+    assert!(o.status.success(), "{}", text(&o));
+    let shown = std::fs::read_to_string(&log)
+        .unwrap()
+        .lines()
+        .filter(|l| l.contains("\"kind\":\"shown\""))
+        .count() as u64;
+    assert!(shown > 0 && shown <= sent, "{shown} shown of {sent} sent");
+    // The replayed stream reproduces the arbiter's outputs, interventions included.
+    let b = dir.path().join("b.mcap");
+    let o = aware(&[
+        "launch",
+        p(&file),
+        "--participants",
+        "2",
+        "--habituation",
+        "0",
+        "--episodes",
+        "3",
+        "--quiet",
+        "--domain",
+        &domain("interventions-replay"),
+        "--replace",
+        "task-server,board,arm",
+        "--from",
+        p(&a),
+        "--max",
+        "--record",
+        p(&b),
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    let cmp = aware(&[
+        "compare",
+        p(&a),
+        p(&b),
+        "--topics",
+        "aware/sa/assessment,aware/sa/intervention,aware/belief/prediction",
+    ]);
+    assert!(cmp.status.success(), "{}", text(&cmp));
+}

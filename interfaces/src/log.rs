@@ -235,6 +235,9 @@ pub enum EventKind {
     GatherEnd {
         gather: GatherName,
     },
+    Shown {
+        gather: GatherName,
+    },
     RobotMotionStart {
         target: ColourName,
         duration_ns: u64,
@@ -274,6 +277,9 @@ impl From<Event> for EventKind {
                 gather: kind.into(),
             },
             Event::GatherEnd { kind } => EventKind::GatherEnd {
+                gather: kind.into(),
+            },
+            Event::Shown { kind } => EventKind::Shown {
                 gather: kind.into(),
             },
             Event::RobotMotionStart {
@@ -340,6 +346,9 @@ impl EventKind {
                 kind: gather.into(),
             },
             EventKind::GatherEnd { gather } => Event::GatherEnd {
+                kind: gather.into(),
+            },
+            EventKind::Shown { gather } => Event::Shown {
                 kind: gather.into(),
             },
             EventKind::RobotMotionStart {
@@ -1090,6 +1099,9 @@ mod tests {
                 mistakes: 0,
                 duration_ns: 0,
                 score: 0.0,
+            },
+            Event::Shown {
+                kind: GatherKind::State,
             },
         ];
         let expected: Vec<String> = all_kinds

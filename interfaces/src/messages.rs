@@ -197,6 +197,7 @@ pub mod event_kind {
     pub const ROBOT_PRESS: u8 = 8;
     pub const TRANSITION: u8 = 9;
     pub const EPISODE_END: u8 = 10;
+    pub const SHOWN: u8 = 11;
 }
 
 /// One event of the authoritative, sequenced stream of the task server.
@@ -263,6 +264,10 @@ impl TaskEventMsg {
                 m.kind = GATHER_END;
                 m.gather = gather_code(kind);
             }
+            Event::Shown { kind } => {
+                m.kind = SHOWN;
+                m.gather = gather_code(kind);
+            }
             Event::RobotMotionStart {
                 target,
                 duration_ns,
@@ -320,6 +325,9 @@ impl TaskEventMsg {
                 kind: gather_from(self.gather)?,
             },
             GATHER_END => Event::GatherEnd {
+                kind: gather_from(self.gather)?,
+            },
+            SHOWN => Event::Shown {
                 kind: gather_from(self.gather)?,
             },
             ROBOT_MOTION_START => Event::RobotMotionStart {
@@ -547,6 +555,35 @@ pub struct InterventionMsg {
     pub colours: StaticVec<u8, 9>,
 }
 
+impl InterventionMsg {
+    /// An intervention after event `seq` that shows the human `kind`.
+    pub fn showing(seq: u64, t_ns: u64, kind: GatherKind) -> InterventionMsg {
+        InterventionMsg {
+            seq,
+            t_ns,
+            shows: match kind {
+                GatherKind::State => missing_piece::STATE,
+                GatherKind::Task => missing_piece::TASK,
+                GatherKind::Robot => missing_piece::ROBOT,
+            },
+            ..Default::default()
+        }
+    }
+
+    /// What it shows (a checked code).
+    pub fn kind(&self) -> Result<GatherKind, MessageError> {
+        match self.shows {
+            missing_piece::STATE => Ok(GatherKind::State),
+            missing_piece::TASK => Ok(GatherKind::Task),
+            missing_piece::ROBOT => Ok(GatherKind::Robot),
+            other => Err(MessageError::OutOfRange {
+                field: "shows",
+                value: u64::from(other),
+            }),
+        }
+    }
+}
+
 /// The codes of [`ControlMsg::kind`].
 pub mod control_kind {
     /// The launcher: every process is ready, begin the session.
@@ -659,8 +696,14 @@ mod tests {
                 duration_ns: 17_000_000_000,
                 score: -7.666,
             },
+            Event::Shown {
+                kind: GatherKind::Robot,
+            },
         ];
         for (i, e) in events.iter().enumerate() {
+            // The interventions' message as well.
+            let shown = InterventionMsg::showing(i as u64, 5, GatherKind::Task);
+            assert_eq!(shown.kind().unwrap(), GatherKind::Task);
             let m = TaskEventMsg::from_event(i as u64, 10 * i as u64, 1, 0, e);
             assert_eq!(
                 usize::from(m.kind),

@@ -110,13 +110,14 @@ stamped! {
     BeliefEstimateMsg: seq, t_ns;
     ActionPredictionMsg: seq, t_ns;
     SaAssessmentMsg: seq, t_ns;
-    InterventionMsg: seq, t_ns;
     BenchPingMsg: seq, sent_ns;
     BenchPongMsg: seq, sent_ns;
 }
 // A screen's `seq` is the event it follows: several events may share one screen.
+// So is an intervention's: the event it followed.
 timed! {
     ScreenMsg: t_ns;
+    InterventionMsg: t_ns;
 }
 unstamped!(TaskGraphMsg, ControlMsg, ReadyMsg);
 

@@ -186,7 +186,7 @@ const BUILTINS: [&str; 5] = ["task-server", "board", "arm", "belief", "arbiter"]
 fn builtin_subscribes(service: &str, config: &toml::Table) -> Vec<&'static str> {
     use services::*;
     match service {
-        "task-server" => vec![BOARD_BUTTONS, ARM_MOTION, LAUNCH_CONTROL],
+        "task-server" => vec![BOARD_BUTTONS, ARM_MOTION, LAUNCH_CONTROL, SA_INTERVENTION],
         _ => builtin_ports(service, config).1,
     }
 }
@@ -211,7 +211,10 @@ fn builtin_ports(service: &str, config: &toml::Table) -> (Vec<&'static str>, Vec
             vec![BELIEF_PREDICTION, BELIEF_ESTIMATE],
             vec![TASK_GRAPH, TASK_EVENTS],
         ),
-        "arbiter" => (vec![SA_ASSESSMENT], vec![TASK_GRAPH, TASK_EVENTS]),
+        "arbiter" => (
+            vec![SA_ASSESSMENT, SA_INTERVENTION],
+            vec![TASK_GRAPH, TASK_EVENTS],
+        ),
         _ => (vec![], vec![]),
     }
 }

@@ -1,11 +1,14 @@
-//! The SA arbiter, first version: after every event of the stream it compares the best action
-//! under the inferred human belief with the best action under the true state (paper II.E) and
-//! publishes the assessment. It runs its own copy of the filter on the same stream (a pure
-//! function of it), which saves a hop on the hot path.
+//! The SA arbiter: after every event of the stream it assesses the human's situation awareness
+//! (`aware_core::sa`: the expected regret of its next action under the inferred belief, and
+//! the missing piece) and publishes the assessment; with `interventions = true` it also tells
+//! the human the missing piece when that pays (an intervention message, which the task server
+//! sequences as a `shown` event). It runs its own copy of the filter on the same stream (a
+//! pure function of it), which saves a hop on the hot path.
 
 use aware_core::belief::{BeliefFilter, FilterConfig};
 use aware_core::rules::Event;
-use aware_core::sa::{MissingPiece, assess};
+use aware_core::rules::GatherKind;
+use aware_core::sa::{Arbiter, ArbiterConfig, Assessment, MissingPiece};
 use aware_interfaces::messages::*;
 use aware_interfaces::services;
 use aware_runtime::{
@@ -26,6 +29,12 @@ struct File {
 struct Settings {
     /// Regret (in mistakes) still judged situation aware.
     threshold: f64,
+    /// Tell the human the missing piece when its value exceeds the interruption cost.
+    interventions: bool,
+    /// The cost of interrupting the human, in mistakes.
+    interruption_cost: f64,
+    /// At most one intervention per this many seconds of experiment time.
+    min_spacing_s: f64,
     /// The filter the arbiter infers the belief with.
     filter: FilterConfig,
     /// Also publish the filter's prediction and estimate: one process for belief and SA, one
@@ -35,22 +44,20 @@ struct Settings {
 
 impl Default for Settings {
     fn default() -> Self {
+        let sa = ArbiterConfig::default();
         Settings {
-            threshold: 0.25,
+            threshold: sa.threshold,
+            interventions: sa.interventions,
+            interruption_cost: sa.interruption_cost,
+            min_spacing_s: sa.min_spacing_s,
             filter: FilterConfig::default(),
             publish_filter: false,
         }
     }
 }
 
-/// The assessment message after event `seq`.
-pub fn assessment_msg(
-    filter: &BeliefFilter,
-    threshold: f64,
-    seq: u64,
-    t_ns: u64,
-) -> SaAssessmentMsg {
-    let a = assess(filter, threshold);
+/// The assessment message of `a` after event `seq`.
+pub fn assessment_msg(a: &Assessment, seq: u64, t_ns: u64) -> SaAssessmentMsg {
     SaAssessmentMsg {
         seq,
         t_ns,
@@ -69,9 +76,16 @@ pub fn assessment_msg(
 pub fn run(args: &ServiceArgs) -> Result<Exit, RuntimeError> {
     let file: File = args.parse()?;
     let settings = file.process;
+    let sa = ArbiterConfig {
+        threshold: settings.threshold,
+        interventions: settings.interventions,
+        interruption_cost: settings.interruption_cost,
+        min_spacing_s: settings.min_spacing_s,
+    };
     settings
         .filter
         .validate()
+        .and_then(|()| sa.validate())
         .map_err(|what| RuntimeError::Config {
             process: args.name.clone(),
             what,
@@ -80,6 +94,7 @@ pub fn run(args: &ServiceArgs) -> Result<Exit, RuntimeError> {
     let graphs = rt.subscriber::<TaskGraphMsg>(services::TASK_GRAPH)?;
     let events = rt.subscriber::<TaskEventMsg>(services::TASK_EVENTS)?;
     let out = rt.publisher::<SaAssessmentMsg>(services::SA_ASSESSMENT)?;
+    let interventions = rt.publisher::<InterventionMsg>(services::SA_INTERVENTION)?;
     let filter_out = if settings.publish_filter {
         Some((
             rt.publisher::<ActionPredictionMsg>(services::BELIEF_PREDICTION)?,
@@ -90,21 +105,36 @@ pub fn run(args: &ServiceArgs) -> Result<Exit, RuntimeError> {
     };
     let _ready = announce_ready(&rt)?;
     let mut filter = BeliefFilter::new(settings.filter.clone());
+    let mut arbiter = Arbiter::new(sa);
+    // What the stream says of the screen: the human's own display, and the preview.
+    let mut holding: Option<GatherKind> = None;
+    let mut running = false;
     let mut stream = EpisodeStream::default();
     let mut failure: Option<RuntimeError> = None;
     let listeners = [graphs.listener(), events.listener()];
     run_loop(&listeners, || {
         stream.feed(&graphs, &events, |item| {
-            if matches!(item.event, Event::PreviewStart) {
-                filter.start_episode(item.task);
+            match item.event {
+                Event::PreviewStart => {
+                    filter.start_episode(item.task);
+                    arbiter.start_episode();
+                    running = false;
+                    holding = None;
+                }
+                Event::PreviewEnd => running = true,
+                Event::GatherStart { kind } => holding = Some(kind),
+                Event::GatherEnd { .. } => holding = None,
+                Event::EpisodeEnd { .. } => running = false,
+                _ => {}
             }
             filter.update(item.t_ns, &item.event);
-            let mut sent = out.send(assessment_msg(
-                &filter,
-                settings.threshold,
-                item.seq,
-                item.t_ns,
-            ));
+            let (a, show) = arbiter.step(&filter, item.t_ns, holding.is_some() || !running);
+            let mut sent = out.send(assessment_msg(&a, item.seq, item.t_ns));
+            if let Some(kind) = show {
+                sent = sent.and_then(|()| {
+                    interventions.send(InterventionMsg::showing(item.seq, item.t_ns, kind))
+                });
+            }
             if let Some((predictions, estimates)) = &filter_out {
                 sent = sent
                     .and_then(|()| {

@@ -299,6 +299,9 @@ fn run_lines(args: &ServiceArgs) -> Result<Exit, RuntimeError> {
                 Ok(Event::PreviewStart) => format!("episode {} {} start", e.participant, e.episode),
                 Ok(Event::RobotPress { .. }) => "sound".to_string(),
                 Ok(Event::Mistake { .. }) => "buzz".to_string(),
+                // An intervention: the robot shows the task, the state or its choice (the
+                // screen line that follows says what).
+                Ok(Event::Shown { kind }) => format!("shown {}", kind.name()),
                 Ok(Event::EpisodeEnd {
                     mistakes,
                     duration_ns,

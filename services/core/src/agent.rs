@@ -58,7 +58,10 @@ impl WorldView {
                 self.running = false;
                 self.held = None;
             }
-            Event::HumanPress { .. } | Event::Mistake { .. } | Event::RobotPress { .. } => {}
+            Event::HumanPress { .. }
+            | Event::Mistake { .. }
+            | Event::RobotPress { .. }
+            | Event::Shown { .. } => {}
         }
     }
 
@@ -143,6 +146,19 @@ impl HumanAgent {
                 if self.holding == Some(kind) {
                     let d = p.read_time_ns(kind);
                     self.due = Some((t_ns + d, HumanDue::Release(kind)));
+                }
+            }
+            Event::Shown { kind } => {
+                // An intervention: the information appears without being asked for; the
+                // participant takes it in and thinks again after a reaction.
+                match kind {
+                    GatherKind::Task => p.see_task(task, t_ns, false),
+                    GatherKind::State => p.see_state(task, view.state, t_ns),
+                    GatherKind::Robot => p.see_robot(view.robot_target),
+                }
+                if self.holding.is_none() {
+                    let d = p.reaction_delay_ns();
+                    self.think_at(t_ns + d);
                 }
             }
             Event::RobotMotionStart { target, .. } if view.showing(GatherKind::Robot) => {
@@ -231,6 +247,8 @@ pub struct RobotAgent {
     rng: ChaCha8Rng,
     view: Option<WorldView>,
     due: Option<(u64, RobotDue)>,
+    /// The filter's latest p_edge_known (for the belief-aware policy).
+    belief: Vec<f64>,
 }
 
 impl RobotAgent {
@@ -241,12 +259,24 @@ impl RobotAgent {
             rng: ChaCha8Rng::seed_from_u64(seed),
             view: None,
             due: None,
+            belief: Vec::new(),
         }
     }
 
     pub fn begin_episode(&mut self, task: &TaskGraph) {
         self.view = Some(WorldView::new(task));
         self.due = None;
+        self.belief.clear();
+    }
+
+    /// The filter's latest estimate of which buttons the human knows (by edge index).
+    pub fn observe_belief(&mut self, p_edge_known: &[f64]) {
+        self.belief.clear();
+        self.belief.extend_from_slice(p_edge_known);
+    }
+
+    pub fn policy(&self) -> RobotPolicy {
+        self.policy
     }
 
     pub fn next_deadline(&self) -> Option<u64> {
@@ -284,7 +314,12 @@ impl RobotAgent {
         let view = self.view?;
         match what {
             RobotDue::Move => {
-                let edge = self.policy.choose(task, view.state, &mut self.rng)?;
+                let edge = self.policy.choose_with_belief(
+                    task,
+                    view.state,
+                    &self.belief,
+                    &mut self.rng,
+                )?;
                 let target = task.edge(edge).colour;
                 let duration_ns = self.motion.duration_for(task, target);
                 self.due = Some((t_ns + duration_ns, RobotDue::Press(target)));

@@ -501,6 +501,16 @@ impl BeliefFilter {
                 }
             }
             Event::GatherEnd { .. } => self.display = None,
+            // An intervention: the information reached the human unasked (no action evidence).
+            Event::Shown { kind } => match kind {
+                GatherKind::Task => self.see_task(t_ns),
+                GatherKind::State => self.see_state(&task, t_ns),
+                GatherKind::Robot => {
+                    if self.robot_target.is_some() {
+                        self.see_robot();
+                    }
+                }
+            },
             Event::RobotMotionStart { target, .. } => {
                 self.robot_target = Some(target);
                 if gathering_on && self.display == Some((GatherKind::Robot, true)) {
@@ -605,17 +615,13 @@ impl BeliefFilter {
         self.robot_target
     }
 
-    /// Q of the 12 actions for a human who knows everything that matters: the true state,
-    /// the next buttons ahead (as many as memory holds), and the robot's choice.
-    pub fn q_with_full_knowledge(&self) -> [f64; HumanAction::COUNT] {
-        let Some(task) = &self.task else {
-            return [0.0; HumanAction::COUNT];
-        };
+    /// The buttons a fully informed human knows: the human buttons nearest ahead of the true
+    /// state, breadth first, as many as memory holds.
+    fn known_ahead(&self, task: &TaskGraph) -> Known {
         let mut known = Known::EMPTY;
-        // The human buttons nearest ahead, breadth first.
-        let mut frontier = vec![self.true_state];
+        let mut frontier = std::collections::VecDeque::from([self.true_state]);
         let mut seen = vec![false; task.n_states()];
-        while let Some(s) = (!frontier.is_empty()).then(|| frontier.remove(0)) {
+        while let Some(s) = frontier.pop_front() {
             if seen[s.index()] || usize::from(known.len) >= MAX_MEM {
                 continue;
             }
@@ -624,17 +630,115 @@ impl BeliefFilter {
                 if task.edge(e).actor == Actor::Human && usize::from(known.len) < MAX_MEM {
                     known.insert(e, self.t_ns, MAX_MEM);
                 }
-                frontier.push(task.edge(e).to);
+                frontier.push_back(task.edge(e).to);
             }
         }
+        known
+    }
+
+    /// `h` with the pieces of `fixed` set to the truth.
+    fn with_truth(&self, h: &Hypothesis, ahead: Known, fixed: &[GatherKind]) -> Hypothesis {
+        let mut g = *h;
+        for kind in fixed {
+            match kind {
+                GatherKind::State => {
+                    g.mu_s = self.true_state;
+                    g.alpha_s = 1.0;
+                }
+                GatherKind::Task => g.known = ahead,
+                GatherKind::Robot => g.robot_known = true,
+            }
+        }
+        g
+    }
+
+    /// Q of the 12 actions for a human who knows everything that matters: the true state,
+    /// the next buttons ahead (as many as memory holds), and the robot's choice.
+    pub fn q_with_full_knowledge(&self) -> [f64; HumanAction::COUNT] {
+        let Some(task) = &self.task else {
+            return [0.0; HumanAction::COUNT];
+        };
         let h = Hypothesis {
             weight: 1.0,
             mu_s: self.true_state,
             alpha_s: 1.0,
             robot_known: true,
-            known,
+            known: self.known_ahead(task),
         };
         self.q_context(task).values(&h)
+    }
+
+    /// The human's expected regret (paper II.E): Q*(the best action) − E over the belief
+    /// hypotheses of Q*(the action each one would choose), where Q* is the Q of a fully
+    /// informed human and a hypothesis chooses its own best action. `fixed` pieces of every
+    /// hypothesis are first set to the truth (what the regret would be if the human knew them);
+    /// also returns the probability mass of hypotheses whose choice has no regret.
+    pub fn expected_regret(&self, fixed: &[GatherKind]) -> (f64, f64) {
+        let Some(task) = &self.task else {
+            return (0.0, 1.0);
+        };
+        let q_star = self.q_with_full_knowledge();
+        let best = q_star.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        let ahead = self.known_ahead(task);
+        let ctx = self.q_context(task);
+        let (mut regret, mut fine, mut total) = (0.0, 0.0, 0.0);
+        for h in &self.hyps {
+            let g = self.with_truth(h, ahead, fixed);
+            let chosen = crate::eval::argmax(&ctx.values(&g));
+            let r = (best - q_star[chosen]).max(0.0);
+            regret += h.weight * r;
+            if r <= 1e-9 {
+                fine += h.weight;
+            }
+            total += h.weight;
+        }
+        if total > 0.0 {
+            (regret / total, fine / total)
+        } else {
+            (0.0, 1.0)
+        }
+    }
+
+    /// The probability, under the filter, that the human knows each piece: its state (μ_s is
+    /// the true state), the next human button(s) from the true state, and the robot's current
+    /// choice (1 when the robot is not moving: nothing to know).
+    pub fn p_knows(&self) -> [(GatherKind, f64); 3] {
+        let Some(task) = &self.task else {
+            return [
+                (GatherKind::State, 1.0),
+                (GatherKind::Task, 1.0),
+                (GatherKind::Robot, 1.0),
+            ];
+        };
+        let next: Vec<EdgeId> = task
+            .outgoing(self.true_state)
+            .iter()
+            .copied()
+            .filter(|&e| task.edge(e).actor == Actor::Human)
+            .collect();
+        let (mut state, mut buttons, mut robot, mut total) = (0.0, 0.0, 0.0, 0.0);
+        for h in &self.hyps {
+            total += h.weight;
+            if h.mu_s == self.true_state {
+                state += h.weight;
+            }
+            let knows_next = next.is_empty()
+                || next
+                    .iter()
+                    .any(|&e| h.known.contains(e).is_some_and(|t| self.recall(t) > 0.5));
+            if knows_next {
+                buttons += h.weight;
+            }
+            if self.robot_target.is_none() || h.robot_known {
+                robot += h.weight;
+            }
+        }
+        let p = |x: f64| if total > 0.0 { x / total } else { 1.0 };
+        [
+            (GatherKind::State, p(state)),
+            (GatherKind::Task, p(buttons)),
+            (GatherKind::Robot, p(robot)),
+        ]
     }
 
     pub(crate) fn recall(&self, since_ns: u64) -> f64 {
@@ -1274,5 +1378,103 @@ mod tests {
             ..Default::default()
         };
         assert!(c.validate().unwrap_err().contains("tau"));
+    }
+
+    /// Fig. 4 again, as the SA arbiter sees it: aware after the preview; after the unseen robot press not aware (regret 1/3: it would
+    /// gather the state), the state missing (knowing it removes the most regret); aware again once it has
+    /// gathered the state.
+    #[test]
+    fn regret_after_an_unseen_robot_press_and_after_state_gathering() {
+        use crate::sa::{MissingPiece, assess};
+        let t = fig4();
+        let mut f = BeliefFilter::new(FilterConfig::default());
+        f.start_episode(&t);
+        f.update(0, &Event::PreviewStart);
+        f.update(3 * S, &Event::PreviewEnd);
+        // After the preview it remembers the first buttons only: it would look at the task
+        // again before the long run of buttons, at worst a task gathering of regret — aware.
+        let a = assess(&f, 0.25);
+        assert!(a.aware && a.regret <= 0.25, "{a:?}");
+        assert_eq!(a.missing, MissingPiece::None);
+        f.update(
+            4 * S,
+            &Event::HumanPress {
+                colour: Colour::Purple,
+            },
+        );
+        f.update(
+            4 * S,
+            &Event::Transition {
+                edge: EdgeId(0),
+                from: StateId(0),
+                to: StateId(1),
+                actor: Actor::Human,
+            },
+        );
+        f.update(
+            4 * S + 300_000_000,
+            &Event::RobotMotionStart {
+                target: Colour::DarkBlue,
+                duration_ns: 3 * S,
+            },
+        );
+        f.update(
+            7 * S,
+            &Event::RobotPress {
+                colour: Colour::DarkBlue,
+            },
+        );
+        f.update(
+            7 * S,
+            &Event::Transition {
+                edge: EdgeId(1),
+                from: StateId(1),
+                to: StateId(2),
+                actor: Actor::Robot,
+            },
+        );
+        let a = assess(&f, 0.25);
+        assert!(!a.aware, "{a:?}");
+        assert_eq!(a.missing, MissingPiece::State, "{a:?}");
+        assert!((a.regret - 1.0 / 3.0).abs() < 1e-6, "{a:?}");
+        assert!(
+            a.voi[0] > 0.2 && a.voi[0] > a.voi[1] && a.voi[0] > a.voi[2],
+            "knowing the state removes the most: {a:?}"
+        );
+        assert!(a.p_aware < 1e-9, "{a:?}");
+        let p = f.p_knows();
+        assert!(
+            (p[0].1 - 0.5).abs() < 1e-9,
+            "half the mass on the true state: {p:?}"
+        );
+        // An intervention that shows the state does what gathering it would.
+        let mut shown = f.clone();
+        shown.update(
+            7 * S + S / 2,
+            &Event::Shown {
+                kind: GatherKind::State,
+            },
+        );
+        assert!(assess(&shown, 0.25).aware);
+        f.update(
+            8 * S,
+            &Event::GatherStart {
+                kind: GatherKind::State,
+            },
+        );
+        f.update(
+            9 * S,
+            &Event::GatherDisplay {
+                kind: GatherKind::State,
+            },
+        );
+        f.update(
+            9 * S + S / 2,
+            &Event::GatherEnd {
+                kind: GatherKind::State,
+            },
+        );
+        let a = assess(&f, 0.25);
+        assert!(a.aware && a.regret < 1e-9, "{a:?}");
     }
 }

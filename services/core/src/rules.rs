@@ -218,6 +218,9 @@ pub enum Event {
         duration_ns: u64,
         score: f64,
     },
+    /// The robot showed the human the information of `kind` on the screen, unasked (an
+    /// intervention of the SA arbiter).
+    Shown { kind: GatherKind },
 }
 
 impl Event {
@@ -235,6 +238,7 @@ impl Event {
             Event::RobotPress { .. } => "robot_press",
             Event::Transition { .. } => "transition",
             Event::EpisodeEnd { .. } => "episode_end",
+            Event::Shown { .. } => "shown",
         }
     }
 }
@@ -497,6 +501,25 @@ impl Episode {
         out.push(TimedEvent {
             t_ns,
             event: Event::GatherEnd { kind },
+        });
+        Ok(())
+    }
+
+    /// The robot shows the human the information of `kind` (an intervention). Refused while
+    /// the human holds a gathering button (the screen is theirs then).
+    pub fn show(
+        &mut self,
+        t_ns: u64,
+        kind: GatherKind,
+        out: &mut Vec<TimedEvent>,
+    ) -> Result<(), Rejected> {
+        self.accept(t_ns, out)?;
+        if let Some(held) = self.held {
+            return Err(Rejected::AlreadyGathering { held: held.kind });
+        }
+        out.push(TimedEvent {
+            t_ns,
+            event: Event::Shown { kind },
         });
         Ok(())
     }

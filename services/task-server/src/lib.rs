@@ -61,6 +61,7 @@ pub fn run(args: &ServiceArgs) -> Result<Exit, RuntimeError> {
     let buttons = rt.subscriber::<ButtonMsg>(services::BOARD_BUTTONS)?;
     let motion = rt.subscriber::<RobotMotionMsg>(services::ARM_MOTION)?;
     let control = rt.subscriber::<ControlMsg>(services::LAUNCH_CONTROL)?;
+    let interventions = rt.subscriber::<InterventionMsg>(services::SA_INTERVENTION)?;
     let _ready = announce_ready(&rt)?;
 
     let config_error = |what: String| RuntimeError::Config {
@@ -97,7 +98,14 @@ pub fn run(args: &ServiceArgs) -> Result<Exit, RuntimeError> {
     let mut out: Vec<TimedEvent> = Vec::new();
     // The stamp of the input that caused each event of `out` (0 for timers).
     let mut sources: Vec<u64> = Vec::new();
-    let listeners = [buttons.listener(), motion.listener(), control.listener()];
+    let listeners = [
+        buttons.listener(),
+        motion.listener(),
+        control.listener(),
+        interventions.listener(),
+    ];
+    // The first event of the running episode: an intervention decided before it is stale.
+    let mut episode_first_seq = 0u64;
     let where_of = |slot: usize| (people[slot / tasks.len()], slot % tasks.len());
 
     run_loop(&listeners, || {
@@ -148,11 +156,27 @@ pub fn run(args: &ServiceArgs) -> Result<Exit, RuntimeError> {
                 }
                 sources.resize(out.len(), m.t_ns);
             })?;
+            interventions.drain(|i| {
+                if i.seq < episode_first_seq {
+                    rejects.reject("arbiter", &"an intervention for an earlier episode");
+                    return;
+                }
+                match i.kind() {
+                    Ok(kind) => {
+                        if let Err(e) = episode.show(now, kind, &mut out) {
+                            rejects.reject("arbiter", &e);
+                        }
+                    }
+                    Err(e) => rejects.reject("arbiter", &e),
+                }
+                sources.resize(out.len(), i.t_ns);
+            })?;
             episode.advance(now, &mut out);
         } else {
             // Inputs between episodes belong to no episode.
             buttons.drain(|_| rejects.reject("board", &"input between episodes"))?;
             motion.drain(|_| rejects.reject("arm", &"input between episodes"))?;
+            interventions.drain(|_| {})?;
         }
         // Publish what happened, in order, numbered.
         let (pid, k) = match &phase {
@@ -207,6 +231,7 @@ pub fn run(args: &ServiceArgs) -> Result<Exit, RuntimeError> {
                     })?;
                     graph_out.send(msg)?;
                     let episode = Episode::start(task, config.session.rules.clone(), now, &mut out);
+                    episode_first_seq = seq;
                     for e in out.drain(..) {
                         events_out.send(TaskEventMsg::from_event(
                             seq, e.t_ns, pid, k as u32, &e.event,
@@ -260,6 +285,12 @@ fn screen_for(episode: &Episode, seq: u64, t_ns: u64, event: &Event) -> ScreenMs
     };
     if matches!(event, Event::PreviewStart) {
         s.content = screen_content::TASK;
+    } else if let Event::Shown { kind } = event {
+        s.content = match kind {
+            aware_core::rules::GatherKind::Task => screen_content::TASK,
+            aware_core::rules::GatherKind::State => screen_content::STATE,
+            aware_core::rules::GatherKind::Robot => screen_content::ROBOT,
+        };
     } else if episode.display_shown() {
         s.content = match episode.held() {
             Some(aware_core::rules::GatherKind::Task) => screen_content::TASK,
