@@ -40,16 +40,22 @@ fn p(path: &Path) -> &str {
 
 /// A short simulated session (1 participant, 1 + 2 episodes) with `extra` arguments.
 fn launch(test: &str, extra: &[&str]) -> Output {
+    launch_with("launch/sim.toml", ["1", "1", "2"], test, extra)
+}
+
+/// `aware launch FILE` with [participants, habituation, episodes], in the test's own domain;
+/// it must succeed.
+fn launch_with(file: &str, counts: [&str; 3], test: &str, extra: &[&str]) -> Output {
     let d = domain(test);
     let mut args = vec![
         "launch",
-        "launch/sim.toml",
+        file,
         "--participants",
-        "1",
+        counts[0],
         "--habituation",
-        "1",
+        counts[1],
         "--episodes",
-        "2",
+        counts[2],
         "--quiet",
         "--domain",
         &d,
@@ -483,23 +489,8 @@ fn interventions_flow_to_the_board_and_come_back_as_sequenced_events() {
     let file = dir.path().join("sim-interventions.toml");
     std::fs::write(&file, on).unwrap();
     let a = dir.path().join("a.mcap");
-    let d = domain("interventions");
-    let o = aware(&[
-        "launch",
-        p(&file),
-        "--participants",
-        "2",
-        "--habituation",
-        "0",
-        "--episodes",
-        "3",
-        "--quiet",
-        "--domain",
-        &d,
-        "--record",
-        p(&a),
-    ]);
-    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    let counts = ["2", "0", "3"];
+    launch_with(p(&file), counts, "interventions", &["--record", p(&a)]);
     let i = info(&a);
     let sent = count(&i, services::SA_INTERVENTION);
     assert!(sent > 0, "the arbiter intervened: {i}");
@@ -515,27 +506,20 @@ fn interventions_flow_to_the_board_and_come_back_as_sequenced_events() {
     assert!(shown > 0 && shown <= sent, "{shown} shown of {sent} sent");
     // The replayed stream reproduces the arbiter's outputs, interventions included.
     let b = dir.path().join("b.mcap");
-    let o = aware(&[
-        "launch",
+    launch_with(
         p(&file),
-        "--participants",
-        "2",
-        "--habituation",
-        "0",
-        "--episodes",
-        "3",
-        "--quiet",
-        "--domain",
-        &domain("interventions-replay"),
-        "--replace",
-        "task-server,board,arm",
-        "--from",
-        p(&a),
-        "--max",
-        "--record",
-        p(&b),
-    ]);
-    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+        counts,
+        "interventions-replay",
+        &[
+            "--replace",
+            "task-server,board,arm",
+            "--from",
+            p(&a),
+            "--max",
+            "--record",
+            p(&b),
+        ],
+    );
     let cmp = aware(&[
         "compare",
         p(&a),

@@ -280,24 +280,22 @@ fn info_of(r: &Recording) -> Info {
             schema: ch.schema_name.clone(),
             ..Default::default()
         };
-        let mut next: Option<u64> = None;
+        let mut check = file::SeqCheck::default();
+        let mut counts = file::TopicStats::default();
         for m in r.messages.iter().filter(|m| m.channel == id) {
             t.messages += 1;
             t.bytes += m.data.len() as u64;
             match inspect(&ch.topic, &m.data) {
                 Ok((stamp, _)) => {
                     if let Some(seq) = stamp.seq {
-                        match next {
-                            Some(n) if seq > n => t.missing += seq - n,
-                            Some(n) if seq < n => t.restarts += 1,
-                            _ => {}
-                        }
-                        next = Some(seq + 1);
+                        counts.count(check.see(seq));
                     }
                 }
                 Err(_) => t.undecodable += 1,
             }
         }
+        t.missing = counts.missing;
+        t.restarts = counts.restarts;
         topics.push(t);
     }
     let session = aware_recorder::episodes::session(r);

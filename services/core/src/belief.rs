@@ -1048,56 +1048,88 @@ mod tests {
         HumanAction::from_index(crate::eval::argmax(p)).unwrap()
     }
 
+    /// Fig. 4's episode in steps: the preview; the human's purple press; the robot moving to
+    /// and pressing dark blue (unseen); the human gathering the state.
+    fn preview() -> Vec<(u64, Event)> {
+        vec![(0, Event::PreviewStart), (3 * S, Event::PreviewEnd)]
+    }
+
+    fn purple() -> Vec<(u64, Event)> {
+        vec![
+            (
+                4 * S,
+                Event::HumanPress {
+                    colour: Colour::Purple,
+                },
+            ),
+            (
+                4 * S,
+                Event::Transition {
+                    edge: EdgeId(0),
+                    from: StateId(0),
+                    to: StateId(1),
+                    actor: Actor::Human,
+                },
+            ),
+        ]
+    }
+
+    fn robot_dark_blue() -> Vec<(u64, Event)> {
+        vec![
+            (
+                4 * S + 300_000_000,
+                Event::RobotMotionStart {
+                    target: Colour::DarkBlue,
+                    duration_ns: 3 * S,
+                },
+            ),
+            (
+                7 * S,
+                Event::RobotPress {
+                    colour: Colour::DarkBlue,
+                },
+            ),
+            (
+                7 * S,
+                Event::Transition {
+                    edge: EdgeId(1),
+                    from: StateId(1),
+                    to: StateId(2),
+                    actor: Actor::Robot,
+                },
+            ),
+        ]
+    }
+
+    fn gather_state() -> Vec<(u64, Event)> {
+        let kind = GatherKind::State;
+        vec![
+            (8 * S, Event::GatherStart { kind }),
+            (9 * S, Event::GatherDisplay { kind }),
+            (9 * S + S / 2, Event::GatherEnd { kind }),
+        ]
+    }
+
+    fn feed(f: &mut BeliefFilter, events: &[(u64, Event)]) {
+        for (t, e) in events {
+            f.update(*t, e);
+        }
+    }
+
     #[test]
     fn the_story_of_fig_4() {
         let t = fig4();
         let mut f = BeliefFilter::new(FilterConfig::default());
         f.start_episode(&t);
-        f.update(0, &Event::PreviewStart);
-        f.update(3 * S, &Event::PreviewEnd);
+        feed(&mut f, &preview());
         // b) the human presses purple and moves on.
-        f.update(
-            4 * S,
-            &Event::HumanPress {
-                colour: Colour::Purple,
-            },
-        );
-        f.update(
-            4 * S,
-            &Event::Transition {
-                edge: EdgeId(0),
-                from: StateId(0),
-                to: StateId(1),
-                actor: Actor::Human,
-            },
-        );
+        feed(&mut f, &purple());
         // c) concentrated on state 1, where the robot branches: track the robot.
         let est = f.estimate();
         assert!((est.p_state[1] - 1.0).abs() < 1e-12, "{:?}", est.p_state);
         assert_eq!(best(&f.predict()), HumanAction::Gather(GatherKind::Robot));
         // d) it does not; the robot presses dark blue.
-        f.update(
-            4 * S + 300_000_000,
-            &Event::RobotMotionStart {
-                target: Colour::DarkBlue,
-                duration_ns: 3 * S,
-            },
-        );
-        f.update(
-            7 * S,
-            &Event::RobotPress {
-                colour: Colour::DarkBlue,
-            },
-        );
-        f.update(
-            7 * S,
-            &Event::Transition {
-                edge: EdgeId(1),
-                from: StateId(1),
-                to: StateId(2),
-                actor: Actor::Robot,
-            },
-        );
+        feed(&mut f, &robot_dark_blue());
         // e) the state belief splits over both branches, α_s drops, state gathering is next.
         let est = f.estimate();
         assert!(
@@ -1116,24 +1148,7 @@ mod tests {
         literal.config.cost_unit = CostUnit::ErrorsPerSecond;
         assert!(matches!(best(&literal.predict()), HumanAction::Press(_)));
         // f) it gathers the state ...
-        f.update(
-            8 * S,
-            &Event::GatherStart {
-                kind: GatherKind::State,
-            },
-        );
-        f.update(
-            9 * S,
-            &Event::GatherDisplay {
-                kind: GatherKind::State,
-            },
-        );
-        f.update(
-            9 * S + S / 2,
-            &Event::GatherEnd {
-                kind: GatherKind::State,
-            },
-        );
+        feed(&mut f, &gather_state());
         // g) ... and the belief is on the true state, whose next button it knows.
         let est = f.estimate();
         assert!((est.p_state[2] - 1.0).abs() < 1e-12);
@@ -1389,50 +1404,14 @@ mod tests {
         let t = fig4();
         let mut f = BeliefFilter::new(FilterConfig::default());
         f.start_episode(&t);
-        f.update(0, &Event::PreviewStart);
-        f.update(3 * S, &Event::PreviewEnd);
+        feed(&mut f, &preview());
         // After the preview it remembers the first buttons only: it would look at the task
         // again before the long run of buttons, at worst a task gathering of regret — aware.
         let a = assess(&f, 0.25);
         assert!(a.aware && a.regret <= 0.25, "{a:?}");
         assert_eq!(a.missing, MissingPiece::None);
-        f.update(
-            4 * S,
-            &Event::HumanPress {
-                colour: Colour::Purple,
-            },
-        );
-        f.update(
-            4 * S,
-            &Event::Transition {
-                edge: EdgeId(0),
-                from: StateId(0),
-                to: StateId(1),
-                actor: Actor::Human,
-            },
-        );
-        f.update(
-            4 * S + 300_000_000,
-            &Event::RobotMotionStart {
-                target: Colour::DarkBlue,
-                duration_ns: 3 * S,
-            },
-        );
-        f.update(
-            7 * S,
-            &Event::RobotPress {
-                colour: Colour::DarkBlue,
-            },
-        );
-        f.update(
-            7 * S,
-            &Event::Transition {
-                edge: EdgeId(1),
-                from: StateId(1),
-                to: StateId(2),
-                actor: Actor::Robot,
-            },
-        );
+        feed(&mut f, &purple());
+        feed(&mut f, &robot_dark_blue());
         let a = assess(&f, 0.25);
         assert!(!a.aware, "{a:?}");
         assert_eq!(a.missing, MissingPiece::State, "{a:?}");
@@ -1456,24 +1435,7 @@ mod tests {
             },
         );
         assert!(assess(&shown, 0.25).aware);
-        f.update(
-            8 * S,
-            &Event::GatherStart {
-                kind: GatherKind::State,
-            },
-        );
-        f.update(
-            9 * S,
-            &Event::GatherDisplay {
-                kind: GatherKind::State,
-            },
-        );
-        f.update(
-            9 * S + S / 2,
-            &Event::GatherEnd {
-                kind: GatherKind::State,
-            },
-        );
+        feed(&mut f, &gather_state());
         let a = assess(&f, 0.25);
         assert!(a.aware && a.regret < 1e-9, "{a:?}");
     }

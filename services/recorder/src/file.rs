@@ -63,10 +63,55 @@ pub struct TopicStats {
     pub restarts: u64,
 }
 
+/// Follows one publisher's sequence numbers (which go up by one per message).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct SeqCheck {
+    next: Option<u64>,
+}
+
+/// What one sequence number says about the stream.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SeqStep {
+    InOrder,
+    /// `missing` numbers from `expected` on never arrived.
+    Gap {
+        expected: u64,
+        missing: u64,
+    },
+    /// The sequence started again lower (a restarted publisher).
+    Restart,
+}
+
+impl SeqCheck {
+    pub fn see(&mut self, seq: u64) -> SeqStep {
+        let step = match self.next {
+            Some(next) if seq > next => SeqStep::Gap {
+                expected: next,
+                missing: seq - next,
+            },
+            Some(next) if seq < next => SeqStep::Restart,
+            _ => SeqStep::InOrder,
+        };
+        self.next = Some(seq + 1);
+        step
+    }
+}
+
+impl TopicStats {
+    /// Counts what `step` says.
+    pub fn count(&mut self, step: SeqStep) {
+        match step {
+            SeqStep::Gap { missing, .. } => self.missing += missing,
+            SeqStep::Restart => self.restarts += 1,
+            SeqStep::InOrder => {}
+        }
+    }
+}
+
 struct ChannelOut {
     id: u16,
     topic: &'static str,
-    next_seq: Option<u64>,
+    seq: SeqCheck,
     stats: TopicStats,
 }
 
@@ -191,7 +236,7 @@ impl Writer {
         self.channels.push(ChannelOut {
             id,
             topic: spec.name,
-            next_seq: None,
+            seq: SeqCheck::default(),
             stats: TopicStats::default(),
         });
         Ok(self.channels.len() - 1)
@@ -214,15 +259,11 @@ impl Writer {
         };
         let mut gap = None;
         if let Some(seq) = stamp.seq {
-            match ch.next_seq {
-                Some(next) if seq > next => {
-                    ch.stats.missing += seq - next;
-                    gap = Some((ch.topic, next, seq));
-                }
-                Some(next) if seq < next => ch.stats.restarts += 1,
-                _ => {}
+            let step = ch.seq.see(seq);
+            ch.stats.count(step);
+            if let SeqStep::Gap { expected, .. } = step {
+                gap = Some((ch.topic, expected, seq));
             }
-            ch.next_seq = Some(seq + 1);
         }
         ch.stats.messages += 1;
         ch.stats.bytes += data.len() as u64;
