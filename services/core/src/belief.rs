@@ -395,6 +395,16 @@ pub struct BeliefEstimate {
     pub hypotheses: usize,
 }
 
+/// The expected regret now and with each piece known ([`BeliefFilter::regret_report`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RegretReport<const N: usize> {
+    pub regret: f64,
+    /// The probability that the human's choice has no regret.
+    pub p_no_regret: f64,
+    /// The regret if the human knew each piece asked about.
+    pub knowing: [f64; N],
+}
+
 /// The belief filter. Feed it one episode at a time: [`BeliefFilter::start_episode`], then
 /// [`BeliefFilter::update`] for each event of the stream, in order.
 #[derive(Debug, Clone)]
@@ -670,33 +680,48 @@ impl BeliefFilter {
 
     /// The human's expected regret (paper II.E): Q*(the best action) − E over the belief
     /// hypotheses of Q*(the action each one would choose), where Q* is the Q of a fully
-    /// informed human and a hypothesis chooses its own best action. `fixed` pieces of every
-    /// hypothesis are first set to the truth (what the regret would be if the human knew them);
-    /// also returns the probability mass of hypotheses whose choice has no regret.
-    pub fn expected_regret(&self, fixed: &[GatherKind]) -> (f64, f64) {
+    /// informed human and a hypothesis chooses its own best action; beside it, the regret if
+    /// the human knew each piece of `pieces` (that piece of every hypothesis set to the truth),
+    /// and the probability mass of hypotheses whose choice has no regret. One pass: Q* and the
+    /// buttons ahead are computed once.
+    pub fn regret_report<const N: usize>(&self, pieces: [GatherKind; N]) -> RegretReport<N> {
+        let mut out = RegretReport {
+            regret: 0.0,
+            p_no_regret: 1.0,
+            knowing: [0.0; N],
+        };
         let Some(task) = &self.task else {
-            return (0.0, 1.0);
+            return out;
         };
         let q_star = self.q_with_full_knowledge();
         let best = q_star.iter().copied().fold(f64::NEG_INFINITY, f64::max);
         let ahead = self.known_ahead(task);
         let ctx = self.q_context(task);
+        let regret_of = |g: &Hypothesis| -> f64 {
+            let chosen = crate::eval::argmax(&ctx.values(g));
+            (best - q_star[chosen]).max(0.0)
+        };
         let (mut regret, mut fine, mut total) = (0.0, 0.0, 0.0);
+        let mut knowing = [0.0; N];
         for h in &self.hyps {
-            let g = self.with_truth(h, ahead, fixed);
-            let chosen = crate::eval::argmax(&ctx.values(&g));
-            let r = (best - q_star[chosen]).max(0.0);
+            let r = regret_of(h);
             regret += h.weight * r;
             if r <= 1e-9 {
                 fine += h.weight;
             }
             total += h.weight;
+            for (k, piece) in knowing.iter_mut().zip(pieces) {
+                *k += h.weight * regret_of(&self.with_truth(h, ahead, &[piece]));
+            }
         }
         if total > 0.0 {
-            (regret / total, fine / total)
-        } else {
-            (0.0, 1.0)
+            out.regret = regret / total;
+            out.p_no_regret = fine / total;
+            for (o, k) in out.knowing.iter_mut().zip(knowing) {
+                *o = k / total;
+            }
         }
+        out
     }
 
     /// The probability, under the filter, that the human knows each piece: its state (μ_s is

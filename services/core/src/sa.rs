@@ -65,11 +65,9 @@ pub struct Assessment {
 /// Assesses the human from the filter's current belief; `threshold` is the regret still
 /// counted as aware.
 pub fn assess(filter: &BeliefFilter, threshold: f64) -> Assessment {
-    let (regret, p_aware) = filter.expected_regret(&[]);
-    let mut voi = [0.0; 3];
-    for (v, kind) in voi.iter_mut().zip(PIECES) {
-        *v = (regret - filter.expected_regret(&[kind]).0).max(0.0);
-    }
+    let report = filter.regret_report(PIECES);
+    let (regret, p_aware) = (report.regret, report.p_no_regret);
+    let voi = report.knowing.map(|r| (regret - r).max(0.0));
     let aware = regret <= threshold;
     let best = (0..3).fold(0, |b, i| if voi[i] > voi[b] + 1e-12 { i } else { b });
     let missing = if aware || voi[best] <= 1e-12 {
