@@ -523,3 +523,63 @@ fn plot_draws_fig5_and_a_belief_snapshot() {
     assert_eq!(bad.status.code(), Some(2));
     assert!(text(&bad.stderr).contains("participant 77"));
 }
+
+#[test]
+fn ab_compares_the_conditions_scores_the_arbiter_and_draws_the_sweep() {
+    let dir = tmp();
+    let plot = dir.path().join("ab.svg");
+    let args = [
+        "ab",
+        "launch/sim.toml",
+        "--seeds",
+        "2",
+        "--participants",
+        "3",
+        "--habituation",
+        "1",
+        "--episodes",
+        "4",
+        "--costs",
+        "0,5",
+        "--bootstrap",
+        "100",
+        "--plot",
+        p(&plot),
+        "--json",
+    ];
+    let out = Command::new(env!("CARGO_BIN_EXE_aware"))
+        .args(args)
+        .current_dir(repo())
+        .env_remove("RUST_LOG")
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let conditions = v["conditions"].as_array().unwrap();
+    assert_eq!(conditions.len(), 4);
+    for c in conditions {
+        assert_eq!(c["episodes"], 2 * 3 * 4, "{c}");
+    }
+    assert_eq!(conditions[0]["condition"], "arbiter off");
+    assert_eq!(conditions[0]["interventions"][0], 0.0);
+    // A free interruption is made whenever it pays; one that costs five mistakes never is.
+    let sweep = v["sweep"].as_array().unwrap();
+    assert!(sweep[0]["figures"]["interventions"][0].as_f64().unwrap() > 0.0);
+    assert_eq!(sweep[1]["figures"]["interventions"][0], 0.0);
+    // SAGAT: every piece scored, probabilities in range.
+    for piece in ["state", "task", "robot", "aware"] {
+        let s = &v["sagat_arbiter_off"][piece];
+        assert!(s["n"].as_u64().unwrap() > 0, "{piece}: {s}");
+        let brier = s["brier"].as_f64().unwrap();
+        assert!((0.0..=1.0).contains(&brier), "{piece}: {s}");
+    }
+    assert!(plot.exists() && plot.with_extension("png").exists());
+    // The same seeds give the same figures.
+    let again = Command::new(env!("CARGO_BIN_EXE_aware"))
+        .args(args)
+        .current_dir(repo())
+        .output()
+        .unwrap();
+    let w: serde_json::Value = serde_json::from_slice(&again.stdout).unwrap();
+    assert_eq!(v["conditions"], w["conditions"]);
+}

@@ -529,3 +529,27 @@ fn interventions_flow_to_the_board_and_come_back_as_sequenced_events() {
     ]);
     assert!(cmp.status.success(), "{}", text(&cmp));
 }
+
+#[test]
+fn the_belief_aware_arm_follows_the_filter_live() {
+    let dir = tempfile::tempdir().unwrap();
+    let sim = std::fs::read_to_string(repo().join("launch/sim.toml")).unwrap();
+    let file = dir.path().join("sim-belief-aware.toml");
+    // A sub-table of [experiment] may come after the processes.
+    std::fs::write(
+        &file,
+        format!("{sim}\n[experiment.session]\nrobot = \"belief_aware\"\n"),
+    )
+    .unwrap();
+    let rec = dir.path().join("b.mcap");
+    launch_with(
+        p(&file),
+        ["1", "0", "3"],
+        "belief-aware",
+        &["--record", p(&rec)],
+    );
+    let i = info(&rec);
+    assert_eq!(i["episodes"], 3, "{i}");
+    assert_eq!(i["unfinished_episodes"], 0, "{i}");
+    assert!(count(&i, services::ARM_MOTION) > 0, "{i}");
+}

@@ -170,6 +170,26 @@ pub(crate) struct Plan {
     recording: Option<PathBuf>,
 }
 
+impl Plan {
+    /// The experiment every process gets.
+    pub(crate) fn experiment(&self) -> &ExperimentConfig {
+        &self.experiment
+    }
+
+    /// The `[process]` table of the first process running the built-in `service`.
+    pub(crate) fn builtin_config(&self, service: &str) -> Option<toml::Table> {
+        let p = self
+            .processes
+            .iter()
+            .find(|p| p.builtin.as_deref() == Some(service))?;
+        let mut whole: toml::Table = toml::from_str(&p.config).ok()?;
+        match whole.remove("process") {
+            Some(toml::Value::Table(t)) => Some(t),
+            _ => None,
+        }
+    }
+}
+
 /// What the launcher itself reads (for the live output, the log and the checks).
 const LAUNCHER_SUBSCRIBES: [&str; 6] = [
     services::LAUNCH_READY,
@@ -1724,12 +1744,8 @@ fn has_belief(plan: &Plan) -> bool {
 
 /// The filter config the belief process of `plan` runs with.
 fn filter_config_of(plan: &Plan) -> FilterConfig {
-    plan.processes
-        .iter()
-        .find(|p| p.builtin.as_deref() == Some("belief"))
-        .and_then(|p| p.config.parse::<toml::Table>().ok())
-        .and_then(|t| t.get("process").cloned())
-        .and_then(|v| v.try_into::<FilterConfig>().ok())
+    plan.builtin_config("belief")
+        .and_then(|t| toml::Value::Table(t).try_into::<FilterConfig>().ok())
         .unwrap_or_default()
 }
 

@@ -1,6 +1,7 @@
 //! `aware`: the one command-line tool of the project. Each subcommand lives in its own module;
 //! this file only parses the command line, installs tracing, and turns errors into exit codes.
 
+mod ab;
 mod bench;
 mod bench_record;
 mod eval;
@@ -45,6 +46,8 @@ enum Command {
     Sweep(sweep::Args),
     /// Draw Fig. 5 (per-participant hit rate and likelihood) and a Fig. 4 belief snapshot
     Plot(plot_cmd::Args),
+    /// Does the SA arbiter help? The experiment simulated with the arbiter in the loop, A/B
+    Ab(ab::Args),
     /// Start the process graph of a launch file, supervise it, and stop it in order
     Launch(launch::LaunchArgs),
     /// Record a running graph's topics to an MCAP file (attach by domain)
@@ -80,6 +83,7 @@ fn main() -> ExitCode {
         Command::Eval(args) => eval::run(args),
         Command::Sweep(args) => sweep::run(args),
         Command::Plot(args) => plot_cmd::run(args),
+        Command::Ab(args) => ab::run(args),
         Command::Launch(args) => launch::launch(args),
         Command::Graph(args) => launch::graph(args),
         Command::Record(args) => recording::record(args),

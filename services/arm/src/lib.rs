@@ -1,9 +1,12 @@
 //! Arm motion: the simulated UR5. At the robot's turn it picks one of its edges by the robot
 //! policy (uniform random, seeded), publishes the motion start with its target, and presses
-//! after the motion time of the button's place on its board (the core's `MotionModel`).
+//! after the motion time of the button's place on its board (the core's `MotionModel`). With
+//! the belief-aware policy (`[experiment.session] robot = "belief_aware"`) it also follows the
+//! filter's estimate, and at a branch takes the one the human most probably knows.
 
 use std::collections::BTreeMap;
 
+use aware_core::RobotPolicy;
 use aware_core::agent::{RobotAgent, RobotOutput};
 use aware_core::rules::Event;
 use aware_core::sim::{ExperimentConfig, robot_seed};
@@ -33,6 +36,12 @@ pub fn run(args: &ServiceArgs) -> Result<Exit, RuntimeError> {
     let graphs = rt.subscriber::<TaskGraphMsg>(services::TASK_GRAPH)?;
     let events = rt.subscriber::<TaskEventMsg>(services::TASK_EVENTS)?;
     let motion = rt.publisher::<RobotMotionMsg>(services::ARM_MOTION)?;
+    // Only the belief-aware arm listens to the filter (every listener is woken by every sample).
+    let estimates = if config.session.robot == RobotPolicy::BeliefAware {
+        Some(rt.subscriber::<BeliefEstimateMsg>(services::BELIEF_ESTIMATE)?)
+    } else {
+        None
+    };
     let _ready = announce_ready(&rt)?;
     let mut arms: BTreeMap<u32, RobotAgent> = config
         .population()
@@ -49,7 +58,8 @@ pub fn run(args: &ServiceArgs) -> Result<Exit, RuntimeError> {
     let mut stream = EpisodeStream::default();
     let mut current: Option<(u32, TaskGraph)> = None;
     let mut seq = 0u64;
-    let listeners = [graphs.listener(), events.listener()];
+    let mut listeners = vec![graphs.listener(), events.listener()];
+    listeners.extend(estimates.as_ref().map(|e| e.listener()));
     run_loop(&listeners, || {
         stream.feed(&graphs, &events, |item| {
             let Some(arm) = arms.get_mut(&item.participant) else {
@@ -67,6 +77,16 @@ pub fn run(args: &ServiceArgs) -> Result<Exit, RuntimeError> {
         let Some(arm) = arms.get_mut(pid) else {
             return Ok(Next::Wait(None));
         };
+        if let Some(estimates) = &estimates {
+            // The latest estimate is the one that counts.
+            let mut latest = None;
+            estimates.drain(|m| latest = Some(m.p_edge_known.clone()))?;
+            if let Some(p) = latest
+                && p.len() == task.edges().len()
+            {
+                arm.observe_belief(&p);
+            }
+        }
         fire_due(
             &clock,
             arm,

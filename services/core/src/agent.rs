@@ -117,6 +117,16 @@ impl HumanAgent {
         self.due.map(|(t, _)| t)
     }
 
+    /// The participant's belief now (what a SAGAT probe would find).
+    pub fn belief(&self, t_ns: u64) -> crate::participant::BeliefSnapshot {
+        self.participant.snapshot(t_ns)
+    }
+
+    /// Whether it holds a gathering button.
+    pub fn holding(&self) -> bool {
+        self.holding.is_some()
+    }
+
     fn think_at(&mut self, t_ns: u64) {
         if self.holding.is_none() {
             self.due = Some((t_ns, HumanDue::Think));

@@ -28,7 +28,7 @@ pub use rules::{
     Episode, Event, GatherKind, HumanAction, MotionModel, Rejected, RulesConfig, TimedEvent,
 };
 pub use sim::{
-    EpisodeRecord, LoggedEvent, ParticipantSpec, SessionConfig, SimError, default_population,
-    simulate,
+    EpisodeRecord, LoggedEvent, LoopConfig, LoopEpisode, ParticipantSpec, Probe, SessionConfig,
+    SimError, default_population, simulate, simulate_closed_loop,
 };
 pub use task::{Actor, BoardLayout, Colour, Edge, EdgeId, StateId, TaskError, TaskGraph, TaskSpec};

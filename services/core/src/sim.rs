@@ -7,11 +7,13 @@
 //! own stream derived from the seed and the participant id.
 
 use crate::agent::{HumanAgent, HumanOutput, RobotAgent, RobotOutput};
+use crate::belief::{BeliefFilter, FilterConfig};
 use crate::generate::{GenerateError, TaskGenConfig, generate_task};
 use crate::participant::{Decision, Participant, ParticipantParams};
 use crate::robot::RobotPolicy;
 use crate::rules::{Episode, Event, MotionModel, Rejected, RulesConfig, TimedEvent};
-use crate::task::TaskGraph;
+use crate::sa::{Arbiter, ArbiterConfig};
+use crate::task::{Actor, TaskGraph};
 
 /// Everything about a simulated session but the participants.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -243,8 +245,10 @@ pub fn simulate_participant(
     let mut t_ns = 0u64;
     let mut records = Vec::with_capacity(tasks.len());
     for (k, (task_seed, task)) in tasks.iter().enumerate() {
-        let (events, timed_out, end_ns) = run_episode(config, task, t_ns, &mut human, &mut robot)
-            .map_err(|(t, source)| SimError::Rejected {
+        let (events, timed_out, end_ns) = run_episode(
+            config, task, t_ns, &mut human, &mut robot, None,
+        )
+        .map_err(|(t, source)| SimError::Rejected {
             participant: spec.id,
             episode: k,
             t_ns: t,
@@ -263,6 +267,171 @@ pub fn simulate_participant(
         t_ns = end_ns + config.episode_gap_ms * 1_000_000;
     }
     Ok(records)
+}
+
+/// The SA arbiter in the loop of simulated sessions (`aware ab`): the filter follows the
+/// stream, the arbiter may intervene, the robot may use the filter's estimate, and the
+/// participant's true belief is probed after every batch of events.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LoopConfig {
+    pub filter: FilterConfig,
+    pub arbiter: ArbiterConfig,
+    /// The robot's policy in the loop (overrides the session's).
+    pub robot: RobotPolicy,
+}
+
+impl Default for LoopConfig {
+    fn default() -> Self {
+        LoopConfig {
+            filter: FilterConfig::default(),
+            arbiter: ArbiterConfig::default(),
+            robot: RobotPolicy::UniformRandom,
+        }
+    }
+}
+
+/// A SAGAT-style probe: what the participant truly knew, and what the arbiter thought.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Probe {
+    pub t_ns: u64,
+    /// Whether the participant knew its state, the next button(s), the robot's choice.
+    pub truth: [bool; 3],
+    /// The filter's probability of each.
+    pub p_knows: [f64; 3],
+    /// The arbiter's assessment: aware, and the probability that the choice has no regret.
+    pub assessed_aware: bool,
+    pub p_aware: f64,
+}
+
+impl Probe {
+    /// Truly aware: it knew all three pieces.
+    pub fn truly_aware(&self) -> bool {
+        self.truth.iter().all(|&t| t)
+    }
+}
+
+/// One episode of a closed-loop session.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LoopEpisode {
+    pub record: EpisodeRecord,
+    pub interventions: u32,
+    pub probes: Vec<Probe>,
+}
+
+struct SaLoop {
+    filter: BeliefFilter,
+    arbiter: Arbiter,
+    running: bool,
+    interventions: u32,
+    probes: Vec<Probe>,
+}
+
+impl SaLoop {
+    /// After a batch of events: probe, let the robot see the estimate, maybe intervene.
+    fn after_batch(
+        &mut self,
+        task: &TaskGraph,
+        t_ns: u64,
+        human: &HumanAgent,
+        robot: &mut RobotAgent,
+    ) -> Option<crate::rules::GatherKind> {
+        if !self.running {
+            return None;
+        }
+        let (a, show) = self.arbiter.step(&self.filter, t_ns, human.holding());
+        let snap = human.belief(t_ns);
+        let state = self.filter.true_state();
+        let next: Vec<_> = task
+            .outgoing(state)
+            .iter()
+            .copied()
+            .filter(|&e| task.edge(e).actor == Actor::Human)
+            .collect();
+        let knows_next = next.is_empty()
+            || next
+                .iter()
+                .any(|&e| snap.memory.iter().any(|&(m, _, c)| m == e && c > 0.5));
+        let robot_target = self.filter.robot_target();
+        let p = self.filter.p_knows();
+        self.probes.push(Probe {
+            t_ns,
+            truth: [
+                snap.mu_s == state,
+                knows_next,
+                robot_target.is_none() || snap.robot_target == robot_target,
+            ],
+            p_knows: [p[0].1, p[1].1, p[2].1],
+            assessed_aware: a.aware,
+            p_aware: a.p_aware,
+        });
+        if robot.policy() == RobotPolicy::BeliefAware {
+            robot.observe_belief(&self.filter.estimate().p_edge_known);
+        }
+        show
+    }
+}
+
+/// Simulates the sessions of every participant with the SA arbiter in the loop.
+pub fn simulate_closed_loop(
+    population: &[ParticipantSpec],
+    config: &SessionConfig,
+    seed: u64,
+    lc: &LoopConfig,
+) -> Result<Vec<LoopEpisode>, SimError> {
+    let tasks = session_tasks(config, seed)?;
+    let mut all = Vec::new();
+    for spec in population {
+        let pid = u64::from(spec.id);
+        let mut human = HumanAgent::new(Participant::new(
+            spec.params.clone(),
+            participant_seed(seed, spec.id),
+        ));
+        let mut robot = RobotAgent::new(
+            lc.robot,
+            config.motion.clone(),
+            derive_seed(seed, TAG_ROBOT, pid, 0),
+        );
+        let mut sa = SaLoop {
+            filter: BeliefFilter::new(lc.filter.clone()),
+            arbiter: Arbiter::new(lc.arbiter.clone()),
+            running: false,
+            interventions: 0,
+            probes: Vec::new(),
+        };
+        let mut t_ns = 0u64;
+        for (k, (task_seed, task)) in tasks.iter().enumerate() {
+            sa.filter.start_episode(task);
+            sa.arbiter.start_episode();
+            sa.interventions = 0;
+            sa.probes.clear();
+            let (events, timed_out, end_ns) =
+                run_episode(config, task, t_ns, &mut human, &mut robot, Some(&mut sa)).map_err(
+                    |(t, source)| SimError::Rejected {
+                        participant: spec.id,
+                        episode: k,
+                        t_ns: t,
+                        source,
+                    },
+                )?;
+            all.push(LoopEpisode {
+                record: EpisodeRecord {
+                    participant: spec.id,
+                    index: k as u32,
+                    habituation: k < config.habituation_episodes,
+                    task_seed: *task_seed,
+                    task: task.clone(),
+                    start_ns: t_ns,
+                    events,
+                    timed_out,
+                },
+                interventions: sa.interventions,
+                probes: std::mem::take(&mut sa.probes),
+            });
+            t_ns = end_ns + config.episode_gap_ms * 1_000_000;
+        }
+    }
+    Ok(all)
 }
 
 /// The seed of participant `id`'s own stream in a run with `seed`.
@@ -285,6 +454,7 @@ fn run_episode(
     t0: u64,
     human: &mut HumanAgent,
     robot: &mut RobotAgent,
+    mut sa: Option<&mut SaLoop>,
 ) -> RunResult {
     let mut out = Vec::new();
     let mut log: Vec<LoggedEvent> = Vec::new();
@@ -294,11 +464,20 @@ fn run_episode(
     let deadline = t0 + config.max_episode_ms * 1_000_000;
     let mut decision: Option<Decision> = None;
     loop {
-        // Hand the new events to the log and to both agents.
+        // Hand the new events to the log and to both agents (and the arbiter's filter).
+        let batch_end = out.last().map(|e| e.t_ns);
         for TimedEvent { t_ns, event } in out.drain(..) {
             let is_action = matches!(event, Event::HumanPress { .. } | Event::GatherStart { .. });
             human.on_event(task, t_ns, &event);
             robot.on_event(task, t_ns, &event);
+            if let Some(l) = sa.as_deref_mut() {
+                l.filter.update(t_ns, &event);
+                match event {
+                    Event::PreviewEnd => l.running = true,
+                    Event::EpisodeEnd { .. } => l.running = false,
+                    _ => {}
+                }
+            }
             log.push(LoggedEvent {
                 t_ns,
                 event,
@@ -308,6 +487,13 @@ fn run_episode(
         if ep.is_done() {
             let end = log.last().map_or(t0, |e| e.t_ns);
             return Ok((log, false, end));
+        }
+        if let (Some(l), Some(t)) = (sa.as_deref_mut(), batch_end)
+            && let Some(kind) = l.after_batch(task, t, human, robot)
+            && ep.show(t, kind, &mut out).is_ok()
+        {
+            l.interventions += 1;
+            continue;
         }
         let next = [
             ep.next_deadline(),
@@ -449,5 +635,72 @@ mod tests {
             m as f64 / t as f64
         };
         assert!(rate(&[8, 9]) > rate(&[2, 3, 4]));
+    }
+
+    #[test]
+    fn a_watching_arbiter_changes_nothing_and_an_intervening_one_is_heard() {
+        let config = SessionConfig {
+            habituation_episodes: 1,
+            episodes: 4,
+            ..Default::default()
+        };
+        let population = default_population();
+        let open = simulate(&population, &config, 3).unwrap();
+        let watching =
+            simulate_closed_loop(&population, &config, 3, &LoopConfig::default()).unwrap();
+        let records: Vec<EpisodeRecord> = watching.iter().map(|e| e.record.clone()).collect();
+        assert_eq!(
+            records, open,
+            "an arbiter that only watches leaves the session as it was"
+        );
+        assert!(
+            watching
+                .iter()
+                .all(|e| e.interventions == 0 && !e.probes.is_empty())
+        );
+
+        let on = LoopConfig {
+            arbiter: ArbiterConfig {
+                interventions: true,
+                interruption_cost: 0.0,
+                ..Default::default()
+            },
+            ..Default::default()
+        };
+        let intervened = simulate_closed_loop(&population, &config, 3, &on).unwrap();
+        let sent: u32 = intervened.iter().map(|e| e.interventions).sum();
+        assert!(sent > 0);
+        for e in &intervened {
+            let shown = e
+                .record
+                .events
+                .iter()
+                .filter(|l| matches!(l.event, Event::Shown { .. }))
+                .count();
+            assert_eq!(
+                shown as u32, e.interventions,
+                "every intervention is in the stream"
+            );
+            assert!(
+                e.record
+                    .events
+                    .iter()
+                    .any(|l| matches!(l.event, Event::EpisodeEnd { .. }))
+            );
+        }
+        // Spacing: no two within min_spacing_s of one episode.
+        for e in &intervened {
+            let times: Vec<u64> = e
+                .record
+                .events
+                .iter()
+                .filter(|l| matches!(l.event, Event::Shown { .. }))
+                .map(|l| l.t_ns)
+                .collect();
+            assert!(
+                times.windows(2).all(|w| w[1] - w[0] >= 3_000_000_000),
+                "{times:?}"
+            );
+        }
     }
 }

@@ -1,0 +1,366 @@
+//! `aware ab`: does the SA arbiter help? The experiment of a launch file simulated with the
+//! arbiter in the loop (offline, in virtual time, the same code the graph runs), under the same
+//! seeds in each condition: the arbiter only watching, the arbiter intervening, the belief-aware
+//! robot, and both. Per condition: mistakes, episode time, score, interventions per episode and
+//! how long the participant stayed unaware (its true belief, which the simulator knows), with
+//! episode-bootstrap 95 % intervals; the arbiter's estimates scored SAGAT-style against the
+//! participant's true knowledge; and a sweep of the interruption cost.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::{Context, Result, bail};
+use aware_core::eval::{binary_scores, mean_ci};
+use aware_core::rules::Event;
+use aware_core::sa::ArbiterConfig;
+use aware_core::sim::{LoopConfig, LoopEpisode, simulate_closed_loop};
+use aware_core::{FilterConfig, RobotPolicy};
+use serde_json::json;
+
+use crate::launch::{Overrides, load_plan};
+use crate::plot::{PALETTE, Panel, Series, line_panels, write_svg_and_png};
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// The launch file: its experiment and its arbiter's settings (threshold, interruption_cost,
+    /// min_spacing_s, filter)
+    #[arg(default_value = "launch/sim.toml")]
+    file: PathBuf,
+    /// How many seeds (from the launch file's seed on), each a whole session per condition
+    #[arg(long, default_value_t = 3)]
+    seeds: u64,
+    /// Interruption costs of the sweep (mistakes)
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "0,0.05,0.1,0.2,0.3,0.5,0.8,1.2"
+    )]
+    costs: Vec<f64>,
+    /// Where to write the sweep chart (SVG, and PNG beside it)
+    #[arg(long, value_name = "FILE", default_value = "ab.svg")]
+    plot: PathBuf,
+    /// Bootstrap resamples for the intervals
+    #[arg(long, default_value_t = 1000)]
+    bootstrap: usize,
+    /// Print JSON instead of tables
+    #[arg(long)]
+    json: bool,
+    #[command(flatten)]
+    over: Overrides,
+}
+
+/// The arbiter's settings in the launch file (its `[process]` table).
+#[derive(Debug, Default, serde::Deserialize)]
+#[serde(default)]
+struct ArbiterSection {
+    threshold: Option<f64>,
+    interruption_cost: Option<f64>,
+    min_spacing_s: Option<f64>,
+    filter: Option<FilterConfig>,
+}
+
+/// One condition's figures.
+#[derive(Debug, Clone, serde::Serialize)]
+struct Figures {
+    condition: String,
+    episodes: usize,
+    mistakes: (f64, (f64, f64)),
+    episode_s: (f64, (f64, f64)),
+    score: (f64, (f64, f64)),
+    interventions: (f64, (f64, f64)),
+    /// Mean time from becoming truly unaware to aware again (s), over the spans that ended.
+    recovery_s: (f64, (f64, f64)),
+    unaware_spans_per_episode: f64,
+    /// Share of probes at which the participant was truly unaware.
+    unaware_share: f64,
+}
+
+fn figures(name: &str, eps: &[LoopEpisode], reps: usize) -> Figures {
+    let recorded: Vec<&LoopEpisode> = eps.iter().filter(|e| !e.record.habituation).collect();
+    let per =
+        |f: &dyn Fn(&LoopEpisode) -> f64| -> Vec<f64> { recorded.iter().map(|e| f(e)).collect() };
+    let end = |e: &LoopEpisode| {
+        e.record.events.iter().rev().find_map(|l| match l.event {
+            Event::EpisodeEnd {
+                mistakes,
+                duration_ns,
+                score,
+            } => Some((f64::from(mistakes), duration_ns as f64 * 1e-9, score)),
+            _ => None,
+        })
+    };
+    let (mut spans, mut unaware, mut probes) = (Vec::new(), 0usize, 0usize);
+    let mut span_count = 0usize;
+    for e in &recorded {
+        let mut since: Option<u64> = None;
+        for p in &e.probes {
+            probes += 1;
+            match (p.truly_aware(), since) {
+                (false, None) => {
+                    since = Some(p.t_ns);
+                    span_count += 1;
+                    unaware += 1;
+                }
+                (false, Some(_)) => unaware += 1,
+                (true, Some(t0)) => {
+                    spans.push((p.t_ns - t0) as f64 * 1e-9);
+                    since = None;
+                }
+                (true, None) => {}
+            }
+        }
+    }
+    Figures {
+        condition: name.to_string(),
+        episodes: recorded.len(),
+        mistakes: mean_ci(&per(&|e| end(e).map_or(f64::NAN, |x| x.0)), reps, 1),
+        episode_s: mean_ci(&per(&|e| end(e).map_or(f64::NAN, |x| x.1)), reps, 2),
+        score: mean_ci(&per(&|e| end(e).map_or(f64::NAN, |x| x.2)), reps, 3),
+        interventions: mean_ci(&per(&|e| f64::from(e.interventions)), reps, 4),
+        recovery_s: mean_ci(&spans, reps, 5),
+        unaware_spans_per_episode: span_count as f64 / recorded.len().max(1) as f64,
+        unaware_share: unaware as f64 / probes.max(1) as f64,
+    }
+}
+
+/// SAGAT-style: the arbiter's probabilities against the participant's true knowledge.
+fn sagat(eps: &[LoopEpisode]) -> serde_json::Value {
+    let probes: Vec<_> = eps
+        .iter()
+        .filter(|e| !e.record.habituation)
+        .flat_map(|e| e.probes.iter())
+        .collect();
+    let score = |pairs: Vec<(f64, bool)>| {
+        let truth_rate = pairs.iter().filter(|p| p.1).count() as f64 / pairs.len().max(1) as f64;
+        let (accuracy, brier, auroc) = binary_scores(&pairs);
+        json!({"n": pairs.len(), "truly_known": truth_rate, "accuracy": accuracy, "brier": brier, "auroc": auroc})
+    };
+    let mut out = serde_json::Map::new();
+    for (i, piece) in ["state", "task", "robot"].iter().enumerate() {
+        out.insert(
+            piece.to_string(),
+            score(probes.iter().map(|p| (p.p_knows[i], p.truth[i])).collect()),
+        );
+    }
+    out.insert(
+        "aware".into(),
+        score(
+            probes
+                .iter()
+                .map(|p| (p.p_aware, p.truly_aware()))
+                .collect(),
+        ),
+    );
+    serde_json::Value::Object(out)
+}
+
+fn ci(x: &(f64, (f64, f64)), digits: usize) -> String {
+    format!("{:.d$} [{:.d$}, {:.d$}]", x.0, x.1.0, x.1.1, d = digits)
+}
+
+pub fn run(args: Args) -> Result<ExitCode> {
+    let plan = load_plan(&args.file, &args.over)?;
+    let experiment = plan.experiment().clone();
+    let section: ArbiterSection = match plan.builtin_config("arbiter") {
+        Some(table) => toml::Value::Table(table)
+            .try_into()
+            .with_context(|| format!("{}: the arbiter's config", args.file.display()))?,
+        None => ArbiterSection::default(),
+    };
+    let defaults = ArbiterConfig::default();
+    let arbiter = ArbiterConfig {
+        threshold: section.threshold.unwrap_or(defaults.threshold),
+        interventions: false,
+        interruption_cost: section
+            .interruption_cost
+            .unwrap_or(defaults.interruption_cost),
+        min_spacing_s: section.min_spacing_s.unwrap_or(defaults.min_spacing_s),
+    };
+    arbiter.validate().map_err(anyhow::Error::msg)?;
+    let filter = section.filter.unwrap_or_default();
+    filter.validate().map_err(anyhow::Error::msg)?;
+    if args.seeds == 0 {
+        bail!("--seeds must be at least 1");
+    }
+    let population = experiment.population();
+    let conditions: Vec<(&str, bool, RobotPolicy)> = vec![
+        ("arbiter off", false, RobotPolicy::UniformRandom),
+        ("interventions", true, RobotPolicy::UniformRandom),
+        ("belief-aware robot", false, RobotPolicy::BeliefAware),
+        ("both", true, RobotPolicy::BeliefAware),
+    ];
+    let total = (conditions.len() + args.costs.len()) as u64 * args.seeds;
+    let bar = indicatif::ProgressBar::new(total);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{prefix:>8} [{bar:40}] {pos}/{len} {msg}")
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
+            .progress_chars("=> "),
+    );
+    bar.set_prefix("ab");
+    let started = std::time::Instant::now();
+    let run_condition = |name: &str, lc: &LoopConfig| -> Result<Vec<LoopEpisode>> {
+        let mut all = Vec::new();
+        for k in 0..args.seeds {
+            bar.set_message(format!("{name}, seed {}", experiment.seed + k));
+            all.extend(simulate_closed_loop(
+                &population,
+                &experiment.session,
+                experiment.seed + k,
+                lc,
+            )?);
+            bar.inc(1);
+        }
+        Ok(all)
+    };
+    let mut results = Vec::new();
+    let mut sagat_off = serde_json::Value::Null;
+    for (name, interventions, robot) in &conditions {
+        let lc = LoopConfig {
+            filter: filter.clone(),
+            arbiter: ArbiterConfig {
+                interventions: *interventions,
+                ..arbiter.clone()
+            },
+            robot: *robot,
+        };
+        let eps = run_condition(name, &lc)?;
+        if sagat_off.is_null() {
+            sagat_off = sagat(&eps);
+        }
+        results.push(figures(name, &eps, args.bootstrap));
+    }
+    let mut sweep = Vec::new();
+    for &cost in &args.costs {
+        let lc = LoopConfig {
+            filter: filter.clone(),
+            arbiter: ArbiterConfig {
+                interventions: true,
+                interruption_cost: cost,
+                ..arbiter.clone()
+            },
+            robot: RobotPolicy::UniformRandom,
+        };
+        let eps = run_condition(&format!("cost {cost}"), &lc)?;
+        sweep.push((cost, figures(&format!("cost {cost}"), &eps, 0)));
+    }
+    bar.finish_and_clear();
+    let elapsed = started.elapsed().as_secs_f64();
+
+    // The chart: mistakes and unaware share against interventions, one point per cost.
+    let off = &results[0];
+    let points = |f: &dyn Fn(&Figures) -> f64| -> Vec<(f64, f64)> {
+        std::iter::once((0.0, f(off)))
+            .chain(sweep.iter().rev().map(|(_, s)| (s.interventions.0, f(s))))
+            .collect()
+    };
+    let panels = [
+        Panel {
+            title: "mistakes per episode".into(),
+            x_label: "interventions per episode (cost falling →)".into(),
+            log_x: false,
+            series: vec![Series {
+                label: "interventions on (0 = off)".into(),
+                points: points(&|f| f.mistakes.0),
+                colour: PALETTE[0],
+                dashed: false,
+            }],
+        },
+        Panel {
+            title: "share of time truly unaware".into(),
+            x_label: "interventions per episode".into(),
+            log_x: false,
+            series: vec![Series {
+                label: "interventions on (0 = off)".into(),
+                points: points(&|f| f.unaware_share),
+                colour: PALETTE[1],
+                dashed: false,
+            }],
+        },
+    ];
+    let svg = line_panels(
+        "SA arbiter: interruption cost sweep (simulated participants)",
+        &panels,
+        1000,
+        420,
+    )?;
+    write_svg_and_png(&svg, &args.plot)?;
+
+    if args.json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&json!({
+                "experiment": {"seed": experiment.seed, "seeds": args.seeds, "participants": experiment.participants, "episodes": experiment.session.episodes, "habituation": experiment.session.habituation_episodes},
+                "arbiter": arbiter,
+                "conditions": results,
+                "sagat_arbiter_off": sagat_off,
+                "sweep": sweep.iter().map(|(c, f)| json!({"interruption_cost": c, "figures": f})).collect::<Vec<_>>(),
+                "elapsed_s": elapsed,
+            }))?
+        );
+        return Ok(ExitCode::SUCCESS);
+    }
+    println!(
+        "{} participants x {} recorded episodes x {} seeds per condition (threshold {}, interruption cost {}, spacing {} s); 95 % episode-bootstrap intervals\n",
+        experiment.participants,
+        experiment.session.episodes,
+        args.seeds,
+        arbiter.threshold,
+        arbiter.interruption_cost,
+        arbiter.min_spacing_s
+    );
+    println!(
+        "{:<20} {:>22} {:>22} {:>24} {:>20} {:>22} {:>9}",
+        "condition",
+        "mistakes/episode",
+        "episode time (s)",
+        "score",
+        "interventions/ep.",
+        "unaware -> aware (s)",
+        "unaware"
+    );
+    for f in &results {
+        println!(
+            "{:<20} {:>22} {:>22} {:>24} {:>20} {:>22} {:>8.1}%",
+            f.condition,
+            ci(&f.mistakes, 3),
+            ci(&f.episode_s, 2),
+            ci(&f.score, 2),
+            ci(&f.interventions, 2),
+            ci(&f.recovery_s, 2),
+            f.unaware_share * 100.0
+        );
+    }
+    println!(
+        "\nSAGAT-style, arbiter off: the filter's probabilities against what the participant truly knew"
+    );
+    println!(
+        "{:<8} {:>8} {:>12} {:>9} {:>7} {:>7}",
+        "piece", "probes", "truly known", "accuracy", "Brier", "AUROC"
+    );
+    for piece in ["state", "task", "robot", "aware"] {
+        let s = &sagat_off[piece];
+        println!(
+            "{piece:<8} {:>8} {:>11.1}% {:>8.1}% {:>7.3} {:>7.3}",
+            s["n"],
+            s["truly_known"].as_f64().unwrap_or(f64::NAN) * 100.0,
+            s["accuracy"].as_f64().unwrap_or(f64::NAN) * 100.0,
+            s["brier"].as_f64().unwrap_or(f64::NAN),
+            s["auroc"].as_f64().unwrap_or(f64::NAN)
+        );
+    }
+    println!("\ninterruption cost sweep (interventions on):");
+    println!(
+        "{:>6} {:>18} {:>18} {:>10}",
+        "cost", "interventions/ep.", "mistakes/episode", "unaware"
+    );
+    for (c, f) in &sweep {
+        println!(
+            "{c:>6} {:>18.2} {:>18.3} {:>9.1}%",
+            f.interventions.0,
+            f.mistakes.0,
+            f.unaware_share * 100.0
+        );
+    }
+    eprintln!("wrote {} (and .png); {:.1} s", args.plot.display(), elapsed);
+    Ok(ExitCode::SUCCESS)
+}
