@@ -266,7 +266,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
             }],
         },
         Panel {
-            title: "share of time truly unaware".into(),
+            title: "share of probes truly unaware".into(),
             x_label: "interventions per episode".into(),
             log_x: false,
             series: vec![Series {
