@@ -71,6 +71,8 @@ struct Figures {
     /// Mean time from becoming truly unaware to aware again (s), over the spans that ended.
     recovery_s: (f64, (f64, f64)),
     unaware_spans_per_episode: f64,
+    /// Interventions per episode by what they showed: state, task, robot.
+    shown_per_episode: [f64; 3],
     /// Share of probes at which the participant was truly unaware.
     unaware_share: f64,
 }
@@ -91,7 +93,17 @@ fn figures(name: &str, eps: &[LoopEpisode], reps: usize) -> Figures {
     };
     let (mut spans, mut unaware, mut probes) = (Vec::new(), 0usize, 0usize);
     let mut span_count = 0usize;
+    let mut shown = [0usize; 3];
     for e in &recorded {
+        for l in &e.record.events {
+            if let Event::Shown { kind } = l.event {
+                let i = aware_core::sa::PIECES
+                    .iter()
+                    .position(|&k| k == kind)
+                    .unwrap_or(0);
+                shown[i] += 1;
+            }
+        }
         let mut since: Option<u64> = None;
         for p in &e.probes {
             probes += 1;
@@ -119,6 +131,7 @@ fn figures(name: &str, eps: &[LoopEpisode], reps: usize) -> Figures {
         interventions: mean_ci(&per(&|e| f64::from(e.interventions)), reps, 4),
         recovery_s: mean_ci(&spans, reps, 5),
         unaware_spans_per_episode: span_count as f64 / recorded.len().max(1) as f64,
+        shown_per_episode: shown.map(|n| n as f64 / recorded.len().max(1) as f64),
         unaware_share: unaware as f64 / probes.max(1) as f64,
     }
 }
@@ -328,6 +341,12 @@ pub fn run(args: Args) -> Result<ExitCode> {
             ci(&f.interventions, 2),
             ci(&f.recovery_s, 2),
             f.unaware_share * 100.0
+        );
+    }
+    for f in results.iter().filter(|f| f.interventions.0 > 0.0) {
+        println!(
+            "  {}: per episode {:.2} shown the state, {:.2} the task, {:.2} the robot's choice",
+            f.condition, f.shown_per_episode[0], f.shown_per_episode[1], f.shown_per_episode[2]
         );
     }
     println!(

@@ -205,6 +205,8 @@ pub fn play(args: PlayArgs) -> Result<ExitCode> {
         repeat: args.repeat,
         wait_start: false,
         exit_at_end: true,
+        // The last samples must be taken before the publishers go (see PlayerConfig).
+        linger_ms: 1000,
     };
     let topics = aware_recorder::play::check(&recording, &config)?;
     aware_runtime::domain_config(&args.domain)?;

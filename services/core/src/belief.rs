@@ -1436,7 +1436,14 @@ mod tests {
         assert!(a.aware && a.regret <= 0.25, "{a:?}");
         assert_eq!(a.missing, MissingPiece::None);
         feed(&mut f, &purple());
-        feed(&mut f, &robot_dark_blue());
+        let moving = robot_dark_blue();
+        feed(&mut f, &moving[..1]);
+        // While the robot moves unseen, watching it is what a fully informed human would do
+        // too (the actions have no "wait"): no regret, and knowing its target is worth nothing
+        // yet in this task. Its value shows after the press, as the state.
+        let a = assess(&f, 0.25);
+        assert!(a.aware && a.regret < 1e-9 && a.voi[2] < 1e-9, "{a:?}");
+        feed(&mut f, &moving[1..]);
         let a = assess(&f, 0.25);
         assert!(!a.aware, "{a:?}");
         assert_eq!(a.missing, MissingPiece::State, "{a:?}");

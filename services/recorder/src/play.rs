@@ -38,6 +38,9 @@ pub struct PlayerConfig {
     pub wait_start: bool,
     /// Leave at the end instead of waiting for a signal.
     pub exit_at_end: bool,
+    /// Before leaving at the end, keep the publishers this long: iceoryx2 drops what a
+    /// subscriber has not yet taken when its publisher goes away.
+    pub linger_ms: u64,
 }
 
 impl Default for PlayerConfig {
@@ -52,6 +55,7 @@ impl Default for PlayerConfig {
             repeat: false,
             wait_start: false,
             exit_at_end: false,
+            linger_ms: 0,
         }
     }
 }
@@ -271,6 +275,9 @@ pub fn play(
     })?;
     if let Some(e) = failure {
         return Err(e);
+    }
+    if exit == Exit::Done && config.linger_ms > 0 {
+        std::thread::sleep(Duration::from_millis(config.linger_ms));
     }
     Ok(Played {
         messages: sent,
