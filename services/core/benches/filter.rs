@@ -1,5 +1,6 @@
 //! Belief filter speed: one update (the event and the new prediction) for tasks of 8, 64,
-//! 256 and 1024 states, and the accuracy of the bounded filter against the exact one.
+//! 256 and 1024 states, and the accuracy of the bounded filter against the exact one; and the
+//! SA assessment after an update (what the arbiter adds per event).
 //!
 //! `cargo bench -p aware-core --bench filter`; criterion reports the time per event.
 #![allow(clippy::expect_used)] // a benchmark with bad input may panic
@@ -104,6 +105,34 @@ fn bench(c: &mut Criterion) {
             b.iter(|| black_box(run(&mut filter, eps)))
         });
         let _ = StateId(0);
+    }
+    group.finish();
+
+    let mut group = c.benchmark_group("sa_assess");
+    group.sample_size(20);
+    for n in [8usize, 64] {
+        let eps = episodes(n, if n == 8 { 10 } else { 1 });
+        let events: usize = eps.iter().map(|e| e.events.len()).sum();
+        let config = if n == 8 {
+            FilterConfig::default()
+        } else {
+            bounded.clone()
+        };
+        let mut filter = BeliefFilter::new(config);
+        group.throughput(Throughput::Elements(events as u64));
+        group.bench_with_input(BenchmarkId::from_parameter(n), &eps, |b, eps| {
+            b.iter(|| {
+                let mut acc = 0.0;
+                for ep in eps {
+                    filter.start_episode(&ep.task);
+                    for e in &ep.events {
+                        filter.update(e.t_ns, &e.event);
+                        acc += aware_core::sa::assess(&filter, 0.25).regret;
+                    }
+                }
+                black_box(acc)
+            })
+        });
     }
     group.finish();
 }
