@@ -424,6 +424,18 @@ fn bad_launch_files_are_refused_with_file_line_and_key_before_anything_starts() 
             "bad.toml:2: the task-server cannot be restarted",
         ),
         (
+            "[[process]]\nname = \"ts\"\nservice = \"task-server\"\npriority = 100\n",
+            "bad.toml:4: priority = 100: a SCHED_FIFO priority is 1 to 99",
+        ),
+        (
+            "[[process]]\nname = \"ts\"\nservice = \"task-server\"\ncpus = [4096]\n",
+            "bad.toml:4: cpus: CPU 4096 is not one this launcher may use",
+        ),
+        (
+            "[[process]]\nname = \"ts\"\nservice = \"task-server\"\ncpus = []\n",
+            "bad.toml:4: cpus = []: name at least one CPU",
+        ),
+        (
             "[[process]]\nname = \"p\"\nexec = \"true\"\npublishes = [\"lab/p\"]\nneeds = [\"lab/q\"]\n\
              [[process]]\nname = \"q\"\nexec = \"true\"\npublishes = [\"lab/q\"]\nneeds = [\"lab/p\"]\n",
             "the required services form a cycle: p (line 2) -> q (line 7) -> p (line 2)",
@@ -486,6 +498,22 @@ fn dry_run_and_graph_show_who_publishes_and_subscribes_what() {
         "{dot}"
     );
     assert!(dot.contains("\"aware/task/screen\" -> \"board\""), "{dot}");
+    // Where each process runs, when the launch file says.
+    let out = Command::new(env!("CARGO_BIN_EXE_aware"))
+        .args([
+            "launch",
+            p(&repo().join("launch/low-latency.toml")),
+            "--dry-run",
+        ])
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        text.contains("runs on:    CPUs [0], SCHED_FIFO 12"),
+        "{text}"
+    );
+    assert_eq!(text.matches("runs on:").count(), 4, "{text}");
 }
 
 fn unsafe_kill(pid: u32, sig: i32) {
@@ -656,42 +684,95 @@ fn a_bad_message_is_dropped_with_its_source_and_a_task_file_is_played() {
 /// would give (the benchmark itself prints the real figures).
 #[test]
 fn the_latency_harness_loses_nothing_and_has_no_sleep_on_the_hot_path() {
-    let out = Command::new(env!("CARGO_BIN_EXE_aware"))
-        .args([
-            "bench", "latency", "--events", "300", "--rate", "500", "--pings", "100", "--json",
-        ])
-        .env_remove("RUST_LOG")
-        .output()
-        .unwrap();
+    let bench = |extra: &[&str]| {
+        Command::new(env!("CARGO_BIN_EXE_aware"))
+            .args([
+                "bench", "latency", "--events", "300", "--rate", "500", "--pings", "100",
+                "--rounds", "2", "--fused", "--json",
+            ])
+            .args(extra)
+            .env_remove("RUST_LOG")
+            .output()
+            .unwrap()
+    };
+    // Real-time priorities where this machine allows them; where not, the refusal says why.
+    let mut out = bench(&["--realtime"]);
+    let mut realtime = true;
+    if !out.status.success() {
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains("CAP_SYS_NICE"), "{err}");
+        out = bench(&[]);
+        realtime = false;
+    }
     assert!(
         out.status.success(),
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-    let run = &v["runs"][0];
-    assert_eq!(run["presses"], 300);
-    assert_eq!(run["lost"]["events"], 0);
-    assert_eq!(run["lost"]["predictions"], 0);
-    assert_eq!(run["lost"]["assessments"], 0);
-    let stages = run["stages"].as_array().unwrap();
-    assert_eq!(stages.len(), 4);
-    let assessment = stages
-        .iter()
-        .find(|s| s["stage"].as_str().unwrap().starts_with("arbiter"))
+    let runs = v["runs"].as_array().unwrap();
+    assert_eq!(runs.len(), if realtime { 4 } else { 2 });
+    for run in runs {
+        assert_eq!(run["placement"], "together");
+        // Two rounds of 150 presses each, pooled.
+        assert_eq!(run["presses"], 300, "{run}");
+        assert_eq!(run["lost"]["events"], 0);
+        assert_eq!(run["lost"]["predictions"], 0);
+        assert_eq!(run["lost"]["assessments"], 0);
+        let stages = run["stages"].as_array().unwrap();
+        assert_eq!(stages.len(), 4);
+        let assessment = stages
+            .iter()
+            .find(|s| s["stage"].as_str().unwrap().starts_with("arbiter"))
+            .unwrap();
+        assert_eq!(assessment["n"], 300);
+        let p50 = assessment["p50_us"].as_f64().unwrap();
+        assert!(
+            p50 > 0.0 && p50 < 20_000.0,
+            "median board-to-assessment {p50} µs in {run}"
+        );
+    }
+    assert!(runs.iter().any(|r| r["fused"] == true));
+    for floor in [
+        "unix_datagram",
+        "iceoryx2_event",
+        "iceoryx2_event_across_cores",
+    ] {
+        assert!(
+            v["floor_one_way_us"][floor]["p50"].as_f64().unwrap() > 0.0,
+            "{floor}: {v}"
+        );
+    }
+}
+
+/// The low-latency layout runs a real session where SCHED_FIFO is allowed, and where it is not,
+/// the launch stops before the session with the reason.
+#[test]
+fn the_low_latency_launch_file_runs_a_session_or_says_why_not() {
+    let d = domain("low-latency");
+    let out = Command::new(env!("CARGO_BIN_EXE_aware"))
+        .args([
+            "launch",
+            p(&repo().join("launch/low-latency.toml")),
+            "--domain",
+            &d,
+            "--participants",
+            "1",
+            "--habituation",
+            "0",
+            "--episodes",
+            "2",
+            "--speed",
+            "100",
+        ])
+        .output()
         .unwrap();
-    assert_eq!(assessment["n"], 300);
-    let p50 = assessment["p50_us"].as_f64().unwrap();
-    assert!(
-        p50 > 0.0 && p50 < 20_000.0,
-        "median board-to-assessment {p50} µs"
-    );
-    assert!(
-        v["floor_one_way_us"]["unix_datagram"]["p50"]
-            .as_f64()
-            .unwrap()
-            > 0.0
-    );
+    let err = String::from_utf8_lossy(&out.stderr);
+    if out.status.success() {
+        assert!(err.contains("session: 2 episodes"), "{err}");
+    } else {
+        assert!(err.contains("CAP_SYS_NICE"), "{err}");
+    }
 }
 
 /// A task server stopped from outside before the session ended is a failure, not an end.

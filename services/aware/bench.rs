@@ -34,6 +34,12 @@ pub enum BenchCommand {
         #[arg(long)]
         socket: String,
     },
+    /// What each port operation costs in one process (send, drain, try_wait)
+    Ports {
+        /// Repetitions of each operation
+        #[arg(long, default_value_t = 100_000)]
+        n: u64,
+    },
     /// Keeps one core busy (the benchmark's contention run starts it)
     #[command(hide = true)]
     Hog {
@@ -65,12 +71,54 @@ pub struct LatencyArgs {
     /// Also run with every process spinning this long (µs) before it sleeps (repeatable)
     #[arg(long)]
     spin_us: Vec<u64>,
-    /// Pin each process to one of the CPUs, round robin, instead of letting them share all
-    #[arg(long)]
-    pin: bool,
+    /// Where the processes run (repeatable, comma-separated): `together` — the graph and its
+    /// consumer on the first CPU, so that every wake-up stays on one core; `shared` — every
+    /// process may use every CPU and the kernel decides; `spread` — one CPU each, round robin
+    #[arg(long, value_enum, value_delimiter = ',', default_value = "together")]
+    placement: Vec<Placement>,
     /// Also run the fused graph: the arbiter publishes the filter's outputs, no belief process
     #[arg(long)]
     fused: bool,
+    /// Also run every placement at real-time priorities rising along the pipeline (SCHED_FIFO:
+    /// board 10, task server 11, filter and arbiter 12, the consumer 13), so that each stage
+    /// runs as soon as its input arrives; needs root or CAP_SYS_NICE
+    #[arg(long)]
+    realtime: bool,
+    /// Split every run and the floor into this many rounds, interleaved, so that a drift of a
+    /// shared machine touches every variant alike
+    #[arg(long, default_value_t = 5, value_parser = clap::value_parser!(u64).range(1..))]
+    rounds: u64,
+}
+
+/// Where the graph's processes (and the harness, their consumer) run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Placement {
+    /// All on the first CPU: a wake-up never crosses cores.
+    Together,
+    /// All on every CPU: the kernel places each wake-up.
+    Shared,
+    /// One CPU each, round robin: every hop crosses cores.
+    Spread,
+}
+
+impl Placement {
+    fn name(self) -> &'static str {
+        match self {
+            Placement::Together => "together",
+            Placement::Shared => "shared",
+            Placement::Spread => "spread",
+        }
+    }
+
+    /// The CPUs of the `i`-th process (the harness is process 0).
+    fn cpus(self, all: &[usize], i: usize) -> Vec<usize> {
+        match (self, all) {
+            (_, []) => Vec::new(),
+            (Placement::Together, [first, ..]) => vec![*first],
+            (Placement::Shared, _) => all.to_vec(),
+            (Placement::Spread, _) => vec![all[i % all.len()]],
+        }
+    }
 }
 
 pub fn run(cmd: BenchCommand) -> Result<ExitCode> {
@@ -82,6 +130,7 @@ pub fn run(cmd: BenchCommand) -> Result<ExitCode> {
             domain,
             socket,
         } => pong(&mode, &domain, &socket),
+        BenchCommand::Ports { n } => ports(n),
         BenchCommand::Hog { seconds } => {
             let until = Instant::now() + Duration::from_secs_f64(seconds);
             let mut x = 0u64;
@@ -91,6 +140,53 @@ pub fn run(cmd: BenchCommand) -> Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
     }
+}
+
+/// Per-operation costs of the ports, in one process, nobody waiting on the other side.
+fn ports(n: u64) -> Result<ExitCode> {
+    let domain = format!("bench{}-ports", std::process::id());
+    let rt = Runtime::new("bench-ports", &domain)?;
+    let ping = rt.publisher::<BenchPingMsg>(services::BENCH_PING)?;
+    let subs: Vec<_> = (0..3)
+        .map(|_| rt.subscriber::<BenchPingMsg>(services::BENCH_PING))
+        .collect::<Result<_, _>>()?;
+    let time = |what: &str, f: &mut dyn FnMut()| {
+        let t = Instant::now();
+        for _ in 0..n {
+            f();
+        }
+        println!(
+            "{what:<50} {:>8.2} µs",
+            t.elapsed().as_secs_f64() * 1e6 / n as f64
+        );
+    };
+    time("clock read (monotonic_ns)", &mut || {
+        std::hint::black_box(now_ns());
+    });
+    time("send + notify, 3 subscribers, then 3 drains", &mut || {
+        let _ = ping.send(BenchPingMsg { seq: 1, sent_ns: 2 });
+        for s in &subs {
+            let _ = s.drain(|_| {});
+        }
+    });
+    time("3 drains, nothing there", &mut || {
+        for s in &subs {
+            let _ = s.drain(|_| {});
+        }
+    });
+    time("try_wait, nothing there", &mut || {
+        let _ = subs[0].listener().try_wait(|_| {});
+    });
+    time("send + notify + try_wait x3 + drain x3", &mut || {
+        let _ = ping.send(BenchPingMsg { seq: 1, sent_ns: 2 });
+        for s in &subs {
+            let _ = s.listener().try_wait(|_| {});
+            let _ = s.drain(|_| {});
+        }
+    });
+    drop((ping, subs, rt));
+    aware_runtime::remove_domain(&domain);
+    Ok(ExitCode::SUCCESS)
 }
 
 fn now_ns() -> u64 {
@@ -147,12 +243,26 @@ fn pong(mode: &str, domain: &str, socket: &str) -> Result<ExitCode> {
 /// One-way latency samples (µs) of a blocking ping between two processes: the echo stamps
 /// the arrival against the ping's CLOCK_MONOTONIC stamp (one clock for the whole machine), so
 /// each sample is one wake-up of a process that slept since the last ping, as in the graph.
-fn floor(mode: &str, pings: u64, rate: f64, cpus: &[usize], dir: &Path) -> Result<Vec<f64>> {
+fn floor(
+    mode: &str,
+    pings: u64,
+    rate: f64,
+    (ping_cpu, pong_cpu): (usize, usize),
+    priority: Option<i32>,
+    dir: &Path,
+) -> Result<Vec<f64>> {
+    set_affinity(&[ping_cpu]).with_context(|| format!("running the ping on CPU {ping_cpu}"))?;
+    crate::launch::set_realtime(priority).context("setting the ping's priority")?;
+    let _ordinary = OrdinaryAgain;
     // Paced like the graph's load: back-to-back pings keep both cores awake and measure a
     // wake-up the graph never gets.
     let gap = Duration::from_secs_f64(1.0 / rate.max(0.001));
-    let domain = format!("bench{}-{mode}", std::process::id());
+    let domain = format!("bench{}-{mode}-{ping_cpu}-{pong_cpu}", std::process::id());
     let socket = dir.join("floor").to_string_lossy().into_owned();
+    // Every round binds the same two names afresh.
+    for end in ["ping", "pong"] {
+        let _ = std::fs::remove_file(format!("{socket}.{end}"));
+    }
     let me = std::env::current_exe()?;
     let mut child_cmd = Command::new(me);
     child_cmd
@@ -161,13 +271,20 @@ fn floor(mode: &str, pings: u64, rate: f64, cpus: &[usize], dir: &Path) -> Resul
         ])
         .stdin(Stdio::null())
         .stdout(Stdio::null());
-    let cpus_child = cpus.to_vec();
+    let cpus_child = vec![pong_cpu];
     {
         use std::os::unix::process::CommandExt;
-        // SAFETY: only the async-signal-safe sched_setaffinity runs between fork and exec.
+        // SAFETY: only the async-signal-safe sched_setaffinity and sched_setscheduler run
+        // between fork and exec.
         #[allow(unsafe_code)]
         unsafe {
-            child_cmd.pre_exec(move || set_affinity(&cpus_child));
+            child_cmd.pre_exec(move || {
+                set_affinity(&cpus_child)?;
+                if priority.is_some() {
+                    crate::launch::set_realtime(priority)?;
+                }
+                Ok(())
+            });
         }
     }
     let mut samples = Vec::with_capacity(pings as usize);
@@ -273,42 +390,180 @@ struct Stage {
     samples: Vec<f64>,
 }
 
-fn latency(args: LatencyArgs) -> Result<ExitCode> {
-    set_affinity(&args.cpus).context("restricting the benchmark to its CPUs")?;
-    let dir = tempfile::tempdir()?;
-    let uds = floor("uds", args.pings, args.rate, &args.cpus, dir.path())?;
-    let iox = floor("iox", args.pings, args.rate, &args.cpus, dir.path())?;
-    let (uds_p50, uds_p99, _) = percentiles(&uds).unwrap_or_default();
-    let (iox_p50, iox_p99, _) = percentiles(&iox).unwrap_or_default();
-    // The graph's hops are iceoryx2 event wake-ups: its floor is theirs.
-    let floor_us = iox_p50.max(1e-3);
+/// One run of the graph: where it runs and how.
+#[derive(Debug, Clone, Copy)]
+struct Variant {
+    placement: Placement,
+    hog: bool,
+    spin_us: u64,
+    fused: bool,
+    realtime: bool,
+}
 
-    let mut runs = vec![run_graph(&args, dir.path(), false, 0, floor_us)?];
-    if args.hog {
-        runs.push(run_graph(&args, dir.path(), true, 0, floor_us)?);
+impl Variant {
+    fn describe(&self) -> String {
+        let mut s = format!("placement {}", self.placement.name());
+        if self.realtime {
+            s.push_str(", real-time priorities");
+        }
+        if self.fused {
+            s.push_str(", fused belief + arbiter");
+        }
+        if self.hog {
+            s.push_str(", the other core busy");
+        }
+        if self.spin_us > 0 {
+            s.push_str(&format!(", spinning {} µs before sleeping", self.spin_us));
+        }
+        s
     }
-    for &spin in &args.spin_us {
-        runs.push(run_graph(&args, dir.path(), false, spin, floor_us)?);
+}
+
+/// The SCHED_FIFO priority of a process of the benchmark's graph at `--realtime`: rising along
+/// the pipeline, so that a stage preempts the one that fed it and its consumer runs before
+/// what is left of the stages behind it.
+fn pipeline_priority(name: &str) -> i32 {
+    match name {
+        "board" => 10,
+        "task-server" => 11,
+        "belief" | "arbiter" => 12,
+        _ => 13,
     }
-    if args.fused {
-        let mut fused = run_graph_with(&args, dir.path(), false, 0, floor_us, true)?;
-        fused.fused = true;
-        runs.push(fused);
+}
+
+/// The harness's own priority at `--realtime`: it stands for the assessment's consumer.
+const CONSUMER_PRIORITY: i32 = 13;
+
+fn latency(args: LatencyArgs) -> Result<ExitCode> {
+    let (Some(&first), Some(&last)) = (args.cpus.first(), args.cpus.last()) else {
+        bail!("--cpus needs at least one CPU");
+    };
+    set_affinity(&args.cpus)
+        .with_context(|| format!("restricting the benchmark to CPUs {:?}", args.cpus))?;
+    if args.realtime {
+        crate::launch::set_realtime(Some(1))
+            .and_then(|()| crate::launch::set_realtime(None))
+            .context("--realtime: SCHED_FIFO is refused here (it needs root or CAP_SYS_NICE)")?;
+    }
+    let dir = tempfile::tempdir()?;
+    let mut variants = Vec::new();
+    for &placement in &args.placement {
+        for realtime in [false, true] {
+            if realtime && !args.realtime {
+                continue;
+            }
+            let base = Variant {
+                placement,
+                hog: false,
+                spin_us: 0,
+                fused: false,
+                realtime,
+            };
+            variants.push(base);
+            if args.fused {
+                variants.push(Variant {
+                    fused: true,
+                    ..base
+                });
+            }
+            if args.hog {
+                variants.push(Variant { hog: true, ..base });
+            }
+            for &spin_us in &args.spin_us {
+                variants.push(Variant { spin_us, ..base });
+            }
+        }
+    }
+    // Each round: the floor, then every variant once, with an equal share of the presses.
+    let rounds = args.rounds.min(args.events.max(1));
+    let pings = (args.pings / rounds).max(20);
+    let mut floors = Floors::default();
+    let mut runs: Vec<Option<RunReport>> = variants.iter().map(|_| None).collect();
+    for round in 0..rounds {
+        let events = args.events / rounds + u64::from(round < args.events % rounds);
+        // The floor: one wake-up between two processes on one core (the cheapest there is),
+        // across two cores (what a hop costs when its ends are apart), and on one core at a
+        // real-time priority (the floor of the --realtime runs).
+        let ping = |mode: &str, cpus: (usize, usize), priority: Option<i32>| {
+            floor(mode, pings, args.rate, cpus, priority, dir.path())
+        };
+        floors.uds.extend(ping("uds", (first, first), None)?);
+        floors.iox.extend(ping("iox", (first, first), None)?);
+        if first != last {
+            floors.across.extend(ping("iox", (first, last), None)?);
+        }
+        if args.realtime {
+            floors
+                .iox_realtime
+                .extend(ping("iox", (first, first), Some(CONSUMER_PRIORITY))?);
+        }
+        for (i, v) in variants.iter().enumerate() {
+            if !args.json {
+                eprintln!(
+                    "round {}/{rounds}, run {}/{}: {} ({events} presses at {} Hz)",
+                    round + 1,
+                    i + 1,
+                    variants.len(),
+                    v.describe(),
+                    args.rate
+                );
+            }
+            let part = run_graph(&args, dir.path(), *v, events, round == 0)?;
+            match &mut runs[i] {
+                Some(r) => r.merge(part),
+                slot => *slot = Some(part),
+            }
+        }
+    }
+    set_affinity(&args.cpus)?;
+    let p50 = |v: &[f64]| percentiles(v).map_or(f64::NAN, |p| p.0);
+    let p99 = |v: &[f64]| percentiles(v).map_or(f64::NAN, |p| p.1);
+    let mut runs: Vec<RunReport> = runs.into_iter().flatten().collect();
+    for r in &mut runs {
+        // Each run against the floor of its own scheduling class.
+        let f = if r.variant.realtime {
+            &floors.iox_realtime
+        } else {
+            &floors.iox
+        };
+        r.floor_us = p50(f).max(1e-3);
     }
     if args.json {
         let out = serde_json::json!({
+            "rounds": rounds,
             "floor_one_way_us": {
-                "unix_datagram": {"p50": uds_p50, "p99": uds_p99},
-                "iceoryx2_event": {"p50": iox_p50, "p99": iox_p99},
+                "unix_datagram": {"p50": p50(&floors.uds), "p99": p99(&floors.uds)},
+                "iceoryx2_event": {"p50": p50(&floors.iox), "p99": p99(&floors.iox)},
+                "iceoryx2_event_across_cores": {"p50": p50(&floors.across), "p99": p99(&floors.across)},
+                "iceoryx2_event_realtime": {"p50": p50(&floors.iox_realtime), "p99": p99(&floors.iox_realtime)},
             },
             "runs": runs.iter().map(|r| r.json()).collect::<Vec<_>>(),
         });
         println!("{out:#}");
     } else {
         println!(
-            "floor, one hop between two processes (one way, {} pings at {} Hz): unix datagram p50 {uds_p50:.1} µs p99 {uds_p99:.1} µs; iceoryx2 events p50 {iox_p50:.1} µs p99 {iox_p99:.1} µs",
-            args.pings, args.rate
+            "floor, one wake-up between two processes on one core (one way, {} pings at {} Hz in {rounds} rounds): unix datagram p50 {:.1} µs p99 {:.1} µs; iceoryx2 events p50 {:.1} µs p99 {:.1} µs",
+            pings * rounds,
+            args.rate,
+            p50(&floors.uds),
+            p99(&floors.uds),
+            p50(&floors.iox),
+            p99(&floors.iox)
         );
+        if !floors.across.is_empty() {
+            println!(
+                "across two cores (CPU {first} to CPU {last}), iceoryx2 events: p50 {:.1} µs p99 {:.1} µs",
+                p50(&floors.across),
+                p99(&floors.across)
+            );
+        }
+        if !floors.iox_realtime.is_empty() {
+            println!(
+                "on one core at real-time priority, iceoryx2 events: p50 {:.1} µs p99 {:.1} µs (the floor of the real-time runs)",
+                p50(&floors.iox_realtime),
+                p99(&floors.iox_realtime)
+            );
+        }
         for r in &runs {
             r.print();
         }
@@ -316,10 +571,17 @@ fn latency(args: LatencyArgs) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
+/// The floor's samples (µs, one way), pooled over the rounds.
+#[derive(Debug, Default)]
+struct Floors {
+    uds: Vec<f64>,
+    iox: Vec<f64>,
+    across: Vec<f64>,
+    iox_realtime: Vec<f64>,
+}
+
 struct RunReport {
-    fused: bool,
-    hog: bool,
-    spin_us: u64,
+    variant: Variant,
     sent: u64,
     stages: Vec<Stage>,
     lost_events: u64,
@@ -332,15 +594,30 @@ struct RunReport {
 }
 
 impl RunReport {
+    /// Adds another round of the same variant.
+    fn merge(&mut self, other: RunReport) {
+        let (a, b) = (self.seconds, other.seconds);
+        for ((_, p), (_, q)) in self.load_cpu.iter_mut().zip(&other.load_cpu) {
+            *p = (*p * a + q * b) / (a + b).max(1e-9);
+        }
+        if self.idle_cpu.is_empty() {
+            self.idle_cpu = other.idle_cpu;
+        }
+        for (s, o) in self.stages.iter_mut().zip(other.stages) {
+            s.samples.extend(o.samples);
+        }
+        self.sent += other.sent;
+        self.lost_events += other.lost_events;
+        self.lost_predictions += other.lost_predictions;
+        self.lost_assessments += other.lost_assessments;
+        self.seconds += other.seconds;
+    }
+
     fn print(&self) {
         println!(
-            "\n{} presses at the board{} in {:.1} s; lost: {} events, {} predictions, {} assessments",
+            "\n{}: {} presses at the board in {:.1} s; lost: {} events, {} predictions, {} assessments",
+            self.variant.describe(),
             self.sent,
-            if self.hog {
-                ", the other core busy"
-            } else {
-                ""
-            },
             self.seconds,
             self.lost_events,
             self.lost_predictions,
@@ -406,7 +683,8 @@ impl RunReport {
             })
             .collect();
         serde_json::json!({
-            "hog": self.hog, "fused": self.fused, "spin_us": self.spin_us, "presses": self.sent, "seconds": self.seconds,
+            "placement": self.variant.placement.name(), "hog": self.variant.hog, "fused": self.variant.fused,
+            "spin_us": self.variant.spin_us, "presses": self.sent, "seconds": self.seconds,
             "lost": {"events": self.lost_events, "predictions": self.lost_predictions, "assessments": self.lost_assessments},
             "stages": stages,
             "cpu_idle_percent": self.idle_cpu.iter().map(|(n, p)| serde_json::json!({"process": n, "percent": p})).collect::<Vec<_>>(),
@@ -415,24 +693,34 @@ impl RunReport {
     }
 }
 
+/// Puts the calling thread back to ordinary scheduling when dropped.
+struct OrdinaryAgain;
+
+impl Drop for OrdinaryAgain {
+    fn drop(&mut self) {
+        let _ = crate::launch::set_realtime(None);
+    }
+}
+
+/// One run of the graph with `events` presses; `measure_idle` also measures the CPU of the
+/// idle graph (a second before the presses).
 fn run_graph(
     args: &LatencyArgs,
     dir: &Path,
-    hog: bool,
-    spin_us: u64,
-    floor_us: f64,
+    variant: Variant,
+    presses: u64,
+    measure_idle: bool,
 ) -> Result<RunReport> {
-    run_graph_with(args, dir, hog, spin_us, floor_us, false)
-}
-
-fn run_graph_with(
-    args: &LatencyArgs,
-    dir: &Path,
-    hog: bool,
-    spin_us: u64,
-    floor_us: f64,
-    fused: bool,
-) -> Result<RunReport> {
+    let Variant {
+        placement,
+        hog,
+        spin_us,
+        fused,
+        realtime,
+    } = variant;
+    // The harness is the graph's consumer: it runs where the placement puts process 0.
+    let mine = placement.cpus(&args.cpus, 0);
+    set_affinity(&mine).with_context(|| format!("running the harness on CPUs {mine:?}"))?;
     // One episode that never ends: the human's only button is red, the board presses brown.
     let task = dir.join("bench-task.json");
     std::fs::write(
@@ -450,7 +738,7 @@ fn run_graph_with(
              [[process]]\nname = \"board\"\nservice = \"board\"\nconfig = {{ backend = \"bench\", events = {}, rate_hz = {}, colour = \"brown\" }}\n\n\
              {}",
             task.to_string_lossy(),
-            args.events,
+            presses,
             args.rate,
             if fused {
                 "[[process]]\nname = \"arbiter\"\nservice = \"arbiter\"\nconfig = { publish_filter = true }\n"
@@ -462,11 +750,10 @@ fn run_graph_with(
     let over = Overrides::default();
     let mut plan = load_plan(&launch, &over)?;
     for (i, p) in plan.processes.iter_mut().enumerate() {
-        p.cpus = if args.pin && !args.cpus.is_empty() {
-            vec![args.cpus[i % args.cpus.len()]]
-        } else {
-            args.cpus.clone()
-        };
+        p.cpus = placement.cpus(&args.cpus, i + 1);
+        if realtime {
+            p.priority = Some(pipeline_priority(&p.name));
+        }
         if spin_us > 0 {
             p.env.insert("AWARE_SPIN_US".into(), spin_us.to_string());
         }
@@ -474,9 +761,6 @@ fn run_graph_with(
     let rt = Runtime::new("bench", &plan.domain)?;
     let ready = rt.subscriber::<ReadyMsg>(services::LAUNCH_READY)?;
     let control = rt.publisher::<ControlMsg>(services::LAUNCH_CONTROL)?;
-    let events = rt.subscriber::<TaskEventMsg>(services::TASK_EVENTS)?;
-    let predictions = rt.subscriber::<ActionPredictionMsg>(services::BELIEF_PREDICTION)?;
-    let assessments = rt.subscriber::<SaAssessmentMsg>(services::SA_ASSESSMENT)?;
     let origin = now_ns();
     let (tx, rx) = mpsc::channel::<Notice>();
     let wake = crate::launch::WakeSender::new(&plan.domain);
@@ -504,18 +788,36 @@ fn run_graph_with(
     if up.len() < plan.processes.len() {
         bail!("the graph did not come up: only {up:?}");
     }
-    // Idle: one second before the session starts.
+    // The harness subscribes after the graph is up, so that a publisher wakes it after the
+    // graph's own consumers (iceoryx2 notifies listeners in the order they joined): measuring
+    // the sequenced event must not delay the filter and the arbiter that also wait for it.
+    let events = rt.subscriber::<TaskEventMsg>(services::TASK_EVENTS)?;
+    let predictions = rt.subscriber::<ActionPredictionMsg>(services::BELIEF_PREDICTION)?;
+    let assessments = rt.subscriber::<SaAssessmentMsg>(services::SA_ASSESSMENT)?;
+    // Idle: one second before the session starts (in the first round; later ones settle for
+    // a fifth of that).
     let tick = 100.0;
     let before: Vec<u64> = pids.iter().map(|(_, p)| cpu_ticks(*p)).collect();
-    std::thread::sleep(Duration::from_secs(1));
-    let idle_cpu: Vec<(String, f64)> = pids
-        .iter()
-        .zip(&before)
-        .map(|((n, p), b)| (n.clone(), (cpu_ticks(*p) - b) as f64 / tick * 100.0))
-        .collect();
+    std::thread::sleep(Duration::from_millis(if measure_idle { 1000 } else { 200 }));
+    let idle_cpu: Vec<(String, f64)> = if measure_idle {
+        pids.iter()
+            .zip(&before)
+            .map(|((n, p), b)| (n.clone(), (cpu_ticks(*p) - b) as f64 / tick * 100.0))
+            .collect()
+    } else {
+        Vec::new()
+    };
+    // The harness stands for the assessment's consumer: at --realtime it is the last stage.
+    let _realtime = if realtime {
+        crate::launch::set_realtime(Some(CONSUMER_PRIORITY))
+            .context("running the harness at a real-time priority")?;
+        Some(OrdinaryAgain)
+    } else {
+        None
+    };
     let hog_child = if hog {
         let me = std::env::current_exe()?;
-        let secs = args.events as f64 / args.rate + 5.0;
+        let secs = presses as f64 / args.rate + 5.0;
         let mut cmd = Command::new(me);
         cmd.args(["bench", "hog", "--seconds", &secs.to_string()]);
         let last = *args.cpus.last().unwrap_or(&1);
@@ -544,8 +846,8 @@ fn run_graph_with(
     let mut prediction_seen: BTreeMap<u64, u64> = BTreeMap::new();
     let mut assessment_seen: BTreeMap<u64, u64> = BTreeMap::new();
     let clock = aware_runtime::ExperimentClock::new(origin, 1.0);
-    let expected = args.events;
-    let limit = Duration::from_secs_f64(args.events as f64 / args.rate + 10.0);
+    let expected = presses;
+    let limit = Duration::from_secs_f64(presses as f64 / args.rate + 10.0);
     // The harness does not listen to the board: the sequenced event carries the press's own
     // stamp (input_ns), so the board wakes nobody but the task server.
     let listeners = [
@@ -600,11 +902,9 @@ fn run_graph_with(
     let prediction_lag = lag(&prediction_seen);
     let assessment_lag = lag(&assessment_seen);
     let report = RunReport {
-        fused: false,
-        hog,
-        spin_us,
-        sent: args.events,
-        lost_events: args.events.saturating_sub(press_seq.len() as u64),
+        variant,
+        sent: presses,
+        lost_events: presses.saturating_sub(press_seq.len() as u64),
         lost_predictions: press_seq
             .iter()
             .filter(|s| !prediction_seen.contains_key(s))
@@ -637,7 +937,7 @@ fn run_graph_with(
         ],
         idle_cpu,
         load_cpu,
-        floor_us,
+        floor_us: f64::NAN,
         seconds,
     };
     if let Some(mut h) = hog_child {

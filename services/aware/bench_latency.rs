@@ -1,7 +1,24 @@
 //! `cargo bench --bench latency`: runs `aware bench latency` (the process graph against the
-//! machine's floor, with the contention and fused runs) and prints its report.
+//! machine's floor: the hot path on one core and shared by the kernel, fused and not, the other
+//! core busy, and at real-time priorities where this machine allows them) and prints its report.
 
 use std::process::Command;
+
+/// Whether this process may make itself a SCHED_FIFO thread (root or CAP_SYS_NICE).
+fn realtime_allowed() -> bool {
+    let param = libc::sched_param { sched_priority: 1 };
+    // SAFETY: sched_setscheduler reads the parameter struct; the thread goes back to ordinary
+    // scheduling at once.
+    #[allow(unsafe_code)]
+    unsafe {
+        if libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) != 0 {
+            return false;
+        }
+        let ordinary = libc::sched_param { sched_priority: 0 };
+        libc::sched_setscheduler(0, libc::SCHED_OTHER, &ordinary);
+    }
+    true
+}
 
 fn main() {
     // `cargo bench` passes `--bench`; any further arguments go to the benchmark.
@@ -9,11 +26,21 @@ fn main() {
         .skip(1)
         .filter(|a| a != "--bench")
         .collect();
-    let status = Command::new(env!("CARGO_BIN_EXE_aware"))
-        .args(["bench", "latency", "--hog", "--fused"])
-        .args(&extra)
-        .status();
-    match status {
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_aware"));
+    cmd.args([
+        "bench",
+        "latency",
+        "--placement",
+        "together,shared",
+        "--fused",
+        "--hog",
+    ]);
+    if realtime_allowed() {
+        cmd.arg("--realtime");
+    } else {
+        eprintln!("(no --realtime runs: SCHED_FIFO needs root or CAP_SYS_NICE)");
+    }
+    match cmd.args(&extra).status() {
         Ok(s) if s.success() => {}
         Ok(s) => {
             eprintln!("aware bench latency failed: {s}");

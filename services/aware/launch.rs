@@ -102,6 +102,11 @@ struct ProcessSection {
     /// `null` (default) or `inherit` (the launcher's stdin/stdout, for a line-protocol board).
     #[serde(default)]
     stdio: StdioMode,
+    /// CPUs the process may run on (default: any the launcher may use).
+    cpus: Option<toml::Spanned<Vec<usize>>>,
+    /// A real-time priority (SCHED_FIFO, 1-99; default: an ordinary process). Needs root or
+    /// CAP_SYS_NICE.
+    priority: Option<toml::Spanned<i64>>,
 }
 
 fn yes() -> bool {
@@ -139,7 +144,7 @@ enum StdioMode {
 /// A process of the resolved graph.
 #[derive(Debug, Clone)]
 pub(crate) struct ProcessPlan {
-    name: String,
+    pub(crate) name: String,
     program: PathBuf,
     args: Vec<String>,
     pub(crate) env: BTreeMap<String, String>,
@@ -153,6 +158,8 @@ pub(crate) struct ProcessPlan {
     stdio: StdioMode,
     /// CPUs the process may run on (empty: any).
     pub(crate) cpus: Vec<usize>,
+    /// SCHED_FIFO priority (None: an ordinary process).
+    pub(crate) priority: Option<i32>,
     /// Stopped after every other process (the recorder: it must see everything).
     stop_last: bool,
 }
@@ -420,6 +427,31 @@ pub(crate) fn load_plan(path: &Path, over: &Overrides) -> Result<Plan> {
                 at(p.name.span())
             ),
         };
+        let cpus = match &p.cpus {
+            Some(c) => {
+                let usable = usable_cpus();
+                if c.get_ref().is_empty() {
+                    bail!("{}: cpus = []: name at least one CPU", at(c.span()));
+                }
+                if let Some(bad) = c.get_ref().iter().find(|c| !usable.contains(c)) {
+                    bail!(
+                        "{}: cpus: CPU {bad} is not one this launcher may use (usable: {usable:?})",
+                        at(c.span())
+                    );
+                }
+                c.get_ref().clone()
+            }
+            None => Vec::new(),
+        };
+        let priority = match &p.priority {
+            Some(v) if (1..=99).contains(v.get_ref()) => Some(*v.get_ref() as i32),
+            Some(v) => bail!(
+                "{}: priority = {}: a SCHED_FIFO priority is 1 to 99",
+                at(v.span()),
+                v.get_ref()
+            ),
+            None => None,
+        };
         plans.push(ProcessPlan {
             name,
             program,
@@ -433,7 +465,8 @@ pub(crate) fn load_plan(path: &Path, over: &Overrides) -> Result<Plan> {
             restart: p.restart,
             required: p.required,
             stdio: p.stdio,
-            cpus: Vec::new(),
+            cpus,
+            priority,
             stop_last: false,
         });
     }
@@ -592,6 +625,7 @@ fn apply_record_options(plan: &mut Plan, o: &RecordOptions) -> Result<()> {
             required: true,
             stdio: StdioMode::Null,
             cpus: Vec::new(),
+            priority: None,
             stop_last: true,
         });
         plan.recording = Some(out);
@@ -696,6 +730,17 @@ fn describe(plan: &Plan) -> String {
             if p.needs.is_empty() { "-".into() } else { p.needs.join(", ") },
             if p.required { ", required" } else { "" }
         ));
+        if !p.cpus.is_empty() || p.priority.is_some() {
+            let cpus = if p.cpus.is_empty() {
+                "any CPU".to_string()
+            } else {
+                format!("CPUs {:?}", p.cpus)
+            };
+            let sched = p
+                .priority
+                .map_or("ordinary".to_string(), |q| format!("SCHED_FIFO {q}"));
+            s.push_str(&format!("               runs on:    {cpus}, {sched}\n"));
+        }
     }
     s.push_str("\nservices:\n");
     let mut all: Vec<String> = plan
@@ -944,6 +989,7 @@ pub(crate) fn spawn(
         // The child gets SIGKILL when this (supervisor) thread's process dies, so no process of
         // the graph outlives the launcher, not even after a SIGKILL of the launcher.
         let cpus = plan.cpus.clone();
+        let priority = plan.priority;
         #[allow(unsafe_code)]
         unsafe {
             cmd.pre_exec(move || {
@@ -952,6 +998,9 @@ pub(crate) fn spawn(
                 }
                 if !cpus.is_empty() {
                     set_affinity(&cpus)?;
+                }
+                if priority.is_some() {
+                    set_realtime(priority)?;
                 }
                 Ok(())
             });
@@ -977,10 +1026,16 @@ pub(crate) fn spawn(
                 wake.wake();
             }
             Err(e) => {
-                let _ = pid_tx.send(Err(e.to_string()));
+                let error = match plan.priority {
+                    Some(p) if e.kind() == std::io::ErrorKind::PermissionDenied => format!(
+                        "{e}: real-time priority {p} (SCHED_FIFO) needs root or CAP_SYS_NICE (or remove `priority`)"
+                    ),
+                    _ => e.to_string(),
+                };
+                let _ = pid_tx.send(Err(error.clone()));
                 let _ = tx.send(Notice::SpawnFailed {
                     name: plan.name.clone(),
-                    error: e.to_string(),
+                    error,
                 });
                 wake.wake();
             }
@@ -991,6 +1046,39 @@ pub(crate) fn spawn(
         Ok(Err(e)) => Err(anyhow!("cannot start {name}: {e}")),
         Err(_) => Err(anyhow!("cannot start {name}")),
     }
+}
+
+/// The CPUs this process may use (its affinity mask).
+pub(crate) fn usable_cpus() -> Vec<usize> {
+    // SAFETY: cpu_set_t is plain data that sched_getaffinity fills; CPU_ISSET reads it.
+    #[allow(unsafe_code)]
+    unsafe {
+        let mut set: libc::cpu_set_t = std::mem::zeroed();
+        if libc::sched_getaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &mut set) != 0 {
+            return Vec::new();
+        }
+        (0..libc::CPU_SETSIZE as usize)
+            .filter(|&c| libc::CPU_ISSET(c, &set))
+            .collect()
+    }
+}
+
+/// Makes the calling thread (and what it forks) a SCHED_FIFO thread of `priority`, or, with
+/// `None`, an ordinary (SCHED_OTHER) one again. Allocates nothing: it runs between fork and
+/// exec too (the caller explains a refusal: it needs root or CAP_SYS_NICE).
+pub(crate) fn set_realtime(priority: Option<i32>) -> std::io::Result<()> {
+    let (policy, sched_priority) = match priority {
+        Some(p) => (libc::SCHED_FIFO, p),
+        None => (libc::SCHED_OTHER, 0),
+    };
+    let param = libc::sched_param { sched_priority };
+    // SAFETY: sched_setscheduler reads the parameter struct; async-signal-safe.
+    #[allow(unsafe_code)]
+    let r = unsafe { libc::sched_setscheduler(0, policy, &param) };
+    if r != 0 {
+        return Err(std::io::Error::last_os_error());
+    }
+    Ok(())
 }
 
 /// Restricts the calling thread (and what it forks) to `cpus`.
@@ -1550,7 +1638,10 @@ pub fn launch(args: LaunchArgs) -> Result<ExitCode> {
             .and_then(|()| w.flush())
             .with_context(|| format!("cannot write {}", path.display()))?;
     }
-    summary(&plan, &collected, started.elapsed());
+    // A graph that failed before its first event has no session to sum up.
+    if failure.is_none() || collected.events > 0 {
+        summary(&plan, &collected, started.elapsed());
+    }
     if let Some(path) = &plan.recording {
         match aware_recorder::file::read(path) {
             Ok(r) => eprintln!(

@@ -129,25 +129,33 @@ pub fn run(args: &ServiceArgs) -> Result<Exit, RuntimeError> {
             }
             filter.update(item.t_ns, &item.event);
             let (a, show) = arbiter.step(&filter, item.t_ns, holding.is_some() || !running);
-            let mut sent = out.send(assessment_msg(&a, item.seq, item.t_ns));
+            let mut sent = out.publish(assessment_msg(&a, item.seq, item.t_ns));
             if let Some(kind) = show {
                 sent = sent.and_then(|()| {
-                    interventions.send(InterventionMsg::showing(item.seq, item.t_ns, kind))
+                    interventions.publish(InterventionMsg::showing(item.seq, item.t_ns, kind))
                 });
             }
             if let Some((predictions, estimates)) = &filter_out {
                 sent = sent
                     .and_then(|()| {
-                        predictions.send(aware_belief::prediction_msg(&filter, item.seq, item.t_ns))
+                        predictions
+                            .publish(aware_belief::prediction_msg(&filter, item.seq, item.t_ns))
                     })
                     .and_then(|()| {
-                        estimates.send(aware_belief::estimate_msg(&filter, item.seq, item.t_ns))
+                        estimates.publish(aware_belief::estimate_msg(&filter, item.seq, item.t_ns))
                     });
             }
             if let Err(e) = sent {
                 failure.get_or_insert(e);
             }
         })?;
+        // One wake-up per subscriber for the whole batch, the assessment first.
+        out.flush()?;
+        interventions.flush()?;
+        if let Some((predictions, estimates)) = &filter_out {
+            predictions.flush()?;
+            estimates.flush()?;
+        }
         match failure.take() {
             Some(e) => Err(e),
             None => Ok(Next::Wait(None)),

@@ -74,12 +74,14 @@ pub fn run(args: &ServiceArgs) -> Result<Exit, RuntimeError> {
             }
             filter.update(item.t_ns, &item.event);
             let sent = predictions
-                .send(prediction_msg(&filter, item.seq, item.t_ns))
-                .and_then(|()| estimates.send(estimate_msg(&filter, item.seq, item.t_ns)));
+                .publish(prediction_msg(&filter, item.seq, item.t_ns))
+                .and_then(|()| estimates.publish(estimate_msg(&filter, item.seq, item.t_ns)));
             if let Err(e) = sent {
                 failure.get_or_insert(e);
             }
         })?;
+        predictions.flush()?;
+        estimates.flush()?;
         match failure.take() {
             Some(e) => Err(e),
             None => Ok(Next::Wait(None)),

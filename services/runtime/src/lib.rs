@@ -326,6 +326,7 @@ impl Runtime {
             service,
             publisher,
             notifier,
+            pending: std::cell::Cell::new(false),
         })
     }
 
@@ -353,11 +354,14 @@ impl Runtime {
     }
 }
 
-/// A publisher that notifies after each sample.
+/// A publisher with its notifier: [`Pub::send`] publishes and wakes the subscribers at once;
+/// [`Pub::publish`] only publishes, and [`Pub::flush`] wakes them once for everything published
+/// since, so that a step that emits several samples costs each subscriber one wake-up.
 pub struct Pub<T: ZeroCopySend + Debug + 'static> {
     service: &'static str,
     publisher: Publisher<ipc::Service, T, ()>,
     notifier: Notifier<ipc::Service>,
+    pending: std::cell::Cell<bool>,
 }
 
 impl<T: ZeroCopySend + Debug + 'static> Debug for Pub<T> {
@@ -371,6 +375,13 @@ impl<T: ZeroCopySend + Debug + 'static> Debug for Pub<T> {
 impl<T: ZeroCopySend + Debug + 'static> Pub<T> {
     /// Sends `value` (written straight into shared memory) and wakes the subscribers.
     pub fn send(&self, value: T) -> Result<(), RuntimeError> {
+        self.publish(value)?;
+        self.flush()
+    }
+
+    /// Writes `value` into shared memory for the subscribers without waking them: the next
+    /// [`Pub::flush`] (or [`Pub::send`]) does.
+    pub fn publish(&self, value: T) -> Result<(), RuntimeError> {
         let sample = self
             .publisher
             .loan_uninit()
@@ -379,9 +390,17 @@ impl<T: ZeroCopySend + Debug + 'static> Pub<T> {
             .write_payload(value)
             .send()
             .map_err(|e| service_err(self.service, e))?;
-        self.notifier
-            .notify()
-            .map_err(|e| service_err(self.service, e))?;
+        self.pending.set(true);
+        Ok(())
+    }
+
+    /// Wakes the subscribers if anything was published since the last wake-up.
+    pub fn flush(&self) -> Result<(), RuntimeError> {
+        if self.pending.replace(false) {
+            self.notifier
+                .notify()
+                .map_err(|e| service_err(self.service, e))?;
+        }
         Ok(())
     }
 }
@@ -475,7 +494,17 @@ pub fn run_loop(
             next = step()?;
             continue;
         }
-        let on_event = |_: WaitSetAttachmentId<ipc::Service>| CallbackProgression::Stop;
+        // Note which listeners woke us: only those hold a notification to consume (an empty
+        // try_wait still costs two system calls, and a process may have several inputs).
+        let mut fired = 0u64;
+        let on_event = |id: WaitSetAttachmentId<ipc::Service>| {
+            for (i, g) in guards.iter().enumerate() {
+                if id.has_event_from(g) {
+                    fired |= 1 << i.min(63);
+                }
+            }
+            CallbackProgression::Continue
+        };
         let result = match timeout {
             Some(t) => waitset.wait_and_process_once_with_timeout(on_event, t),
             None => waitset.wait_and_process_once(on_event),
@@ -487,8 +516,10 @@ pub fn run_loop(
         ) {
             return Ok(Exit::Signal);
         }
-        for l in listeners {
-            let _ = l.try_wait(|_| {});
+        for (i, l) in listeners.iter().enumerate() {
+            if i >= 63 || fired & (1 << i) != 0 {
+                let _ = l.try_wait(|_| {});
+            }
         }
         next = step()?;
     }

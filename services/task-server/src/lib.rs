@@ -187,7 +187,7 @@ pub fn run(args: &ServiceArgs) -> Result<Exit, RuntimeError> {
         for (e, source) in out.drain(..).zip(sources.drain(..)) {
             let mut msg = TaskEventMsg::from_event(seq, e.t_ns, pid, k as u32, &e.event);
             msg.input_ns = source;
-            events_out.send(msg)?;
+            events_out.publish(msg)?;
             seq += 1;
             if let Phase::Running { episode, .. } = &phase {
                 let next = screen_for(episode, seq - 1, e.t_ns, &e.event);
@@ -196,10 +196,14 @@ pub fn run(args: &ServiceArgs) -> Result<Exit, RuntimeError> {
                     || next.robot_target != screen.robot_target
                 {
                     screen = next.clone();
-                    screen_out.send(next)?;
+                    screen_out.publish(next)?;
                 }
             }
         }
+        // One wake-up per subscriber for everything this input caused, the events first: they
+        // are the hot path.
+        events_out.flush()?;
+        screen_out.flush()?;
         // Move between episodes.
         loop {
             match &mut phase {
@@ -229,11 +233,11 @@ pub fn run(args: &ServiceArgs) -> Result<Exit, RuntimeError> {
                             what: e.to_string(),
                         }
                     })?;
-                    graph_out.send(msg)?;
+                    graph_out.publish(msg)?;
                     let episode = Episode::start(task, config.session.rules.clone(), now, &mut out);
                     episode_first_seq = seq;
                     for e in out.drain(..) {
-                        events_out.send(TaskEventMsg::from_event(
+                        events_out.publish(TaskEventMsg::from_event(
                             seq, e.t_ns, pid, k as u32, &e.event,
                         ))?;
                         seq += 1;
@@ -246,12 +250,15 @@ pub fn run(args: &ServiceArgs) -> Result<Exit, RuntimeError> {
                         last_colour: NO_COLOUR,
                         ..Default::default()
                     };
-                    screen_out.send(screen.clone())?;
+                    screen_out.publish(screen.clone())?;
                     phase = Phase::Running { slot, episode };
                 }
                 _ => break,
             }
         }
+        graph_out.flush()?;
+        events_out.flush()?;
+        screen_out.flush()?;
         tracing::debug!(now, seq, "step");
         Ok(match &phase {
             Phase::Done => Next::Stop,
