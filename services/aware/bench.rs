@@ -80,7 +80,7 @@ pub struct LatencyArgs {
     #[arg(long)]
     fused: bool,
     /// Also run every placement at real-time priorities rising along the pipeline (SCHED_FIFO:
-    /// board 10, task server 11, filter and arbiter 12, the consumer 13), so that each stage
+    /// board 10, task server 11, filter 12, arbiter 13, the consumer 14), so that each stage
     /// runs as soon as its input arrives; needs root or CAP_SYS_NICE
     #[arg(long)]
     realtime: bool,
@@ -421,18 +421,20 @@ impl Variant {
 
 /// The SCHED_FIFO priority of a process of the benchmark's graph at `--realtime`: rising along
 /// the pipeline, so that a stage preempts the one that fed it and its consumer runs before
-/// what is left of the stages behind it.
+/// what is left of the stages behind it. The arbiter, whose assessment ends the pipeline, goes
+/// before the separate filter that the same event wakes.
 fn pipeline_priority(name: &str) -> i32 {
     match name {
         "board" => 10,
         "task-server" => 11,
-        "belief" | "arbiter" => 12,
-        _ => 13,
+        "belief" => 12,
+        "arbiter" => 13,
+        _ => CONSUMER_PRIORITY,
     }
 }
 
 /// The harness's own priority at `--realtime`: it stands for the assessment's consumer.
-const CONSUMER_PRIORITY: i32 = 13;
+const CONSUMER_PRIORITY: i32 = 14;
 
 fn latency(args: LatencyArgs) -> Result<ExitCode> {
     let (Some(&first), Some(&last)) = (args.cpus.first(), args.cpus.last()) else {
@@ -683,7 +685,8 @@ impl RunReport {
             })
             .collect();
         serde_json::json!({
-            "placement": self.variant.placement.name(), "hog": self.variant.hog, "fused": self.variant.fused,
+            "placement": self.variant.placement.name(), "realtime": self.variant.realtime,
+            "hog": self.variant.hog, "fused": self.variant.fused,
             "spin_us": self.variant.spin_us, "presses": self.sent, "seconds": self.seconds,
             "lost": {"events": self.lost_events, "predictions": self.lost_predictions, "assessments": self.lost_assessments},
             "stages": stages,

@@ -791,3 +791,101 @@ impl EpisodeStream {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use aware_interfaces::messages::{BenchPingMsg, BenchPongMsg};
+    use aware_interfaces::services::{BENCH_PING, BENCH_PONG};
+
+    /// A domain of this test alone, removed when dropped.
+    struct Domain(String);
+
+    impl Domain {
+        fn new(test: &str) -> Domain {
+            Domain(format!("rt{}{test}", std::process::id()))
+        }
+    }
+
+    impl Drop for Domain {
+        fn drop(&mut self) {
+            remove_domain(&self.0);
+        }
+    }
+
+    fn ping(seq: u64) -> BenchPingMsg {
+        BenchPingMsg { seq, sent_ns: 0 }
+    }
+
+    #[test]
+    fn publish_wakes_nobody_and_flush_wakes_once_for_the_batch() -> Result<(), RuntimeError> {
+        let d = Domain::new("flush");
+        {
+            let rt = Runtime::new("t", &d.0)?;
+            let out = rt.publisher::<BenchPingMsg>(BENCH_PING)?;
+            let sub = rt.subscriber::<BenchPingMsg>(BENCH_PING)?;
+            let notifications = |s: &Sub<BenchPingMsg>| s.listener().try_wait(|_| {}).unwrap_or(0);
+            for seq in 0..3 {
+                out.publish(ping(seq))?;
+            }
+            assert_eq!(notifications(&sub), 0, "publish alone must not notify");
+            out.flush()?;
+            assert_eq!(notifications(&sub), 1, "one notification for three samples");
+            out.flush()?;
+            assert_eq!(
+                notifications(&sub),
+                0,
+                "nothing published since: no notification"
+            );
+            let mut seen = Vec::new();
+            sub.drain(|m| seen.push(m.seq))?;
+            assert_eq!(seen, vec![0, 1, 2]);
+            out.send(ping(3))?;
+            assert_eq!(notifications(&sub), 1, "send notifies at once");
+        }
+        Ok(())
+    }
+
+    /// The loop consumes the notification of each listener that woke it, and only those: an
+    /// input that arrives while the step runs wakes the next wait, none is lost, and the loop
+    /// never spins on a notification it left behind.
+    #[test]
+    fn run_loop_consumes_what_woke_it_and_loses_nothing() -> Result<(), RuntimeError> {
+        let d = Domain::new("loop");
+        {
+            let rt = Runtime::new("t", &d.0)?;
+            let a_out = rt.publisher::<BenchPingMsg>(BENCH_PING)?;
+            let b_out = rt.publisher::<BenchPongMsg>(BENCH_PONG)?;
+            let a = rt.subscriber::<BenchPingMsg>(BENCH_PING)?;
+            let b = rt.subscriber::<BenchPongMsg>(BENCH_PONG)?;
+            let mut steps = 0;
+            let mut got = Vec::new();
+            let exit = run_loop(&[a.listener(), b.listener()], || {
+                steps += 1;
+                let before = got.len();
+                a.drain(|m| got.push(("a", m.seq)))?;
+                b.drain(|m| got.push(("b", m.seq)))?;
+                match steps {
+                    // The first step: feed the first input.
+                    1 => a_out.send(ping(1))?,
+                    // Woken by it: feed the other one.
+                    2 => b_out.send(BenchPongMsg { seq: 2, sent_ns: 0 })?,
+                    _ => {}
+                }
+                assert!(
+                    steps == 1 || got.len() > before,
+                    "step {steps} woke with nothing to read (a notification left behind, or a timeout)"
+                );
+                Ok(if got.len() >= 2 {
+                    Next::Stop
+                } else {
+                    Next::Wait(Some(Duration::from_secs(10)))
+                })
+            })?;
+            assert_eq!(exit, Exit::Done);
+            assert_eq!(got, vec![("a", 1), ("b", 2)]);
+            assert_eq!(steps, 3);
+        }
+        Ok(())
+    }
+}
