@@ -826,10 +826,16 @@ fn run_graph(
         let last = *args.cpus.last().unwrap_or(&1);
         {
             use std::os::unix::process::CommandExt;
-            // SAFETY: only the async-signal-safe sched_setaffinity runs between fork and exec.
+            // SAFETY: only the async-signal-safe sched_setaffinity and sched_setscheduler run
+            // between fork and exec.
             #[allow(unsafe_code)]
             unsafe {
-                cmd.pre_exec(move || set_affinity(&[last]));
+                cmd.pre_exec(move || {
+                    set_affinity(&[last])?;
+                    // An ordinary process, whatever the harness is: a real-time busy loop would
+                    // starve the graph's processes on that core instead of competing with them.
+                    crate::launch::set_realtime(None)
+                });
             }
         }
         Some(cmd.spawn()?)
