@@ -202,6 +202,31 @@ fn the_shipped_recording_is_current_readable_by_python_and_exports() {
     // Recorded with this build's message versions (else: regenerate it, see recordings/README.md).
     r.check_versions(r.topics().map(|(_, c)| c.topic.as_str()))
         .unwrap();
+    // The live arbiter's assessments are consistent: each piece's value of information lies
+    // between nothing and the whole regret, the missing piece is the one worth most, and
+    // "aware" agrees with the threshold of the launch file (0.25).
+    let (assessments, bad) =
+        r.decode_all::<aware_interfaces::messages::SaAssessmentMsg>(services::SA_ASSESSMENT);
+    assert_eq!(bad, 0);
+    assert!(assessments.len() > 10);
+    assert!(
+        assessments.iter().any(|a| a.aware == 0),
+        "some regret in the sample"
+    );
+    for a in &assessments {
+        assert!((0.0..=1.0).contains(&a.p_aware), "{a:?}");
+        for v in a.voi {
+            assert!((-1e-9..=a.regret + 1e-9).contains(&v), "{a:?}");
+        }
+        assert_eq!(a.aware == 1, a.regret <= 0.25, "{a:?}");
+        let best = (0..3).fold(0, |b, i| if a.voi[i] > a.voi[b] + 1e-12 { i } else { b });
+        let expected = if a.aware == 1 || a.voi[best] <= 1e-12 {
+            0
+        } else {
+            best + 1
+        };
+        assert_eq!(usize::from(a.missing), expected, "{a:?}");
+    }
 
     // The official Python reader agrees with our counts.
     let py = Command::new("python3")

@@ -528,13 +528,18 @@ pub mod missing_piece {
 #[derive(
     Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize, JsonSchema, ZeroCopySend,
 )]
-#[type_name("aware.SaAssessment.v1")]
+#[type_name("aware.SaAssessment.v2")]
 #[repr(C)]
 pub struct SaAssessmentMsg {
     pub seq: u64,
     pub t_ns: u64,
     /// Expected regret of the human's action under its inferred belief (in mistakes).
     pub regret: f64,
+    /// The probability that the human's next choice has no regret.
+    pub p_aware: f64,
+    /// The regret that knowing each piece would remove (mistakes), in the order state, task,
+    /// robot: the value of telling the human that piece.
+    pub voi: [f64; 3],
     /// 1 if the human is judged situation aware.
     pub aware: u8,
     /// One of [`missing_piece`].
@@ -772,6 +777,8 @@ mod tests {
             seq: 1,
             t_ns: 2,
             regret: 0.4,
+            p_aware: 0.6,
+            voi: [0.0, 0.1, 0.4],
             aware: 0,
             missing: missing_piece::ROBOT,
         });
@@ -848,7 +855,11 @@ mod tests {
         sorted.dedup();
         assert_eq!(sorted.len(), names.len());
         for n in names {
-            assert!(n.starts_with("aware.") && n.ends_with(".v1"), "{n}");
+            let version = n.rsplit_once(".v").and_then(|(_, v)| v.parse::<u32>().ok());
+            assert!(
+                n.starts_with("aware.") && version.is_some_and(|v| v >= 1),
+                "{n}: aware.<Type>.v<N>"
+            );
         }
         // Every message type has exactly one service, and every service one message type.
         let mut served: Vec<&str> = crate::services::ALL.iter().map(|s| s.type_name).collect();

@@ -62,6 +62,8 @@ pub fn assessment_msg(a: &Assessment, seq: u64, t_ns: u64) -> SaAssessmentMsg {
         seq,
         t_ns,
         regret: a.regret,
+        p_aware: a.p_aware,
+        voi: a.voi,
         aware: u8::from(a.aware),
         missing: match a.missing {
             MissingPiece::None => missing_piece::NONE,
