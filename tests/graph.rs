@@ -514,6 +514,30 @@ fn dry_run_and_graph_show_who_publishes_and_subscribes_what() {
         "{text}"
     );
     assert_eq!(text.matches("runs on:").count(), 4, "{text}");
+    // A recorder added to that graph runs on the cores it leaves free.
+    let cpus = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let out = Command::new(env!("CARGO_BIN_EXE_aware"))
+        .args([
+            "launch",
+            p(&repo().join("launch/low-latency.toml")),
+            "--record",
+            "unused.mcap",
+            "--dry-run",
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8_lossy(&out.stdout);
+    // The recorder starts last: its block runs to the list of services.
+    let recorder = text.split("  recorder ").nth(1).unwrap_or_default();
+    let recorder = recorder.split("\nservices:").next().unwrap_or_default();
+    if cpus >= 2 {
+        assert!(recorder.contains("runs on:    CPUs [1"), "{text}");
+    }
 }
 
 fn unsafe_kill(pid: u32, sig: i32) {

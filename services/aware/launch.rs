@@ -611,6 +611,13 @@ fn apply_record_options(plan: &mut Plan, o: &RecordOptions) -> Result<()> {
         if plan.processes.iter().any(|p| p.name == name) {
             bail!("--record: the launch file already has a process called {name:?}");
         }
+        // Off the graph's cores when the launch file placed every process: the recorder wakes
+        // on every message and must not queue behind (or in front of) the hot path.
+        let mut cpus = Vec::new();
+        if plan.processes.iter().all(|p| !p.cpus.is_empty()) {
+            cpus = usable_cpus();
+            cpus.retain(|c| !plan.processes.iter().any(|p| p.cpus.contains(c)));
+        }
         plan.processes.push(ProcessPlan {
             name: name.into(),
             program: me,
@@ -624,7 +631,7 @@ fn apply_record_options(plan: &mut Plan, o: &RecordOptions) -> Result<()> {
             restart: Restart::Never,
             required: true,
             stdio: StdioMode::Null,
-            cpus: Vec::new(),
+            cpus,
             priority: None,
             stop_last: true,
         });
