@@ -708,12 +708,15 @@ fn a_bad_message_is_dropped_with_its_source_and_a_task_file_is_played() {
 /// would give (the benchmark itself prints the real figures).
 #[test]
 fn the_latency_harness_loses_nothing_and_has_no_sleep_on_the_hot_path() {
+    let dir = tempfile::tempdir().unwrap();
+    let chart = dir.path().join("latency.svg");
     let bench = |extra: &[&str]| {
         Command::new(env!("CARGO_BIN_EXE_aware"))
             .args([
                 "bench", "latency", "--events", "300", "--rate", "500", "--pings", "100",
-                "--rounds", "2", "--fused", "--json",
+                "--rounds", "2", "--fused", "--json", "--plot",
             ])
+            .arg(&chart)
             .args(extra)
             .env_remove("RUST_LOG")
             .output()
@@ -757,6 +760,10 @@ fn the_latency_harness_loses_nothing_and_has_no_sleep_on_the_hot_path() {
         );
     }
     assert!(runs.iter().any(|r| r["fused"] == true));
+    // The distributions, drawn.
+    let svg = std::fs::read_to_string(&chart).unwrap();
+    assert!(svg.contains("board → SA assessment"), "{svg:.200}");
+    assert!(chart.with_extension("png").metadata().unwrap().len() > 1000);
     for floor in [
         "unix_datagram",
         "iceoryx2_event",

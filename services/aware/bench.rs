@@ -80,7 +80,7 @@ pub struct LatencyArgs {
     #[arg(long)]
     fused: bool,
     /// Also run every placement at real-time priorities rising along the pipeline (SCHED_FIFO:
-    /// board 10, task server 11, filter 12, arbiter 13, the consumer 14), so that each stage
+    /// board 10, task server and filter 11, arbiter 12, the consumer 13), so that each stage
     /// runs as soon as its input arrives; needs root or CAP_SYS_NICE
     #[arg(long)]
     realtime: bool,
@@ -88,6 +88,9 @@ pub struct LatencyArgs {
     /// shared machine touches every variant alike
     #[arg(long, default_value_t = 5, value_parser = clap::value_parser!(u64).range(1..))]
     rounds: u64,
+    /// Also draw each run's latency distribution (SVG, and PNG beside it)
+    #[arg(long, value_name = "FILE.svg")]
+    plot: Option<std::path::PathBuf>,
 }
 
 /// Where the graph's processes (and the harness, their consumer) run.
@@ -421,20 +424,21 @@ impl Variant {
 
 /// The SCHED_FIFO priority of a process of the benchmark's graph at `--realtime`: rising along
 /// the pipeline, so that a stage preempts the one that fed it and its consumer runs before
-/// what is left of the stages behind it. The arbiter, whose assessment ends the pipeline, goes
-/// before the separate filter that the same event wakes.
+/// what is left of the stages behind it. A separate filter runs at the server's priority: were
+/// it above, whichever of filter and arbiter the server wakes first (the one that joined the
+/// event service first, a start-up race) would preempt the server before the other is woken;
+/// this way the arbiter, whose assessment ends the pipeline, always goes first.
 fn pipeline_priority(name: &str) -> i32 {
     match name {
         "board" => 10,
-        "task-server" => 11,
-        "belief" => 12,
-        "arbiter" => 13,
+        "task-server" | "belief" => 11,
+        "arbiter" => 12,
         _ => CONSUMER_PRIORITY,
     }
 }
 
 /// The harness's own priority at `--realtime`: it stands for the assessment's consumer.
-const CONSUMER_PRIORITY: i32 = 14;
+const CONSUMER_PRIORITY: i32 = 13;
 
 fn latency(args: LatencyArgs) -> Result<ExitCode> {
     let (Some(&first), Some(&last)) = (args.cpus.first(), args.cpus.last()) else {
@@ -530,6 +534,9 @@ fn latency(args: LatencyArgs) -> Result<ExitCode> {
         };
         r.floor_us = p50(f).max(1e-3);
     }
+    if let Some(path) = &args.plot {
+        plot_runs(&runs, path)?;
+    }
     if args.json {
         let out = serde_json::json!({
             "rounds": rounds,
@@ -571,6 +578,62 @@ fn latency(args: LatencyArgs) -> Result<ExitCode> {
         }
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// The distribution of each run's latency from the board, as cumulative shares of the presses
+/// (log x): to the assessment, and to the task server's sequenced event.
+fn plot_runs(runs: &[RunReport], path: &Path) -> Result<()> {
+    use crate::plot::{PALETTE, Panel, Series, line_panels, write_svg_and_png};
+    const SHARES: [f64; 15] = [
+        0.01, 0.05, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 0.95, 0.99, 0.995, 0.999,
+    ];
+    let panel = |stage: &str, title: &str| Panel {
+        title: title.into(),
+        x_label: "µs after the board's publish (log)".into(),
+        log_x: true,
+        series: runs
+            .iter()
+            .enumerate()
+            .filter_map(|(i, r)| {
+                let s = r.stages.iter().find(|s| s.name.starts_with(stage))?;
+                let mut v = s.samples.clone();
+                v.sort_by(|a, b| a.total_cmp(b));
+                if v.is_empty() {
+                    return None;
+                }
+                let at = |q: f64| v[((v.len() - 1) as f64 * q).round() as usize].max(0.1);
+                Some(Series {
+                    label: r.variant.describe().replacen("placement ", "", 1),
+                    points: SHARES.iter().map(|&q| (at(q), q)).collect(),
+                    colour: PALETTE[i % PALETTE.len()],
+                    dashed: r.variant.realtime,
+                })
+            })
+            .collect(),
+    };
+    let panels = [
+        panel(
+            "arbiter assessment",
+            "board → SA assessment: share of presses within x",
+        ),
+        panel(
+            "sequenced event (server's stamp)",
+            "board → sequenced event (1 hop)",
+        ),
+    ];
+    let svg = line_panels(
+        "aware bench latency (dashed: real-time priorities)",
+        &panels,
+        1200,
+        520,
+    )?;
+    write_svg_and_png(&svg, path)?;
+    eprintln!(
+        "wrote {} and {}",
+        path.display(),
+        path.with_extension("png").display()
+    );
+    Ok(())
 }
 
 /// The floor's samples (µs, one way), pooled over the rounds.

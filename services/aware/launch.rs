@@ -612,7 +612,7 @@ fn apply_record_options(plan: &mut Plan, o: &RecordOptions) -> Result<()> {
             bail!("--record: the launch file already has a process called {name:?}");
         }
         // Off the graph's cores when the launch file placed every process: the recorder wakes
-        // on every message and must not queue behind (or in front of) the hot path.
+        // on every message and is not part of the hot path, so it does not get its core.
         let mut cpus = Vec::new();
         if plan.processes.iter().all(|p| !p.cpus.is_empty()) {
             cpus = usable_cpus();

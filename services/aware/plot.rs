@@ -99,13 +99,22 @@ where
     X: Ranged<ValueType = f64> + ValueFormatter<f64>,
 {
     let style = |s: &Series| ShapeStyle::from(&s.colour).stroke_width(2);
-    chart
-        .configure_mesh()
-        .x_desc(&panel.x_label)
+    // A log axis labels every step of a decade: whole numbers keep them apart.
+    let log_label = |x: &f64| {
+        if *x >= 10.0 {
+            format!("{x:.0}")
+        } else {
+            format!("{x}")
+        }
+    };
+    let mut mesh = chart.configure_mesh();
+    mesh.x_desc(&panel.x_label)
         .y_desc("rate")
-        .max_light_lines(1)
-        .draw()
-        .map_err(err)?;
+        .max_light_lines(1);
+    if panel.log_x {
+        mesh.x_label_formatter(&log_label);
+    }
+    mesh.draw().map_err(err)?;
     for s in &panel.series {
         chart
             .draw_series(
