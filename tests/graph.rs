@@ -714,7 +714,7 @@ fn the_latency_harness_loses_nothing_and_has_no_sleep_on_the_hot_path() {
         Command::new(env!("CARGO_BIN_EXE_aware"))
             .args([
                 "bench", "latency", "--events", "300", "--rate", "500", "--pings", "100",
-                "--rounds", "2", "--fused", "--json", "--plot",
+                "--rounds", "2", "--fused", "--record", "--json", "--plot",
             ])
             .arg(&chart)
             .args(extra)
@@ -738,7 +738,12 @@ fn the_latency_harness_loses_nothing_and_has_no_sleep_on_the_hot_path() {
     );
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let runs = v["runs"].as_array().unwrap();
-    assert_eq!(runs.len(), if realtime { 4 } else { 2 });
+    // Plain, fused, recorded, fused and recorded; and each again at real-time priorities.
+    assert_eq!(runs.len(), if realtime { 8 } else { 4 });
+    assert!(
+        runs.iter()
+            .any(|r| r["recorded"] == true && r["fused"] == true)
+    );
     for run in runs {
         assert_eq!(run["placement"], "together");
         // Two rounds of 150 presses each, pooled.

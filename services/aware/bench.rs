@@ -88,6 +88,10 @@ pub struct LatencyArgs {
     /// shared machine touches every variant alike
     #[arg(long, default_value_t = 5, value_parser = clap::value_parser!(u64).range(1..))]
     rounds: u64,
+    /// Also run every placement with the recorder recording every topic (when the placement
+    /// pins the graph to one core, on the cores it leaves free, as `aware launch --record`)
+    #[arg(long)]
+    record: bool,
     /// Also draw each run's latency distribution (SVG, and PNG beside it)
     #[arg(long, value_name = "FILE.svg")]
     plot: Option<std::path::PathBuf>,
@@ -401,6 +405,7 @@ struct Variant {
     spin_us: u64,
     fused: bool,
     realtime: bool,
+    record: bool,
 }
 
 impl Variant {
@@ -411,6 +416,9 @@ impl Variant {
         }
         if self.fused {
             s.push_str(", fused belief + arbiter");
+        }
+        if self.record {
+            s.push_str(", recorded");
         }
         if self.hog {
             s.push_str(", the other core busy");
@@ -464,6 +472,7 @@ fn latency(args: LatencyArgs) -> Result<ExitCode> {
                 spin_us: 0,
                 fused: false,
                 realtime,
+                record: false,
             };
             variants.push(base);
             if args.fused {
@@ -474,6 +483,19 @@ fn latency(args: LatencyArgs) -> Result<ExitCode> {
             }
             if args.hog {
                 variants.push(Variant { hog: true, ..base });
+            }
+            if args.record {
+                variants.push(Variant {
+                    record: true,
+                    ..base
+                });
+                if args.fused {
+                    variants.push(Variant {
+                        record: true,
+                        fused: true,
+                        ..base
+                    });
+                }
             }
             for &spin_us in &args.spin_us {
                 variants.push(Variant { spin_us, ..base });
@@ -749,6 +771,7 @@ impl RunReport {
             .collect();
         serde_json::json!({
             "placement": self.variant.placement.name(), "realtime": self.variant.realtime,
+            "recorded": self.variant.record,
             "hog": self.variant.hog, "fused": self.variant.fused,
             "spin_us": self.variant.spin_us, "presses": self.sent, "seconds": self.seconds,
             "lost": {"events": self.lost_events, "predictions": self.lost_predictions, "assessments": self.lost_assessments},
@@ -783,6 +806,7 @@ fn run_graph(
         spin_us,
         fused,
         realtime,
+        record,
     } = variant;
     // The harness is the graph's consumer: it runs where the placement puts process 0.
     let mine = placement.cpus(&args.cpus, 0);
@@ -823,6 +847,12 @@ fn run_graph(
         if spin_us > 0 {
             p.env.insert("AWARE_SPIN_US".into(), spin_us.to_string());
         }
+    }
+    if record {
+        // After the placement: the recorder goes where the graph is not.
+        let mut o = crate::launch::RecordOptions::default();
+        o.record = Some(dir.join("bench.mcap"));
+        crate::launch::apply_record_options(&mut plan, &o)?;
     }
     let rt = Runtime::new("bench", &plan.domain)?;
     let ready = rt.subscriber::<ReadyMsg>(services::LAUNCH_READY)?;

@@ -513,7 +513,7 @@ fn process_config(experiment: &ExperimentConfig, own: toml::Table) -> Result<Str
 pub struct RecordOptions {
     /// Record every topic to this MCAP file (without a value: recordings/aware-<time>.mcap)
     #[arg(long, value_name = "FILE", num_args = 0..=1, default_missing_value = "")]
-    record: Option<PathBuf>,
+    pub(crate) record: Option<PathBuf>,
     /// Record only these topics (exact names, or prefixes ending in '*'); repeatable
     #[arg(long, value_name = "PATTERN", requires = "record")]
     record_include: Vec<String>,
@@ -535,7 +535,7 @@ pub struct RecordOptions {
 }
 
 /// Turns the named processes into players of the recording, and adds the recorder.
-fn apply_record_options(plan: &mut Plan, o: &RecordOptions) -> Result<()> {
+pub(crate) fn apply_record_options(plan: &mut Plan, o: &RecordOptions) -> Result<()> {
     let me = std::env::current_exe().context("cannot find the aware binary itself")?;
     if let Some(from) = &o.from {
         let recording = crate::recording::open(from)?;
