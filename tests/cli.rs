@@ -583,3 +583,15 @@ fn ab_compares_the_conditions_scores_the_arbiter_and_draws_the_sweep() {
     let w: serde_json::Value = serde_json::from_slice(&again.stdout).unwrap();
     assert_eq!(v["conditions"], w["conditions"]);
 }
+
+/// The benchmark refuses CPUs it cannot use, naming them, before it starts anything.
+#[test]
+fn bench_latency_refuses_a_cpu_it_may_not_use() {
+    let out = aware(&["bench", "latency", "--cpus", "0,4095", "--events", "10"]);
+    assert!(!out.status.success());
+    let err = text(&out.stderr);
+    assert!(
+        err.contains("--cpus: CPU 4095 is not one this process may use"),
+        "{err}"
+    );
+}

@@ -452,6 +452,10 @@ fn latency(args: LatencyArgs) -> Result<ExitCode> {
     let (Some(&first), Some(&last)) = (args.cpus.first(), args.cpus.last()) else {
         bail!("--cpus needs at least one CPU");
     };
+    let usable = crate::launch::usable_cpus();
+    if let Some(bad) = args.cpus.iter().find(|c| !usable.contains(c)) {
+        bail!("--cpus: CPU {bad} is not one this process may use (usable: {usable:?})");
+    }
     set_affinity(&args.cpus)
         .with_context(|| format!("restricting the benchmark to CPUs {:?}", args.cpus))?;
     if args.realtime {
