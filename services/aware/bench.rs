@@ -397,6 +397,23 @@ struct Stage {
     samples: Vec<f64>,
 }
 
+impl Stage {
+    /// The samples in ascending order.
+    fn sorted(&self) -> Vec<f64> {
+        let mut v = self.samples.clone();
+        v.sort_by(|a, b| a.total_cmp(b));
+        v
+    }
+}
+
+/// The `q`-quantile of ascending samples (NaN when there are none).
+fn quantile(sorted: &[f64], q: f64) -> f64 {
+    match sorted.len() {
+        0 => f64::NAN,
+        n => sorted[((n - 1) as f64 * q).round() as usize],
+    }
+}
+
 /// One run of the graph: where it runs and how.
 #[derive(Debug, Clone, Copy)]
 struct Variant {
@@ -621,16 +638,20 @@ fn plot_runs(runs: &[RunReport], path: &Path) -> Result<()> {
             .iter()
             .enumerate()
             .filter_map(|(i, r)| {
-                let s = r.stages.iter().find(|s| s.name.starts_with(stage))?;
-                let mut v = s.samples.clone();
-                v.sort_by(|a, b| a.total_cmp(b));
+                let v = r
+                    .stages
+                    .iter()
+                    .find(|s| s.name.starts_with(stage))?
+                    .sorted();
                 if v.is_empty() {
                     return None;
                 }
-                let at = |q: f64| v[((v.len() - 1) as f64 * q).round() as usize].max(0.1);
                 Some(Series {
                     label: r.variant.describe().replacen("placement ", "", 1),
-                    points: SHARES.iter().map(|&q| (at(q), q)).collect(),
+                    points: SHARES
+                        .iter()
+                        .map(|&q| (quantile(&v, q).max(0.1), q))
+                        .collect(),
                     colour: PALETTE[i % PALETTE.len()],
                     dashed: r.variant.realtime,
                 })
@@ -725,12 +746,11 @@ impl RunReport {
             "p50/(hops*iox floor)"
         );
         for s in &self.stages {
-            let mut v = s.samples.clone();
-            v.sort_by(|a, b| a.total_cmp(b));
+            let v = s.sorted();
             if v.is_empty() {
                 continue;
             }
-            let at = |q: f64| v[((v.len() - 1) as f64 * q).round() as usize];
+            let at = |q: f64| quantile(&v, q);
             println!(
                 "{:<40} {:>4} {:>9.0} {:>9.0} {:>9.0} {:>9.0} {:>12.2}",
                 s.name,
@@ -757,15 +777,8 @@ impl RunReport {
             .stages
             .iter()
             .map(|s| {
-                let mut v = s.samples.clone();
-                v.sort_by(|a, b| a.total_cmp(b));
-                let at = |q: f64| {
-                    if v.is_empty() {
-                        f64::NAN
-                    } else {
-                        v[((v.len() - 1) as f64 * q).round() as usize]
-                    }
-                };
+                let v = s.sorted();
+                let at = |q: f64| quantile(&v, q);
                 serde_json::json!({
                     "stage": s.name, "hops": s.hops, "n": v.len(),
                     "p50_us": at(0.5), "p90_us": at(0.9), "p99_us": at(0.99), "max_us": v.last(),

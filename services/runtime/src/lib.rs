@@ -482,6 +482,9 @@ pub fn run_loop(
         );
     }
     let spin = spin_window();
+    // Which listeners woke the current wait: only those hold a notification to consume (an
+    // empty try_wait still costs two system calls, and a process may have several inputs).
+    let mut fired = vec![false; listeners.len()];
     let mut next = step()?;
     loop {
         let timeout = match next {
@@ -494,14 +497,10 @@ pub fn run_loop(
             next = step()?;
             continue;
         }
-        // Note which listeners woke us: only those hold a notification to consume (an empty
-        // try_wait still costs two system calls, and a process may have several inputs).
-        let mut fired = 0u64;
+        fired.fill(false);
         let on_event = |id: WaitSetAttachmentId<ipc::Service>| {
-            for (i, g) in guards.iter().enumerate() {
-                if id.has_event_from(g) {
-                    fired |= 1 << i.min(63);
-                }
+            for (f, g) in fired.iter_mut().zip(&guards) {
+                *f |= id.has_event_from(g);
             }
             CallbackProgression::Continue
         };
@@ -516,10 +515,8 @@ pub fn run_loop(
         ) {
             return Ok(Exit::Signal);
         }
-        for (i, l) in listeners.iter().enumerate() {
-            if i >= 63 || fired & (1 << i) != 0 {
-                let _ = l.try_wait(|_| {});
-            }
+        for (l, _) in listeners.iter().zip(&fired).filter(|(_, f)| **f) {
+            let _ = l.try_wait(|_| {});
         }
         next = step()?;
     }
