@@ -1,8 +1,12 @@
 //! End-to-end tests of the `aware` binary: what a user types, what a user sees.
 #![allow(clippy::expect_used, clippy::unwrap_used)] // a failing test may panic
 
+mod common;
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
+
+use common::{python, repo};
 
 fn aware(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_aware"))
@@ -14,10 +18,6 @@ fn aware(args: &[&str]) -> Output {
 
 fn text(bytes: &[u8]) -> String {
     String::from_utf8_lossy(bytes).into_owned()
-}
-
-fn repo() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
 
 fn tmp() -> tempfile::TempDir {
@@ -74,11 +74,11 @@ fn every_line_of_a_simulated_log_validates_against_the_json_schema() {
         p(&log),
     ]);
     assert!(out.status.success(), "{}", text(&out.stderr));
-    let check = Command::new("python3")
+    let check = python()
         .arg(repo().join("tests/schema_check.py"))
         .arg(&log)
         .output()
-        .expect("python3 runs (with jsonschema installed, see .ci/run)");
+        .expect("python runs");
     assert!(
         check.status.success(),
         "{}{}",

@@ -2,15 +2,15 @@
 //! processes, and read damaged files. Each launch runs in its own iceoryx2 domain.
 #![allow(clippy::expect_used, clippy::unwrap_used)] // a failing test may panic
 
+mod common;
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
-use aware_interfaces::services;
+use common::{python, repo};
 
-fn repo() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
+use aware_interfaces::services;
 
 fn domain(test: &str) -> String {
     format!("r{}-{}", std::process::id(), test)
@@ -229,7 +229,7 @@ fn the_shipped_recording_is_current_readable_by_python_and_exports() {
     }
 
     // The official Python reader agrees with our counts.
-    let py = Command::new("python3")
+    let py = python()
         .arg(repo().join("tests/mcap_check.py"))
         .arg(&sample)
         .output()
@@ -267,7 +267,7 @@ fn the_shipped_recording_is_current_readable_by_python_and_exports() {
         v
     };
     assert_eq!(strip(&from_log), strip(&from_mcap));
-    let check = Command::new("python3")
+    let check = python()
         .arg(repo().join("tests/schema_check.py"))
         .arg(&jsonl)
         .output()
@@ -275,7 +275,7 @@ fn the_shipped_recording_is_current_readable_by_python_and_exports() {
     assert!(check.status.success(), "{}", text(&check));
 
     // The JSON-encoded copy: every message parses and validates against its channel's schema.
-    let py = Command::new("python3")
+    let py = python()
         .arg(repo().join("tests/mcap_check.py"))
         .arg(&json_mcap)
         .arg("--json")
