@@ -18,8 +18,8 @@ use std::io::{BufRead, Write};
 
 use aware_core::Decision;
 use aware_core::participant::BeliefSnapshot;
+use aware_core::record::{EpisodeRecord, LoggedEvent};
 use aware_core::rules::{Event, GatherKind, HumanAction};
-use aware_core::sim::{EpisodeRecord, LoggedEvent};
 use aware_core::task::{
     Actor, BoardLayout, Colour, Edge, EdgeId, StateId, TaskError, TaskGraph, TaskSpec,
 };
@@ -912,7 +912,8 @@ fn clean_serde_error(e: &serde_json::Error) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use aware_core::sim::{SessionConfig, default_population, simulate};
+    use aware_core::sim::simulate;
+    use aware_core::{SessionConfig, default_population};
 
     fn sample() -> (HeaderLine, Vec<EpisodeRecord>) {
         let config = SessionConfig {

@@ -10,10 +10,10 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use anyhow::{Context, Result, bail};
-use aware_core::eval::{binary_scores, mean_ci};
 use aware_core::rules::Event;
 use aware_core::sa::ArbiterConfig;
 use aware_core::sim::{LoopConfig, LoopEpisode, simulate_closed_loop};
+use aware_core::stats::{binary_scores, mean_ci};
 use aware_core::{FilterConfig, RobotPolicy};
 use serde_json::json;
 

@@ -8,13 +8,13 @@ use std::process::ExitCode;
 use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
+use aware_core::EpisodeRecord;
+use aware_core::QModel;
 use aware_core::belief::FilterConfig;
 use aware_core::eval::{
     ActionKind, Moment, Score, confusion, filter_predictions, frequency_predictions, moments, score,
 };
-use aware_core::q::QModel;
 use aware_core::rules::HumanAction;
-use aware_core::sim::EpisodeRecord;
 use aware_interfaces::log::read_log;
 use serde_json::json;
 

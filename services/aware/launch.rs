@@ -14,8 +14,9 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, Result, anyhow, bail};
 use aware_core::belief::FilterConfig;
 use aware_core::eval::{filter_predictions, moments, score};
+use aware_core::experiment::{ExperimentConfig, SessionConfig};
+use aware_core::record::{EpisodeRecord, LoggedEvent};
 use aware_core::rules::{Event, HumanAction};
-use aware_core::sim::{EpisodeRecord, ExperimentConfig, LoggedEvent, SessionConfig};
 use aware_core::summary::summarise;
 use aware_interfaces::log::{HeaderLine, LOG_FORMAT, LOG_VERSION, write_log};
 use aware_interfaces::messages::*;
@@ -1492,7 +1493,7 @@ pub fn launch(args: LaunchArgs) -> Result<ExitCode> {
                                 index: e.episode,
                                 habituation: (e.episode as usize)
                                     < plan.experiment.session.habituation_episodes,
-                                task_seed: aware_core::sim::task_seed(
+                                task_seed: aware_core::experiment::task_seed(
                                     plan.experiment.seed,
                                     e.episode as usize,
                                 ),
@@ -1517,7 +1518,7 @@ pub fn launch(args: LaunchArgs) -> Result<ExitCode> {
                         .seq
                         .checked_sub(1)
                         .and_then(|s| collected.predictions.get(&s));
-                    if predicted.is_some_and(|p| aware_core::eval::argmax(p) == actual.index()) {
+                    if predicted.is_some_and(|p| aware_core::stats::argmax(p) == actual.index()) {
                         episode_hits += 1;
                     }
                 }

@@ -101,7 +101,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
     // The belief snapshot: the asked-for moment, or the one where the state belief is most
     // split among the participant's (or the asked-for) episodes.
     let participant = args.participant.unwrap_or(ids[0]);
-    let candidates: Vec<&aware_core::sim::EpisodeRecord> = episodes
+    let candidates: Vec<&aware_core::EpisodeRecord> = episodes
         .iter()
         .filter(|e| e.participant == participant && args.episode.is_none_or(|k| e.index == k))
         .collect();

@@ -7,8 +7,9 @@ use std::process::ExitCode;
 use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
+use aware_core::experiment::{ParticipantSpec, SessionConfig, default_population};
 use aware_core::participant::ParticipantParams;
-use aware_core::sim::{ParticipantSpec, SessionConfig, default_population, simulate};
+use aware_core::sim::simulate;
 use aware_core::summary::{Counts, summarise};
 use aware_interfaces::log::{
     HeaderLine, LOG_FORMAT, LOG_VERSION, ParticipantLine, read_log, write_log,

@@ -6,9 +6,9 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use anyhow::{Context, Result};
+use aware_core::QModel;
 use aware_core::belief::FilterConfig;
 use aware_core::eval::{filter_predictions, moments, score};
-use aware_core::q::QModel;
 
 use crate::eval::{load_episodes, load_filter_config};
 use crate::plot::{PALETTE, Panel, Series, line_panels, write_svg_and_png};

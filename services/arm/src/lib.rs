@@ -8,8 +8,8 @@ use std::collections::BTreeMap;
 
 use aware_core::RobotPolicy;
 use aware_core::agent::{RobotAgent, RobotOutput};
+use aware_core::experiment::{ExperimentConfig, robot_seed};
 use aware_core::rules::Event;
-use aware_core::sim::{ExperimentConfig, robot_seed};
 use aware_core::task::TaskGraph;
 use aware_interfaces::messages::*;
 use aware_interfaces::services;

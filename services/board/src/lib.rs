@@ -10,9 +10,9 @@ use std::collections::BTreeMap;
 use std::io::{BufRead, Write};
 
 use aware_core::agent::{HumanAgent, HumanOutput};
+use aware_core::experiment::{ExperimentConfig, participant_seed};
 use aware_core::participant::Participant;
 use aware_core::rules::{Event, GatherKind};
-use aware_core::sim::{ExperimentConfig, participant_seed};
 use aware_core::task::{Colour, TaskGraph};
 use aware_interfaces::messages::*;
 use aware_interfaces::services;

@@ -8,9 +8,10 @@
 use std::hint::black_box;
 
 use aware_core::belief::{BeliefFilter, FilterConfig};
-use aware_core::eval::argmax;
-use aware_core::sim::{EpisodeRecord, SessionConfig, default_population, simulate};
+use aware_core::sim::simulate;
+use aware_core::stats::argmax;
 use aware_core::task::StateId;
+use aware_core::{EpisodeRecord, SessionConfig, default_population};
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 
 /// Simulated episodes of `n_states`-state tasks.

@@ -4,12 +4,10 @@
 //! (probability given to the actual action) and log-loss, with bootstrap confidence intervals
 //! that resample whole episodes.
 
-use rand::{Rng, SeedableRng};
-use rand_chacha::ChaCha8Rng;
-
 use crate::belief::{BeliefFilter, FilterConfig};
+use crate::record::EpisodeRecord;
 use crate::rules::{Event, GatherKind, HumanAction};
-use crate::sim::EpisodeRecord;
+use crate::stats::{self, argmax};
 use crate::task::Actor;
 
 /// The kind of a human action, as the paper breaks results down.
@@ -167,17 +165,6 @@ pub struct Score {
     pub likelihood_ci: (f64, f64),
 }
 
-/// The index of the largest probability (the first on ties).
-pub fn argmax(p: &[f64; HumanAction::COUNT]) -> usize {
-    let mut best = 0;
-    for i in 1..p.len() {
-        if p[i] > p[best] {
-            best = i;
-        }
-    }
-    best
-}
-
 /// Scores `predictions` (aligned with `moments`) on the moments `include` keeps.
 pub fn score(
     moments: &[Moment],
@@ -207,7 +194,8 @@ pub fn score(
         count[m.episode] += 1.0;
     }
     let used: Vec<usize> = (0..episodes).filter(|&i| count[i] > 0.0).collect();
-    let (hit_rate_ci, likelihood_ci) = bootstrap_ci(&used, &hits, &lik, &count, bootstrap, seed);
+    let [hit_rate_ci, likelihood_ci] =
+        stats::grouped_ratio_ci(&used, [&hits, &lik], &count, bootstrap, seed);
     let nf = n.max(1) as f64;
     Score {
         n,
@@ -217,99 +205,6 @@ pub fn score(
         hit_rate_ci,
         likelihood_ci,
     }
-}
-
-fn bootstrap_ci(
-    used: &[usize],
-    hits: &[f64],
-    lik: &[f64],
-    count: &[f64],
-    reps: usize,
-    seed: u64,
-) -> ((f64, f64), (f64, f64)) {
-    if used.is_empty() || reps == 0 {
-        return ((f64::NAN, f64::NAN), (f64::NAN, f64::NAN));
-    }
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let mut hr = Vec::with_capacity(reps);
-    let mut lr = Vec::with_capacity(reps);
-    for _ in 0..reps {
-        let (mut h, mut l, mut c) = (0.0, 0.0, 0.0);
-        for _ in 0..used.len() {
-            let i = used[rng.random_range(0..used.len())];
-            h += hits[i];
-            l += lik[i];
-            c += count[i];
-        }
-        hr.push(h / c);
-        lr.push(l / c);
-    }
-    (percentiles(&mut hr), percentiles(&mut lr))
-}
-
-/// The mean of `values` with an episode-bootstrap 95 % interval (`reps` resamples).
-pub fn mean_ci(values: &[f64], reps: usize, seed: u64) -> (f64, (f64, f64)) {
-    if values.is_empty() {
-        return (f64::NAN, (f64::NAN, f64::NAN));
-    }
-    let mean = values.iter().sum::<f64>() / values.len() as f64;
-    if reps == 0 {
-        return (mean, (f64::NAN, f64::NAN));
-    }
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let mut means: Vec<f64> = (0..reps)
-        .map(|_| {
-            (0..values.len())
-                .map(|_| values[rng.random_range(0..values.len())])
-                .sum::<f64>()
-                / values.len() as f64
-        })
-        .collect();
-    (mean, percentiles(&mut means))
-}
-
-/// Accuracy (p ≥ 0.5 against the truth), Brier score, and the area under the ROC curve
-/// (the probability that a true case scores above a false one, ties half; NaN when only one
-/// class occurs) of probabilistic predictions.
-pub fn binary_scores(pairs: &[(f64, bool)]) -> (f64, f64, f64) {
-    if pairs.is_empty() {
-        return (f64::NAN, f64::NAN, f64::NAN);
-    }
-    let n = pairs.len() as f64;
-    let accuracy = pairs.iter().filter(|(p, t)| (*p >= 0.5) == *t).count() as f64 / n;
-    let brier = pairs
-        .iter()
-        .map(|(p, t)| (p - f64::from(u8::from(*t))).powi(2))
-        .sum::<f64>()
-        / n;
-    // Mann–Whitney: average ranks, ties shared.
-    let mut sorted: Vec<(f64, bool)> = pairs.to_vec();
-    sorted.sort_by(|a, b| a.0.total_cmp(&b.0));
-    let mut rank_sum_true = 0.0;
-    let mut i = 0;
-    while i < sorted.len() {
-        let mut j = i;
-        while j < sorted.len() && sorted[j].0 == sorted[i].0 {
-            j += 1;
-        }
-        let rank = (i + j + 1) as f64 / 2.0; // ranks i+1 ..= j, averaged
-        rank_sum_true += rank * sorted[i..j].iter().filter(|x| x.1).count() as f64;
-        i = j;
-    }
-    let positives = pairs.iter().filter(|x| x.1).count() as f64;
-    let negatives = n - positives;
-    let auroc = if positives == 0.0 || negatives == 0.0 {
-        f64::NAN
-    } else {
-        (rank_sum_true - positives * (positives + 1.0) / 2.0) / (positives * negatives)
-    };
-    (accuracy, brier, auroc)
-}
-
-fn percentiles(v: &mut [f64]) -> (f64, f64) {
-    v.sort_by(|a, b| a.total_cmp(b));
-    let at = |q: f64| v[((v.len() - 1) as f64 * q).round() as usize];
-    (at(0.025), at(0.975))
 }
 
 /// Counts of (actual kind, predicted kind) of the argmax prediction.
@@ -326,7 +221,8 @@ pub fn confusion(moments: &[Moment], predictions: &[[f64; HumanAction::COUNT]]) 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::sim::{SessionConfig, default_population, simulate};
+    use crate::experiment::{SessionConfig, default_population};
+    use crate::sim::simulate;
 
     #[test]
     fn a_perfect_predictor_scores_one_and_a_uniform_one_a_twelfth() {
@@ -377,22 +273,5 @@ mod tests {
             .unwrap();
         let s = score(&ms, &f, |_| true, 0, 1);
         assert!((s.hit_rate - counts[top] as f64 / ms.len() as f64).abs() < 1e-12);
-    }
-
-    #[test]
-    fn binary_scores_by_hand() {
-        // Perfectly ranked: AUROC 1; one of four on the wrong side of 0.5.
-        let pairs = [(0.9, true), (0.6, true), (0.55, false), (0.1, false)];
-        let (acc, brier, auc) = binary_scores(&pairs);
-        assert!((acc - 0.75).abs() < 1e-12);
-        let b = (0.01 + 0.16 + 0.3025 + 0.01) / 4.0;
-        assert!((brier - b).abs() < 1e-12);
-        assert!((auc - 1.0).abs() < 1e-12);
-        // All tied: chance.
-        let (_, _, auc) = binary_scores(&[(0.5, true), (0.5, false)]);
-        assert!((auc - 0.5).abs() < 1e-12);
-        assert!(binary_scores(&[(0.3, true)]).2.is_nan());
-        let (m, (lo, hi)) = mean_ci(&[1.0, 2.0, 3.0, 4.0], 500, 1);
-        assert!((m - 2.5).abs() < 1e-12 && lo < m && m < hi && lo >= 1.0 && hi <= 4.0);
     }
 }

@@ -21,6 +21,7 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Exp, LogNormal};
 
 use crate::rules::{GatherKind, HumanAction};
+use crate::stats::softmax;
 use crate::task::{Actor, Colour, EdgeId, StateId, TaskGraph};
 
 /// A log-normal duration: median and log-space standard deviation.
@@ -720,27 +721,6 @@ fn normalised(mut dist: Vec<(StateId, f64)>) -> Vec<(StateId, f64)> {
     }
     dist.sort_by_key(|&(s, _)| s);
     dist
-}
-
-fn softmax<const N: usize>(utility: &[f64; N], beta: f64) -> [f64; N] {
-    let max = utility.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-    let mut out = [0.0; N];
-    if !max.is_finite() {
-        return out;
-    }
-    let mut total = 0.0;
-    for (o, &u) in out.iter_mut().zip(utility.iter()) {
-        *o = if u.is_finite() {
-            (beta * (u - max)).exp()
-        } else {
-            0.0
-        };
-        total += *o;
-    }
-    for o in out.iter_mut() {
-        *o /= total;
-    }
-    out
 }
 
 #[cfg(test)]

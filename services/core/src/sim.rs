@@ -1,172 +1,26 @@
 //! The offline experiment: a discrete-event simulation in virtual time (nothing sleeps) of
-//! whole sessions, with the rules ([`Episode`]), the robot ([`RobotPolicy`] and
-//! [`MotionModel`]) and a [`Participant`] acting on what the screen and the sounds tell it.
-//!
-//! Seeds: the task of episode `k` depends only on the session seed and `k`, so every
-//! participant of a run meets the same tasks; each participant and each robot draw from their
-//! own stream derived from the seed and the participant id.
+//! whole sessions, with the rules ([`Episode`]), the robot ([`RobotPolicy`] and its
+//! [`crate::rules::MotionModel`]) and a [`Participant`] acting on what the screen and the
+//! sounds tell it; and the same with the SA arbiter in the loop. The experiment's definition
+//! and seeds are [`crate::experiment`]'s.
 
 use crate::agent::{HumanAgent, HumanOutput, RobotAgent, RobotOutput};
 use crate::belief::{BeliefFilter, FilterConfig};
-use crate::generate::{GenerateError, TaskGenConfig, generate_task};
-use crate::participant::{Decision, Participant, ParticipantParams};
+use crate::experiment::{
+    ParticipantSpec, SessionConfig, SessionTaskError, participant_seed, robot_seed, session_tasks,
+};
+use crate::participant::{Decision, Participant};
+use crate::record::{EpisodeRecord, LoggedEvent};
 use crate::robot::RobotPolicy;
-use crate::rules::{Episode, Event, MotionModel, Rejected, RulesConfig, TimedEvent};
+use crate::rules::{Episode, Event, Rejected, TimedEvent};
 use crate::sa::{Arbiter, ArbiterConfig};
 use crate::task::{Actor, TaskGraph};
-
-/// Everything about a simulated session but the participants.
-#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct SessionConfig {
-    /// Episodes before the recorded ones, to learn the game (paper: 5).
-    pub habituation_episodes: usize,
-    /// Recorded episodes (paper: 20).
-    pub episodes: usize,
-    /// Pause between episodes.
-    pub episode_gap_ms: u64,
-    /// An episode still running after this long is cut off (and marked so).
-    pub max_episode_ms: u64,
-    pub task: TaskGenConfig,
-    pub rules: RulesConfig,
-    pub motion: MotionModel,
-    pub robot: RobotPolicy,
-}
-
-impl Default for SessionConfig {
-    fn default() -> Self {
-        SessionConfig {
-            habituation_episodes: 5,
-            episodes: 20,
-            episode_gap_ms: 2_000,
-            max_episode_ms: 180_000,
-            task: TaskGenConfig::default(),
-            rules: RulesConfig::default(),
-            motion: MotionModel::default(),
-            robot: RobotPolicy::default(),
-        }
-    }
-}
-
-/// A whole experiment: the session settings, how many participants (the first of the default
-/// population, repeated if more), and the seed.
-#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct ExperimentConfig {
-    pub seed: u64,
-    pub participants: u32,
-    pub session: SessionConfig,
-}
-
-impl Default for ExperimentConfig {
-    fn default() -> Self {
-        ExperimentConfig {
-            seed: 1,
-            participants: 9,
-            session: SessionConfig::default(),
-        }
-    }
-}
-
-impl ExperimentConfig {
-    /// The participants of the experiment.
-    pub fn population(&self) -> Vec<ParticipantSpec> {
-        let base = default_population();
-        (0..self.participants as usize)
-            .map(|i| ParticipantSpec {
-                id: i as u32 + 1,
-                params: base[i % base.len()].params.clone(),
-            })
-            .collect()
-    }
-}
-
-/// One simulated person.
-#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct ParticipantSpec {
-    pub id: u32,
-    pub params: ParticipantParams,
-}
-
-/// The default population of 9: participants 2-4 rely on state gathering and 5 partly does
-/// (as the paper observed), 1 and 6-7 plan with task gathering, 8-9 are hurried. Each gets
-/// small individual differences so that no two are alike.
-pub fn default_population() -> Vec<ParticipantSpec> {
-    let base = [
-        ParticipantParams::planner(),
-        ParticipantParams::state_checker(),
-        ParticipantParams::state_checker(),
-        ParticipantParams::state_checker(),
-        mixed(),
-        ParticipantParams::planner(),
-        ParticipantParams::planner(),
-        ParticipantParams::hurried(),
-        ParticipantParams::hurried(),
-    ];
-    // Individual differences: memory and speed, spread symmetrically around the type.
-    let spread = [1.0, 0.9, 1.1, 1.0, 1.0, 1.15, 0.85, 1.0, 1.1];
-    base.into_iter()
-        .zip(spread)
-        .enumerate()
-        .map(|(i, (mut params, f))| {
-            params.memory_half_life_s *= f;
-            params.act_rt.median_ms /= f;
-            ParticipantSpec {
-                id: i as u32 + 1,
-                params,
-            }
-        })
-        .collect()
-}
-
-/// Half planner, half state checker (the paper's participant 5).
-fn mixed() -> ParticipantParams {
-    let p = ParticipantParams::planner();
-    let s = ParticipantParams::state_checker();
-    ParticipantParams {
-        strategy: crate::participant::Strategy::Mixed,
-        cost_task: (p.cost_task + s.cost_task) / 2.0,
-        cost_state: (p.cost_state + s.cost_state) / 2.0,
-        cost_robot: (p.cost_robot + s.cost_robot) / 2.0,
-        plan_value: (p.plan_value + s.plan_value) / 2.0,
-        track_value: (p.track_value + s.track_value) / 2.0,
-        ..p
-    }
-}
-
-/// One logged event, with the participant's decision if the event is one of its actions.
-#[derive(Debug, Clone, PartialEq)]
-pub struct LoggedEvent {
-    pub t_ns: u64,
-    pub event: Event,
-    pub decision: Option<Decision>,
-}
-
-/// One simulated episode.
-#[derive(Debug, Clone, PartialEq)]
-pub struct EpisodeRecord {
-    pub participant: u32,
-    /// Episode number within the session, habituation included, from 0.
-    pub index: u32,
-    pub habituation: bool,
-    pub task_seed: u64,
-    pub task: TaskGraph,
-    pub start_ns: u64,
-    pub events: Vec<LoggedEvent>,
-    /// Cut off at `max_episode_ms` before reaching the goal.
-    pub timed_out: bool,
-}
 
 /// Why a simulation could not run.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum SimError {
-    #[error("episode {episode}: {source}")]
-    Task {
-        episode: usize,
-        #[source]
-        source: GenerateError,
-    },
+    #[error(transparent)]
+    Task(#[from] SessionTaskError),
     /// An input the simulated agents made was refused: a bug in the agents, not in a user's data.
     #[error("participant {participant}, episode {episode}, t = {t_ns} ns: {source}")]
     Rejected {
@@ -176,27 +30,6 @@ pub enum SimError {
         #[source]
         source: Rejected,
     },
-}
-
-/// A seed for stream `tag` of `(a, b)`, by SplitMix64 mixing (identical on every machine).
-pub fn derive_seed(seed: u64, tag: u64, a: u64, b: u64) -> u64 {
-    let mut z = seed;
-    for x in [tag, a, b] {
-        z = z.wrapping_add(0x9E37_79B9_7F4A_7C15).wrapping_add(x);
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^= z >> 31;
-    }
-    z
-}
-
-const TAG_TASK: u64 = 1;
-const TAG_PARTICIPANT: u64 = 2;
-const TAG_ROBOT: u64 = 3;
-
-/// The seed of the task of episode `episode` in a run with `seed`.
-pub fn task_seed(seed: u64, episode: usize) -> u64 {
-    derive_seed(seed, TAG_TASK, episode as u64, 0)
 }
 
 /// Simulates the sessions of every participant, in order.
@@ -213,18 +46,6 @@ pub fn simulate(
     Ok(all)
 }
 
-/// The tasks of a session: one per episode, habituation first.
-pub fn session_tasks(config: &SessionConfig, seed: u64) -> Result<Vec<(u64, TaskGraph)>, SimError> {
-    (0..config.habituation_episodes + config.episodes)
-        .map(|k| {
-            let s = task_seed(seed, k);
-            generate_task(s, &config.task)
-                .map(|t| (s, t))
-                .map_err(|source| SimError::Task { episode: k, source })
-        })
-        .collect()
-}
-
 /// Simulates one participant's session over `tasks`.
 pub fn simulate_participant(
     spec: &ParticipantSpec,
@@ -232,7 +53,6 @@ pub fn simulate_participant(
     seed: u64,
     tasks: &[(u64, TaskGraph)],
 ) -> Result<Vec<EpisodeRecord>, SimError> {
-    let pid = u64::from(spec.id);
     let mut human = HumanAgent::new(Participant::new(
         spec.params.clone(),
         participant_seed(seed, spec.id),
@@ -240,7 +60,7 @@ pub fn simulate_participant(
     let mut robot = RobotAgent::new(
         config.robot,
         config.motion.clone(),
-        derive_seed(seed, TAG_ROBOT, pid, 0),
+        robot_seed(seed, spec.id),
     );
     let mut t_ns = 0u64;
     let mut records = Vec::with_capacity(tasks.len());
@@ -382,16 +202,11 @@ pub fn simulate_closed_loop(
     let tasks = session_tasks(config, seed)?;
     let mut all = Vec::new();
     for spec in population {
-        let pid = u64::from(spec.id);
         let mut human = HumanAgent::new(Participant::new(
             spec.params.clone(),
             participant_seed(seed, spec.id),
         ));
-        let mut robot = RobotAgent::new(
-            lc.robot,
-            config.motion.clone(),
-            derive_seed(seed, TAG_ROBOT, pid, 0),
-        );
+        let mut robot = RobotAgent::new(lc.robot, config.motion.clone(), robot_seed(seed, spec.id));
         let mut sa = SaLoop {
             filter: BeliefFilter::new(lc.filter.clone()),
             arbiter: Arbiter::new(lc.arbiter.clone()),
@@ -432,16 +247,6 @@ pub fn simulate_closed_loop(
         }
     }
     Ok(all)
-}
-
-/// The seed of participant `id`'s own stream in a run with `seed`.
-pub fn participant_seed(seed: u64, id: u32) -> u64 {
-    derive_seed(seed, TAG_PARTICIPANT, u64::from(id), 0)
-}
-
-/// The seed of the robot's stream for participant `id`'s session in a run with `seed`.
-pub fn robot_seed(seed: u64, id: u32) -> u64 {
-    derive_seed(seed, TAG_ROBOT, u64::from(id), 0)
 }
 
 type RunResult = Result<(Vec<LoggedEvent>, bool, u64), (u64, Rejected)>;
@@ -543,13 +348,7 @@ fn run_episode(
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn seeds_are_mixed_and_stable() {
-        assert_eq!(derive_seed(1, 1, 0, 0), derive_seed(1, 1, 0, 0));
-        assert_ne!(derive_seed(1, 1, 0, 0), derive_seed(1, 1, 1, 0));
-        assert_ne!(derive_seed(1, 1, 0, 0), derive_seed(2, 1, 0, 0));
-    }
+    use crate::experiment::default_population;
 
     #[test]
     fn a_session_is_deterministic_and_every_episode_reaches_the_goal() {

@@ -3,8 +3,8 @@
 
 use std::collections::BTreeMap;
 
+use crate::record::EpisodeRecord;
 use crate::rules::{Event, GatherKind};
-use crate::sim::EpisodeRecord;
 
 /// Counts over some episodes of one participant (or of everybody).
 #[derive(Debug, Clone, Default, PartialEq)]

@@ -7,7 +7,8 @@ use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use aware_core::belief::{BeliefFilter, FilterConfig};
-use aware_core::sim::{SessionConfig, default_population, simulate};
+use aware_core::sim::simulate;
+use aware_core::{SessionConfig, default_population};
 
 struct Counting;
 

@@ -4,8 +4,9 @@
 
 use std::collections::BTreeMap;
 
+use aware_core::experiment::ExperimentConfig;
+use aware_core::record::{EpisodeRecord, LoggedEvent};
 use aware_core::rules::Event;
-use aware_core::sim::{EpisodeRecord, ExperimentConfig, LoggedEvent};
 use aware_core::task::TaskGraph;
 use aware_interfaces::messages::{TaskEventMsg, TaskGraphMsg};
 use aware_interfaces::services;
@@ -87,7 +88,10 @@ pub fn session(recording: &Recording) -> Session {
                         participant: e.participant,
                         index: e.episode,
                         habituation: (e.episode as usize) < known.session.habituation_episodes,
-                        task_seed: aware_core::sim::task_seed(known.seed, e.episode as usize),
+                        task_seed: aware_core::experiment::task_seed(
+                            known.seed,
+                            e.episode as usize,
+                        ),
                         task: task.clone(),
                         start_ns: e.t_ns,
                         events: Vec::new(),

@@ -4,8 +4,8 @@
 //! with its experiment time on arrival. The filter and the arbiter are pure functions of that
 //! stream.
 
+use aware_core::experiment::{ExperimentConfig, session_tasks};
 use aware_core::rules::{Episode, Event, TimedEvent};
-use aware_core::sim::{ExperimentConfig, session_tasks};
 use aware_core::task::TaskGraph;
 use aware_interfaces::messages::*;
 use aware_interfaces::services;

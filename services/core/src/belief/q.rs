@@ -27,8 +27,9 @@
 //! robot's presses cost their mean time; a robot branch the human did not track costs a state
 //! gathering afterwards; the path is the cheapest one.
 
-use crate::belief::{FilterConfig, Hypothesis, TaskTables};
+use super::{FilterConfig, Hypothesis, TaskTables};
 use crate::rules::{GatherKind, HumanAction};
+use crate::stats::softmax;
 use crate::task::{Actor, EdgeId, StateId, TaskGraph};
 
 /// Which action-value function the filter uses.
@@ -215,8 +216,8 @@ impl QContext<'_> {
     /// The future term of task gathering, per the configured reading.
     fn future(&self, a2: f64) -> f64 {
         match self.config.task_term {
-            crate::belief::TaskTerm::UncertaintyRemoved => 1.0 - a2,
-            crate::belief::TaskTerm::Literal => a2,
+            super::TaskTerm::UncertaintyRemoved => 1.0 - a2,
+            super::TaskTerm::Literal => a2,
         }
     }
 
@@ -339,19 +340,4 @@ pub(crate) fn cost_to_go(
                 .fold(f64::INFINITY, f64::min)
         };
     }
-}
-
-/// p_i ∝ exp(τ q_i), computed stably.
-pub(crate) fn softmax<const N: usize>(q: &[f64; N], tau: f64) -> [f64; N] {
-    let max = q.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-    let mut out = [0.0; N];
-    let mut total = 0.0;
-    for (o, &v) in out.iter_mut().zip(q.iter()) {
-        *o = (tau * (v - max)).exp();
-        total += *o;
-    }
-    for o in out.iter_mut() {
-        *o /= total;
-    }
-    out
 }

@@ -1,0 +1,99 @@
+//! One hypothesis θ of the filter: the human's most probable state and its probability, the
+//! buttons it knows (with when it learnt each), and whether it knows the robot's choice.
+
+use super::config::MAX_MEM;
+use crate::task::{EdgeId, StateId};
+
+/// The buttons one hypothesis says the human knows, in edge order.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Known {
+    pub(crate) len: u8,
+    pub(crate) edges: [u16; MAX_MEM],
+    pub(crate) since_ns: [u64; MAX_MEM],
+}
+
+impl Known {
+    pub(crate) const EMPTY: Known = Known {
+        len: 0,
+        edges: [0; MAX_MEM],
+        since_ns: [0; MAX_MEM],
+    };
+
+    pub(crate) fn iter(&self) -> impl Iterator<Item = (EdgeId, u64)> + '_ {
+        (0..usize::from(self.len)).map(|i| (EdgeId(self.edges[i]), self.since_ns[i]))
+    }
+
+    pub(crate) fn position(&self, e: EdgeId) -> Option<usize> {
+        self.edges[..usize::from(self.len)]
+            .iter()
+            .position(|&x| x == e.0)
+    }
+
+    pub(crate) fn contains(&self, e: EdgeId) -> Option<u64> {
+        self.position(e).map(|i| self.since_ns[i])
+    }
+
+    pub(crate) fn remove(&mut self, e: EdgeId) {
+        if let Some(i) = self.position(e) {
+            let n = usize::from(self.len);
+            self.edges.copy_within(i + 1..n, i);
+            self.since_ns.copy_within(i + 1..n, i);
+            // Clear the vacated slot: equal sets must compare equal, whole arrays included.
+            self.edges[n - 1] = 0;
+            self.since_ns[n - 1] = 0;
+            self.len -= 1;
+        }
+    }
+
+    /// Adds (or refreshes) `e`; when full, the oldest is forgotten.
+    pub(crate) fn insert(&mut self, e: EdgeId, t_ns: u64, capacity: usize) {
+        self.remove(e);
+        if usize::from(self.len) >= capacity {
+            let n = usize::from(self.len);
+            if n == 0 {
+                return;
+            }
+            let oldest = (0..n)
+                .min_by_key(|&i| (self.since_ns[i], self.edges[i]))
+                .unwrap_or(0);
+            self.remove(EdgeId(self.edges[oldest]));
+        }
+        // Keep edge order so that equal sets compare equal.
+        let n = usize::from(self.len);
+        let at = self.edges[..n].iter().position(|&x| x > e.0).unwrap_or(n);
+        self.edges.copy_within(at..n, at + 1);
+        self.since_ns.copy_within(at..n, at + 1);
+        self.edges[at] = e.0;
+        self.since_ns[at] = t_ns;
+        self.len += 1;
+    }
+}
+
+/// One weighted hypothesis θ.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Hypothesis {
+    pub(crate) weight: f64,
+    pub(crate) mu_s: StateId,
+    pub(crate) alpha_s: f64,
+    pub(crate) robot_known: bool,
+    pub(crate) known: Known,
+}
+
+impl Hypothesis {
+    pub(crate) fn same_parameters(&self, other: &Hypothesis) -> bool {
+        self.mu_s == other.mu_s
+            && self.alpha_s.to_bits() == other.alpha_s.to_bits()
+            && self.robot_known == other.robot_known
+            && self.known == other.known
+    }
+
+    pub(crate) fn order(&self, other: &Hypothesis) -> std::cmp::Ordering {
+        self.mu_s
+            .cmp(&other.mu_s)
+            .then(self.alpha_s.total_cmp(&other.alpha_s))
+            .then(self.robot_known.cmp(&other.robot_known))
+            .then(self.known.len.cmp(&other.known.len))
+            .then(self.known.edges.cmp(&other.known.edges))
+            .then(self.known.since_ns.cmp(&other.known.since_ns))
+    }
+}

@@ -1,0 +1,199 @@
+//! The experiment as the paper defines it, shared by the live processes and the offline
+//! simulation: the session settings (episodes, rules, motion, task generator, robot policy),
+//! the participants, the seeds of every random stream, and the tasks of a session.
+//!
+//! Seeds: the task of episode `k` depends only on the session seed and `k`, so every
+//! participant of a run meets the same tasks; each participant and each robot draw from their
+//! own stream derived from the seed and the participant id.
+
+use crate::generate::{GenerateError, TaskGenConfig, generate_task};
+use crate::participant::ParticipantParams;
+use crate::robot::RobotPolicy;
+use crate::rules::{MotionModel, RulesConfig};
+use crate::task::TaskGraph;
+
+/// Everything about a simulated session but the participants.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SessionConfig {
+    /// Episodes before the recorded ones, to learn the game (paper: 5).
+    pub habituation_episodes: usize,
+    /// Recorded episodes (paper: 20).
+    pub episodes: usize,
+    /// Pause between episodes.
+    pub episode_gap_ms: u64,
+    /// An episode still running after this long is cut off (and marked so).
+    pub max_episode_ms: u64,
+    pub task: TaskGenConfig,
+    pub rules: RulesConfig,
+    pub motion: MotionModel,
+    pub robot: RobotPolicy,
+}
+
+impl Default for SessionConfig {
+    fn default() -> Self {
+        SessionConfig {
+            habituation_episodes: 5,
+            episodes: 20,
+            episode_gap_ms: 2_000,
+            max_episode_ms: 180_000,
+            task: TaskGenConfig::default(),
+            rules: RulesConfig::default(),
+            motion: MotionModel::default(),
+            robot: RobotPolicy::default(),
+        }
+    }
+}
+
+/// A whole experiment: the session settings, how many participants (the first of the default
+/// population, repeated if more), and the seed.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ExperimentConfig {
+    pub seed: u64,
+    pub participants: u32,
+    pub session: SessionConfig,
+}
+
+impl Default for ExperimentConfig {
+    fn default() -> Self {
+        ExperimentConfig {
+            seed: 1,
+            participants: 9,
+            session: SessionConfig::default(),
+        }
+    }
+}
+
+impl ExperimentConfig {
+    /// The participants of the experiment.
+    pub fn population(&self) -> Vec<ParticipantSpec> {
+        let base = default_population();
+        (0..self.participants as usize)
+            .map(|i| ParticipantSpec {
+                id: i as u32 + 1,
+                params: base[i % base.len()].params.clone(),
+            })
+            .collect()
+    }
+}
+
+/// One simulated person.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ParticipantSpec {
+    pub id: u32,
+    pub params: ParticipantParams,
+}
+
+/// The default population of 9: participants 2-4 rely on state gathering and 5 partly does
+/// (as the paper observed), 1 and 6-7 plan with task gathering, 8-9 are hurried. Each gets
+/// small individual differences so that no two are alike.
+pub fn default_population() -> Vec<ParticipantSpec> {
+    let base = [
+        ParticipantParams::planner(),
+        ParticipantParams::state_checker(),
+        ParticipantParams::state_checker(),
+        ParticipantParams::state_checker(),
+        mixed(),
+        ParticipantParams::planner(),
+        ParticipantParams::planner(),
+        ParticipantParams::hurried(),
+        ParticipantParams::hurried(),
+    ];
+    // Individual differences: memory and speed, spread symmetrically around the type.
+    let spread = [1.0, 0.9, 1.1, 1.0, 1.0, 1.15, 0.85, 1.0, 1.1];
+    base.into_iter()
+        .zip(spread)
+        .enumerate()
+        .map(|(i, (mut params, f))| {
+            params.memory_half_life_s *= f;
+            params.act_rt.median_ms /= f;
+            ParticipantSpec {
+                id: i as u32 + 1,
+                params,
+            }
+        })
+        .collect()
+}
+
+/// Half planner, half state checker (the paper's participant 5).
+fn mixed() -> ParticipantParams {
+    let p = ParticipantParams::planner();
+    let s = ParticipantParams::state_checker();
+    ParticipantParams {
+        strategy: crate::participant::Strategy::Mixed,
+        cost_task: (p.cost_task + s.cost_task) / 2.0,
+        cost_state: (p.cost_state + s.cost_state) / 2.0,
+        cost_robot: (p.cost_robot + s.cost_robot) / 2.0,
+        plan_value: (p.plan_value + s.plan_value) / 2.0,
+        track_value: (p.track_value + s.track_value) / 2.0,
+        ..p
+    }
+}
+
+/// A task of the session could not be generated.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("episode {episode}: {source}")]
+pub struct SessionTaskError {
+    pub episode: usize,
+    #[source]
+    pub source: GenerateError,
+}
+
+/// A seed for stream `tag` of `(a, b)`, by SplitMix64 mixing (identical on every machine).
+pub fn derive_seed(seed: u64, tag: u64, a: u64, b: u64) -> u64 {
+    let mut z = seed;
+    for x in [tag, a, b] {
+        z = z.wrapping_add(0x9E37_79B9_7F4A_7C15).wrapping_add(x);
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^= z >> 31;
+    }
+    z
+}
+
+const TAG_TASK: u64 = 1;
+const TAG_PARTICIPANT: u64 = 2;
+const TAG_ROBOT: u64 = 3;
+
+/// The seed of the task of episode `episode` in a run with `seed`.
+pub fn task_seed(seed: u64, episode: usize) -> u64 {
+    derive_seed(seed, TAG_TASK, episode as u64, 0)
+}
+/// The seed of participant `id`'s own stream in a run with `seed`.
+pub fn participant_seed(seed: u64, id: u32) -> u64 {
+    derive_seed(seed, TAG_PARTICIPANT, u64::from(id), 0)
+}
+
+/// The seed of the robot's stream for participant `id`'s session in a run with `seed`.
+pub fn robot_seed(seed: u64, id: u32) -> u64 {
+    derive_seed(seed, TAG_ROBOT, u64::from(id), 0)
+}
+
+/// The tasks of a session: one per episode, habituation first.
+pub fn session_tasks(
+    config: &SessionConfig,
+    seed: u64,
+) -> Result<Vec<(u64, TaskGraph)>, SessionTaskError> {
+    (0..config.habituation_episodes + config.episodes)
+        .map(|k| {
+            let s = task_seed(seed, k);
+            generate_task(s, &config.task)
+                .map(|t| (s, t))
+                .map_err(|source| SessionTaskError { episode: k, source })
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn seeds_are_mixed_and_stable() {
+        assert_eq!(derive_seed(1, 1, 0, 0), derive_seed(1, 1, 0, 0));
+        assert_ne!(derive_seed(1, 1, 0, 0), derive_seed(1, 1, 1, 0));
+        assert_ne!(derive_seed(1, 1, 0, 0), derive_seed(2, 1, 0, 0));
+    }
+}
