@@ -311,6 +311,7 @@ pub(crate) fn load_plan(path: &Path, over: &Overrides) -> Result<Plan> {
     let experiment = ExperimentConfig {
         seed: over.seed.unwrap_or(file.experiment.seed),
         participants: over.participants.unwrap_or(file.experiment.participants),
+        model: Default::default(),
         session,
     };
     let speed = over.speed.unwrap_or(file.experiment.speed);

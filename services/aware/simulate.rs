@@ -7,8 +7,10 @@ use std::process::ExitCode;
 use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
-use aware_core::experiment::{ParticipantSpec, SessionConfig, default_population};
+use aware_core::experiment::{ParticipantSpec, PopulationModel, SessionConfig, population};
+use aware_core::habitual::HabitParams;
 use aware_core::participant::ParticipantParams;
+use aware_core::people::PersonParams;
 use aware_core::sim::simulate;
 use aware_core::summary::{Counts, summarise};
 use aware_interfaces::log::{
@@ -21,6 +23,10 @@ pub struct Args {
     /// How many participants of the default population (1-9; more repeat its strategies)
     #[arg(long, default_value_t = 9, value_parser = clap::value_parser!(u32).range(1..=1000))]
     participants: u32,
+    /// The participant model: `memory_limited` (the default nine people) or `habitual` (a
+    /// second model written apart from the first, its people drawn anew for every seed)
+    #[arg(long, default_value = "memory_limited", value_parser = parse_model)]
+    model: PopulationModel,
     /// Recorded episodes per participant
     #[arg(long)]
     episodes: Option<usize>,
@@ -63,12 +69,30 @@ struct SimFile {
     participants: Vec<toml::Table>,
 }
 
-fn preset(name: &str) -> Option<ParticipantParams> {
-    match name {
-        "planner" => Some(ParticipantParams::planner()),
-        "state_checker" => Some(ParticipantParams::state_checker()),
-        "hurried" => Some(ParticipantParams::hurried()),
-        _ => None,
+fn parse_model(name: &str) -> std::result::Result<PopulationModel, String> {
+    PopulationModel::from_name(name)
+        .ok_or_else(|| format!("{name:?} is not a participant model (memory_limited, habitual)"))
+}
+
+/// A preset of `model` as a TOML table (its parameters), and the names of the presets.
+fn preset(model: PopulationModel, name: &str) -> Result<Option<toml::Table>> {
+    let table = match model {
+        PopulationModel::MemoryLimited => match name {
+            "planner" => Some(ParticipantParams::planner()),
+            "state_checker" => Some(ParticipantParams::state_checker()),
+            "hurried" => Some(ParticipantParams::hurried()),
+            _ => None,
+        }
+        .map(|p| toml::Table::try_from(&p)),
+        PopulationModel::Habitual => HabitParams::preset(name).map(|p| toml::Table::try_from(&p)),
+    };
+    table.transpose().context("serialising a preset")
+}
+
+fn preset_names(model: PopulationModel) -> &'static str {
+    match model {
+        PopulationModel::MemoryLimited => "planner, state_checker, hurried",
+        PopulationModel::Habitual => "sequencer, checker, guesser, learner",
     }
 }
 
@@ -79,27 +103,44 @@ fn participant_from_table(i: usize, mut table: toml::Table) -> Result<Participan
         Some(other) => bail!("{at}.id must be a positive integer, not {other}"),
         None => i as u32 + 1,
     };
+    let model = match table.remove("model") {
+        Some(toml::Value::String(s)) => parse_model(&s).map_err(|e| anyhow::anyhow!("{at}.model: {e}"))?,
+        Some(other) => bail!("{at}.model must be a string, not {other}"),
+        None => PopulationModel::MemoryLimited,
+    };
+    let default_preset = match model {
+        PopulationModel::MemoryLimited => "planner",
+        PopulationModel::Habitual => "sequencer",
+    };
     let preset_name = match table.remove("preset") {
         Some(toml::Value::String(s)) => s,
         Some(other) => bail!("{at}.preset must be a string, not {other}"),
-        None => "planner".to_string(),
+        None => default_preset.to_string(),
     };
-    let base = preset(&preset_name).with_context(|| {
-        format!("{at}.preset = {preset_name:?} is not one of planner, state_checker, hurried")
+    let mut merged = preset(model, &preset_name)?.with_context(|| {
+        format!(
+            "{at}.preset = {preset_name:?} is not one of {} (model {})",
+            preset_names(model),
+            model.name()
+        )
     })?;
-    let mut merged = toml::Table::try_from(&base).context("serialising a preset")?;
     for (k, v) in table {
         if !merged.contains_key(&k) {
             bail!(
-                "{at}: unknown key {k:?}; participant parameters are: {}",
+                "{at}: unknown key {k:?}; participant parameters of the {} model are: {}",
+                model.name(),
                 merged.keys().cloned().collect::<Vec<_>>().join(", ")
             );
         }
         merged.insert(k, v);
     }
-    let params: ParticipantParams = merged
-        .try_into()
-        .with_context(|| format!("{at} (preset {preset_name})"))?;
+    let context = || format!("{at} (model {}, preset {preset_name})", model.name());
+    let params = match model {
+        PopulationModel::MemoryLimited => {
+            PersonParams::MemoryLimited(merged.try_into().with_context(context)?)
+        }
+        PopulationModel::Habitual => PersonParams::Habitual(merged.try_into().with_context(context)?),
+    };
     Ok(ParticipantSpec { id, params })
 }
 
@@ -107,17 +148,6 @@ fn load_config(path: &Path) -> Result<SimFile> {
     let text =
         std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
     toml::from_str(&text).with_context(|| format!("in {}", path.display()))
-}
-
-/// The population of `n`: the default nine, repeated with new ids if more are asked for.
-fn population(n: u32) -> Vec<ParticipantSpec> {
-    let base = default_population();
-    (0..n as usize)
-        .map(|i| ParticipantSpec {
-            id: i as u32 + 1,
-            params: base[i % base.len()].params.clone(),
-        })
-        .collect()
 }
 
 pub fn run(args: Args) -> Result<ExitCode> {
@@ -137,7 +167,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
     }
     let seed = args.seed.or(file.seed).unwrap_or(1);
     let people = if file.participants.is_empty() {
-        population(args.participants)
+        population(args.model, args.participants, seed)
     } else {
         let path = args.config.as_deref().unwrap_or(Path::new("?"));
         file.participants
@@ -165,8 +195,9 @@ pub fn run(args: Args) -> Result<ExitCode> {
             .iter()
             .map(|p| ParticipantLine {
                 participant: p.id,
-                strategy: Some(p.params.strategy.name().into()),
-                params: serde_json::to_value(&p.params).ok(),
+                model: Some(p.params.model().into()),
+                strategy: Some(p.params.strategy().into()),
+                params: params_json(&p.params),
             })
             .collect();
         let f = File::create(path).with_context(|| format!("cannot create {}", path.display()))?;
@@ -181,7 +212,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
         people
             .iter()
             .find(|p| p.id == id)
-            .map_or("?", |p| p.params.strategy.name())
+            .map_or("?", |p| p.params.strategy())
     };
     if args.json {
         let rows: Vec<serde_json::Value> = per
@@ -216,6 +247,14 @@ pub fn run(args: Args) -> Result<ExitCode> {
         );
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// A person's parameters as the log's `params` object (the model is named beside it).
+fn params_json(p: &PersonParams) -> Option<serde_json::Value> {
+    match p {
+        PersonParams::MemoryLimited(p) => serde_json::to_value(p).ok(),
+        PersonParams::Habitual(p) => serde_json::to_value(p).ok(),
+    }
 }
 
 fn counts_json(c: &Counts) -> serde_json::Value {

@@ -11,7 +11,6 @@ use std::io::{BufRead, Write};
 
 use aware_core::agent::{HumanAgent, HumanOutput};
 use aware_core::experiment::{ExperimentConfig, participant_seed};
-use aware_core::participant::Participant;
 use aware_core::rules::{Event, GatherKind};
 use aware_core::task::{Colour, TaskGraph};
 use aware_interfaces::messages::*;
@@ -83,7 +82,7 @@ fn run_sim(args: &ServiceArgs, config: &ExperimentConfig) -> Result<Exit, Runtim
         .into_iter()
         .map(|p| {
             let seed = participant_seed(config.seed, p.id);
-            (p.id, HumanAgent::new(Participant::new(p.params, seed)))
+            (p.id, HumanAgent::new(p.params.person(seed)))
         })
         .collect();
     let mut people = people;

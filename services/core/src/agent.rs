@@ -1,5 +1,5 @@
 //! The two simulated agents as reactive state machines over the sequenced event stream: the
-//! [`HumanAgent`] (a [`Participant`] with its timing) and the [`RobotAgent`] (policy and
+//! [`HumanAgent`] (a simulated person of any model with its timing) and the [`RobotAgent`] (policy and
 //! motion). Both only see what the stream says and what the screen would show, keep their own
 //! timers in experiment time, and say what they do when a timer fires. The offline simulation
 //! and the board and arm processes drive the very same code.
@@ -7,69 +7,12 @@
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-use crate::participant::{Decision, Participant};
+use crate::people::AnyPerson;
+pub use crate::person::WorldView;
+use crate::person::{BeliefSnapshot, Decision, Delay, Person};
 use crate::robot::RobotPolicy;
 use crate::rules::{Event, GatherKind, HumanAction, MotionModel};
-use crate::task::{Actor, Colour, StateId, TaskGraph};
-
-/// What the world looks like from the event stream: the true state, the robot's target, the
-/// held gathering button and whether its display is up. The screen shows the state and the
-/// target from this.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct WorldView {
-    pub state: StateId,
-    pub robot_target: Option<Colour>,
-    pub held: Option<GatherKind>,
-    pub shown: bool,
-    pub running: bool,
-}
-
-impl WorldView {
-    pub fn new(task: &TaskGraph) -> WorldView {
-        WorldView {
-            state: task.start(),
-            robot_target: None,
-            held: None,
-            shown: false,
-            running: false,
-        }
-    }
-
-    /// Follows one event.
-    pub fn apply(&mut self, event: &Event) {
-        match *event {
-            Event::PreviewStart => self.running = false,
-            Event::PreviewEnd => self.running = true,
-            Event::GatherStart { kind } => {
-                self.held = Some(kind);
-                self.shown = false;
-            }
-            Event::GatherDisplay { .. } => self.shown = true,
-            Event::GatherEnd { .. } => {
-                self.held = None;
-                self.shown = false;
-            }
-            Event::RobotMotionStart { target, .. } => self.robot_target = Some(target),
-            Event::Transition { to, .. } => {
-                self.state = to;
-                self.robot_target = None;
-            }
-            Event::EpisodeEnd { .. } => {
-                self.running = false;
-                self.held = None;
-            }
-            Event::HumanPress { .. }
-            | Event::Mistake { .. }
-            | Event::RobotPress { .. }
-            | Event::Shown { .. } => {}
-        }
-    }
-
-    /// Whether the display of `kind` is on the screen.
-    pub fn showing(&self, kind: GatherKind) -> bool {
-        self.held == Some(kind) && self.shown
-    }
-}
+use crate::task::{Actor, Colour, TaskGraph};
 
 /// What the human does when its timer fires.
 #[derive(Debug, Clone, PartialEq)]
@@ -88,16 +31,16 @@ enum HumanDue {
 /// The simulated human at the board.
 #[derive(Debug, Clone)]
 pub struct HumanAgent {
-    participant: Participant,
+    person: AnyPerson,
     view: Option<WorldView>,
     due: Option<(u64, HumanDue)>,
     holding: Option<GatherKind>,
 }
 
 impl HumanAgent {
-    pub fn new(participant: Participant) -> HumanAgent {
+    pub fn new(person: AnyPerson) -> HumanAgent {
         HumanAgent {
-            participant,
+            person,
             view: None,
             due: None,
             holding: None,
@@ -106,7 +49,7 @@ impl HumanAgent {
 
     /// A new episode of `task` begins (before its first event).
     pub fn begin_episode(&mut self, task: &TaskGraph) {
-        self.participant.begin_episode(task);
+        self.person.begin_episode(task);
         self.view = Some(WorldView::new(task));
         self.due = None;
         self.holding = None;
@@ -118,8 +61,8 @@ impl HumanAgent {
     }
 
     /// The participant's belief now (what a SAGAT probe would find).
-    pub fn belief(&self, t_ns: u64) -> crate::participant::BeliefSnapshot {
-        self.participant.snapshot(t_ns)
+    pub fn belief(&self, t_ns: u64) -> BeliefSnapshot {
+        self.person.snapshot(t_ns)
     }
 
     /// Whether it holds a gathering button.
@@ -133,65 +76,43 @@ impl HumanAgent {
         }
     }
 
-    /// Reacts to one event of the stream.
+    /// Reacts to one event of the stream: the person perceives it, then its timing follows
+    /// (when it thinks next, when it releases a gathering button).
     pub fn on_event(&mut self, task: &TaskGraph, t_ns: u64, event: &Event) {
         let Some(view) = self.view.as_mut() else {
             return;
         };
         view.apply(event);
         let view = *view;
-        let p = &mut self.participant;
+        self.person.perceive(task, &view, t_ns, event);
         match *event {
             Event::PreviewEnd => {
-                p.see_task(task, t_ns, true);
-                let d = p.act_delay_ns();
+                let d = self.person.delay_ns(Delay::Act);
                 self.think_at(t_ns + d);
             }
             Event::GatherDisplay { kind } => {
-                match kind {
-                    GatherKind::Task => p.see_task(task, t_ns, false),
-                    GatherKind::State => p.see_state(task, view.state, t_ns),
-                    GatherKind::Robot => p.see_robot(view.robot_target),
-                }
                 if self.holding == Some(kind) {
-                    let d = p.read_time_ns(kind);
+                    let d = self.person.delay_ns(Delay::Read(kind));
                     self.due = Some((t_ns + d, HumanDue::Release(kind)));
                 }
             }
-            Event::Shown { kind } => {
+            Event::Shown { .. } => {
                 // An intervention: the information appears without being asked for; the
                 // participant takes it in and thinks again after a reaction.
-                match kind {
-                    GatherKind::Task => p.see_task(task, t_ns, false),
-                    GatherKind::State => p.see_state(task, view.state, t_ns),
-                    GatherKind::Robot => p.see_robot(view.robot_target),
-                }
                 if self.holding.is_none() {
-                    let d = p.reaction_delay_ns();
+                    let d = self.person.delay_ns(Delay::Reaction);
                     self.think_at(t_ns + d);
                 }
             }
-            Event::RobotMotionStart { target, .. } if view.showing(GatherKind::Robot) => {
-                // The robot display updates live.
-                p.see_robot(Some(target));
-            }
-            Event::Mistake { colour, .. } => p.press_outcome(task, colour, true),
             Event::Transition {
-                actor, edge, to, ..
-            } => match actor {
-                Actor::Human => p.press_outcome(task, task.edge(edge).colour, false),
-                Actor::Robot => {
-                    if view.showing(GatherKind::State) {
-                        // The state display updates live.
-                        p.see_state(task, to, t_ns);
-                    } else {
-                        p.hear_robot_press(task);
-                    }
-                    let d = p.reaction_delay_ns();
-                    self.think_at(t_ns + d);
-                }
-            },
-            Event::EpisodeEnd { .. } => {
+                actor: Actor::Robot,
+                ..
+            } => {
+                let d = self.person.delay_ns(Delay::Reaction);
+                self.think_at(t_ns + d);
+            }
+            Event::EpisodeEnd { mistakes, .. } => {
+                self.person.end_episode(task, mistakes);
                 self.due = None;
                 self.holding = None;
             }
@@ -209,20 +130,20 @@ impl HumanAgent {
         match what {
             HumanDue::Release(kind) => {
                 self.holding = None;
-                let d = self.participant.act_delay_ns() / 2;
+                let d = self.person.delay_ns(Delay::Act) / 2;
                 self.think_at(t_ns + d);
                 Some(HumanOutput::Release(kind))
             }
             HumanDue::Think => {
-                let decision = self.participant.decide(task, t_ns);
+                let decision: Decision = self.person.decide(task, t_ns);
                 match decision.chosen {
                     None => {
-                        let d = self.participant.recheck_delay_ns();
+                        let d = self.person.delay_ns(Delay::Recheck);
                         self.think_at(t_ns + d);
                         None
                     }
                     Some(HumanAction::Press(c)) => {
-                        let d = self.participant.act_delay_ns();
+                        let d = self.person.delay_ns(Delay::Act);
                         self.think_at(t_ns + d);
                         Some(HumanOutput::Press(c, decision))
                     }

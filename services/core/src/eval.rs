@@ -56,6 +56,10 @@ pub struct Moment {
     pub participant: u32,
     /// Index of the episode in the evaluated set (for the bootstrap).
     pub episode: usize,
+    /// The episode's number in the participant's session (habituation included, from 0).
+    pub session_episode: u32,
+    /// A habituation episode's action (predicted, to learn from, but usually not scored).
+    pub habituation: bool,
     pub t_ns: u64,
     pub actual: HumanAction,
     /// Whose turn it truly was.
@@ -86,6 +90,142 @@ pub fn filter_predictions(
     out
 }
 
+/// A predictor that follows the stream as the filter does: one participant's session at a
+/// time, each episode's events in order, predicting the next human action after each.
+pub trait OnlinePredictor {
+    /// A new participant's session begins (what was learnt of the previous one is kept only
+    /// as far as the predictor learns across people).
+    fn start_participant(&mut self, participant: u32);
+    fn start_episode(&mut self, task: &crate::task::TaskGraph);
+    fn update(&mut self, t_ns: u64, event: &Event);
+    fn predict(&self) -> [f64; HumanAction::COUNT];
+}
+
+/// Runs `predictor` over `episodes` (in order; a change of participant starts a new session)
+/// and returns its prediction just before every human action, aligned with [`moments`].
+pub fn online_predictions(
+    episodes: &[EpisodeRecord],
+    predictor: &mut dyn OnlinePredictor,
+) -> Vec<[f64; HumanAction::COUNT]> {
+    let mut out = Vec::new();
+    let mut current = None;
+    for ep in episodes {
+        if current != Some(ep.participant) {
+            predictor.start_participant(ep.participant);
+            current = Some(ep.participant);
+        }
+        predictor.start_episode(&ep.task);
+        for e in &ep.events {
+            if action_of(&e.event).is_some() {
+                out.push(predictor.predict());
+            }
+            predictor.update(e.t_ns, &e.event);
+        }
+    }
+    out
+}
+
+/// The ideal observer of each participant whose true model and parameters are known
+/// (`params`), over `episodes`; `None` if a participant's are not.
+pub fn ideal_predictions(
+    episodes: &[EpisodeRecord],
+    params: &std::collections::BTreeMap<u32, crate::people::PersonParams>,
+    config: crate::ideal::IdealConfig,
+) -> Option<Vec<[f64; HumanAction::COUNT]>> {
+    struct Ideal<'a> {
+        params: &'a std::collections::BTreeMap<u32, crate::people::PersonParams>,
+        config: crate::ideal::IdealConfig,
+        observer: Option<crate::ideal::IdealObserver>,
+    }
+    impl OnlinePredictor for Ideal<'_> {
+        fn start_participant(&mut self, participant: u32) {
+            self.observer = self
+                .params
+                .get(&participant)
+                .map(|p| crate::ideal::IdealObserver::new(p, participant, self.config));
+        }
+        fn start_episode(&mut self, task: &crate::task::TaskGraph) {
+            if let Some(o) = self.observer.as_mut() {
+                o.start_episode(task);
+            }
+        }
+        fn update(&mut self, t_ns: u64, event: &Event) {
+            if let Some(o) = self.observer.as_mut() {
+                o.update(t_ns, event);
+            }
+        }
+        fn predict(&self) -> [f64; HumanAction::COUNT] {
+            self.observer.as_ref().map_or([0.0; HumanAction::COUNT], |o| o.predict())
+        }
+    }
+    if episodes.iter().any(|e| !params.contains_key(&e.participant)) {
+        return None;
+    }
+    let mut ideal = Ideal {
+        params,
+        config,
+        observer: None,
+    };
+    Some(online_predictions(episodes, &mut ideal))
+}
+
+impl OnlinePredictor for crate::belief::adaptive::AdaptiveFilter {
+    fn start_participant(&mut self, _participant: u32) {
+        crate::belief::adaptive::AdaptiveFilter::start_participant(self);
+    }
+    fn start_episode(&mut self, task: &crate::task::TaskGraph) {
+        crate::belief::adaptive::AdaptiveFilter::start_episode(self, task);
+    }
+    fn update(&mut self, t_ns: u64, event: &Event) {
+        crate::belief::adaptive::AdaptiveFilter::update(self, t_ns, event);
+    }
+    fn predict(&self) -> [f64; HumanAction::COUNT] {
+        crate::belief::adaptive::AdaptiveFilter::predict(self)
+    }
+}
+
+/// The adaptive filter's predictions over `episodes`, each participant starting from a
+/// population prior fitted to the *other* participants (leave-one-participant-out: their
+/// posteriors at the end of their sessions, each run from the design prior first).
+pub fn adaptive_predictions_lopo(
+    episodes: &[EpisodeRecord],
+    config: &crate::belief::adaptive::AdaptiveConfig,
+) -> Vec<[f64; HumanAction::COUNT]> {
+    use crate::belief::adaptive::AdaptiveFilter;
+    let mut ids: Vec<u32> = episodes.iter().map(|e| e.participant).collect();
+    ids.dedup();
+    let sessions: Vec<(u32, Vec<EpisodeRecord>)> = ids
+        .iter()
+        .map(|&id| {
+            let eps = episodes.iter().filter(|e| e.participant == id).cloned().collect();
+            (id, eps)
+        })
+        .collect();
+    // Pass 1: everybody from the design prior; keep where each ended.
+    let ends: Vec<_> = sessions
+        .iter()
+        .map(|(_, eps)| {
+            let mut f = AdaptiveFilter::new(config.clone());
+            let _ = online_predictions(eps, &mut f);
+            f.posterior_points()
+        })
+        .collect();
+    // Pass 2: each from the others.
+    let mut out = Vec::new();
+    for (i, (_, eps)) in sessions.iter().enumerate() {
+        let others: Vec<_> = ends
+            .iter()
+            .enumerate()
+            .filter(|(j, _)| *j != i)
+            .map(|(_, e)| e.clone())
+            .collect();
+        let mut f = AdaptiveFilter::new(config.clone());
+        f.set_population(&others);
+        out.extend(online_predictions(eps, &mut f));
+    }
+    out
+}
+
 /// The human action an event is, if it is one.
 pub fn action_of(event: &Event) -> Option<HumanAction> {
     match *event {
@@ -105,6 +245,8 @@ pub fn moments(episodes: &[EpisodeRecord]) -> Vec<Moment> {
                 out.push(Moment {
                     participant: ep.participant,
                     episode: i,
+                    session_episode: ep.index,
+                    habituation: ep.habituation,
                     t_ns: e.t_ns,
                     actual,
                     turn: ep.task.actor_at(state),

@@ -7,7 +7,9 @@
 //! own stream derived from the seed and the participant id.
 
 use crate::generate::{GenerateError, TaskGenConfig, generate_task};
+use crate::habitual::HabitParams;
 use crate::participant::ParticipantParams;
+use crate::people::PersonParams;
 use crate::robot::RobotPolicy;
 use crate::rules::{MotionModel, RulesConfig};
 use crate::task::TaskGraph;
@@ -52,7 +54,63 @@ impl Default for SessionConfig {
 pub struct ExperimentConfig {
     pub seed: u64,
     pub participants: u32,
+    /// Which simulated participant model the population follows.
+    pub model: PopulationModel,
     pub session: SessionConfig,
+}
+
+/// The simulated participant models a population can be drawn from.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PopulationModel {
+    /// [`default_population`]: nine fixed people of the memory-limited model.
+    #[default]
+    MemoryLimited,
+    /// People of the habitual model, their styles in a fixed rotation and their numbers
+    /// drawn anew for every seed ([`HabitParams::drawn`]).
+    Habitual,
+}
+
+impl PopulationModel {
+    pub fn name(self) -> &'static str {
+        match self {
+            PopulationModel::MemoryLimited => "memory_limited",
+            PopulationModel::Habitual => "habitual",
+        }
+    }
+
+    pub fn from_name(name: &str) -> Option<PopulationModel> {
+        match name {
+            "memory_limited" => Some(PopulationModel::MemoryLimited),
+            "habitual" => Some(PopulationModel::Habitual),
+            _ => None,
+        }
+    }
+}
+
+/// `n` people of `model` for a run with `seed`: the default nine (repeated with new ids if
+/// more are asked for), or habitual people drawn from the seed.
+pub fn population(model: PopulationModel, n: u32, seed: u64) -> Vec<ParticipantSpec> {
+    match model {
+        PopulationModel::MemoryLimited => {
+            let base = default_population();
+            (0..n as usize)
+                .map(|i| ParticipantSpec {
+                    id: i as u32 + 1,
+                    params: base[i % base.len()].params.clone(),
+                })
+                .collect()
+        }
+        PopulationModel::Habitual => (0..n as usize)
+            .map(|i| ParticipantSpec {
+                id: i as u32 + 1,
+                params: PersonParams::Habitual(HabitParams::drawn(
+                    i,
+                    derive_seed(seed, TAG_PEOPLE, i as u64, 0),
+                )),
+            })
+            .collect(),
+    }
 }
 
 impl Default for ExperimentConfig {
@@ -60,6 +118,7 @@ impl Default for ExperimentConfig {
         ExperimentConfig {
             seed: 1,
             participants: 9,
+            model: PopulationModel::MemoryLimited,
             session: SessionConfig::default(),
         }
     }
@@ -68,13 +127,7 @@ impl Default for ExperimentConfig {
 impl ExperimentConfig {
     /// The participants of the experiment.
     pub fn population(&self) -> Vec<ParticipantSpec> {
-        let base = default_population();
-        (0..self.participants as usize)
-            .map(|i| ParticipantSpec {
-                id: i as u32 + 1,
-                params: base[i % base.len()].params.clone(),
-            })
-            .collect()
+        population(self.model, self.participants, self.seed)
     }
 }
 
@@ -83,7 +136,7 @@ impl ExperimentConfig {
 #[serde(deny_unknown_fields)]
 pub struct ParticipantSpec {
     pub id: u32,
-    pub params: ParticipantParams,
+    pub params: PersonParams,
 }
 
 /// The default population of 9: participants 2-4 rely on state gathering and 5 partly does
@@ -111,7 +164,7 @@ pub fn default_population() -> Vec<ParticipantSpec> {
             params.act_rt.median_ms /= f;
             ParticipantSpec {
                 id: i as u32 + 1,
-                params,
+                params: PersonParams::MemoryLimited(params),
             }
         })
         .collect()
@@ -156,6 +209,7 @@ pub fn derive_seed(seed: u64, tag: u64, a: u64, b: u64) -> u64 {
 const TAG_TASK: u64 = 1;
 const TAG_PARTICIPANT: u64 = 2;
 const TAG_ROBOT: u64 = 3;
+const TAG_PEOPLE: u64 = 4;
 
 /// The seed of the task of episode `episode` in a run with `seed`.
 pub fn task_seed(seed: u64, episode: usize) -> u64 {

@@ -4,8 +4,8 @@
 //! and the offline simulation of sessions.
 //!
 //! Modules in the order they build on each other (each uses only those before it): `stats`,
-//! `task`, `generate`, `rules`, `robot`, `participant`, `agent`, `experiment`, `record`,
-//! `belief` (with its action values, `belief::q`), `sa`, `eval`, `sim`, `summary`.
+//! `task`, `generate`, `rules`, `robot`, `person`, `participant`, `habitual`, `people`, `agent`, `experiment`, `record`,
+//! `belief` (with its action values, `belief::q`), `sa`, `ideal`, `eval`, `sim`, `summary`.
 //!
 //! Architecture invariant: nothing here does I/O, reads a clock, or touches shared memory.
 //! Time is an argument (experiment nanoseconds); randomness comes from seeded streams. The
@@ -17,7 +17,11 @@ pub mod belief;
 pub mod eval;
 pub mod experiment;
 pub mod generate;
+pub mod habitual;
+pub mod ideal;
 pub mod participant;
+pub mod people;
+pub mod person;
 pub mod record;
 pub mod robot;
 pub mod rules;

@@ -20,7 +20,9 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Exp, LogNormal};
 
-use crate::rules::{GatherKind, HumanAction};
+pub use crate::person::{BeliefSnapshot, Decision};
+use crate::person::{ActionPolicy, Delay, Person, WorldView};
+use crate::rules::{Event, GatherKind, HumanAction};
 use crate::stats::softmax;
 use crate::task::{Actor, Colour, EdgeId, StateId, TaskGraph};
 
@@ -207,36 +209,6 @@ pub struct MemoryItem {
     pub forgotten_at_ns: u64,
 }
 
-/// The participant's own belief at one moment, as logged with its decisions.
-#[derive(Debug, Clone, PartialEq)]
-pub struct BeliefSnapshot {
-    /// Distribution over the state it thinks it is in (sorted by state, sums to 1).
-    pub states: Vec<(StateId, f64)>,
-    /// μ_s: the most probable state.
-    pub mu_s: StateId,
-    /// α_s: its probability.
-    pub alpha_s: f64,
-    /// The chosen path (edges from some state to the goal).
-    pub path: Vec<EdgeId>,
-    /// Remembered buttons with their confidence now.
-    pub memory: Vec<(EdgeId, Colour, f64)>,
-    /// The robot's target, if it has seen it.
-    pub robot_target: Option<Colour>,
-}
-
-/// One decision of the participant: what it did and what it could have done.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Decision {
-    /// The action taken, or `None` for waiting (for the robot).
-    pub chosen: Option<HumanAction>,
-    /// Probability of each of the 12 actions given that it acts now (sums to 1).
-    pub policy: [f64; HumanAction::COUNT],
-    /// Probability that it chose to wait instead.
-    pub p_wait: f64,
-    /// Its belief when deciding.
-    pub belief: BeliefSnapshot,
-}
-
 /// The simulated participant. See the module documentation.
 #[derive(Debug, Clone)]
 pub struct Participant {
@@ -398,9 +370,16 @@ impl Participant {
         }
     }
 
-    /// Decides what to do at `t_ns` and returns the decision with its full distribution.
-    pub fn decide(&mut self, task: &TaskGraph, t_ns: u64) -> Decision {
-        self.memory.retain(|m| t_ns < m.forgotten_at_ns);
+    /// The remembered item of `edge` that is still alive at `t_ns`.
+    fn alive(&self, edge: EdgeId, t_ns: u64) -> Option<&MemoryItem> {
+        self.memory
+            .iter()
+            .find(|m| m.edge == edge)
+            .filter(|m| t_ns < m.forgotten_at_ns)
+    }
+
+    /// The exact distribution of its decision at `t_ns` (see the module documentation).
+    pub fn policy_at(&self, task: &TaskGraph, t_ns: u64) -> ActionPolicy {
         let (mu, alpha_s) = self.mode();
         let prm = &self.params;
         // Options: 0 press, 1 task, 2 state, 3 robot, 4 wait.
@@ -408,11 +387,10 @@ impl Participant {
         let mut colours = [1.0 / 9.0; 9];
         match task.actor_at(mu) {
             Some(Actor::Human) => {
-                self.waiting_since_ns = None;
-                let target = self.next_edge(task, mu);
+                let target = self.next_edge_at(task, mu, t_ns);
                 let k = target.map_or(0.0, |e| self.confidence(e, t_ns));
                 // What it believes is right: its recalled colour (which may be wrong).
-                let recalled = target.and_then(|e| self.recalled_colour(e));
+                let recalled = target.and_then(|e| self.alive(e, t_ns)).map(|m| m.colour);
                 if let Some(c) = recalled {
                     colours = [(1.0 - k) / 8.0; 9];
                     colours[c.index()] = k;
@@ -429,7 +407,7 @@ impl Participant {
                 utility[3] = -prm.cost_robot - 1.0;
             }
             Some(Actor::Robot) => {
-                let since = *self.waiting_since_ns.get_or_insert(t_ns);
+                let since = self.waiting_since_ns.unwrap_or(t_ns);
                 let waited = t_ns.saturating_sub(since);
                 let doubt = if waited > ROBOT_PATIENCE_NS {
                     ((waited - ROBOT_PATIENCE_NS) as f64 / 3e9).min(2.0)
@@ -452,57 +430,46 @@ impl Participant {
             }
             None => {
                 // It believes the task is done; the longer nothing happens, the more it doubts.
-                let since = *self.waiting_since_ns.get_or_insert(t_ns);
+                let since = self.waiting_since_ns.unwrap_or(t_ns);
                 let doubt = (t_ns.saturating_sub(since) as f64 / 2e9).min(3.0);
                 utility[2] = doubt - prm.cost_state;
                 utility[4] = 0.0;
             }
         }
         let share = softmax(&utility, prm.beta);
-        let mut full = [0.0; HumanAction::COUNT];
+        let mut joint = [0.0; HumanAction::COUNT];
         for (i, c) in colours.iter().enumerate() {
-            full[i] = share[0] * c;
+            joint[i] = share[0] * c;
         }
-        full[9] = share[1];
-        full[10] = share[2];
-        full[11] = share[3];
-        let p_wait = share[4];
-        let acting = 1.0 - p_wait;
-        let mut policy = [0.0; HumanAction::COUNT];
-        if acting > 0.0 {
-            for (p, f) in policy.iter_mut().zip(full.iter()) {
-                *p = f / acting;
+        joint[9] = share[1];
+        joint[10] = share[2];
+        joint[11] = share[3];
+        ActionPolicy {
+            joint,
+            p_wait: share[4],
+        }
+    }
+
+    /// What deciding at `t_ns` changes: forgotten buttons are gone, waiting for the robot
+    /// has begun, and a press remembers which edge it meant (to learn from a buzz).
+    fn commit_choice(&mut self, task: &TaskGraph, t_ns: u64, chosen: Option<HumanAction>) {
+        let meant = self.next_edge_at(task, self.mode().0, t_ns);
+        self.memory.retain(|m| t_ns < m.forgotten_at_ns);
+        let mu = self.mode().0;
+        match task.actor_at(mu) {
+            Some(Actor::Human) => self.waiting_since_ns = None,
+            Some(Actor::Robot) | None => {
+                self.waiting_since_ns.get_or_insert(t_ns);
             }
-        }
-        // Draw from the joint distribution over the 12 actions and waiting.
-        let u: f64 = self.rng.random();
-        let mut acc = 0.0;
-        let mut chosen = None;
-        for (i, &p) in full.iter().enumerate() {
-            acc += p;
-            if u < acc {
-                chosen = HumanAction::from_index(i);
-                break;
-            }
-        }
-        if chosen.is_none() && p_wait <= 0.0 {
-            chosen = full
-                .iter()
-                .enumerate()
-                .rev()
-                .find(|(_, p)| **p > 0.0)
-                .and_then(|(i, _)| HumanAction::from_index(i));
         }
         if let Some(HumanAction::Press(c)) = chosen {
-            let meant = self.next_edge(task, mu);
             self.last_press = Some((c, meant));
         }
-        Decision {
-            chosen,
-            policy,
-            p_wait,
-            belief: self.snapshot(t_ns),
-        }
+    }
+
+    /// Decides what to do at `t_ns` and returns the decision with its full distribution.
+    pub fn decide(&mut self, task: &TaskGraph, t_ns: u64) -> Decision {
+        Person::decide(self, task, t_ns)
     }
 
     /// A response time before the next action.
@@ -593,16 +560,9 @@ impl Participant {
             .map_or(0.0, |m| m.strength)
     }
 
-    fn recalled_colour(&self, edge: EdgeId) -> Option<Colour> {
-        self.memory
-            .iter()
-            .find(|m| m.edge == edge)
-            .map(|m| m.colour)
-    }
-
-    /// The edge it means to press in `state`: the only one, the one on its path, or the one
-    /// it remembers best.
-    fn next_edge(&self, task: &TaskGraph, state: StateId) -> Option<EdgeId> {
+    /// The edge it means to press in `state` at `t_ns`: the only one, the one on its path, or
+    /// the one it remembers best.
+    fn next_edge_at(&self, task: &TaskGraph, state: StateId, t_ns: u64) -> Option<EdgeId> {
         let out = task.outgoing(state);
         if out.len() == 1 {
             return Some(out[0]);
@@ -612,7 +572,7 @@ impl Participant {
         }
         out.iter()
             .copied()
-            .filter(|&e| self.recalled_colour(e).is_some())
+            .filter(|&e| self.alive(e, t_ns).is_some())
             .max_by(|&a, &b| {
                 let (ca, cb) = (
                     self.confidence(a, u64::MAX / 2),
@@ -701,6 +661,67 @@ impl Participant {
             at = task.edge(e).to;
         }
         path
+    }
+}
+
+impl Person for Participant {
+    fn begin_episode(&mut self, task: &TaskGraph) {
+        Participant::begin_episode(self, task);
+    }
+
+    fn perceive(&mut self, task: &TaskGraph, view: &WorldView, t_ns: u64, event: &Event) {
+        match *event {
+            Event::PreviewEnd => self.see_task(task, t_ns, true),
+            // A display it asked for, or one the SA arbiter showed it unasked.
+            Event::GatherDisplay { kind } | Event::Shown { kind } => match kind {
+                GatherKind::Task => self.see_task(task, t_ns, false),
+                GatherKind::State => self.see_state(task, view.state, t_ns),
+                GatherKind::Robot => self.see_robot(view.robot_target),
+            },
+            // The robot display updates live.
+            Event::RobotMotionStart { target, .. } if view.showing(GatherKind::Robot) => {
+                self.see_robot(Some(target));
+            }
+            Event::Mistake { colour, .. } => self.press_outcome(task, colour, true),
+            Event::Transition {
+                actor, edge, to, ..
+            } => match actor {
+                Actor::Human => self.press_outcome(task, task.edge(edge).colour, false),
+                // The state display updates live; otherwise it only hears the press.
+                Actor::Robot if view.showing(GatherKind::State) => self.see_state(task, to, t_ns),
+                Actor::Robot => self.hear_robot_press(task),
+            },
+            _ => {}
+        }
+    }
+
+    fn policy(&self, task: &TaskGraph, t_ns: u64) -> ActionPolicy {
+        self.policy_at(task, t_ns)
+    }
+
+    fn commit(&mut self, task: &TaskGraph, t_ns: u64, chosen: Option<HumanAction>) {
+        self.commit_choice(task, t_ns, chosen);
+    }
+
+    fn uniform(&mut self) -> f64 {
+        crate::person::uniform(&mut self.rng)
+    }
+
+    fn delay_ns(&mut self, delay: Delay) -> u64 {
+        match delay {
+            Delay::Act => self.act_delay_ns(),
+            Delay::Reaction => self.reaction_delay_ns(),
+            Delay::Read(kind) => self.read_time_ns(kind),
+            Delay::Recheck => self.recheck_delay_ns(),
+        }
+    }
+
+    fn snapshot(&self, t_ns: u64) -> BeliefSnapshot {
+        Participant::snapshot(self, t_ns)
+    }
+
+    fn reseed(&mut self, seed: u64) {
+        self.rng = ChaCha8Rng::seed_from_u64(seed);
     }
 }
 

@@ -9,7 +9,7 @@ use crate::belief::{BeliefFilter, FilterConfig};
 use crate::experiment::{
     ParticipantSpec, SessionConfig, SessionTaskError, participant_seed, robot_seed, session_tasks,
 };
-use crate::participant::{Decision, Participant};
+use crate::person::Decision;
 use crate::record::{EpisodeRecord, LoggedEvent};
 use crate::robot::RobotPolicy;
 use crate::rules::{Episode, Event, Rejected, TimedEvent};
@@ -53,10 +53,7 @@ pub fn simulate_participant(
     seed: u64,
     tasks: &[(u64, TaskGraph)],
 ) -> Result<Vec<EpisodeRecord>, SimError> {
-    let mut human = HumanAgent::new(Participant::new(
-        spec.params.clone(),
-        participant_seed(seed, spec.id),
-    ));
+    let mut human = HumanAgent::new(spec.params.person(participant_seed(seed, spec.id)));
     let mut robot = RobotAgent::new(
         config.robot,
         config.motion.clone(),
@@ -202,10 +199,7 @@ pub fn simulate_closed_loop(
     let tasks = session_tasks(config, seed)?;
     let mut all = Vec::new();
     for spec in population {
-        let mut human = HumanAgent::new(Participant::new(
-            spec.params.clone(),
-            participant_seed(seed, spec.id),
-        ));
+        let mut human = HumanAgent::new(spec.params.person(participant_seed(seed, spec.id)));
         let mut robot = RobotAgent::new(lc.robot, config.motion.clone(), robot_seed(seed, spec.id));
         let mut sa = SaLoop {
             filter: BeliefFilter::new(lc.filter.clone()),

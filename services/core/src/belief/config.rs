@@ -34,6 +34,10 @@ pub struct FilterConfig {
     pub sound_evidence: bool,
     /// The human hears the buzz of a mistake and sees that a press worked, and updates α_s.
     pub press_feedback: bool,
+    /// After the buzz of a mistake the human may no longer trust what it remembered of the
+    /// buttons out of its state (the memory that led it astray: even odds against a slip that
+    /// leaves the memory as it was); off: it keeps them (paper).
+    pub doubt_after_mistake: bool,
     /// Median time a remembered button lasts; `None`: buttons are never forgotten (paper).
     pub memory_half_life_s: Option<f64>,
     /// Past this many hypotheses, only the heaviest are kept.
@@ -62,6 +66,7 @@ impl Default for FilterConfig {
             task_term: TaskTerm::UncertaintyRemoved,
             sound_evidence: true,
             press_feedback: true,
+            doubt_after_mistake: false,
             memory_half_life_s: None,
             max_hypotheses: 512,
             ignore_gathering: false,

@@ -4,12 +4,47 @@
 use super::config::MAX_MEM;
 use crate::task::{EdgeId, StateId};
 
+/// How a known button was learnt, and its place in what was learnt at once (the first along
+/// the path first): a tag per button, `source * 16 + position`.
+pub(crate) mod source {
+    /// The 3 s preview of the task.
+    pub(crate) const PREVIEW: u8 = 0;
+    /// Task gathering (or a task display shown unasked).
+    pub(crate) const TASK: u8 = 1;
+    /// The state display.
+    pub(crate) const STATE: u8 = 2;
+    /// For a fully informed human (the SA's reference).
+    pub(crate) const TRUTH: u8 = 3;
+
+    /// Set on a button of the path the human chose on a task display; a later display of
+    /// the same button keeps it.
+    pub(crate) const ON_PATH: u8 = 0x80;
+
+    pub(crate) fn tag(source: u8, position: usize) -> u8 {
+        (source & 0x7) * 16 + (position.min(15) as u8)
+    }
+
+    pub(crate) fn of(tag: u8) -> u8 {
+        (tag & 0x7f) / 16
+    }
+
+    pub(crate) fn position(tag: u8) -> u8 {
+        tag % 16
+    }
+
+    pub(crate) fn on_path(tag: u8) -> bool {
+        tag & ON_PATH != 0
+    }
+}
+
 /// The buttons one hypothesis says the human knows, in edge order.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) struct Known {
     pub(crate) len: u8,
     pub(crate) edges: [u16; MAX_MEM],
     pub(crate) since_ns: [u64; MAX_MEM],
+    /// How each was learnt ([`source::tag`]).
+    pub(crate) tags: [u8; MAX_MEM],
 }
 
 impl Known {
@@ -17,7 +52,14 @@ impl Known {
         len: 0,
         edges: [0; MAX_MEM],
         since_ns: [0; MAX_MEM],
+        tags: [0; MAX_MEM],
     };
+
+    /// Each known button with when and how it was learnt.
+    pub(crate) fn items(&self) -> impl Iterator<Item = (EdgeId, u64, u8)> + '_ {
+        (0..usize::from(self.len))
+            .map(|i| (EdgeId(self.edges[i]), self.since_ns[i], self.tags[i]))
+    }
 
     pub(crate) fn iter(&self) -> impl Iterator<Item = (EdgeId, u64)> + '_ {
         (0..usize::from(self.len)).map(|i| (EdgeId(self.edges[i]), self.since_ns[i]))
@@ -38,15 +80,28 @@ impl Known {
             let n = usize::from(self.len);
             self.edges.copy_within(i + 1..n, i);
             self.since_ns.copy_within(i + 1..n, i);
+            self.tags.copy_within(i + 1..n, i);
             // Clear the vacated slot: equal sets must compare equal, whole arrays included.
             self.edges[n - 1] = 0;
             self.since_ns[n - 1] = 0;
+            self.tags[n - 1] = 0;
             self.len -= 1;
         }
     }
 
-    /// Adds (or refreshes) `e`; when full, the oldest is forgotten.
-    pub(crate) fn insert(&mut self, e: EdgeId, t_ns: u64, capacity: usize) {
+    /// A new plan: no button is on the chosen path any more (until the new one is learnt).
+    pub(crate) fn clear_path(&mut self) {
+        for t in self.tags.iter_mut() {
+            *t &= !source::ON_PATH;
+        }
+    }
+
+    /// Adds (or refreshes) `e`, learnt as `tag` says; when full, the oldest is forgotten.
+    pub(crate) fn insert(&mut self, e: EdgeId, t_ns: u64, capacity: usize, tag: u8) {
+        let kept = self
+            .position(e)
+            .map_or(0, |i| self.tags[i] & source::ON_PATH);
+        let tag = tag | kept;
         self.remove(e);
         if usize::from(self.len) >= capacity {
             let n = usize::from(self.len);
@@ -63,8 +118,10 @@ impl Known {
         let at = self.edges[..n].iter().position(|&x| x > e.0).unwrap_or(n);
         self.edges.copy_within(at..n, at + 1);
         self.since_ns.copy_within(at..n, at + 1);
+        self.tags.copy_within(at..n, at + 1);
         self.edges[at] = e.0;
         self.since_ns[at] = t_ns;
+        self.tags[at] = tag;
         self.len += 1;
     }
 }
@@ -95,5 +152,6 @@ impl Hypothesis {
             .then(self.known.len.cmp(&other.known.len))
             .then(self.known.edges.cmp(&other.known.edges))
             .then(self.known.since_ns.cmp(&other.known.since_ns))
+            .then(self.known.tags.cmp(&other.known.tags))
     }
 }

@@ -26,13 +26,14 @@
 
 use nalgebra::DMatrix;
 
+pub mod adaptive;
 mod config;
 mod hypothesis;
 pub mod q;
 mod tables;
 
 pub use config::{CostUnit, FilterConfig, MAX_MEM, TaskTerm};
-pub(crate) use hypothesis::{Hypothesis, Known};
+pub(crate) use hypothesis::{Hypothesis, Known, source};
 pub(crate) use tables::TaskTables;
 
 use crate::rules::{Event, GatherKind, HumanAction};
@@ -83,6 +84,26 @@ pub struct BeliefFilter {
     last_press: Option<Colour>,
     t_ns: u64,
     memo: std::cell::RefCell<Vec<f64>>,
+    /// How probably the human takes each edge at a branch when it picks its path on a task
+    /// display (one per edge; empty, the paper's reading: every branch alike). The adaptive
+    /// filter learns it.
+    choice: Vec<f64>,
+}
+
+/// What another model of the human's choices sees when it weighs a hypothesis by an action:
+/// the task, the time, and what the robot knows of the world.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Scene<'a> {
+    pub(crate) task: &'a TaskGraph,
+    pub(crate) t_ns: u64,
+    pub(crate) robot_target: Option<Colour>,
+    pub(crate) true_state: StateId,
+}
+
+/// Weighs the hypotheses by how probable each makes a human action (Eq. 2–3 of another
+/// model of the human).
+pub(crate) trait ActionEvidence {
+    fn weigh(&mut self, scene: &Scene<'_>, hyps: &mut [Hypothesis], action: HumanAction);
 }
 
 /// A hypothesis with less weight than this (relative) is dropped.
@@ -104,6 +125,7 @@ impl BeliefFilter {
             last_press: None,
             t_ns: 0,
             memo: std::cell::RefCell::new(Vec::new()),
+            choice: Vec::new(),
         }
     }
 
@@ -117,6 +139,7 @@ impl BeliefFilter {
         self.tables = TaskTables::build(task, &self.config, max_prefixes);
         self.memo.borrow_mut().reserve(task.n_states());
         self.task = Some(task.clone());
+        self.choice.clear();
         self.true_state = task.start();
         self.robot_target = None;
         self.display = None;
@@ -134,16 +157,39 @@ impl BeliefFilter {
 
     /// Applies one event of the stream.
     pub fn update(&mut self, t_ns: u64, event: &Event) {
+        self.update_with(t_ns, event, None);
+    }
+
+    /// Applies one event; a human action is weighed by `evidence` if given (the adaptive
+    /// filter's person model), else by this filter's own policy (Eq. 2–3).
+    pub(crate) fn update_with(
+        &mut self,
+        t_ns: u64,
+        event: &Event,
+        mut evidence: Option<&mut dyn ActionEvidence>,
+    ) {
         let Some(task) = self.task.take() else {
             return;
         };
         self.t_ns = t_ns;
         let gathering_on = !self.config.ignore_gathering;
+        let mut weigh = |f: &mut BeliefFilter, action: HumanAction| match evidence.as_deref_mut() {
+            Some(e) => {
+                let scene = Scene {
+                    task: &task,
+                    t_ns: f.t_ns,
+                    robot_target: f.robot_target,
+                    true_state: f.true_state,
+                };
+                e.weigh(&scene, &mut f.hyps, action);
+            }
+            None => f.evidence(&task, action),
+        };
         match *event {
             Event::PreviewStart => {}
-            Event::PreviewEnd => self.see_task(t_ns),
+            Event::PreviewEnd => self.see_task(t_ns, source::PREVIEW),
             Event::HumanPress { colour } => {
-                self.evidence(&task, HumanAction::Press(colour));
+                weigh(self, HumanAction::Press(colour));
                 self.last_press = Some(colour);
             }
             Event::Mistake { colour, .. } => {
@@ -154,7 +200,7 @@ impl BeliefFilter {
             }
             Event::GatherStart { kind } => {
                 if gathering_on {
-                    self.evidence(&task, HumanAction::Gather(kind));
+                    weigh(self, HumanAction::Gather(kind));
                 }
                 self.display = Some((kind, false));
             }
@@ -162,7 +208,7 @@ impl BeliefFilter {
                 self.display = Some((kind, true));
                 if gathering_on {
                     match kind {
-                        GatherKind::Task => self.see_task(t_ns),
+                        GatherKind::Task => self.see_task(t_ns, source::TASK),
                         GatherKind::State => self.see_state(&task, t_ns),
                         GatherKind::Robot => {
                             if self.robot_target.is_some() {
@@ -175,7 +221,7 @@ impl BeliefFilter {
             Event::GatherEnd { .. } => self.display = None,
             // An intervention: the information reached the human unasked (no action evidence).
             Event::Shown { kind } => match kind {
-                GatherKind::Task => self.see_task(t_ns),
+                GatherKind::Task => self.see_task(t_ns, source::TASK),
                 GatherKind::State => self.see_state(&task, t_ns),
                 GatherKind::Robot => {
                     if self.robot_target.is_some() {
@@ -277,6 +323,28 @@ impl BeliefFilter {
         self.hyps.len()
     }
 
+    /// Sets how probably the human takes each edge at a branch (one value per edge of the
+    /// task) when it picks its path at the next task displays.
+    pub(crate) fn set_choice(&mut self, choice: &[f64]) {
+        self.choice.clear();
+        self.choice.extend_from_slice(choice);
+    }
+
+    /// The weighted hypotheses.
+    pub(crate) fn hyps(&self) -> &[Hypothesis] {
+        &self.hyps
+    }
+
+    /// What the filter knows of the world now, with its task (None before an episode).
+    pub(crate) fn scene(&self) -> Option<Scene<'_>> {
+        Some(Scene {
+            task: self.task.as_ref()?,
+            t_ns: self.t_ns,
+            robot_target: self.robot_target,
+            true_state: self.true_state,
+        })
+    }
+
     /// The true state as the stream told it.
     pub fn true_state(&self) -> StateId {
         self.true_state
@@ -300,7 +368,7 @@ impl BeliefFilter {
             seen[s.index()] = true;
             for &e in task.outgoing(s) {
                 if task.edge(e).actor == Actor::Human && usize::from(known.len) < MAX_MEM {
-                    known.insert(e, self.t_ns, MAX_MEM);
+                    known.insert(e, self.t_ns, MAX_MEM, source::tag(source::TRUTH, 0));
                 }
                 frontier.push_back(task.edge(e).to);
             }
@@ -473,16 +541,22 @@ impl BeliefFilter {
 
     /// A task display: each hypothesis splits over the button prefixes of the paths from its
     /// μ_s; those buttons become known with certainty (earlier ones are kept while room).
-    fn see_task(&mut self, t_ns: u64) {
+    fn see_task(&mut self, t_ns: u64, from: u8) {
         self.scratch.clear();
         let cap = self.config.n_mem;
         for h in &self.hyps {
-            for (p, edges) in &self.tables.memorise[h.mu_s.index()] {
+            for prefix in &self.tables.memorise[h.mu_s.index()] {
                 let mut g = *h;
-                g.weight *= p;
+                g.weight *= if self.choice.is_empty() {
+                    prefix.p
+                } else {
+                    prefix.chosen(&self.choice)
+                };
+                // A new plan replaces the old one.
+                g.known.clear_path();
                 // Seen last, so older buttons are the ones forgotten when memory is full.
-                for &e in edges {
-                    g.known.insert(e, t_ns, cap);
+                for (i, &e) in prefix.edges.iter().enumerate() {
+                    g.known.insert(e, t_ns, cap, source::tag(from, i) | source::ON_PATH);
                 }
                 self.scratch.push(g);
             }
@@ -496,9 +570,9 @@ impl BeliefFilter {
         for h in self.hyps.iter_mut() {
             h.mu_s = s;
             h.alpha_s = 1.0;
-            for &e in task.outgoing(s) {
+            for (i, &e) in task.outgoing(s).iter().enumerate() {
                 if task.edge(e).actor == Actor::Human {
-                    h.known.insert(e, t_ns, self.config.n_mem);
+                    h.known.insert(e, t_ns, self.config.n_mem, source::tag(source::STATE, i));
                 }
             }
         }
@@ -625,6 +699,18 @@ impl BeliefFilter {
                         let p = h.alpha_s + (1.0 - h.alpha_s) * (1.0 - rest);
                         if p > 0.0 {
                             g.alpha_s = (h.alpha_s / p).min(1.0);
+                        }
+                        if self.config.doubt_after_mistake {
+                            // A slip leaves the memory as it was; a wrong memory is doubted.
+                            let mut doubt = g;
+                            for &e in task.outgoing(h.mu_s) {
+                                doubt.known.remove(e);
+                            }
+                            if doubt.known != g.known {
+                                doubt.weight *= 0.5;
+                                g.weight *= 0.5;
+                                self.scratch.push(doubt);
+                            }
                         }
                         self.scratch.push(g);
                     }

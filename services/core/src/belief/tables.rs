@@ -17,9 +17,9 @@ pub(crate) struct TaskTables {
     /// probability (the robot picks uniformly, each robot state alike).
     pub(crate) robot_modes: Vec<StateId>,
     pub(crate) robot_mode_p: f64,
-    /// For each state: the human-button prefixes a task display leads the human to memorise
-    /// (each path branch alike), with their probability.
-    pub(crate) memorise: Vec<Vec<(f64, Vec<EdgeId>)>>,
+    /// For each state: the human-button prefixes a task display leads the human to memorise,
+    /// with their probability.
+    pub(crate) memorise: Vec<Vec<Prefix>>,
     /// The cost to go from each state when every button is known (for the cost-to-go Q).
     pub(crate) value_all_known: Vec<f64>,
 }
@@ -81,23 +81,72 @@ impl TaskTables {
     }
 }
 
-/// The first `n_mem` human edges along every path from `from` (each branch alike), merged
-/// when equal, at most `max` of them (the most probable).
-fn prefixes(task: &TaskGraph, from: StateId, n_mem: usize, max: usize) -> Vec<(f64, Vec<EdgeId>)> {
-    let mut done: Vec<(f64, Vec<EdgeId>)> = Vec::new();
-    let mut stack: Vec<(StateId, f64, Vec<EdgeId>)> = vec![(from, 1.0, Vec::new())];
-    while let Some((s, p, got)) = stack.pop() {
+/// The first buttons of the paths a human may choose from some state.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct Prefix {
+    /// The probability of the paths that begin so when each branch is alike.
+    pub(crate) p: f64,
+    pub(crate) edges: Vec<EdgeId>,
+    /// The choices at branches along each walk that begins so (the edge taken at each).
+    pub(crate) walks: Vec<Vec<EdgeId>>,
+}
+
+impl Prefix {
+    /// Its probability for a human who takes each edge at a branch with `choice[edge]`.
+    pub(crate) fn chosen(&self, choice: &[f64]) -> f64 {
+        self.walks
+            .iter()
+            .map(|w| w.iter().map(|e| choice[e.index()]).product::<f64>())
+            .sum()
+    }
+}
+
+/// The fewest own presses from each state to the goal.
+pub(crate) fn own_presses(task: &TaskGraph) -> Vec<usize> {
+    let mut presses = vec![usize::MAX; task.n_states()];
+    presses[task.goal().index()] = 0;
+    for &s in task.topological_order().iter().rev() {
+        for &e in task.outgoing(s) {
+            let edge = task.edge(e);
+            let rest = presses[edge.to.index()];
+            if rest != usize::MAX {
+                let own = usize::from(edge.actor == Actor::Human);
+                presses[s.index()] = presses[s.index()].min(rest + own);
+            }
+        }
+    }
+    presses
+}
+
+/// The first `n_mem` human edges along every path from `from`, merged when equal, at most
+/// `max` of them (the most probable when each branch is alike).
+fn prefixes(task: &TaskGraph, from: StateId, n_mem: usize, max: usize) -> Vec<Prefix> {
+    let mut done: Vec<Prefix> = Vec::new();
+    type Walk = (StateId, f64, Vec<EdgeId>, Vec<EdgeId>);
+    let mut stack: Vec<Walk> = vec![(from, 1.0, Vec::new(), Vec::new())];
+    while let Some((s, p, got, walk)) = stack.pop() {
         let out = task.outgoing(s);
         if got.len() >= n_mem || out.is_empty() {
-            match done.iter_mut().find(|(_, g)| *g == got) {
-                Some((q, _)) => *q += p,
-                None => done.push((p, got)),
+            match done.iter_mut().find(|d| d.edges == got) {
+                Some(d) => {
+                    d.p += p;
+                    d.walks.push(walk);
+                }
+                None => done.push(Prefix {
+                    p,
+                    edges: got,
+                    walks: vec![walk],
+                }),
             }
             continue;
         }
         // Bound the exploration for huge tasks: the rest is merged into what we have.
         if stack.len() > 4 * max {
-            done.push((p, got));
+            done.push(Prefix {
+                p,
+                edges: got,
+                walks: vec![walk],
+            });
             continue;
         }
         for &e in out.iter().rev() {
@@ -105,14 +154,18 @@ fn prefixes(task: &TaskGraph, from: StateId, n_mem: usize, max: usize) -> Vec<(f
             if task.edge(e).actor == Actor::Human {
                 g.push(e);
             }
-            stack.push((task.edge(e).to, p / out.len() as f64, g));
+            let mut w = walk.clone();
+            if out.len() > 1 {
+                w.push(e);
+            }
+            stack.push((task.edge(e).to, p / out.len() as f64, g, w));
         }
     }
-    done.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
+    done.sort_by(|a, b| b.p.total_cmp(&a.p).then(a.edges.cmp(&b.edges)));
     done.truncate(max.max(1));
-    let total: f64 = done.iter().map(|(p, _)| p).sum();
-    for (p, _) in done.iter_mut() {
-        *p /= total;
+    let total: f64 = done.iter().map(|d| d.p).sum();
+    for d in done.iter_mut() {
+        d.p /= total;
     }
     done
 }

@@ -372,8 +372,8 @@ fn the_bounded_filter_keeps_at_most_its_budget() {
 #[test]
 fn a_known_set_emptied_by_removal_equals_the_empty_set() {
     let mut k = Known::EMPTY;
-    k.insert(EdgeId(3), 5, 4);
-    k.insert(EdgeId(1), 6, 4);
+    k.insert(EdgeId(3), 5, 4, 0);
+    k.insert(EdgeId(1), 6, 4, 0);
     k.remove(EdgeId(1));
     k.remove(EdgeId(3));
     assert_eq!(k, Known::EMPTY);

@@ -1,0 +1,1251 @@
+//! The adaptive filter: the paper's belief filter, with the person's own parameters inferred
+//! online from the habituation episodes on and across the episodes of a session.
+//!
+//! **Two levels.** Within an episode, hypotheses over what the human believes (its state and
+//! certainty, the buttons it learnt with when and how, whether it saw the robot's choice) as
+//! in [`BeliefFilter`]: the same structure, task displays, state displays, the robot's sound,
+//! press outcomes. Across episodes, a posterior over *person-level* parameters — a
+//! [`Profile`]: the cost of each gathering kind, the value of planning ahead, of tracking
+//! the robot and of certainty while waiting, rationality, lapses, how many buttons it holds,
+//! how long they last and how reliably a display is learnt — kept as weights over a fixed
+//! design of profiles that spans the plausible range. Both are updated by every human action
+//! (assumed-density filtering: the joint of person and hypothesis after an action is projected
+//! back onto the product of its two marginals, the KL-closest product).
+//!
+//! **Action values** come from the believed task with the person's costs: pressing risks a
+//! mistake by what it does not know (its state, the button), each gathering costs the
+//! person's price for it and is worth what it reveals — the next button, the buttons ahead on
+//! the way, the state, the robot's choice at a branch (value of information), not the paper's
+//! hand-written formulas.
+//!
+//! **People change**: at every episode start the person posterior is tempered towards the
+//! prior and a share of the prior is mixed back in, so that it follows a drifting person
+//! instead of freezing. **A new person** starts from a population prior (uniform over the
+//! design, or fitted to other people: [`AdaptiveFilter::set_prior`], leave-one-participant-out
+//! in `aware eval`). **Wrong models degrade gracefully**: a model-free component (per person,
+//! the frequency of each kind of action in a few contexts of the stream, with the model's own
+//! choice of colour) is mixed in with a weight learnt online, and lapses put a floor under
+//! every colour.
+//!
+//! Pure function of the stream: no clock, no randomness; the same events give the same
+//! outputs bit for bit. Nothing allocates per update once an episode has begun.
+
+use super::hypothesis::source;
+use super::{ActionEvidence, BeliefFilter, FilterConfig, Hypothesis, Scene};
+use crate::rules::{Event, HumanAction};
+use crate::task::{Actor, StateId, TaskGraph};
+
+/// How long a button lasts in each half-life class (s).
+pub const HALF_LIVES_S: [f64; 3] = [8.0, 20.0, 60.0];
+
+/// The most buttons a hypothesis's feature table holds ahead of the human.
+const AHEAD: usize = 8;
+/// The most next buttons from one state.
+const NEXT: usize = 4;
+
+/// The coordinates of a profile in the unit cube.
+pub const DIMS: usize = 14;
+
+/// One person, as the filter's model of the human sees it. Costs and values are in mistakes.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct Profile {
+    pub cost_task: f64,
+    pub cost_state: f64,
+    pub cost_robot: f64,
+    /// Value of knowing the buttons ahead (all `n_mem` of them unknown: this much).
+    pub value_plan: f64,
+    /// Value of seeing the robot's choice at a branch it is taking.
+    pub value_track: f64,
+    /// Value of certainty about the state while the robot acts.
+    pub value_state: f64,
+    /// Gathering while waiting for the robot costs this share of its price.
+    pub wait_factor: f64,
+    /// Rationality: choices ∝ exp(beta · value).
+    pub beta: f64,
+    /// A press is a random colour.
+    pub lapse: f64,
+    /// Buttons it holds.
+    pub n_mem: usize,
+    /// Index into [`HALF_LIVES_S`].
+    pub half_life: usize,
+    /// A button on the preview, and one on a task display it asked for, is learnt with this
+    /// probability.
+    pub learn_preview: f64,
+    pub learn_task: f64,
+    /// How much a press refreshes the memory of the next button of the path (priming of a
+    /// learnt sequence): 0, none; 1, as if just learnt.
+    pub chain: f64,
+}
+
+impl Profile {
+    /// The profile at a point `u` of the unit cube.
+    pub fn at(u: &[f64; DIMS]) -> Profile {
+        let lin = |x: f64, a: f64, b: f64| a + (b - a) * x;
+        let log = |x: f64, a: f64, b: f64| (a.ln() + (b.ln() - a.ln()) * x).exp();
+        Profile {
+            cost_task: lin(u[0], 0.0, 1.2),
+            cost_state: lin(u[1], 0.0, 1.2),
+            cost_robot: lin(u[2], 0.0, 1.0),
+            value_plan: lin(u[3], 0.0, 1.6),
+            value_track: lin(u[4], 0.0, 1.6),
+            value_state: lin(u[5], 0.0, 1.6),
+            wait_factor: lin(u[6], 0.1, 1.0),
+            beta: log(u[7], 2.0, 30.0),
+            lapse: log(u[8], 0.003, 0.12),
+            n_mem: 3 + ((u[9] * 3.0) as usize).min(2),
+            half_life: ((u[10] * 3.0) as usize).min(2),
+            learn_preview: lin(u[11], 0.3, 1.0),
+            learn_task: lin(u[12], 0.5, 1.0),
+            chain: u[13],
+        }
+    }
+
+    /// Where the profile lies in the unit cube ([`Profile::at`] inverted; the discrete
+    /// parameters at the middle of their cells).
+    pub fn coords(&self) -> [f64; DIMS] {
+        let lin = |v: f64, a: f64, b: f64| ((v - a) / (b - a)).clamp(0.0, 1.0);
+        let log = |v: f64, a: f64, b: f64| ((v.max(1e-12).ln() - a.ln()) / (b.ln() - a.ln())).clamp(0.0, 1.0);
+        [
+            lin(self.cost_task, 0.0, 1.2),
+            lin(self.cost_state, 0.0, 1.2),
+            lin(self.cost_robot, 0.0, 1.0),
+            lin(self.value_plan, 0.0, 1.6),
+            lin(self.value_track, 0.0, 1.6),
+            lin(self.value_state, 0.0, 1.6),
+            lin(self.wait_factor, 0.1, 1.0),
+            log(self.beta, 2.0, 30.0),
+            log(self.lapse, 0.003, 0.12),
+            ((self.n_mem.clamp(3, 5) - 3) as f64 + 0.5) / 3.0,
+            (self.half_life.min(2) as f64 + 0.5) / 3.0,
+            lin(self.learn_preview, 0.3, 1.0),
+            lin(self.learn_task, 0.5, 1.0),
+            self.chain.clamp(0.0, 1.0),
+        ]
+    }
+
+    /// The design: `n` points of a Halton sequence in the unit cube of the parameters, so
+    /// that any region of it is near some profile. The same `n` gives the same design.
+    pub fn design_points(n: usize) -> Vec<[f64; DIMS]> {
+        const PRIMES: [u64; DIMS] = [2, 3, 5, 7, 11, 13, 17, 19, 23, 29, 31, 37, 41, 43];
+        (1..=n as u64)
+            .map(|i| {
+                let mut u = [0.0; DIMS];
+                for (x, &p) in u.iter_mut().zip(PRIMES.iter()) {
+                    *x = halton(i + 20, p);
+                }
+                u
+            })
+            .collect()
+    }
+
+    /// The profiles of [`Profile::design_points`].
+    pub fn design(n: usize) -> Vec<Profile> {
+        Profile::design_points(n).iter().map(Profile::at).collect()
+    }
+
+    fn learnt(&self, tag: u8) -> f64 {
+        match source::of(tag) {
+            source::PREVIEW => self.learn_preview,
+            source::TASK => self.learn_task,
+            _ => 1.0,
+        }
+    }
+}
+
+/// The `i`-th element of the van der Corput sequence in base `b`.
+fn halton(mut i: u64, b: u64) -> f64 {
+    let (mut f, mut r) = (1.0, 0.0);
+    while i > 0 {
+        f /= b as f64;
+        r += f * (i % b) as f64;
+        i /= b;
+    }
+    r
+}
+
+/// All settings of the adaptive filter.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct AdaptiveConfig {
+    /// Profiles in the design of the person posterior.
+    pub profiles: usize,
+    /// At each episode start the posterior is raised to this power (towards the prior):
+    /// 1 freezes what was learnt, 0 forgets it.
+    pub tempering: f64,
+    /// And this share of the prior is mixed back in.
+    pub prior_share: f64,
+    /// The model-free component: per person, a bias of each kind of action in contexts of
+    /// the stream, learnt online (its learning rate, and how fast a bias fades unused).
+    pub habits: bool,
+    pub habit_rate: f64,
+    pub habit_fade: f64,
+    /// Past this many hypotheses, only the heaviest are kept.
+    pub max_hypotheses: usize,
+    /// Persons with less posterior weight than this (relative to the heaviest) are left out
+    /// of the prediction (they still learn).
+    pub negligible: f64,
+    /// Move the profiles towards where the posterior is (resample and jitter, Liu–West)
+    /// at an episode start when the effective number of profiles has fallen below this share.
+    pub rejuvenate_below: f64,
+    /// The shrinkage of the jitter (Liu–West's a: 1 keeps the profiles where they are).
+    pub shrinkage: f64,
+}
+
+impl Default for AdaptiveConfig {
+    fn default() -> Self {
+        AdaptiveConfig {
+            profiles: 48,
+            tempering: 0.9,
+            prior_share: 0.02,
+            habits: true,
+            habit_rate: 0.3,
+            habit_fade: 0.01,
+            max_hypotheses: 96,
+            negligible: 1e-4,
+            rejuvenate_below: 0.5,
+            shrinkage: 0.9,
+        }
+    }
+}
+
+impl AdaptiveConfig {
+    /// Checks the ranges; the message names the key.
+    pub fn validate(&self) -> Result<(), String> {
+        if !(1..=1024).contains(&self.profiles) {
+            return Err(format!("profiles = {} must lie in 1..=1024", self.profiles));
+        }
+        for (key, v) in [
+            ("tempering", self.tempering),
+            ("prior_share", self.prior_share),
+            ("habit_rate", self.habit_rate),
+            ("habit_fade", self.habit_fade),
+            ("negligible", self.negligible),
+            ("rejuvenate_below", self.rejuvenate_below),
+            ("shrinkage", self.shrinkage),
+        ] {
+            if !(v.is_finite() && (0.0..=1.0).contains(&v)) {
+                return Err(format!("{key} = {v} must lie in [0, 1]"));
+            }
+        }
+        if self.max_hypotheses < 1 {
+            return Err("max_hypotheses must be at least 1".into());
+        }
+        Ok(())
+    }
+
+    /// The configuration of the hypothesis structure under the person model.
+    fn structure(&self) -> FilterConfig {
+        FilterConfig {
+            n_mem: super::MAX_MEM,
+            max_hypotheses: self.max_hypotheses,
+            doubt_after_mistake: true,
+            ..FilterConfig::default()
+        }
+    }
+}
+
+/// Whose turn a hypothesis believes it is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+enum Turn {
+    #[default]
+    Human,
+    Robot,
+    Goal,
+}
+
+/// One learnt button as the person model reads it.
+#[derive(Debug, Clone, Copy, Default)]
+struct Item {
+    tag: u8,
+    /// Its rank among what the hypothesis holds (0: the last learnt).
+    rank: u8,
+    /// 2^(−age / half-life) for each half-life class; and since the press that primed it
+    /// (the next button of the path after a step along it; else the same).
+    decay: [f64; 3],
+    primed: [f64; 3],
+}
+
+impl Item {
+    fn recall(&self, p: &Profile) -> f64 {
+        if usize::from(self.rank) >= p.n_mem {
+            return 0.0;
+        }
+        let c = p.half_life;
+        p.learnt(self.tag) * (self.decay[c] + p.chain * (self.primed[c] - self.decay[c]))
+    }
+}
+
+/// What the person model needs of one hypothesis, computed once per event.
+#[derive(Debug, Clone, Copy, Default)]
+struct Features {
+    turn: Turn,
+    alpha: f64,
+    /// The human edges out of μ_s: colour, the learnt button if it is one, and how probably
+    /// this person takes it (by its way of choosing among branches).
+    next: [(u8, Option<Item>, f64); NEXT],
+    n_next: u8,
+    /// Learnt buttons further ahead.
+    ahead: [Item; AHEAD],
+    n_ahead: u8,
+    /// How many own buttons its way on holds after the next one (the path it chose, else
+    /// the fewest there are).
+    remaining: u8,
+    /// At a robot branch while the arm moves, not seen.
+    track: bool,
+}
+
+/// The person model's distribution over the 12 actions under `f` for profile `p`.
+fn policy(p: &Profile, f: &Features) -> [f64; HumanAction::COUNT] {
+    let mut out = [0.0; HumanAction::COUNT];
+    let a = f.alpha;
+    let n = p.n_mem as f64;
+    // How many of the buttons it could hold ahead it does not know, as a distribution: a
+    // display of the task is worth more the more of them it lacks.
+    let (counts, window) = unknown_ahead(p, f);
+    let counts = &counts[..=window];
+    let plan = p.value_plan / n;
+    match f.turn {
+        Turn::Human => {
+            // The button it means to press: the one on the path it chose, else one it knows,
+            // picked as it picks paths; and how surely it knows it.
+            let next = &f.next[..usize::from(f.n_next)];
+            let planned = next
+                .iter()
+                .filter(|(_, i, _)| i.is_some_and(|i| source::on_path(i.tag)))
+                .min_by_key(|(_, i, _)| i.map_or(u8::MAX, |i| i.rank));
+            let mut intend = [0.0; NEXT];
+            let recall: [f64; NEXT] = std::array::from_fn(|j| {
+                next.get(j).and_then(|(_, i, _)| *i).map_or(0.0, |i| i.recall(p))
+            });
+            match planned {
+                Some(plan) => {
+                    let j = next.iter().position(|x| x.0 == plan.0).unwrap_or(0);
+                    intend[j] = recall[j];
+                }
+                None => {
+                    let pref = |j: usize| next[j].2;
+                    let known: f64 = (0..next.len()).map(|j| pref(j) * recall[j]).sum();
+                    let none: f64 = recall[..next.len()].iter().map(|r| 1.0 - r).product();
+                    if known > 0.0 {
+                        for j in 0..next.len() {
+                            intend[j] = (1.0 - none) * pref(j) * recall[j] / known;
+                        }
+                    }
+                }
+            }
+            let r: f64 = intend.iter().sum();
+            let c_task = p.cost_task + (1.0 - a);
+            // Knowing it: press, or look further ahead.
+            let know = softmax_by_count(
+                [-(1.0 - a), -c_task, -p.cost_state, -p.cost_robot - 1.0],
+                plan,
+                0.0,
+                counts,
+                p.beta,
+            );
+            // Not knowing it: a blind press risks a mistake; each display reveals it.
+            let unknown = softmax_by_count(
+                [-(1.0 - a / 9.0), -c_task, -p.cost_state, -p.cost_robot - 1.0],
+                plan,
+                plan,
+                counts,
+                p.beta,
+            );
+            for (j, (c, _, _)) in next.iter().enumerate() {
+                out[usize::from(*c)] += intend[j] * know[0];
+            }
+            for v in out[..9].iter_mut() {
+                *v += (1.0 - r) * unknown[0] / 9.0;
+            }
+            out[9] = r * know[1] + (1.0 - r) * unknown[1];
+            out[10] = r * know[2] + (1.0 - r) * unknown[2];
+            out[11] = r * know[3] + (1.0 - r) * unknown[3];
+        }
+        Turn::Robot => {
+            // Given that it acts while the robot acts.
+            let w = p.wait_factor;
+            let share = softmax_by_count(
+                [
+                    -1.5,
+                    -w * p.cost_task,
+                    p.value_state * (1.0 - a) - w * p.cost_state,
+                    if f.track { p.value_track } else { 0.0 } - w * p.cost_robot - 0.3,
+                ],
+                plan,
+                0.0,
+                counts,
+                p.beta,
+            );
+            for v in out[..9].iter_mut() {
+                *v = share[0] / 9.0;
+            }
+            out[9] = share[1];
+            out[10] = share[2];
+            out[11] = share[3];
+        }
+        Turn::Goal => {
+            // It thinks it is done: if it acts, it looks.
+            let share = crate::stats::softmax(
+                &[-1.5, -p.cost_task - 0.5, -p.cost_state * 0.3, -p.cost_robot - 0.5],
+                p.beta,
+            );
+            for v in out[..9].iter_mut() {
+                *v = share[0] / 9.0;
+            }
+            out[9] = share[1];
+            out[10] = share[2];
+            out[11] = share[3];
+        }
+    }
+    for v in out[..9].iter_mut() {
+        *v = (1.0 - p.lapse) * *v + p.lapse / 9.0;
+    }
+    for v in out[9..].iter_mut() {
+        *v *= 1.0 - p.lapse;
+    }
+    out
+}
+
+/// The distribution of how many of the own buttons it could hold ahead (its window: the
+/// next `n_mem − 1` of its way on) it does not know — each learnt one known with its recall,
+/// independently; those it never learnt surely unknown — and the window's size.
+fn unknown_ahead(p: &Profile, f: &Features) -> ([f64; AHEAD + 1], usize) {
+    let window = usize::from(f.remaining).min(p.n_mem.saturating_sub(1)).min(AHEAD);
+    let mut dist = [0.0; AHEAD + 1];
+    dist[0] = 1.0;
+    let learnt = usize::from(f.n_ahead).min(window);
+    for (k, item) in f.ahead[..learnt].iter().enumerate() {
+        let miss = 1.0 - item.recall(p);
+        for c in (0..=k + 1).rev() {
+            let stay = dist[c] * (1.0 - miss);
+            let from = if c > 0 { dist[c - 1] * miss } else { 0.0 };
+            dist[c] = stay + from;
+        }
+    }
+    // The rest of the window it never learnt.
+    let sure = window - learnt;
+    if sure > 0 {
+        dist.copy_within(0..=learnt, sure);
+        dist[..sure].fill(0.0);
+    }
+    (dist, window)
+}
+
+/// A softmax over four options whose second (task gathering) gains `per` for every button
+/// ahead it lacks plus `extra`, averaged over the distribution `counts` of that number.
+fn softmax_by_count(values: [f64; 4], per: f64, extra: f64, counts: &[f64], beta: f64) -> [f64; 4] {
+    let top_task = values[1] + extra + per * (counts.len().saturating_sub(1)) as f64;
+    let m = values[0].max(values[2]).max(values[3]).max(top_task);
+    let rest = [
+        (beta * (values[0] - m)).exp(),
+        (beta * (values[2] - m)).exp(),
+        (beta * (values[3] - m)).exp(),
+    ];
+    let z_rest = rest[0] + rest[1] + rest[2];
+    let mut out = [0.0; 4];
+    for (c, &pc) in counts.iter().enumerate() {
+        if pc <= 0.0 {
+            continue;
+        }
+        let task = (beta * (values[1] + extra + per * c as f64 - m)).exp();
+        let z = z_rest + task;
+        out[0] += pc * rest[0] / z;
+        out[1] += pc * task / z;
+        out[2] += pc * rest[1] / z;
+        out[3] += pc * rest[2] / z;
+    }
+    out
+}
+
+/// The kinds of action the model-free component tells apart.
+const KINDS: usize = 4;
+/// Its coarse contexts: whose turn it truly is (3) × just after the robot's press (2); its
+/// fine ones also whether the model thinks the human knows its next button (below 0.3, to
+/// 0.7, above: 3) × whether its last action was a gathering (2) × whether it made a mistake
+/// this episode (2).
+const COARSE: usize = 6;
+const FINE: usize = 72;
+
+fn kind_of_index(i: usize) -> usize {
+    i.saturating_sub(8)
+}
+
+/// The model-free component: what this person tends to do that the model does not explain,
+/// as a bias of each kind of action in coarse and fine contexts, multiplying the model's
+/// prediction (a log-linear correction, learnt by a gradient step on the log-likelihood of
+/// every action; unused biases fade towards none).
+///
+/// Beside it, for a person the model does not fit at all, plain frequencies: how often this
+/// person took each kind of action in each coarse context (the colour of a press by the
+/// model), mixed in with a weight that follows how well each part predicts (Bayes, kept
+/// between a floor and a ceiling so that neither part is ever shut out or trusted alone).
+#[derive(Debug, Clone)]
+struct Habits {
+    coarse: [[f64; KINDS]; COARSE],
+    fine: [[f64; KINDS]; FINE],
+    counts: [[f64; KINDS]; COARSE],
+    weight: f64,
+}
+
+impl Habits {
+    const FLOOR: f64 = 0.01;
+    const CEILING: f64 = 0.6;
+
+    fn new() -> Habits {
+        Habits {
+            coarse: [[0.0; KINDS]; COARSE],
+            fine: [[0.0; KINDS]; FINE],
+            counts: [[0.5; KINDS]; COARSE],
+            weight: Habits::FLOOR,
+        }
+    }
+
+    /// The frequencies' prediction in coarse context `c`, the colour of a press by `model`.
+    fn frequencies(&self, model: &[f64; HumanAction::COUNT], c: usize) -> [f64; HumanAction::COUNT] {
+        let total: f64 = self.counts[c].iter().sum();
+        let press: f64 = model[..9].iter().sum();
+        std::array::from_fn(|i| {
+            let kind = self.counts[c][kind_of_index(i)] / total;
+            if i < 9 {
+                kind * if press > 0.0 { model[i] / press } else { 1.0 / 9.0 }
+            } else {
+                kind
+            }
+        })
+    }
+
+    /// The whole model-free component: the biased model mixed with the frequencies.
+    fn predict(&self, model: &[f64; HumanAction::COUNT], ctx: (usize, usize)) -> [f64; HumanAction::COUNT] {
+        let biased = self.apply(model, ctx);
+        let free = self.frequencies(model, ctx.0);
+        let w = self.weight;
+        std::array::from_fn(|i| (1.0 - w) * biased[i] + w * free[i])
+    }
+
+    /// The model's prediction with the biases of context `(coarse, fine)`.
+    fn apply(&self, model: &[f64; HumanAction::COUNT], ctx: (usize, usize)) -> [f64; HumanAction::COUNT] {
+        let factor: [f64; KINDS] =
+            std::array::from_fn(|k| (self.coarse[ctx.0][k] + self.fine[ctx.1][k]).exp());
+        let mut out: [f64; HumanAction::COUNT] =
+            std::array::from_fn(|i| model[i] * factor[kind_of_index(i)]);
+        normalise(&mut out);
+        out
+    }
+
+    fn learn(&mut self, model: &[f64; HumanAction::COUNT], ctx: (usize, usize), a: HumanAction, rate: f64, fade: f64) {
+        let p = self.apply(model, ctx);
+        let free = self.frequencies(model, ctx.0);
+        let (pb, pf) = (p[a.index()].max(1e-12), free[a.index()].max(1e-12));
+        let w = self.weight;
+        self.weight = (w * pf / (w * pf + (1.0 - w) * pb)).clamp(Habits::FLOOR, Habits::CEILING);
+        self.counts[ctx.0][kind_of_index(a.index())] += 1.0;
+        let mut q = [0.0; KINDS];
+        for (i, v) in p.iter().enumerate() {
+            q[kind_of_index(i)] += v;
+        }
+        let actual = kind_of_index(a.index());
+        for k in 0..KINDS {
+            let g = f64::from(u8::from(k == actual)) - q[k];
+            self.coarse[ctx.0][k] += 0.5 * rate * g - fade * self.coarse[ctx.0][k];
+            self.fine[ctx.1][k] += rate * g - fade * self.fine[ctx.1][k];
+        }
+    }
+}
+
+/// The adaptive filter. Feed it sessions: [`AdaptiveFilter::start_participant`], then per
+/// episode [`AdaptiveFilter::start_episode`] and [`AdaptiveFilter::update`] for its events.
+#[derive(Debug, Clone)]
+pub struct AdaptiveFilter {
+    config: AdaptiveConfig,
+    structure: BeliefFilter,
+    profiles: Vec<Profile>,
+    /// Where each profile lies in the unit cube, and those a new person starts from.
+    points: Vec<[f64; DIMS]>,
+    start_points: Vec<[f64; DIMS]>,
+    /// The stream of the rejuvenation's draws (seeded from how many people and episodes it
+    /// has seen: a pure function of the stream).
+    people: u64,
+    /// The person posterior (sums to 1) and the prior it is tempered towards.
+    person: Vec<f64>,
+    prior: Vec<f64>,
+    habits: Habits,
+    /// For each state, the states reachable from it (bit sets).
+    reach: Vec<Vec<u64>>,
+    // Per event: features of each hypothesis, and the person model's policy of each
+    // (profile, hypothesis) pair.
+    features: Vec<Features>,
+    /// The context of the model-free component now (coarse, fine), and the model's own
+    /// prediction (before the model-free component).
+    context: (usize, usize),
+    model: [f64; HumanAction::COUNT],
+    after_robot: bool,
+    last_was_gather: bool,
+    /// A mistake this episode.
+    mistaken: bool,
+    /// When the human's last press took it on (for the priming of the next button).
+    last_step_ns: Option<u64>,
+    /// How many episodes of this person it has seen.
+    episodes: u32,
+    /// How this person chooses among branches, and for each edge of this episode's task its
+    /// choice features and how probably it is taken at its branch.
+    choice: Choice,
+    edge_features: Vec<[f64; CHOICE_FEATURES]>,
+    choice_p: Vec<f64>,
+    /// The fewest own presses from each state to the goal, and each state's place in the
+    /// topological order.
+    presses: Vec<usize>,
+    topo: Vec<usize>,
+    scratch: Vec<f64>,
+}
+
+impl AdaptiveFilter {
+    /// An adaptive filter (`config` checked with [`AdaptiveConfig::validate`] by the caller).
+    pub fn new(config: AdaptiveConfig) -> AdaptiveFilter {
+        let points = Profile::design_points(config.profiles.max(1));
+        let profiles: Vec<Profile> = points.iter().map(Profile::at).collect();
+        let k = profiles.len();
+        let structure = BeliefFilter::new(config.structure());
+        let cap = config.max_hypotheses.max(1) * 4 + 64;
+        let scratch = (k + 1) * cap;
+        AdaptiveFilter {
+            habits: Habits::new(),
+            person: vec![1.0 / k as f64; k],
+            prior: vec![1.0 / k as f64; k],
+            profiles,
+            start_points: points.clone(),
+            points,
+            people: 0,
+            structure,
+            reach: Vec::new(),
+            features: Vec::with_capacity(cap),
+            context: (0, 0),
+            model: [0.0; HumanAction::COUNT],
+            after_robot: false,
+            last_was_gather: false,
+            mistaken: false,
+            last_step_ns: None,
+            episodes: 0,
+            choice: Choice::default(),
+            edge_features: Vec::new(),
+            choice_p: Vec::new(),
+            presses: Vec::new(),
+            topo: Vec::new(),
+            scratch: Vec::with_capacity(scratch),
+            config,
+        }
+    }
+
+    /// An adaptive filter over the given design of profiles instead of the Halton one.
+    pub fn with_profiles(config: AdaptiveConfig, profiles: Vec<Profile>) -> AdaptiveFilter {
+        let mut f = AdaptiveFilter::new(AdaptiveConfig {
+            profiles: profiles.len().max(1),
+            ..config
+        });
+        if !profiles.is_empty() {
+            f.points = profiles.iter().map(Profile::coords).collect();
+            f.start_points = f.points.clone();
+            f.profiles = profiles;
+        }
+        f
+    }
+
+    pub fn config(&self) -> &AdaptiveConfig {
+        &self.config
+    }
+
+    /// The design of person profiles.
+    pub fn profiles(&self) -> &[Profile] {
+        &self.profiles
+    }
+
+    /// The weight of the last profile of the design (diagnostics).
+    pub fn last_weight(&self) -> f64 {
+        self.person.last().copied().unwrap_or(0.0)
+    }
+
+    /// The person posterior over [`AdaptiveFilter::profiles`].
+    pub fn posterior(&self) -> &[f64] {
+        &self.person
+    }
+
+    /// The filter of the belief structure (its hypotheses carry this filter's weights).
+    pub fn structure(&self) -> &BeliefFilter {
+        &self.structure
+    }
+
+    /// The population prior over the profiles for the next person (normalised; the uniform
+    /// one if `prior` has the wrong length or no mass). A share of the uniform prior is kept
+    /// so that no profile is ruled out.
+    pub fn set_prior(&mut self, prior: &[f64]) {
+        let k = self.profiles.len();
+        let total: f64 = prior.iter().sum();
+        if prior.len() != k || !(total > 0.0 && total.is_finite()) {
+            self.prior = vec![1.0 / k as f64; k];
+            return;
+        }
+        self.prior = prior
+            .iter()
+            .map(|p| 0.9 * p / total + 0.1 / k as f64)
+            .collect();
+    }
+
+    /// The person posterior as points of the unit cube with their weights (for a population
+    /// prior of other people: [`AdaptiveFilter::set_population`]).
+    pub fn posterior_points(&self) -> Vec<([f64; DIMS], f64)> {
+        self.points.iter().copied().zip(self.person.iter().copied()).collect()
+    }
+
+    /// The population prior a new person starts from: the posteriors of other people (each
+    /// person alike), resampled to the design's size, with a quarter of the design kept so
+    /// that nobody is ruled out. Nothing given: the design alone.
+    pub fn set_population(&mut self, people: &[Vec<([f64; DIMS], f64)>]) {
+        use rand::{Rng, SeedableRng};
+        let k = self.points.len();
+        let design = Profile::design_points(k);
+        let people: Vec<&Vec<([f64; DIMS], f64)>> = people.iter().filter(|p| !p.is_empty()).collect();
+        if people.is_empty() {
+            self.start_points = design;
+            return;
+        }
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0x9091);
+        let keep = k / 4;
+        let mut points = design[..keep].to_vec();
+        while points.len() < k {
+            let who = people[points.len() % people.len()];
+            // One draw from that person's posterior.
+            let total: f64 = who.iter().map(|x| x.1).sum();
+            let mut u = rng.random::<f64>() * total;
+            let mut pick = who[who.len() - 1].0;
+            for (p, w) in who.iter() {
+                if u < *w {
+                    pick = *p;
+                    break;
+                }
+                u -= w;
+            }
+            points.push(pick);
+        }
+        self.start_points = points;
+        self.prior = vec![1.0 / k as f64; k];
+    }
+
+    /// A new person's session begins: the person posterior starts from the prior.
+    pub fn start_participant(&mut self) {
+        self.points.clone_from(&self.start_points);
+        for (p, u) in self.profiles.iter_mut().zip(&self.points) {
+            *p = Profile::at(u);
+        }
+        self.people += 1;
+        self.person.clone_from(&self.prior);
+        self.habits = Habits::new();
+        self.episodes = 0;
+        self.choice = Choice::default();
+    }
+
+    /// Begins an episode of `task`. What was learnt of the person is carried over, tempered.
+    pub fn start_episode(&mut self, task: &TaskGraph) {
+        let ess = 1.0 / self.person.iter().map(|w| w * w).sum::<f64>().max(1e-300);
+        if self.episodes > 0 && ess < self.config.rejuvenate_below * self.person.len() as f64 {
+            self.rejuvenate();
+        } else if self.episodes > 0 {
+            let (t, s) = (self.config.tempering, self.config.prior_share);
+            for (w, p) in self.person.iter_mut().zip(&self.prior) {
+                *w = (1.0 - s) * w.max(1e-300).powf(t) * p.max(1e-300).powf(1.0 - t) + s * p;
+            }
+            normalise(&mut self.person);
+        }
+        self.episodes += 1;
+        self.structure.start_episode(task);
+        self.reach = reachability(task);
+        self.edge_features = choice_features(task);
+        self.presses = super::tables::own_presses(task);
+        self.topo = vec![0; task.n_states()];
+        for (i, s) in task.topological_order().iter().enumerate() {
+            self.topo[s.index()] = i;
+        }
+        self.choice_p = vec![1.0; task.edges().len()];
+        self.choice.probabilities(task, &self.edge_features, &mut self.choice_p);
+        self.structure.set_choice(&self.choice_p);
+        self.after_robot = false;
+        self.mistaken = false;
+        self.last_step_ns = None;
+        self.refresh();
+    }
+
+    /// Resample-move (Liu and West): profiles are drawn by their posterior weight and each
+    /// is moved a little — shrunk towards the posterior mean and jittered by the posterior
+    /// spread — so that the design follows the person instead of staying where it began; a
+    /// share of them start afresh from the prior, for a person who changes.
+    fn rejuvenate(&mut self) {
+        use rand::{Rng, SeedableRng};
+        let k = self.person.len();
+        let seed = crate::experiment::derive_seed(0xada, 1, self.people, u64::from(self.episodes));
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let mut mean = [0.0; DIMS];
+        let mut var = [0.0; DIMS];
+        for (u, &w) in self.points.iter().zip(&self.person) {
+            for d in 0..DIMS {
+                mean[d] += w * u[d];
+            }
+        }
+        for (u, &w) in self.points.iter().zip(&self.person) {
+            for d in 0..DIMS {
+                var[d] += w * (u[d] - mean[d]).powi(2);
+            }
+        }
+        let a = self.config.shrinkage;
+        let spread = (1.0 - a * a).sqrt();
+        let fresh = ((k as f64) * self.config.prior_share).ceil() as usize;
+        // Systematic resampling.
+        let step = 1.0 / k as f64;
+        let mut target = rng.random::<f64>() * step;
+        let (mut acc, mut i) = (self.person[0], 0);
+        let mut chosen = Vec::with_capacity(k);
+        for _ in 0..k {
+            while target > acc && i + 1 < k {
+                i += 1;
+                acc += self.person[i];
+            }
+            chosen.push(self.points[i]);
+            target += step;
+        }
+        for (j, u) in chosen.iter_mut().enumerate() {
+            if j < fresh {
+                // Afresh from where people start.
+                *u = self.start_points[rng.random_range(0..self.start_points.len())];
+                continue;
+            }
+            for d in 0..DIMS {
+                let z: f64 = rand_distr::Distribution::sample(&rand_distr::StandardNormal, &mut rng);
+                u[d] = (a * u[d] + (1.0 - a) * mean[d] + spread * var[d].sqrt() * z).clamp(0.0, 1.0);
+            }
+        }
+        self.points = chosen;
+        for (p, u) in self.profiles.iter_mut().zip(&self.points) {
+            *p = Profile::at(u);
+        }
+        self.person.fill(step);
+    }
+
+    /// Applies one event of the stream.
+    pub fn update(&mut self, t_ns: u64, event: &Event) {
+        let action = match *event {
+            Event::HumanPress { colour } => Some(HumanAction::Press(colour)),
+            Event::GatherStart { kind } => Some(HumanAction::Gather(kind)),
+            _ => None,
+        };
+        if let Some(a) = action {
+            self.learn_habit(a);
+            if let HumanAction::Press(c) = a {
+                self.learn_path_choice(c);
+            }
+        }
+        let mut weigh = Weigh {
+            profiles: &self.profiles,
+            person: &mut self.person,
+            features: &self.features,
+            scratch: &mut self.scratch,
+        };
+        self.structure.update_with(t_ns, event, Some(&mut weigh));
+        match event {
+            Event::Transition {
+                actor: Actor::Robot,
+                ..
+            } => {
+                self.after_robot = true;
+                self.last_step_ns = None;
+            }
+            Event::RobotPress { .. } => self.after_robot = true,
+            Event::HumanPress { .. } | Event::PreviewStart => {
+                self.after_robot = false;
+                self.last_was_gather = false;
+            }
+            Event::GatherStart { .. } => {
+                self.after_robot = false;
+                self.last_was_gather = true;
+            }
+            Event::Mistake { .. } => self.mistaken = true,
+            Event::Transition {
+                actor: Actor::Human,
+                ..
+            } => self.last_step_ns = Some(t_ns),
+            _ => {}
+        }
+        self.refresh();
+    }
+
+    /// The predicted distribution over the 12 human actions (in [`HumanAction`] order).
+    pub fn predict(&self) -> [f64; HumanAction::COUNT] {
+        if !self.config.habits {
+            return self.model;
+        }
+        self.habits.predict(&self.model, self.context)
+    }
+
+    /// The person model's prediction: the mixture over persons and hypotheses.
+    fn model_prediction(&self) -> [f64; HumanAction::COUNT] {
+        let mut model = [0.0; HumanAction::COUNT];
+        let hyps = self.structure.hyps();
+        let top = self.person.iter().copied().fold(0.0, f64::max);
+        for (p, &w) in self.profiles.iter().zip(&self.person) {
+            if w < top * self.config.negligible {
+                continue;
+            }
+            for (h, f) in hyps.iter().zip(&self.features) {
+                let q = policy(p, f);
+                for (o, v) in model.iter_mut().zip(q) {
+                    *o += w * h.weight * v;
+                }
+            }
+        }
+        normalise(&mut model);
+        model
+    }
+
+    /// The model-free component learns from the action in its context.
+    fn learn_habit(&mut self, a: HumanAction) {
+        if self.config.habits {
+            let (rate, fade) = (self.config.habit_rate, self.config.habit_fade);
+            self.habits.learn(&self.model, self.context, a, rate, fade);
+        }
+    }
+
+    /// A press at a branch of the human's own: how does this person choose?
+    fn learn_path_choice(&mut self, colour: crate::task::Colour) {
+        let Some(scene) = self.structure.scene() else {
+            return;
+        };
+        let task = scene.task;
+        let out = task.outgoing(scene.true_state);
+        let Some(e) = task.transition(scene.true_state, Actor::Human, colour) else {
+            return;
+        };
+        if out.len() < 2 {
+            return;
+        }
+        self.choice.learn(out, e, &self.edge_features, &self.choice_p);
+        self.choice.probabilities(task, &self.edge_features, &mut self.choice_p);
+        self.structure.set_choice(&self.choice_p);
+    }
+
+    /// Recomputes the features of every hypothesis and the model-free context.
+    fn refresh(&mut self) {
+        self.features.clear();
+        let Some(scene) = self.structure.scene() else {
+            return;
+        };
+        let mut p_know_next = 0.0;
+        let top = self.person.iter().copied().fold(0.0, f64::max);
+        for h in self.structure.hyps() {
+            let f = features(
+                &scene,
+                &self.reach,
+                &self.choice_p,
+                &self.presses,
+                &self.topo,
+                self.last_step_ns,
+                h,
+            );
+            if f.turn == Turn::Human {
+                let mut k = 0.0;
+                for (p, &w) in self.profiles.iter().zip(&self.person) {
+                    if w < top * 0.01 {
+                        continue;
+                    }
+                    let best = f.next[..usize::from(f.n_next)]
+                        .iter()
+                        .map(|(_, i, _)| i.map_or(0.0, |i| i.recall(p)))
+                        .fold(0.0, f64::max);
+                    k += w * best;
+                }
+                p_know_next += h.weight * k;
+            }
+            self.features.push(f);
+        }
+        let turn = match scene.task.actor_at(scene.true_state) {
+            Some(Actor::Human) => 0,
+            Some(Actor::Robot) => 1,
+            None => 2,
+        };
+        let coarse = turn * 2 + usize::from(self.after_robot);
+        let know = if p_know_next < 0.3 {
+            0
+        } else if p_know_next < 0.7 {
+            1
+        } else {
+            2
+        };
+        let fine = ((coarse * 3 + know) * 2 + usize::from(self.last_was_gather)) * 2
+            + usize::from(self.mistaken);
+        self.context = (coarse, fine);
+        self.model = self.model_prediction();
+    }
+}
+
+/// Features of an edge as a choice among the edges of its branch: on a path with the fewest
+/// own presses; the first and the last in colour order; its button's row and column.
+const CHOICE_FEATURES: usize = 5;
+
+/// How a person chooses among branches: a conditional logit over [`choice_features`], its
+/// weights learnt online from the branches it took (a gradient step on the log-likelihood of
+/// each choice, with a Gaussian prior that pulls towards choosing at random).
+#[derive(Debug, Clone, Default)]
+struct Choice {
+    theta: [f64; CHOICE_FEATURES],
+}
+
+impl Choice {
+    const RATE: f64 = 0.6;
+    const PRIOR: f64 = 0.05;
+
+    /// For every edge at a branch, the probability that it is taken there (1 elsewhere).
+    fn probabilities(&self, task: &TaskGraph, x: &[[f64; CHOICE_FEATURES]], out: &mut [f64]) {
+        for s in 0..task.n_states() {
+            let edges = task.outgoing(StateId(s as u16));
+            if edges.len() < 2 {
+                for e in edges {
+                    out[e.index()] = 1.0;
+                }
+                continue;
+            }
+            let score = |e: &crate::task::EdgeId| -> f64 {
+                x[e.index()].iter().zip(&self.theta).map(|(a, b)| a * b).sum()
+            };
+            let max = edges.iter().map(score).fold(f64::NEG_INFINITY, f64::max);
+            let total: f64 = edges.iter().map(|e| (score(e) - max).exp()).sum();
+            for e in edges {
+                out[e.index()] = (score(e) - max).exp() / total;
+            }
+        }
+    }
+
+    /// One observed choice of `chosen` among `edges`.
+    fn learn(
+        &mut self,
+        edges: &[crate::task::EdgeId],
+        chosen: crate::task::EdgeId,
+        x: &[[f64; CHOICE_FEATURES]],
+        p: &[f64],
+    ) {
+        let total: f64 = edges.iter().map(|e| p[e.index()]).sum();
+        for k in 0..CHOICE_FEATURES {
+            let expected: f64 = edges
+                .iter()
+                .map(|e| p[e.index()] / total * x[e.index()][k])
+                .sum();
+            self.theta[k] +=
+                Choice::RATE * (x[chosen.index()][k] - expected) - Choice::PRIOR * self.theta[k];
+        }
+    }
+}
+
+/// The choice features of every edge of `task` (see [`CHOICE_FEATURES`]).
+fn choice_features(task: &TaskGraph) -> Vec<[f64; CHOICE_FEATURES]> {
+    let presses = super::tables::own_presses(task);
+    task.edges()
+        .iter()
+        .map(|e| {
+            let own = usize::from(e.actor == Actor::Human);
+            let short = presses[e.to.index()].saturating_add(own) == presses[e.from.index()];
+            let siblings = task.outgoing(e.from);
+            let colours = siblings.iter().map(|&x| task.edge(x).colour.index());
+            let (lo, hi) = (colours.clone().min(), colours.max());
+            let (row, col) = task.board(e.actor).position(e.colour);
+            [
+                f64::from(u8::from(short)),
+                f64::from(u8::from(Some(e.colour.index()) == lo)),
+                f64::from(u8::from(Some(e.colour.index()) == hi)),
+                row as f64 / 2.0,
+                col as f64 / 2.0,
+            ]
+        })
+        .collect()
+}
+
+/// The ADF weighing of the hypotheses and the person posterior by one action.
+struct Weigh<'a> {
+    profiles: &'a [Profile],
+    person: &'a mut Vec<f64>,
+    features: &'a [Features],
+    scratch: &'a mut Vec<f64>,
+}
+
+impl ActionEvidence for Weigh<'_> {
+    fn weigh(&mut self, _scene: &Scene<'_>, hyps: &mut [Hypothesis], action: HumanAction) {
+        let k = self.profiles.len();
+        let m = hyps.len().min(self.features.len());
+        // L[j][i] = p_j(action | hypothesis i).
+        self.scratch.clear();
+        for p in self.profiles {
+            for f in &self.features[..m] {
+                self.scratch.push(policy(p, f)[action.index()]);
+            }
+        }
+        // The hypotheses' new weights use the person posterior before this action, the
+        // person's new weights the hypotheses' before it: both marginals of the joint.
+        for i in 0..m {
+            let lik: f64 = (0..k).map(|j| self.person[j] * self.scratch[j * m + i]).sum();
+            self.scratch.push(lik);
+        }
+        let mut total = 0.0;
+        for j in 0..k {
+            let row = &self.scratch[j * m..(j + 1) * m];
+            let lik: f64 = row.iter().zip(hyps.iter()).map(|(l, h)| l * h.weight).sum();
+            self.person[j] *= lik;
+            total += self.person[j];
+        }
+        for (h, lik) in hyps.iter_mut().zip(&self.scratch[k * m..]) {
+            h.weight *= lik;
+        }
+        if total > 0.0 && total.is_finite() {
+            for w in self.person.iter_mut() {
+                *w /= total;
+            }
+        } else {
+            let n = self.person.len() as f64;
+            self.person.fill(1.0 / n);
+        }
+        if hyps.iter().all(|h| h.weight <= 0.0) {
+            for h in hyps.iter_mut() {
+                h.weight = 1.0;
+            }
+        }
+    }
+}
+
+fn normalise(v: &mut [f64]) {
+    let total: f64 = v.iter().sum();
+    if total > 0.0 && total.is_finite() {
+        for x in v.iter_mut() {
+            *x /= total;
+        }
+    }
+}
+
+/// For each state, the set of states reachable from it (itself excluded), as bit sets.
+fn reachability(task: &TaskGraph) -> Vec<Vec<u64>> {
+    let n = task.n_states();
+    let words = n.div_ceil(64);
+    let mut reach = vec![vec![0u64; words]; n];
+    for &s in task.topological_order().iter().rev() {
+        let mut set = vec![0u64; words];
+        for &e in task.outgoing(s) {
+            let to = task.edge(e).to.index();
+            set[to / 64] |= 1 << (to % 64);
+            for (a, b) in set.iter_mut().zip(&reach[to]) {
+                *a |= b;
+            }
+        }
+        reach[s.index()] = set;
+    }
+    reach
+}
+
+fn reaches(reach: &[Vec<u64>], from: StateId, to: StateId) -> bool {
+    let t = to.index();
+    from == to || reach[from.index()][t / 64] & (1 << (t % 64)) != 0
+}
+
+/// The features of hypothesis `h` in `scene`.
+fn features(
+    scene: &Scene<'_>,
+    reach: &[Vec<u64>],
+    choice_p: &[f64],
+    presses: &[usize],
+    topo: &[usize],
+    last_step_ns: Option<u64>,
+    h: &Hypothesis,
+) -> Features {
+    let task = scene.task;
+    let mut f = Features {
+        turn: match task.actor_at(h.mu_s) {
+            Some(Actor::Human) => Turn::Human,
+            Some(Actor::Robot) => Turn::Robot,
+            None => Turn::Goal,
+        },
+        alpha: h.alpha_s,
+        ..Features::default()
+    };
+    // Rank the learnt buttons, the last learnt first (ties: the first along the path first).
+    let mut items: [(u16, u64, u8); super::MAX_MEM] = [(0, 0, 0); super::MAX_MEM];
+    let mut n = 0;
+    for (e, since, tag) in h.known.items() {
+        items[n] = (e.0, since, tag);
+        n += 1;
+    }
+    let rank_of = |i: usize| -> u8 {
+        let (_, since, tag) = items[i];
+        items[..n]
+            .iter()
+            .filter(|&&(_, s2, t2)| {
+                s2 > since || (s2 == since && source::position(t2) < source::position(tag))
+            })
+            .count() as u8
+    };
+    let decay = |since: u64| -> [f64; 3] {
+        let age_s = scene.t_ns.saturating_sub(since) as f64 * 1e-9;
+        std::array::from_fn(|c| (-age_s * std::f64::consts::LN_2 / HALF_LIVES_S[c]).exp())
+    };
+    let item = |i: usize, primed_at: Option<u64>| -> Item {
+        let (_, since, tag) = items[i];
+        let d = decay(since);
+        Item {
+            tag,
+            rank: rank_of(i),
+            decay: d,
+            primed: match primed_at {
+                Some(t) if t > since && source::on_path(tag) => decay(t),
+                _ => d,
+            },
+        }
+    };
+    let find = |e: u16| items[..n].iter().position(|x| x.0 == e);
+    if f.turn == Turn::Human {
+        for &e in task.outgoing(h.mu_s) {
+            if usize::from(f.n_next) < NEXT {
+                let c = task.edge(e).colour.index() as u8;
+                let it = find(e.0).map(|i| item(i, last_step_ns));
+                f.next[usize::from(f.n_next)] = (c, it, choice_p[e.index()]);
+                f.n_next += 1;
+            }
+        }
+    }
+    // The buttons ahead that count: those of its plan if it has one, else all it learnt.
+    let ahead = |i: usize| {
+        let edge = task.edge(crate::task::EdgeId(items[i].0));
+        let next = edge.from == h.mu_s && f.turn == Turn::Human;
+        !next && reaches(reach, h.mu_s, edge.from)
+    };
+    let planned = (0..n)
+        .filter(|&i| ahead(i) && source::on_path(items[i].2))
+        .count();
+    // In the order of the way on (the topological position of where each is pressed).
+    let mut order: [(usize, usize); super::MAX_MEM] = [(0, 0); super::MAX_MEM];
+    let mut m = 0;
+    for i in 0..n {
+        if ahead(i) && (planned == 0 || source::on_path(items[i].2)) {
+            let from = task.edge(crate::task::EdgeId(items[i].0)).from;
+            order[m] = (topo[from.index()], i);
+            m += 1;
+        }
+    }
+    order[..m].sort_unstable();
+    for &(_, i) in &order[..m.min(AHEAD)] {
+        f.ahead[usize::from(f.n_ahead)] = item(i, None);
+        f.n_ahead += 1;
+    }
+    f.remaining = if planned > 0 {
+        planned as u8
+    } else {
+        // No plan: the fewest own presses from here, less the next one.
+        let own = presses[h.mu_s.index()];
+        let own = if own == usize::MAX { 0 } else { own };
+        let mine = usize::from(f.turn == Turn::Human);
+        own.saturating_sub(mine).min(255) as u8
+    };
+    f.track = f.turn == Turn::Robot
+        && task.outgoing(h.mu_s).len() > 1
+        && scene.robot_target.is_some()
+        && !h.robot_known;
+    f
+}

@@ -1,0 +1,204 @@
+//! The ideal observer: the best prediction of a simulated participant's next action from what
+//! the robot sees (the task, the sequenced events, their times), given the participant's true
+//! model and parameters. It is a particle filter over the participant's hidden state — what
+//! it remembers, which path it chose, where it thinks it is, what it has learnt over the
+//! session — whose particles are copies of the participant run on the stream with random
+//! streams of their own; each particle is weighted by the probability it gave to every action
+//! the participant took, and the prediction is the weighted mixture of the particles'
+//! policies. This is the honest ceiling of any predictor: the participant's own policy (the
+//! oracle) sees its memory and cannot be reached.
+//!
+//! Reading of "what the robot sees": actions are evidence by what they are, not by when they
+//! came (a particle's timing is not matched to the participant's); between two observed
+//! events the participant waited, so each particle waits too (its waiting clock starts). The
+//! prediction after an event is made at that event's time, as the filter's.
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use crate::experiment::derive_seed;
+use crate::people::{AnyPerson, PersonParams};
+use crate::person::{Person, WorldView};
+use crate::rules::{Event, HumanAction};
+use crate::task::TaskGraph;
+
+/// How the ideal observer runs.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct IdealConfig {
+    /// Particles per participant.
+    pub particles: usize,
+    /// Resample when the effective sample size falls below this share of the particles.
+    pub resample_below: f64,
+    pub seed: u64,
+}
+
+impl Default for IdealConfig {
+    fn default() -> Self {
+        IdealConfig {
+            particles: 256,
+            resample_below: 0.5,
+            seed: 1,
+        }
+    }
+}
+
+/// The ideal observer of one participant over its session.
+#[derive(Debug, Clone)]
+pub struct IdealObserver {
+    config: IdealConfig,
+    particles: Vec<AnyPerson>,
+    weights: Vec<f64>,
+    scratch: Vec<AnyPerson>,
+    view: Option<WorldView>,
+    task: Option<TaskGraph>,
+    t_ns: u64,
+    rng: ChaCha8Rng,
+    reseeds: u64,
+    /// Actions no particle could explain (the weights started again from equal).
+    pub surprises: u64,
+}
+
+impl IdealObserver {
+    /// An observer of a participant with `params` (id `participant`, for the seeds).
+    pub fn new(params: &PersonParams, participant: u32, config: IdealConfig) -> IdealObserver {
+        let n = config.particles.max(1);
+        let base = u64::from(participant);
+        let particles = (0..n)
+            .map(|i| params.person(derive_seed(config.seed, 101, base, i as u64)))
+            .collect();
+        IdealObserver {
+            config,
+            particles,
+            weights: vec![1.0 / n as f64; n],
+            scratch: Vec::with_capacity(n),
+            view: None,
+            task: None,
+            t_ns: 0,
+            rng: ChaCha8Rng::seed_from_u64(derive_seed(config.seed, 102, base, 0)),
+            reseeds: 0,
+            surprises: 0,
+        }
+    }
+
+    /// A new episode of `task` begins.
+    pub fn start_episode(&mut self, task: &TaskGraph) {
+        for p in self.particles.iter_mut() {
+            p.begin_episode(task);
+        }
+        self.view = Some(WorldView::new(task));
+        self.task = Some(task.clone());
+    }
+
+    /// One event of the stream.
+    pub fn update(&mut self, t_ns: u64, event: &Event) {
+        let (Some(task), Some(view)) = (self.task.as_ref(), self.view.as_mut()) else {
+            return;
+        };
+        self.t_ns = t_ns;
+        let action = match *event {
+            Event::HumanPress { colour } => Some(HumanAction::Press(colour)),
+            Event::GatherStart { kind } => Some(HumanAction::Gather(kind)),
+            _ => None,
+        };
+        if let Some(a) = action {
+            for (p, w) in self.particles.iter_mut().zip(self.weights.iter_mut()) {
+                *w *= p.policy(task, t_ns).given_acting()[a.index()];
+                p.commit(task, t_ns, Some(a));
+            }
+        }
+        view.apply(event);
+        let view = *view;
+        for p in self.particles.iter_mut() {
+            p.perceive(task, &view, t_ns, event);
+        }
+        match *event {
+            Event::EpisodeEnd { mistakes, .. } => {
+                for p in self.particles.iter_mut() {
+                    p.end_episode(task, mistakes);
+                }
+            }
+            // The participant did nothing until the next event: its waiting starts here.
+            Event::PreviewEnd | Event::Transition { .. } | Event::GatherEnd { .. } => {
+                for p in self.particles.iter_mut() {
+                    p.commit(task, t_ns, None);
+                }
+            }
+            _ => {}
+        }
+        if action.is_some() {
+            self.normalise_and_resample();
+        }
+    }
+
+    /// The predicted distribution over the 12 actions, at the time of the last event.
+    pub fn predict(&self) -> [f64; HumanAction::COUNT] {
+        let mut out = [0.0; HumanAction::COUNT];
+        let Some(task) = &self.task else {
+            return out;
+        };
+        for (p, &w) in self.particles.iter().zip(&self.weights) {
+            if w <= 0.0 {
+                continue;
+            }
+            let policy = p.policy(task, self.t_ns).given_acting();
+            for (o, q) in out.iter_mut().zip(policy) {
+                *o += w * q;
+            }
+        }
+        let total: f64 = out.iter().sum();
+        if total > 0.0 {
+            for o in out.iter_mut() {
+                *o /= total;
+            }
+        }
+        out
+    }
+
+    /// The effective number of particles.
+    pub fn effective_particles(&self) -> f64 {
+        let s: f64 = self.weights.iter().map(|w| w * w).sum();
+        if s > 0.0 { 1.0 / s } else { 0.0 }
+    }
+
+    fn normalise_and_resample(&mut self) {
+        let n = self.particles.len();
+        let total: f64 = self.weights.iter().sum();
+        if !(total > 0.0 && total.is_finite()) {
+            self.surprises += 1;
+            self.weights.fill(1.0 / n as f64);
+            return;
+        }
+        for w in self.weights.iter_mut() {
+            *w /= total;
+        }
+        if self.effective_particles() >= self.config.resample_below * n as f64 {
+            return;
+        }
+        // Systematic resampling; every copy gets a random stream of its own, so that copies
+        // of one particle diverge in what they will remember, choose and forget.
+        let step = 1.0 / n as f64;
+        let mut u = self.rng.random::<f64>() * step;
+        let mut acc = 0.0;
+        let mut i = 0;
+        self.scratch.clear();
+        for w in self.weights.iter() {
+            acc += w;
+            while u < acc && self.scratch.len() < n {
+                let mut copy = self.particles[i].clone();
+                self.reseeds += 1;
+                copy.reseed(derive_seed(self.config.seed, 103, self.reseeds, 0));
+                self.scratch.push(copy);
+                u += step;
+            }
+            i += 1;
+        }
+        while self.scratch.len() < n {
+            let mut copy = self.particles[n - 1].clone();
+            self.reseeds += 1;
+            copy.reseed(derive_seed(self.config.seed, 103, self.reseeds, 0));
+            self.scratch.push(copy);
+        }
+        std::mem::swap(&mut self.particles, &mut self.scratch);
+        self.weights.fill(step);
+    }
+}

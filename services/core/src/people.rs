@@ -1,0 +1,105 @@
+//! The simulated participant models, one type for all: [`PersonParams`] says which model a
+//! person follows and its parameters (as a population file or a log's `participant` line
+//! gives them), [`AnyPerson`] runs it. Two models, written apart so that each can serve as
+//! held-out data for a filter tuned on the other:
+//! - `memory_limited` ([`crate::participant`]): subjective utilities of pressing and of each
+//!   gathering kind in a softmax, exponential forgetting, encoding confusions and lapses;
+//! - `habitual` ([`crate::habitual`]): decays of activation with rehearsal, retrieval at
+//!   decision time, a decision list of habits that it learns over the session, candidate-set
+//!   state tracking, spatial slips and ex-Gaussian timing.
+
+use crate::habitual::{HabitParams, Habitual};
+use crate::participant::{Participant, ParticipantParams};
+use crate::person::{ActionPolicy, BeliefSnapshot, Delay, Person, WorldView};
+use crate::rules::{Event, HumanAction};
+use crate::task::TaskGraph;
+
+/// Which model a simulated person follows, with its parameters.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(tag = "model", rename_all = "snake_case")]
+pub enum PersonParams {
+    MemoryLimited(ParticipantParams),
+    Habitual(HabitParams),
+}
+
+impl PersonParams {
+    /// The model's name (as in population files and logs).
+    pub fn model(&self) -> &'static str {
+        match self {
+            PersonParams::MemoryLimited(_) => "memory_limited",
+            PersonParams::Habitual(_) => "habitual",
+        }
+    }
+
+    /// The person's strategy label.
+    pub fn strategy(&self) -> &'static str {
+        match self {
+            PersonParams::MemoryLimited(p) => p.strategy.name(),
+            PersonParams::Habitual(p) => p.style.name(),
+        }
+    }
+
+    /// A new person with these parameters, drawing from `seed`.
+    pub fn person(&self, seed: u64) -> AnyPerson {
+        match self {
+            PersonParams::MemoryLimited(p) => {
+                AnyPerson::MemoryLimited(Participant::new(p.clone(), seed))
+            }
+            PersonParams::Habitual(p) => AnyPerson::Habitual(Habitual::new(p.clone(), seed)),
+        }
+    }
+}
+
+/// A simulated person of either model.
+#[derive(Debug, Clone)]
+pub enum AnyPerson {
+    MemoryLimited(Participant),
+    Habitual(Habitual),
+}
+
+macro_rules! each {
+    ($self:ident, $p:ident => $e:expr) => {
+        match $self {
+            AnyPerson::MemoryLimited($p) => $e,
+            AnyPerson::Habitual($p) => $e,
+        }
+    };
+}
+
+impl Person for AnyPerson {
+    fn begin_episode(&mut self, task: &TaskGraph) {
+        each!(self, p => Person::begin_episode(p, task))
+    }
+
+    fn end_episode(&mut self, task: &TaskGraph, mistakes: u32) {
+        each!(self, p => Person::end_episode(p, task, mistakes))
+    }
+
+    fn perceive(&mut self, task: &TaskGraph, view: &WorldView, t_ns: u64, event: &Event) {
+        each!(self, p => p.perceive(task, view, t_ns, event))
+    }
+
+    fn policy(&self, task: &TaskGraph, t_ns: u64) -> ActionPolicy {
+        each!(self, p => Person::policy(p, task, t_ns))
+    }
+
+    fn commit(&mut self, task: &TaskGraph, t_ns: u64, chosen: Option<HumanAction>) {
+        each!(self, p => p.commit(task, t_ns, chosen))
+    }
+
+    fn uniform(&mut self) -> f64 {
+        each!(self, p => p.uniform())
+    }
+
+    fn delay_ns(&mut self, delay: Delay) -> u64 {
+        each!(self, p => p.delay_ns(delay))
+    }
+
+    fn snapshot(&self, t_ns: u64) -> BeliefSnapshot {
+        each!(self, p => Person::snapshot(p, t_ns))
+    }
+
+    fn reseed(&mut self, seed: u64) {
+        each!(self, p => p.reseed(seed))
+    }
+}
