@@ -678,7 +678,7 @@ fn a_bad_message_is_dropped_with_its_source_and_a_task_file_is_played() {
     // A board message with colour 42, from this test's own node in the graph's domain.
     let rt = aware_runtime::Runtime::new("intruder", &d).unwrap();
     let buttons = rt
-        .publisher::<ButtonMsg>(aware_interfaces::services::BOARD_BUTTONS)
+        .publisher(aware_interfaces::services::BOARD_BUTTONS)
         .unwrap();
     let mut bad = ButtonMsg::new(0, 0, ButtonInput::Press(aware_core::task::Colour::Red));
     bad.colour = 42;

@@ -89,12 +89,12 @@ fn a_recorded_session_replays_into_the_filter_and_arbiter_byte_for_byte() {
     let i = info(&a);
     assert_eq!(i["complete"], true);
     assert_eq!(i["episodes"], 3);
-    let events = count(&i, services::TASK_EVENTS);
+    let events = count(&i, services::TASK_EVENTS.name());
     assert!(events > 20, "{i}");
     for t in [
-        services::BELIEF_PREDICTION,
-        services::BELIEF_ESTIMATE,
-        services::SA_ASSESSMENT,
+        services::BELIEF_PREDICTION.name(),
+        services::BELIEF_ESTIMATE.name(),
+        services::SA_ASSESSMENT.name(),
     ] {
         assert_eq!(count(&i, t), events, "{t} answers every event");
     }
@@ -172,8 +172,8 @@ fn players_replace_the_board_and_the_arm_of_a_live_graph() {
     assert_eq!(i["unfinished_episodes"], 0, "{i}");
     let recorded = info(&sample);
     assert_eq!(
-        count(&i, services::BOARD_BUTTONS),
-        count(&recorded, services::BOARD_BUTTONS)
+        count(&i, services::BOARD_BUTTONS.name()),
+        count(&recorded, services::BOARD_BUTTONS.name())
     );
     // Naming a process the launch file does not have is refused, with the names it has.
     let bad = aware(&[
@@ -289,7 +289,7 @@ fn the_shipped_recording_is_current_readable_by_python_and_exports() {
     );
     assert_eq!(
         py["channels"]["aware/task/events"]["count"],
-        count(&i, services::TASK_EVENTS)
+        count(&i, services::TASK_EVENTS.name())
     );
 }
 
@@ -406,7 +406,7 @@ fn a_killed_recorder_leaves_every_complete_chunk_readable() {
         "{i}"
     );
     assert!(i["recovered_messages"].as_u64().unwrap() > 10, "{i}");
-    assert!(count(&i, services::TASK_EVENTS) > 0, "{i}");
+    assert!(count(&i, services::TASK_EVENTS.name()) > 0, "{i}");
     let r = aware_recorder::file::read(&out).unwrap();
     assert!(r.chunks >= 1);
     // Nothing recovered is garbage: every message decodes.
@@ -421,7 +421,7 @@ fn a_recording_of_other_message_versions_is_refused_naming_topic_and_versions() 
     use aware_recorder::file::{About, Writer};
     let dir = tempfile::tempdir().unwrap();
     let old = dir.path().join("old.mcap");
-    let mut spec = services::find(services::BOARD_BUTTONS).unwrap();
+    let mut spec = services::find(services::BOARD_BUTTONS.name()).unwrap();
     spec.type_name = "aware.Button.v0";
     let mut w = Writer::create(&old, &About::default()).unwrap();
     let ch = w.add_channel::<ButtonMsg>(spec).unwrap();
@@ -487,14 +487,14 @@ fn play_publishes_a_recording_that_record_captures_and_ctrl_c_finishes() {
     assert_eq!(i["episodes"], 3, "{i}");
     // Everything but the ready messages and START was played, byte for byte.
     let topics = [
-        services::TASK_GRAPH,
-        services::TASK_EVENTS,
-        services::SCREEN,
-        services::BOARD_BUTTONS,
-        services::ARM_MOTION,
-        services::BELIEF_PREDICTION,
-        services::BELIEF_ESTIMATE,
-        services::SA_ASSESSMENT,
+        services::TASK_GRAPH.name(),
+        services::TASK_EVENTS.name(),
+        services::SCREEN.name(),
+        services::BOARD_BUTTONS.name(),
+        services::ARM_MOTION.name(),
+        services::BELIEF_PREDICTION.name(),
+        services::BELIEF_ESTIMATE.name(),
+        services::SA_ASSESSMENT.name(),
     ]
     .join(",");
     let cmp = aware(&["compare", p(&sample), p(&out), "--topics", &topics]);
@@ -517,7 +517,7 @@ fn interventions_flow_to_the_board_and_come_back_as_sequenced_events() {
     let counts = ["2", "0", "3"];
     launch_with(p(&file), counts, "interventions", &["--record", p(&a)]);
     let i = info(&a);
-    let sent = count(&i, services::SA_INTERVENTION);
+    let sent = count(&i, services::SA_INTERVENTION.name());
     assert!(sent > 0, "the arbiter intervened: {i}");
     // They came back through the task server as `shown` events of the one stream.
     let log = dir.path().join("a.jsonl");
@@ -576,5 +576,5 @@ fn the_belief_aware_arm_follows_the_filter_live() {
     let i = info(&rec);
     assert_eq!(i["episodes"], 3, "{i}");
     assert_eq!(i["unfinished_episodes"], 0, "{i}");
-    assert!(count(&i, services::ARM_MOTION) > 0, "{i}");
+    assert!(count(&i, services::ARM_MOTION.name()) > 0, "{i}");
 }

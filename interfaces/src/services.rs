@@ -1,15 +1,60 @@
-//! Service (topic) names of the graph, built in this one place.
+//! Service (topic) names of the graph, built in this one place, each with its message type:
+//! a [`Topic`] constant is the name and the payload type together, so that a port is opened
+//! with one value (`rt.publisher(TASK_EVENTS)`) and cannot pair a name with another type.
 //!
 //! Names are the same in every graph; graphs are kept apart by their iceoryx2 domain (a
 //! per-run configuration prefix), not by their service names.
 
 use std::fmt::Debug;
+use std::marker::PhantomData;
 
 use iceoryx2::prelude::ZeroCopySend;
 use serde::Serialize;
 use serde::de::DeserializeOwned;
 
 use crate::messages::*;
+
+/// A publish-subscribe service: its name and, in the type, the message it carries.
+pub struct Topic<T> {
+    name: &'static str,
+    message: PhantomData<fn() -> T>,
+}
+
+impl<T> Topic<T> {
+    /// The topic `name` carrying `T` (the graph's own are the constants of this module).
+    pub const fn new(name: &'static str) -> Topic<T> {
+        Topic {
+            name,
+            message: PhantomData,
+        }
+    }
+
+    /// The iceoryx2 service name.
+    pub const fn name(self) -> &'static str {
+        self.name
+    }
+}
+
+// By hand: derived impls would ask the same of `T`.
+impl<T> Clone for Topic<T> {
+    fn clone(&self) -> Self {
+        *self
+    }
+}
+
+impl<T> Copy for Topic<T> {}
+
+impl<T> Debug for Topic<T> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_tuple("Topic").field(&self.name).finish()
+    }
+}
+
+impl<T> std::fmt::Display for Topic<T> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name)
+    }
+}
 
 /// A publish-subscribe service of the graph and the message type it carries.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -56,7 +101,7 @@ macro_rules! services {
     ($($konst:ident = $name:literal, $ty:ty, $publisher:literal;)*) => {
         $(
             #[doc = concat!("`", $name, "`: [`", stringify!($ty), "`], published by the ", $publisher, ".")]
-            pub const $konst: &str = $name;
+            pub const $konst: Topic<$ty> = Topic::new($name);
         )*
         /// Every service of the graph.
         pub static ALL: std::sync::LazyLock<Vec<ServiceSpec>> = std::sync::LazyLock::new(|| vec![

@@ -153,9 +153,9 @@ pub fn run(cmd: BenchCommand) -> Result<ExitCode> {
 fn ports(n: u64) -> Result<ExitCode> {
     let domain = format!("bench{}-ports", std::process::id());
     let rt = Runtime::new("bench-ports", &domain)?;
-    let ping = rt.publisher::<BenchPingMsg>(services::BENCH_PING)?;
+    let ping = rt.publisher(services::BENCH_PING)?;
     let subs: Vec<_> = (0..3)
-        .map(|_| rt.subscriber::<BenchPingMsg>(services::BENCH_PING))
+        .map(|_| rt.subscriber(services::BENCH_PING))
         .collect::<Result<_, _>>()?;
     let time = |what: &str, f: &mut dyn FnMut()| {
         let t = Instant::now();
@@ -222,8 +222,8 @@ fn pong(mode: &str, domain: &str, socket: &str) -> Result<ExitCode> {
         }
         "iox" => {
             let rt = Runtime::new("bench-pong", domain)?;
-            let ping = rt.subscriber::<BenchPingMsg>(services::BENCH_PING)?;
-            let pong = rt.publisher::<BenchPongMsg>(services::BENCH_PONG)?;
+            let ping = rt.subscriber(services::BENCH_PING)?;
+            let pong = rt.publisher(services::BENCH_PONG)?;
             let _ready = aware_runtime::announce_ready(&rt)?;
             let mut stop = false;
             run_loop(&[ping.listener()], || {
@@ -323,9 +323,9 @@ fn floor(
         }
         _ => {
             let rt = Runtime::new("bench-ping", &domain)?;
-            let ready = rt.subscriber::<ReadyMsg>(services::LAUNCH_READY)?;
-            let ping = rt.publisher::<BenchPingMsg>(services::BENCH_PING)?;
-            let pong = rt.subscriber::<BenchPongMsg>(services::BENCH_PONG)?;
+            let ready = rt.subscriber(services::LAUNCH_READY)?;
+            let ping = rt.publisher(services::BENCH_PING)?;
+            let pong = rt.subscriber(services::BENCH_PONG)?;
             let mut child = child_cmd.spawn()?;
             let mut up = false;
             run_loop(&[ready.listener()], || {
@@ -872,8 +872,8 @@ fn run_graph(
         crate::launch::apply_record_options(&mut plan, &o)?;
     }
     let rt = Runtime::new("bench", &plan.domain)?;
-    let ready = rt.subscriber::<ReadyMsg>(services::LAUNCH_READY)?;
-    let control = rt.publisher::<ControlMsg>(services::LAUNCH_CONTROL)?;
+    let ready = rt.subscriber(services::LAUNCH_READY)?;
+    let control = rt.publisher(services::LAUNCH_CONTROL)?;
     let origin = now_ns();
     let (tx, rx) = mpsc::channel::<Notice>();
     let wake = crate::launch::WakeSender::new(&plan.domain);
@@ -904,9 +904,9 @@ fn run_graph(
     // The harness subscribes after the graph is up, so that a publisher wakes it after the
     // graph's own consumers (iceoryx2 notifies listeners in the order they joined): measuring
     // the sequenced event must not delay the filter and the arbiter that also wait for it.
-    let events = rt.subscriber::<TaskEventMsg>(services::TASK_EVENTS)?;
-    let predictions = rt.subscriber::<ActionPredictionMsg>(services::BELIEF_PREDICTION)?;
-    let assessments = rt.subscriber::<SaAssessmentMsg>(services::SA_ASSESSMENT)?;
+    let events = rt.subscriber(services::TASK_EVENTS)?;
+    let predictions = rt.subscriber(services::BELIEF_PREDICTION)?;
+    let assessments = rt.subscriber(services::SA_ASSESSMENT)?;
     // Idle: one second before the session starts (in the first round; later ones settle for
     // a fifth of that).
     let tick = 100.0;

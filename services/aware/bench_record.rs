@@ -34,14 +34,14 @@ pub fn record_bench(args: RecordBenchArgs) -> Result<ExitCode> {
         .unwrap_or_else(|| dir.path().join("bench.mcap"));
     let domain = format!("benchrec{}", std::process::id());
     let rt = Runtime::new("bench", &domain)?;
-    let ready = rt.subscriber::<ReadyMsg>(services::LAUNCH_READY)?;
-    let events = rt.publisher::<TaskEventMsg>(services::TASK_EVENTS)?;
-    let predictions = rt.publisher::<ActionPredictionMsg>(services::BELIEF_PREDICTION)?;
-    let estimates = rt.publisher::<BeliefEstimateMsg>(services::BELIEF_ESTIMATE)?;
-    let assessments = rt.publisher::<SaAssessmentMsg>(services::SA_ASSESSMENT)?;
-    let screens = rt.publisher::<ScreenMsg>(services::SCREEN)?;
-    let buttons = rt.publisher::<ButtonMsg>(services::BOARD_BUTTONS)?;
-    let graphs = rt.publisher::<TaskGraphMsg>(services::TASK_GRAPH)?;
+    let ready = rt.subscriber(services::LAUNCH_READY)?;
+    let events = rt.publisher(services::TASK_EVENTS)?;
+    let predictions = rt.publisher(services::BELIEF_PREDICTION)?;
+    let estimates = rt.publisher(services::BELIEF_ESTIMATE)?;
+    let assessments = rt.publisher(services::SA_ASSESSMENT)?;
+    let screens = rt.publisher(services::SCREEN)?;
+    let buttons = rt.publisher(services::BOARD_BUTTONS)?;
+    let graphs = rt.publisher(services::TASK_GRAPH)?;
 
     let config = RecorderConfig {
         output: output.to_string_lossy().into_owned(),
@@ -136,7 +136,7 @@ pub fn record_bench(args: RecordBenchArgs) -> Result<ExitCode> {
     let finished = started.elapsed();
     let r = aware_recorder::file::read(&output)?;
     // Its own ready message is recorded too; count the benchmark's.
-    let ready_channel = r.channel_of(services::LAUNCH_READY);
+    let ready_channel = r.channel_of(services::LAUNCH_READY.name());
     let recorded = r
         .messages
         .iter()

@@ -200,12 +200,12 @@ impl Plan {
 
 /// What the launcher itself reads (for the live output, the log and the checks).
 const LAUNCHER_SUBSCRIBES: [&str; 6] = [
-    services::LAUNCH_READY,
-    services::LAUNCH_CONTROL,
-    services::TASK_GRAPH,
-    services::TASK_EVENTS,
-    services::BELIEF_PREDICTION,
-    services::SA_ASSESSMENT,
+    services::LAUNCH_READY.name(),
+    services::LAUNCH_CONTROL.name(),
+    services::TASK_GRAPH.name(),
+    services::TASK_EVENTS.name(),
+    services::BELIEF_PREDICTION.name(),
+    services::SA_ASSESSMENT.name(),
 ];
 
 const BUILTINS: [&str; 5] = ["task-server", "board", "arm", "belief", "arbiter"];
@@ -214,7 +214,12 @@ const BUILTINS: [&str; 5] = ["task-server", "board", "arm", "belief", "arbiter"]
 fn builtin_subscribes(service: &str, config: &toml::Table) -> Vec<&'static str> {
     use services::*;
     match service {
-        "task-server" => vec![BOARD_BUTTONS, ARM_MOTION, LAUNCH_CONTROL, SA_INTERVENTION],
+        "task-server" => vec![
+            BOARD_BUTTONS.name(),
+            ARM_MOTION.name(),
+            LAUNCH_CONTROL.name(),
+            SA_INTERVENTION.name(),
+        ],
         _ => builtin_ports(service, config).1,
     }
 }
@@ -224,24 +229,38 @@ fn builtin_ports(service: &str, config: &toml::Table) -> (Vec<&'static str>, Vec
     use services::*;
     match service {
         "task-server" => (
-            vec![TASK_GRAPH, TASK_EVENTS, SCREEN, LAUNCH_CONTROL],
+            vec![
+                TASK_GRAPH.name(),
+                TASK_EVENTS.name(),
+                SCREEN.name(),
+                LAUNCH_CONTROL.name(),
+            ],
             vec![],
         ),
         "board" => {
             if config.get("backend").and_then(|v| v.as_str()) == Some("lines") {
-                (vec![BOARD_BUTTONS], vec![SCREEN, TASK_EVENTS])
+                (
+                    vec![BOARD_BUTTONS.name()],
+                    vec![SCREEN.name(), TASK_EVENTS.name()],
+                )
             } else {
-                (vec![BOARD_BUTTONS], vec![TASK_GRAPH, TASK_EVENTS])
+                (
+                    vec![BOARD_BUTTONS.name()],
+                    vec![TASK_GRAPH.name(), TASK_EVENTS.name()],
+                )
             }
         }
-        "arm" => (vec![ARM_MOTION], vec![TASK_GRAPH, TASK_EVENTS]),
+        "arm" => (
+            vec![ARM_MOTION.name()],
+            vec![TASK_GRAPH.name(), TASK_EVENTS.name()],
+        ),
         "belief" => (
-            vec![BELIEF_PREDICTION, BELIEF_ESTIMATE],
-            vec![TASK_GRAPH, TASK_EVENTS],
+            vec![BELIEF_PREDICTION.name(), BELIEF_ESTIMATE.name()],
+            vec![TASK_GRAPH.name(), TASK_EVENTS.name()],
         ),
         "arbiter" => (
-            vec![SA_ASSESSMENT, SA_INTERVENTION],
-            vec![TASK_GRAPH, TASK_EVENTS],
+            vec![SA_ASSESSMENT.name(), SA_INTERVENTION.name()],
+            vec![TASK_GRAPH.name(), TASK_EVENTS.name()],
         ),
         _ => (vec![], vec![]),
     }
@@ -570,7 +589,7 @@ pub(crate) fn apply_record_options(plan: &mut Plan, o: &RecordOptions) -> Result
             p.program = me.clone();
             p.args = vec!["service".into(), "player".into()];
             p.builtin = Some("player".into());
-            p.subscribes = vec![services::LAUNCH_CONTROL.to_string()];
+            p.subscribes = vec![services::LAUNCH_CONTROL.name().to_string()];
             p.needs = Vec::new();
             p.restart = Restart::Never;
             p.stdio = StdioMode::Null;
@@ -1145,7 +1164,7 @@ impl WakeSender {
                 &format!("launcher-wake-{}", std::process::id()),
                 &self.domain,
             )
-            && let Ok(p) = rt.publisher::<ControlMsg>(services::LAUNCH_CONTROL)
+            && let Ok(p) = rt.publisher(services::LAUNCH_CONTROL)
         {
             let _ = p.send(ControlMsg {
                 kind: CONTROL_CHILD_EXIT,
@@ -1223,9 +1242,9 @@ pub fn launch(args: LaunchArgs) -> Result<ExitCode> {
         );
     }
     let rt = Runtime::new("launcher", &plan.domain)?;
-    let ready = rt.subscriber::<ReadyMsg>(services::LAUNCH_READY)?;
-    let control_in = rt.subscriber::<ControlMsg>(services::LAUNCH_CONTROL)?;
-    let control_out = rt.publisher::<ControlMsg>(services::LAUNCH_CONTROL)?;
+    let ready = rt.subscriber(services::LAUNCH_READY)?;
+    let control_in = rt.subscriber(services::LAUNCH_CONTROL)?;
+    let control_out = rt.publisher(services::LAUNCH_CONTROL)?;
 
     let origin_ns = aware_runtime::monotonic_ns();
     let (tx, rx) = mpsc::channel::<Notice>();
@@ -1306,10 +1325,10 @@ pub fn launch(args: LaunchArgs) -> Result<ExitCode> {
     // Only now the stream's subscribers: had the launcher opened these services first, "the
     // services a process needs exist" would hold before their publishers started. The session
     // starts after every process is ready, so nothing is missed.
-    let graphs = rt.subscriber::<TaskGraphMsg>(services::TASK_GRAPH)?;
-    let events = rt.subscriber::<TaskEventMsg>(services::TASK_EVENTS)?;
-    let predictions = rt.subscriber::<ActionPredictionMsg>(services::BELIEF_PREDICTION)?;
-    let assessments = rt.subscriber::<SaAssessmentMsg>(services::SA_ASSESSMENT)?;
+    let graphs = rt.subscriber(services::TASK_GRAPH)?;
+    let events = rt.subscriber(services::TASK_EVENTS)?;
+    let predictions = rt.subscriber(services::BELIEF_PREDICTION)?;
+    let assessments = rt.subscriber(services::SA_ASSESSMENT)?;
     let expected_ready: Vec<String> = plan
         .processes
         .iter()

@@ -93,14 +93,14 @@ pub fn run(args: &ServiceArgs) -> Result<Exit, RuntimeError> {
             what,
         })?;
     let rt = args.runtime()?;
-    let graphs = rt.subscriber::<TaskGraphMsg>(services::TASK_GRAPH)?;
-    let events = rt.subscriber::<TaskEventMsg>(services::TASK_EVENTS)?;
-    let out = rt.publisher::<SaAssessmentMsg>(services::SA_ASSESSMENT)?;
-    let interventions = rt.publisher::<InterventionMsg>(services::SA_INTERVENTION)?;
+    let graphs = rt.subscriber(services::TASK_GRAPH)?;
+    let events = rt.subscriber(services::TASK_EVENTS)?;
+    let out = rt.publisher(services::SA_ASSESSMENT)?;
+    let interventions = rt.publisher(services::SA_INTERVENTION)?;
     let filter_out = if settings.publish_filter {
         Some((
-            rt.publisher::<ActionPredictionMsg>(services::BELIEF_PREDICTION)?,
-            rt.publisher::<BeliefEstimateMsg>(services::BELIEF_ESTIMATE)?,
+            rt.publisher(services::BELIEF_PREDICTION)?,
+            rt.publisher(services::BELIEF_ESTIMATE)?,
         ))
     } else {
         None

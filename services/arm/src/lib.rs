@@ -33,12 +33,12 @@ pub fn run(args: &ServiceArgs) -> Result<Exit, RuntimeError> {
     let config = file.experiment;
     let clock = args.clock();
     let rt = args.runtime()?;
-    let graphs = rt.subscriber::<TaskGraphMsg>(services::TASK_GRAPH)?;
-    let events = rt.subscriber::<TaskEventMsg>(services::TASK_EVENTS)?;
-    let motion = rt.publisher::<RobotMotionMsg>(services::ARM_MOTION)?;
+    let graphs = rt.subscriber(services::TASK_GRAPH)?;
+    let events = rt.subscriber(services::TASK_EVENTS)?;
+    let motion = rt.publisher(services::ARM_MOTION)?;
     // Only the belief-aware arm listens to the filter (every listener is woken by every sample).
     let estimates = if config.session.robot == RobotPolicy::BeliefAware {
-        Some(rt.subscriber::<BeliefEstimateMsg>(services::BELIEF_ESTIMATE)?)
+        Some(rt.subscriber(services::BELIEF_ESTIMATE)?)
     } else {
         None
     };

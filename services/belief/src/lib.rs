@@ -58,10 +58,10 @@ pub fn run(args: &ServiceArgs) -> Result<Exit, RuntimeError> {
             what,
         })?;
     let rt = args.runtime()?;
-    let graphs = rt.subscriber::<TaskGraphMsg>(services::TASK_GRAPH)?;
-    let events = rt.subscriber::<TaskEventMsg>(services::TASK_EVENTS)?;
-    let predictions = rt.publisher::<ActionPredictionMsg>(services::BELIEF_PREDICTION)?;
-    let estimates = rt.publisher::<BeliefEstimateMsg>(services::BELIEF_ESTIMATE)?;
+    let graphs = rt.subscriber(services::TASK_GRAPH)?;
+    let events = rt.subscriber(services::TASK_EVENTS)?;
+    let predictions = rt.publisher(services::BELIEF_PREDICTION)?;
+    let estimates = rt.publisher(services::BELIEF_ESTIMATE)?;
     let _ready = announce_ready(&rt)?;
     let mut filter = BeliefFilter::new(file.process);
     let mut stream = EpisodeStream::default();

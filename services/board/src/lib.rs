@@ -74,9 +74,9 @@ pub fn run(args: &ServiceArgs) -> Result<Exit, RuntimeError> {
 fn run_sim(args: &ServiceArgs, config: &ExperimentConfig) -> Result<Exit, RuntimeError> {
     let clock = args.clock();
     let rt = args.runtime()?;
-    let graphs = rt.subscriber::<TaskGraphMsg>(services::TASK_GRAPH)?;
-    let events = rt.subscriber::<TaskEventMsg>(services::TASK_EVENTS)?;
-    let buttons = rt.publisher::<ButtonMsg>(services::BOARD_BUTTONS)?;
+    let graphs = rt.subscriber(services::TASK_GRAPH)?;
+    let events = rt.subscriber(services::TASK_EVENTS)?;
+    let buttons = rt.publisher(services::BOARD_BUTTONS)?;
     let _ready = announce_ready(&rt)?;
     let people: BTreeMap<u32, HumanAgent> = config
         .population()
@@ -139,8 +139,8 @@ fn run_bench(args: &ServiceArgs, settings: &Settings) -> Result<Exit, RuntimeErr
     })?;
     let clock = args.clock();
     let rt = args.runtime()?;
-    let events = rt.subscriber::<TaskEventMsg>(services::TASK_EVENTS)?;
-    let buttons = rt.publisher::<ButtonMsg>(services::BOARD_BUTTONS)?;
+    let events = rt.subscriber(services::TASK_EVENTS)?;
+    let buttons = rt.publisher(services::BOARD_BUTTONS)?;
     let _ready = announce_ready(&rt)?;
     let period = std::time::Duration::from_secs_f64(1.0 / settings.rate_hz.max(0.001));
     // Wait for the episode to run, then stop listening: the load generator must not add a
@@ -171,7 +171,7 @@ fn run_bench(args: &ServiceArgs, settings: &Settings) -> Result<Exit, RuntimeErr
         next += period;
     }
     // Then sleep until stopped (the control service carries nothing for the board).
-    let control = rt.subscriber::<ControlMsg>(services::LAUNCH_CONTROL)?;
+    let control = rt.subscriber(services::LAUNCH_CONTROL)?;
     run_loop(&[control.listener()], || {
         control.drain(|_| {})?;
         Ok(Next::Wait(None))
@@ -242,8 +242,8 @@ pub fn screen_line(s: &ScreenMsg) -> String {
 fn run_lines(args: &ServiceArgs) -> Result<Exit, RuntimeError> {
     let clock = args.clock();
     let rt = args.runtime()?;
-    let screen = rt.subscriber::<ScreenMsg>(services::SCREEN)?;
-    let events = rt.subscriber::<TaskEventMsg>(services::TASK_EVENTS)?;
+    let screen = rt.subscriber(services::SCREEN)?;
+    let events = rt.subscriber(services::TASK_EVENTS)?;
     // The input side runs on its own thread with its own node: stdin blocks.
     let input_args = ServiceArgs {
         name: format!("{}-input", args.name),
@@ -258,7 +258,7 @@ fn run_lines(args: &ServiceArgs) -> Result<Exit, RuntimeError> {
                 return;
             }
         };
-        let buttons = match rt.publisher::<ButtonMsg>(services::BOARD_BUTTONS) {
+        let buttons = match rt.publisher(services::BOARD_BUTTONS) {
             Ok(p) => p,
             Err(e) => {
                 let _ = ready_tx.send(Err(e.to_string()));

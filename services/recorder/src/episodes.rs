@@ -8,7 +8,7 @@ use aware_core::experiment::ExperimentConfig;
 use aware_core::record::{EpisodeRecord, LoggedEvent};
 use aware_core::rules::Event;
 use aware_core::task::TaskGraph;
-use aware_interfaces::messages::{TaskEventMsg, TaskGraphMsg};
+
 use aware_interfaces::services;
 
 use crate::file::{META_EXPERIMENT, Recording};
@@ -39,8 +39,8 @@ pub fn session(recording: &Recording) -> Session {
         experiment,
         ..Default::default()
     };
-    let (graphs, bad_graphs) = recording.decode_all::<TaskGraphMsg>(services::TASK_GRAPH);
-    let (events, bad_events) = recording.decode_all::<TaskEventMsg>(services::TASK_EVENTS);
+    let (graphs, bad_graphs) = recording.decode_all(services::TASK_GRAPH);
+    let (events, bad_events) = recording.decode_all(services::TASK_EVENTS);
     if bad_graphs + bad_events > 0 {
         out.problems.push(format!(
             "{bad_graphs} task graphs and {bad_events} events do not decode and were skipped"

@@ -9,7 +9,7 @@ use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 
 use aware_interfaces::codec;
-use aware_interfaces::services::{self, Message, ServiceSpec, Stamp};
+use aware_interfaces::services::{self, Message, ServiceSpec, Stamp, Topic};
 use mcap::records::{MessageHeader, Metadata, Record, op};
 
 /// The MCAP profile of aware's recordings.
@@ -559,10 +559,10 @@ impl Recording {
     }
 
     /// The messages of `topic` decoded as `T`; those that do not decode are counted.
-    pub fn decode_all<T: Message>(&self, topic: &str) -> (Vec<T>, usize) {
+    pub fn decode_all<T: Message>(&self, topic: Topic<T>) -> (Vec<T>, usize) {
         let mut bad = 0;
         let out = self
-            .messages_of(topic)
+            .messages_of(topic.name())
             .filter_map(|m| match codec::decode::<T>(&m.data) {
                 Ok(v) => Some(v),
                 Err(_) => {
@@ -643,7 +643,7 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("t.mcap");
         let mut w = Writer::create(&path, &About::default()).unwrap();
-        let spec = services::find(services::TASK_EVENTS).unwrap();
+        let spec = services::find(services::TASK_EVENTS.name()).unwrap();
         let ch = w.add_channel::<TaskEventMsg>(spec).unwrap();
         w.flush().unwrap();
         for c in 0..chunks {
@@ -670,13 +670,13 @@ mod tests {
         assert!(r.complete && r.damage.is_empty(), "{:?}", r.damage);
         assert_eq!(r.messages.len(), 150);
         assert_eq!(r.profile, PROFILE);
-        let ch = r.channel_of(services::TASK_EVENTS).unwrap();
+        let ch = r.channel_of(services::TASK_EVENTS.name()).unwrap();
         assert_eq!(r.channels[&ch].schema_name, "aware.TaskEvent.v1");
-        let (events, bad) = r.decode_all::<TaskEventMsg>(services::TASK_EVENTS);
+        let (events, bad) = r.decode_all(services::TASK_EVENTS);
         assert_eq!(bad, 0);
         assert!(events.iter().enumerate().all(|(i, e)| e.seq == i as u64));
         let stats = r.metadata_named(META_STATS).unwrap();
-        let s: TopicStats = serde_json::from_str(&stats[services::TASK_EVENTS]).unwrap();
+        let s: TopicStats = serde_json::from_str(&stats[services::TASK_EVENTS.name()]).unwrap();
         assert_eq!((s.messages, s.missing), (150, 0));
     }
 
@@ -748,7 +748,7 @@ mod tests {
         let path = dir.path().join("g.mcap");
         let mut w = Writer::create(&path, &About::default()).unwrap();
         let ch = w
-            .add_channel::<TaskEventMsg>(services::find(services::TASK_EVENTS).unwrap())
+            .add_channel::<TaskEventMsg>(services::find(services::TASK_EVENTS.name()).unwrap())
             .unwrap();
         for seq in [0u64, 1, 2, 5, 6, 0, 1] {
             let stamp = Stamp {
@@ -772,12 +772,14 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("v.mcap");
         let mut w = Writer::create(&path, &About::default()).unwrap();
-        let mut spec = services::find(services::TASK_EVENTS).unwrap();
+        let mut spec = services::find(services::TASK_EVENTS.name()).unwrap();
         spec.type_name = "aware.TaskEvent.v9";
         w.add_channel::<TaskEventMsg>(spec).unwrap();
         w.finish(&[]).unwrap();
         let r = read(&path).unwrap();
-        let e = r.check_versions([services::TASK_EVENTS]).unwrap_err();
+        let e = r
+            .check_versions([services::TASK_EVENTS.name()])
+            .unwrap_err();
         assert!(
             e.contains("aware/task/events")
                 && e.contains("aware.TaskEvent.v9")

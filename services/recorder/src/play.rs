@@ -94,7 +94,7 @@ pub fn topics_to_play(recording: &Recording, config: &PlayerConfig) -> Vec<Strin
     let recorded: Vec<&str> = recording.topics().map(|(_, c)| c.topic.as_str()).collect();
     select(recorded, &config.topics, &config.exclude)
         .into_iter()
-        .filter(|t| *t != services::LAUNCH_READY)
+        .filter(|t| *t != services::LAUNCH_READY.name())
         .map(str::to_string)
         .collect()
 }
@@ -156,7 +156,7 @@ pub fn run(args: &ServiceArgs) -> Result<Exit, PlayerError> {
 
 /// When (in recorded log time) the session started: the launcher's START, else the first message.
 fn session_start(recording: &Recording) -> u64 {
-    let control = recording.channel_of(services::LAUNCH_CONTROL);
+    let control = recording.channel_of(services::LAUNCH_CONTROL.name());
     recording
         .messages
         .iter()
@@ -185,7 +185,7 @@ pub fn play(
             ports.push((id, publish(rt, t)?));
         }
     }
-    let control = rt.subscriber::<ControlMsg>(services::LAUNCH_CONTROL)?;
+    let control = rt.subscriber(services::LAUNCH_CONTROL)?;
     let _ready = if announce {
         Some(announce_ready(rt)?)
     } else {

@@ -3,7 +3,7 @@
 //! `aware_interfaces::services::visit`.
 
 use aware_interfaces::codec;
-use aware_interfaces::services::{self, Message, ServiceSpec, Stamp, TopicVisitor};
+use aware_interfaces::services::{self, Message, ServiceSpec, Stamp, Topic, TopicVisitor};
 use aware_runtime::{Pub, Runtime, RuntimeError, Sub};
 use iceoryx2::port::listener::Listener;
 use iceoryx2::prelude::ipc;
@@ -80,7 +80,7 @@ impl<T: Message> PlayPort for TypedPub<T> {
         Ok(self.publisher.send(value)?)
     }
     fn control_kind(&self, bytes: &[u8]) -> Option<u8> {
-        if self.spec.name != services::LAUNCH_CONTROL {
+        if self.spec.name != services::LAUNCH_CONTROL.name() {
             return None;
         }
         codec::decode::<aware_interfaces::messages::ControlMsg>(bytes)
@@ -96,7 +96,7 @@ impl TopicVisitor for OpenSub<'_> {
     fn visit<T: Message>(&mut self, spec: ServiceSpec) -> Self::Output {
         Ok(Box::new(TypedSub::<T> {
             spec,
-            sub: self.0.subscriber::<T>(spec.name)?,
+            sub: self.0.subscriber(Topic::<T>::new(spec.name))?,
         }))
     }
 }
@@ -108,7 +108,7 @@ impl TopicVisitor for OpenPub<'_> {
     fn visit<T: Message>(&mut self, spec: ServiceSpec) -> Self::Output {
         Ok(Box::new(TypedPub::<T> {
             spec,
-            publisher: self.0.publisher::<T>(spec.name)?,
+            publisher: self.0.publisher(Topic::<T>::new(spec.name))?,
         }))
     }
 }

@@ -160,7 +160,7 @@ pub fn record(
     // The launcher's control first: within one wake-up the topics are read in this order, so
     // the session's START is logged before what it caused.
     let mut all: Vec<&'static str> = services::ALL.iter().map(|s| s.name).collect();
-    all.sort_by_key(|t| *t != services::LAUNCH_CONTROL);
+    all.sort_by_key(|t| *t != services::LAUNCH_CONTROL.name());
     let topics = select(all, &config.include, &config.exclude);
     if topics.is_empty() {
         return Err(RecorderError::Config(format!(

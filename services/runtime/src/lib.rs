@@ -19,6 +19,8 @@ use iceoryx2::prelude::*;
 use iceoryx2::service::messaging_pattern::MessagingPattern;
 use iceoryx2::waitset::WaitSetRunResult;
 
+pub use aware_interfaces::services::Topic;
+
 /// Samples a subscriber can hold before its publisher waits: large enough for the recorder and
 /// the slowest consumer; publishers retry rather than drop.
 pub const BUFFER: usize = 4096;
@@ -306,11 +308,12 @@ impl Runtime {
             .map_err(|e| service_err(service, e))
     }
 
-    /// A publisher on `service` that wakes its subscribers.
+    /// A publisher on `topic` that wakes its subscribers.
     pub fn publisher<T: ZeroCopySend + Debug + 'static>(
         &self,
-        service: &'static str,
+        topic: Topic<T>,
     ) -> Result<Pub<T>, RuntimeError> {
+        let service = topic.name();
         let publisher = self
             .pubsub::<T>(service)?
             .publisher_builder()
@@ -330,11 +333,12 @@ impl Runtime {
         })
     }
 
-    /// A subscriber on `service` with its listener.
+    /// A subscriber on `topic` with its listener.
     pub fn subscriber<T: ZeroCopySend + Debug + 'static>(
         &self,
-        service: &'static str,
+        topic: Topic<T>,
     ) -> Result<Sub<T>, RuntimeError> {
+        let service = topic.name();
         let subscriber = self
             .pubsub::<T>(service)?
             .subscriber_builder()
@@ -675,9 +679,7 @@ impl ServiceArgs {
 pub fn announce_ready(
     rt: &Runtime,
 ) -> Result<Pub<aware_interfaces::messages::ReadyMsg>, RuntimeError> {
-    let ready = rt.publisher::<aware_interfaces::messages::ReadyMsg>(
-        aware_interfaces::services::LAUNCH_READY,
-    )?;
+    let ready = rt.publisher(aware_interfaces::services::LAUNCH_READY)?;
     let mut msg = aware_interfaces::messages::ReadyMsg {
         pid: std::process::id(),
         ..Default::default()
@@ -792,8 +794,17 @@ impl EpisodeStream {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use aware_interfaces::messages::{BenchPingMsg, BenchPongMsg};
-    use aware_interfaces::services::{BENCH_PING, BENCH_PONG};
+
+    /// A message of these tests alone, on two topics of their own.
+    #[derive(Debug, Clone, Copy, Default, ZeroCopySend)]
+    #[type_name("aware.test.Probe.v1")]
+    #[repr(C)]
+    struct Probe {
+        seq: u64,
+    }
+
+    const A: Topic<Probe> = Topic::new("aware/test/a");
+    const B: Topic<Probe> = Topic::new("aware/test/b");
 
     /// A domain of this test alone, removed when dropped.
     struct Domain(String);
@@ -810,8 +821,8 @@ mod tests {
         }
     }
 
-    fn ping(seq: u64) -> BenchPingMsg {
-        BenchPingMsg { seq, sent_ns: 0 }
+    fn probe(seq: u64) -> Probe {
+        Probe { seq }
     }
 
     #[test]
@@ -819,11 +830,11 @@ mod tests {
         let d = Domain::new("flush");
         {
             let rt = Runtime::new("t", &d.0)?;
-            let out = rt.publisher::<BenchPingMsg>(BENCH_PING)?;
-            let sub = rt.subscriber::<BenchPingMsg>(BENCH_PING)?;
-            let notifications = |s: &Sub<BenchPingMsg>| s.listener().try_wait(|_| {}).unwrap_or(0);
+            let out = rt.publisher(A)?;
+            let sub = rt.subscriber(A)?;
+            let notifications = |s: &Sub<Probe>| s.listener().try_wait(|_| {}).unwrap_or(0);
             for seq in 0..3 {
-                out.publish(ping(seq))?;
+                out.publish(probe(seq))?;
             }
             assert_eq!(notifications(&sub), 0, "publish alone must not notify");
             out.flush()?;
@@ -837,7 +848,7 @@ mod tests {
             let mut seen = Vec::new();
             sub.drain(|m| seen.push(m.seq))?;
             assert_eq!(seen, vec![0, 1, 2]);
-            out.send(ping(3))?;
+            out.send(probe(3))?;
             assert_eq!(notifications(&sub), 1, "send notifies at once");
         }
         Ok(())
@@ -851,10 +862,10 @@ mod tests {
         let d = Domain::new("loop");
         {
             let rt = Runtime::new("t", &d.0)?;
-            let a_out = rt.publisher::<BenchPingMsg>(BENCH_PING)?;
-            let b_out = rt.publisher::<BenchPongMsg>(BENCH_PONG)?;
-            let a = rt.subscriber::<BenchPingMsg>(BENCH_PING)?;
-            let b = rt.subscriber::<BenchPongMsg>(BENCH_PONG)?;
+            let a_out = rt.publisher(A)?;
+            let b_out = rt.publisher(B)?;
+            let a = rt.subscriber(A)?;
+            let b = rt.subscriber(B)?;
             let mut steps = 0;
             let mut got = Vec::new();
             let exit = run_loop(&[a.listener(), b.listener()], || {
@@ -864,9 +875,9 @@ mod tests {
                 b.drain(|m| got.push(("b", m.seq)))?;
                 match steps {
                     // The first step: feed the first input.
-                    1 => a_out.send(ping(1))?,
+                    1 => a_out.send(probe(1))?,
                     // Woken by it: feed the other one.
-                    2 => b_out.send(BenchPongMsg { seq: 2, sent_ns: 0 })?,
+                    2 => b_out.send(probe(2))?,
                     _ => {}
                 }
                 assert!(

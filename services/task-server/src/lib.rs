@@ -54,14 +54,14 @@ pub fn run(args: &ServiceArgs) -> Result<Exit, RuntimeError> {
     let config = file.experiment;
     let clock = args.clock();
     let rt = args.runtime()?;
-    let graph_out = rt.publisher::<TaskGraphMsg>(services::TASK_GRAPH)?;
-    let events_out = rt.publisher::<TaskEventMsg>(services::TASK_EVENTS)?;
-    let screen_out = rt.publisher::<ScreenMsg>(services::SCREEN)?;
-    let control_out = rt.publisher::<ControlMsg>(services::LAUNCH_CONTROL)?;
-    let buttons = rt.subscriber::<ButtonMsg>(services::BOARD_BUTTONS)?;
-    let motion = rt.subscriber::<RobotMotionMsg>(services::ARM_MOTION)?;
-    let control = rt.subscriber::<ControlMsg>(services::LAUNCH_CONTROL)?;
-    let interventions = rt.subscriber::<InterventionMsg>(services::SA_INTERVENTION)?;
+    let graph_out = rt.publisher(services::TASK_GRAPH)?;
+    let events_out = rt.publisher(services::TASK_EVENTS)?;
+    let screen_out = rt.publisher(services::SCREEN)?;
+    let control_out = rt.publisher(services::LAUNCH_CONTROL)?;
+    let buttons = rt.subscriber(services::BOARD_BUTTONS)?;
+    let motion = rt.subscriber(services::ARM_MOTION)?;
+    let control = rt.subscriber(services::LAUNCH_CONTROL)?;
+    let interventions = rt.subscriber(services::SA_INTERVENTION)?;
     let _ready = announce_ready(&rt)?;
 
     let config_error = |what: String| RuntimeError::Config {
