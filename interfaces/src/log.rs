@@ -98,100 +98,52 @@ pub struct EdgeRecord {
     pub colour: ColourName,
 }
 
-/// A colour by its name in the log.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum ColourName {
-    Red,
-    Orange,
-    Yellow,
-    Green,
-    LightBlue,
-    DarkBlue,
-    Purple,
-    Rose,
-    Brown,
-}
-
-impl From<Colour> for ColourName {
-    fn from(c: Colour) -> Self {
-        match c {
-            Colour::Red => ColourName::Red,
-            Colour::Orange => ColourName::Orange,
-            Colour::Yellow => ColourName::Yellow,
-            Colour::Green => ColourName::Green,
-            Colour::LightBlue => ColourName::LightBlue,
-            Colour::DarkBlue => ColourName::DarkBlue,
-            Colour::Purple => ColourName::Purple,
-            Colour::Rose => ColourName::Rose,
-            Colour::Brown => ColourName::Brown,
+// The log keeps serde mirrors of the core's enumerations rather than deriving serde in the
+// core: the core serialises only its configuration (see ARCHITECTURE.md), and the mirrors are
+// the log's own vocabulary, which its JSON Schema lists. Their names are the core's (`name()`),
+// which a test checks, so the two never drift apart.
+macro_rules! mirror {
+    ($(#[$doc:meta])* $name:ident = $core:ident { $($variant:ident),* $(,)? }) => {
+        $(#[$doc])*
+        #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+        #[serde(rename_all = "snake_case")]
+        pub enum $name {
+            $($variant),*
         }
-    }
-}
 
-impl From<ColourName> for Colour {
-    fn from(c: ColourName) -> Self {
-        match c {
-            ColourName::Red => Colour::Red,
-            ColourName::Orange => Colour::Orange,
-            ColourName::Yellow => Colour::Yellow,
-            ColourName::Green => Colour::Green,
-            ColourName::LightBlue => Colour::LightBlue,
-            ColourName::DarkBlue => Colour::DarkBlue,
-            ColourName::Purple => Colour::Purple,
-            ColourName::Rose => Colour::Rose,
-            ColourName::Brown => Colour::Brown,
+        impl From<$core> for $name {
+            fn from(v: $core) -> Self {
+                match v {
+                    $($core::$variant => $name::$variant),*
+                }
+            }
         }
-    }
-}
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum ActorName {
-    Robot,
-    Human,
-}
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum GatherName {
-    Task,
-    State,
-    Robot,
-}
-
-impl From<GatherKind> for GatherName {
-    fn from(k: GatherKind) -> Self {
-        match k {
-            GatherKind::Task => GatherName::Task,
-            GatherKind::State => GatherName::State,
-            GatherKind::Robot => GatherName::Robot,
+        impl From<$name> for $core {
+            fn from(v: $name) -> Self {
+                match v {
+                    $($name::$variant => $core::$variant),*
+                }
+            }
         }
+    };
+}
+
+mirror! {
+    /// A colour by its name in the log.
+    ColourName = Colour {
+        Red, Orange, Yellow, Green, LightBlue, DarkBlue, Purple, Rose, Brown,
     }
 }
 
-impl From<GatherName> for GatherKind {
-    fn from(k: GatherName) -> Self {
-        match k {
-            GatherName::Task => GatherKind::Task,
-            GatherName::State => GatherKind::State,
-            GatherName::Robot => GatherKind::Robot,
-        }
-    }
+mirror! {
+    /// Who pressed, by name in the log.
+    ActorName = Actor { Robot, Human }
 }
 
-fn actor_name(a: Actor) -> ActorName {
-    match a {
-        Actor::Robot => ActorName::Robot,
-        Actor::Human => ActorName::Human,
-    }
-}
-
-fn actor(a: ActorName) -> Actor {
-    match a {
-        ActorName::Robot => Actor::Robot,
-        ActorName::Human => Actor::Human,
-    }
+mirror! {
+    /// A gathering button by its name in the log.
+    GatherName = GatherKind { Task, State, Robot }
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -301,7 +253,7 @@ impl From<Event> for EventKind {
                 edge: edge.0,
                 from: from.0,
                 to: to.0,
-                actor: actor_name(actor),
+                actor: actor.into(),
             },
             Event::EpisodeEnd {
                 mistakes,
@@ -374,10 +326,10 @@ impl EventKind {
                         task.edges().len()
                     ));
                 };
-                if e.from != from || e.to != to || e.actor != actor(a) {
+                if e.from != from || e.to != to || e.actor != Actor::from(a) {
                     return Err(format!(
                         "transition {from} -> {to} by the {} does not match edge {edge} ({} -> {} by the {})",
-                        actor(a),
+                        Actor::from(a),
                         e.from,
                         e.to,
                         e.actor
@@ -387,7 +339,7 @@ impl EventKind {
                     edge: EdgeId(edge),
                     from,
                     to,
-                    actor: actor(a),
+                    actor: a.into(),
                 }
             }
             EventKind::EpisodeEnd {
@@ -493,7 +445,7 @@ impl From<&TaskGraph> for TaskRecord {
                 .map(|e| EdgeRecord {
                     from: e.from.0,
                     to: e.to.0,
-                    actor: actor_name(e.actor),
+                    actor: e.actor.into(),
                     colour: e.colour.into(),
                 })
                 .collect(),
@@ -537,7 +489,7 @@ impl TaskRecord {
                 .map(|e| Edge {
                     from: StateId(e.from),
                     to: StateId(e.to),
-                    actor: actor(e.actor),
+                    actor: e.actor.into(),
                     colour: e.colour.into(),
                 })
                 .collect(),
@@ -1037,6 +989,26 @@ mod tests {
             .map(|l| l.to_string())
             .collect::<Vec<_>>()
             .join("\n")
+    }
+
+    #[test]
+    fn the_log_names_of_colours_actors_and_gathering_buttons_are_the_cores() {
+        fn json<T: Serialize>(v: T) -> String {
+            serde_json::to_value(v)
+                .unwrap()
+                .as_str()
+                .unwrap()
+                .to_string()
+        }
+        for c in Colour::ALL {
+            assert_eq!(json(ColourName::from(c)), c.name());
+        }
+        for a in [Actor::Robot, Actor::Human] {
+            assert_eq!(json(ActorName::from(a)), a.name());
+        }
+        for k in GatherKind::ALL {
+            assert_eq!(json(GatherName::from(k)), k.name());
+        }
     }
 
     #[test]

@@ -6,7 +6,10 @@
 //! ([`MessageError`]): a process never trusts shared memory to hold a valid Rust enum.
 //! Constructors zero-initialise every field, so unused capacity carries no stale bytes.
 
-use aware_core::rules::{Event, GatherKind, HumanAction};
+use aware_core::agent::{HumanOutput, RobotOutput};
+use aware_core::belief::BeliefFilter;
+use aware_core::rules::{Event, GatherKind, HumanAction, Screen, ScreenContent};
+use aware_core::sa::{Assessment, MissingPiece};
 use aware_core::task::{
     Actor, BoardLayout, Colour, Edge, EdgeId, StateId, TaskError, TaskGraph, TaskSpec,
 };
@@ -21,6 +24,8 @@ pub const MSG_MAX_STATES: usize = 128;
 pub const MSG_MAX_EDGES: usize = 256;
 /// Code for "no colour".
 pub const NO_COLOUR: u8 = u8::MAX;
+/// Code of [`ScreenMsg::turn`] for "nobody's turn" (the goal).
+pub const NO_TURN: u8 = 2;
 
 /// A field of a message that is out of range, or a message that cannot carry its content.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -37,46 +42,138 @@ pub enum MessageError {
     InvalidTask(#[from] TaskError),
 }
 
-fn colour_code(c: Colour) -> u8 {
-    c.index() as u8
-}
+/// An enumeration that travels as a `u8`: its code is its position in [`Code::ALL`], and
+/// every code that comes in is checked ([`Code::from_code`]).
+pub trait Code: Copy + PartialEq + 'static {
+    /// Every value, in the order of their codes.
+    const ALL: &'static [Self];
 
-fn colour_from(field: &'static str, code: u8) -> Result<Colour, MessageError> {
-    Colour::from_index(usize::from(code)).ok_or(MessageError::OutOfRange {
-        field,
-        value: u64::from(code),
-    })
-}
+    /// The code of `self`.
+    fn code(self) -> u8 {
+        // Every value is in ALL (a test checks each type), so the fallback is never taken.
+        Self::ALL
+            .iter()
+            .position(|v| *v == self)
+            .map_or(u8::MAX, |i| i as u8)
+    }
 
-fn gather_code(k: GatherKind) -> u8 {
-    k as u8
-}
-
-fn gather_from(code: u8) -> Result<GatherKind, MessageError> {
-    GatherKind::ALL
-        .get(usize::from(code))
-        .copied()
-        .ok_or(MessageError::OutOfRange {
-            field: "gather",
-            value: u64::from(code),
-        })
-}
-
-fn actor_code(a: Actor) -> u8 {
-    match a {
-        Actor::Robot => 0,
-        Actor::Human => 1,
+    /// The value of `code`, or [`MessageError::OutOfRange`] naming `field`.
+    fn from_code(field: &'static str, code: u8) -> Result<Self, MessageError> {
+        Self::ALL
+            .get(usize::from(code))
+            .copied()
+            .ok_or(MessageError::OutOfRange {
+                field,
+                value: u64::from(code),
+            })
     }
 }
 
-fn actor_from(code: u8) -> Result<Actor, MessageError> {
+macro_rules! codes {
+    ($($ty:ty = [$($value:expr),* $(,)?];)*) => {
+        $(impl Code for $ty {
+            const ALL: &'static [Self] = &[$($value),*];
+        })*
+    };
+}
+
+/// The kind of a [`TaskEventMsg`], in the order of [`Event`]'s variants.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum EventKind {
+    PreviewStart,
+    PreviewEnd,
+    HumanPress,
+    Mistake,
+    GatherStart,
+    GatherDisplay,
+    GatherEnd,
+    RobotMotionStart,
+    RobotPress,
+    Transition,
+    EpisodeEnd,
+    Shown,
+}
+
+impl EventKind {
+    pub fn of(event: &Event) -> EventKind {
+        match event {
+            Event::PreviewStart => EventKind::PreviewStart,
+            Event::PreviewEnd => EventKind::PreviewEnd,
+            Event::HumanPress { .. } => EventKind::HumanPress,
+            Event::Mistake { .. } => EventKind::Mistake,
+            Event::GatherStart { .. } => EventKind::GatherStart,
+            Event::GatherDisplay { .. } => EventKind::GatherDisplay,
+            Event::GatherEnd { .. } => EventKind::GatherEnd,
+            Event::RobotMotionStart { .. } => EventKind::RobotMotionStart,
+            Event::RobotPress { .. } => EventKind::RobotPress,
+            Event::Transition { .. } => EventKind::Transition,
+            Event::EpisodeEnd { .. } => EventKind::EpisodeEnd,
+            Event::Shown { .. } => EventKind::Shown,
+        }
+    }
+}
+
+/// What a [`ButtonMsg`] reports.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ButtonKind {
+    /// A colour button was pressed.
+    Press,
+    /// A gathering button is now held.
+    Hold,
+    /// A gathering button was released.
+    Release,
+}
+
+/// What a [`RobotMotionMsg`] reports.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum MotionKind {
+    MotionStart,
+    Press,
+}
+
+/// What a [`ControlMsg`] says.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ControlKind {
+    /// The launcher: every process is ready, begin the session.
+    Start,
+    /// The task server: the last episode has ended.
+    SessionEnd,
+}
+
+codes! {
+    Colour = [
+        Colour::Red, Colour::Orange, Colour::Yellow, Colour::Green, Colour::LightBlue,
+        Colour::DarkBlue, Colour::Purple, Colour::Rose, Colour::Brown,
+    ];
+    GatherKind = [GatherKind::Task, GatherKind::State, GatherKind::Robot];
+    Actor = [Actor::Robot, Actor::Human];
+    MissingPiece = [
+        MissingPiece::None, MissingPiece::State, MissingPiece::Task, MissingPiece::Robot,
+    ];
+    ScreenContent = [
+        ScreenContent::Blank, ScreenContent::Task, ScreenContent::State, ScreenContent::Robot,
+    ];
+    EventKind = [
+        EventKind::PreviewStart, EventKind::PreviewEnd, EventKind::HumanPress,
+        EventKind::Mistake, EventKind::GatherStart, EventKind::GatherDisplay,
+        EventKind::GatherEnd, EventKind::RobotMotionStart, EventKind::RobotPress,
+        EventKind::Transition, EventKind::EpisodeEnd, EventKind::Shown,
+    ];
+    ButtonKind = [ButtonKind::Press, ButtonKind::Hold, ButtonKind::Release];
+    MotionKind = [MotionKind::MotionStart, MotionKind::Press];
+    ControlKind = [ControlKind::Start, ControlKind::SessionEnd];
+}
+
+/// The code of a colour that may be absent ([`NO_COLOUR`]).
+fn colour_or_none(c: Option<Colour>) -> u8 {
+    c.map_or(NO_COLOUR, Code::code)
+}
+
+/// A colour that may be absent, checked.
+fn colour_opt(field: &'static str, code: u8) -> Result<Option<Colour>, MessageError> {
     match code {
-        0 => Ok(Actor::Robot),
-        1 => Ok(Actor::Human),
-        _ => Err(MessageError::OutOfRange {
-            field: "actor",
-            value: u64::from(code),
-        }),
+        NO_COLOUR => Ok(None),
+        c => Colour::from_code(field, c).map(Some),
     }
 }
 
@@ -141,13 +238,13 @@ impl TaskGraphMsg {
             let _ = msg.edges.push(EdgeMsg {
                 from: e.from.0,
                 to: e.to.0,
-                actor: actor_code(e.actor),
-                colour: colour_code(e.colour),
+                actor: e.actor.code(),
+                colour: e.colour.code(),
             });
         }
         for i in 0..9 {
-            msg.human_board[i] = colour_code(task.human_board().buttons[i]);
-            msg.robot_board[i] = colour_code(task.robot_board().buttons[i]);
+            msg.human_board[i] = task.human_board().buttons[i].code();
+            msg.robot_board[i] = task.robot_board().buttons[i].code();
         }
         Ok(msg)
     }
@@ -157,7 +254,7 @@ impl TaskGraphMsg {
         let board = |codes: &[u8; 9], field| -> Result<BoardLayout, MessageError> {
             let mut buttons = [Colour::Red; 9];
             for (b, &c) in buttons.iter_mut().zip(codes.iter()) {
-                *b = colour_from(field, c)?;
+                *b = Colour::from_code(field, c)?;
             }
             Ok(BoardLayout { buttons })
         };
@@ -168,8 +265,8 @@ impl TaskGraphMsg {
                 Ok(Edge {
                     from: StateId(e.from),
                     to: StateId(e.to),
-                    actor: actor_from(e.actor)?,
-                    colour: colour_from("edge colour", e.colour)?,
+                    actor: Actor::from_code("actor", e.actor)?,
+                    colour: Colour::from_code("edge colour", e.colour)?,
                 })
             })
             .collect::<Result<Vec<_>, MessageError>>()?;
@@ -182,22 +279,6 @@ impl TaskGraphMsg {
             robot_board: board(&self.robot_board, "robot_board")?,
         })?)
     }
-}
-
-/// The codes of [`TaskEventMsg::kind`], in the order of [`Event`]'s variants.
-pub mod event_kind {
-    pub const PREVIEW_START: u8 = 0;
-    pub const PREVIEW_END: u8 = 1;
-    pub const HUMAN_PRESS: u8 = 2;
-    pub const MISTAKE: u8 = 3;
-    pub const GATHER_START: u8 = 4;
-    pub const GATHER_DISPLAY: u8 = 5;
-    pub const GATHER_END: u8 = 6;
-    pub const ROBOT_MOTION_START: u8 = 7;
-    pub const ROBOT_PRESS: u8 = 8;
-    pub const TRANSITION: u8 = 9;
-    pub const EPISODE_END: u8 = 10;
-    pub const SHOWN: u8 = 11;
 }
 
 /// One event of the authoritative, sequenced stream of the task server.
@@ -213,7 +294,7 @@ pub struct TaskEventMsg {
     pub t_ns: u64,
     pub participant: u32,
     pub episode: u32,
-    /// One of [`event_kind`].
+    /// An [`EventKind`] code.
     pub kind: u8,
     pub actor: u8,
     pub colour: u8,
@@ -231,54 +312,34 @@ pub struct TaskEventMsg {
 
 impl TaskEventMsg {
     pub fn from_event(seq: u64, t_ns: u64, participant: u32, episode: u32, event: &Event) -> Self {
-        use event_kind::*;
         let mut m = TaskEventMsg {
             seq,
             t_ns,
             participant,
             episode,
+            kind: EventKind::of(event).code(),
             colour: NO_COLOUR,
             ..Default::default()
         };
         match *event {
-            Event::PreviewStart => m.kind = PREVIEW_START,
-            Event::PreviewEnd => m.kind = PREVIEW_END,
-            Event::HumanPress { colour } => {
-                m.kind = HUMAN_PRESS;
-                m.colour = colour_code(colour);
+            Event::PreviewStart | Event::PreviewEnd => {}
+            Event::HumanPress { colour } | Event::RobotPress { colour } => {
+                m.colour = colour.code();
             }
             Event::Mistake { state, colour } => {
-                m.kind = MISTAKE;
                 m.from = state.0;
-                m.colour = colour_code(colour);
+                m.colour = colour.code();
             }
-            Event::GatherStart { kind } => {
-                m.kind = GATHER_START;
-                m.gather = gather_code(kind);
-            }
-            Event::GatherDisplay { kind } => {
-                m.kind = GATHER_DISPLAY;
-                m.gather = gather_code(kind);
-            }
-            Event::GatherEnd { kind } => {
-                m.kind = GATHER_END;
-                m.gather = gather_code(kind);
-            }
-            Event::Shown { kind } => {
-                m.kind = SHOWN;
-                m.gather = gather_code(kind);
-            }
+            Event::GatherStart { kind }
+            | Event::GatherDisplay { kind }
+            | Event::GatherEnd { kind }
+            | Event::Shown { kind } => m.gather = kind.code(),
             Event::RobotMotionStart {
                 target,
                 duration_ns,
             } => {
-                m.kind = ROBOT_MOTION_START;
-                m.colour = colour_code(target);
+                m.colour = target.code();
                 m.duration_ns = duration_ns;
-            }
-            Event::RobotPress { colour } => {
-                m.kind = ROBOT_PRESS;
-                m.colour = colour_code(colour);
             }
             Event::Transition {
                 edge,
@@ -286,18 +347,16 @@ impl TaskEventMsg {
                 to,
                 actor,
             } => {
-                m.kind = TRANSITION;
                 m.edge = edge.0;
                 m.from = from.0;
                 m.to = to.0;
-                m.actor = actor_code(actor);
+                m.actor = actor.code();
             }
             Event::EpisodeEnd {
                 mistakes,
                 duration_ns,
                 score,
             } => {
-                m.kind = EPISODE_END;
                 m.mistakes = mistakes;
                 m.duration_ns = duration_ns;
                 m.score = score;
@@ -306,64 +365,45 @@ impl TaskEventMsg {
         m
     }
 
+    /// The kind of the event (a checked code).
+    pub fn event_kind(&self) -> Result<EventKind, MessageError> {
+        EventKind::from_code("kind", self.kind)
+    }
+
     /// The core event; every code is checked.
     pub fn to_event(&self) -> Result<Event, MessageError> {
-        use event_kind::*;
-        let colour = || colour_from("colour", self.colour);
-        Ok(match self.kind {
-            PREVIEW_START => Event::PreviewStart,
-            PREVIEW_END => Event::PreviewEnd,
-            HUMAN_PRESS => Event::HumanPress { colour: colour()? },
-            MISTAKE => Event::Mistake {
+        let colour = || Colour::from_code("colour", self.colour);
+        let gather = || GatherKind::from_code("gather", self.gather);
+        Ok(match self.event_kind()? {
+            EventKind::PreviewStart => Event::PreviewStart,
+            EventKind::PreviewEnd => Event::PreviewEnd,
+            EventKind::HumanPress => Event::HumanPress { colour: colour()? },
+            EventKind::Mistake => Event::Mistake {
                 state: StateId(self.from),
                 colour: colour()?,
             },
-            GATHER_START => Event::GatherStart {
-                kind: gather_from(self.gather)?,
-            },
-            GATHER_DISPLAY => Event::GatherDisplay {
-                kind: gather_from(self.gather)?,
-            },
-            GATHER_END => Event::GatherEnd {
-                kind: gather_from(self.gather)?,
-            },
-            SHOWN => Event::Shown {
-                kind: gather_from(self.gather)?,
-            },
-            ROBOT_MOTION_START => Event::RobotMotionStart {
+            EventKind::GatherStart => Event::GatherStart { kind: gather()? },
+            EventKind::GatherDisplay => Event::GatherDisplay { kind: gather()? },
+            EventKind::GatherEnd => Event::GatherEnd { kind: gather()? },
+            EventKind::Shown => Event::Shown { kind: gather()? },
+            EventKind::RobotMotionStart => Event::RobotMotionStart {
                 target: colour()?,
                 duration_ns: self.duration_ns,
             },
-            ROBOT_PRESS => Event::RobotPress { colour: colour()? },
-            TRANSITION => Event::Transition {
+            EventKind::RobotPress => Event::RobotPress { colour: colour()? },
+            EventKind::Transition => Event::Transition {
                 edge: EdgeId(self.edge),
                 from: StateId(self.from),
                 to: StateId(self.to),
-                actor: actor_from(self.actor)?,
+                actor: Actor::from_code("actor", self.actor)?,
             },
-            EPISODE_END => Event::EpisodeEnd {
+            EventKind::EpisodeEnd => Event::EpisodeEnd {
                 mistakes: self.mistakes,
                 duration_ns: self.duration_ns,
                 score: self.score,
             },
-            other => {
-                return Err(MessageError::OutOfRange {
-                    field: "kind",
-                    value: u64::from(other),
-                });
-            }
         })
     }
-}
-
-/// The codes of [`ButtonMsg::kind`].
-pub mod button_kind {
-    /// A colour button was pressed.
-    pub const PRESS: u8 = 0;
-    /// A gathering button is now held.
-    pub const HOLD: u8 = 1;
-    /// A gathering button was released.
-    pub const RELEASE: u8 = 2;
 }
 
 /// A button of the human board, as the board I/O reports it.
@@ -377,7 +417,7 @@ pub struct ButtonMsg {
     pub seq: u64,
     /// When the board saw it (experiment time).
     pub t_ns: u64,
-    /// One of [`button_kind`].
+    /// A [`ButtonKind`] code.
     pub kind: u8,
     pub colour: u8,
     pub gather: u8,
@@ -391,6 +431,16 @@ pub enum ButtonInput {
     Release(GatherKind),
 }
 
+impl From<&HumanOutput> for ButtonInput {
+    fn from(out: &HumanOutput) -> Self {
+        match *out {
+            HumanOutput::Press(c, _) => ButtonInput::Press(c),
+            HumanOutput::Hold(k, _) => ButtonInput::Hold(k),
+            HumanOutput::Release(k) => ButtonInput::Release(k),
+        }
+    }
+}
+
 impl ButtonMsg {
     pub fn new(seq: u64, t_ns: u64, input: ButtonInput) -> Self {
         let mut m = ButtonMsg {
@@ -401,43 +451,29 @@ impl ButtonMsg {
         };
         match input {
             ButtonInput::Press(c) => {
-                m.kind = button_kind::PRESS;
-                m.colour = colour_code(c);
+                m.kind = ButtonKind::Press.code();
+                m.colour = c.code();
             }
             ButtonInput::Hold(k) => {
-                m.kind = button_kind::HOLD;
-                m.gather = gather_code(k);
+                m.kind = ButtonKind::Hold.code();
+                m.gather = k.code();
             }
             ButtonInput::Release(k) => {
-                m.kind = button_kind::RELEASE;
-                m.gather = gather_code(k);
+                m.kind = ButtonKind::Release.code();
+                m.gather = k.code();
             }
         }
         m
     }
 
     pub fn input(&self) -> Result<ButtonInput, MessageError> {
-        match self.kind {
-            button_kind::PRESS => Ok(ButtonInput::Press(colour_from("colour", self.colour)?)),
-            button_kind::HOLD => Ok(ButtonInput::Hold(gather_from(self.gather)?)),
-            button_kind::RELEASE => Ok(ButtonInput::Release(gather_from(self.gather)?)),
-            other => Err(MessageError::OutOfRange {
-                field: "kind",
-                value: u64::from(other),
-            }),
-        }
+        let gather = || GatherKind::from_code("gather", self.gather);
+        Ok(match ButtonKind::from_code("kind", self.kind)? {
+            ButtonKind::Press => ButtonInput::Press(Colour::from_code("colour", self.colour)?),
+            ButtonKind::Hold => ButtonInput::Hold(gather()?),
+            ButtonKind::Release => ButtonInput::Release(gather()?),
+        })
     }
-}
-
-/// The codes of [`ScreenMsg::content`].
-pub mod screen_content {
-    pub const BLANK: u8 = 0;
-    /// The whole task (preview or task gathering).
-    pub const TASK: u8 = 1;
-    /// The current state with its last and next actions.
-    pub const STATE: u8 = 2;
-    /// The robot's target (or that it is not moving).
-    pub const ROBOT: u8 = 3;
 }
 
 /// What the screen shows, published by the task server whenever it changes.
@@ -448,13 +484,13 @@ pub struct ScreenMsg {
     /// The event this screen follows.
     pub seq: u64,
     pub t_ns: u64,
-    /// One of [`screen_content`].
+    /// A [`ScreenContent`] code.
     pub content: u8,
     /// The colour of the last action, or [`NO_COLOUR`].
     pub last_colour: u8,
     /// The robot's target, or [`NO_COLOUR`] if it is not moving.
     pub robot_target: u8,
-    /// Whose turn it is in `state`: 0 the robot's, 1 the human's, 2 none (the goal).
+    /// Whose turn it is in `state`: an [`Actor`] code, or [`NO_TURN`] (the goal).
     pub turn: u8,
     pub state: u16,
     /// Colours of the next actions from `state`.
@@ -462,10 +498,46 @@ pub struct ScreenMsg {
     pub next_colours: StaticVec<u8, 9>,
 }
 
-/// The codes of [`RobotMotionMsg::kind`].
-pub mod motion_kind {
-    pub const MOTION_START: u8 = 0;
-    pub const PRESS: u8 = 1;
+/// The screen's message (its `seq` and `t_ns` are the caller's: `ScreenMsg { seq, t_ns,
+/// ..(&screen).into() }`). More than nine next colours cannot be: a state has one edge per
+/// colour.
+impl From<&Screen> for ScreenMsg {
+    fn from(s: &Screen) -> Self {
+        let mut m = ScreenMsg {
+            content: s.content.code(),
+            last_colour: colour_or_none(s.last_colour),
+            robot_target: colour_or_none(s.robot_target),
+            turn: s.turn.map_or(NO_TURN, Code::code),
+            state: s.state.0,
+            ..Default::default()
+        };
+        for c in &s.next_colours {
+            let _ = m.next_colours.push(c.code());
+        }
+        m
+    }
+}
+
+impl TryFrom<&ScreenMsg> for Screen {
+    type Error = MessageError;
+
+    fn try_from(m: &ScreenMsg) -> Result<Self, MessageError> {
+        Ok(Screen {
+            content: ScreenContent::from_code("content", m.content)?,
+            state: StateId(m.state),
+            turn: match m.turn {
+                NO_TURN => None,
+                t => Some(Actor::from_code("turn", t)?),
+            },
+            last_colour: colour_opt("last_colour", m.last_colour)?,
+            next_colours: m
+                .next_colours
+                .iter()
+                .map(|&c| Colour::from_code("next_colours", c))
+                .collect::<Result<_, _>>()?,
+            robot_target: colour_opt("robot_target", m.robot_target)?,
+        })
+    }
 }
 
 /// The arm's report: a motion began, or a button was pressed (the sound).
@@ -477,10 +549,45 @@ pub mod motion_kind {
 pub struct RobotMotionMsg {
     pub seq: u64,
     pub t_ns: u64,
-    /// One of [`motion_kind`].
+    /// A [`MotionKind`] code.
     pub kind: u8,
     pub colour: u8,
     pub duration_ns: u64,
+}
+
+/// The arm's output as a message (its `seq` and `t_ns` are the caller's).
+impl From<&RobotOutput> for RobotMotionMsg {
+    fn from(out: &RobotOutput) -> Self {
+        let (kind, colour, duration_ns) = match *out {
+            RobotOutput::MotionStart {
+                target,
+                duration_ns,
+            } => (MotionKind::MotionStart, target, duration_ns),
+            RobotOutput::Press(c) => (MotionKind::Press, c, 0),
+        };
+        RobotMotionMsg {
+            kind: kind.code(),
+            colour: colour.code(),
+            duration_ns,
+            ..Default::default()
+        }
+    }
+}
+
+impl TryFrom<&RobotMotionMsg> for RobotOutput {
+    type Error = MessageError;
+
+    fn try_from(m: &RobotMotionMsg) -> Result<Self, MessageError> {
+        let kind = MotionKind::from_code("kind", m.kind)?;
+        let colour = Colour::from_code("colour", m.colour)?;
+        Ok(match kind {
+            MotionKind::MotionStart => RobotOutput::MotionStart {
+                target: colour,
+                duration_ns: m.duration_ns,
+            },
+            MotionKind::Press => RobotOutput::Press(colour),
+        })
+    }
 }
 
 /// The belief filter's estimate of the human's belief after one event.
@@ -503,6 +610,26 @@ pub struct BeliefEstimateMsg {
     pub p_robot_known: f64,
 }
 
+/// The filter's current estimate (its `seq` and `t_ns` are the caller's). Tasks beyond the
+/// message's capacity are truncated, the rest is exact.
+impl From<&BeliefFilter> for BeliefEstimateMsg {
+    fn from(filter: &BeliefFilter) -> Self {
+        let est = filter.estimate();
+        let mut m = BeliefEstimateMsg {
+            alpha_s_mean: est.alpha_s_mean,
+            p_robot_known: est.p_robot_known,
+            ..Default::default()
+        };
+        for &p in est.p_state.iter().take(MSG_MAX_STATES) {
+            let _ = m.p_state.push(p);
+        }
+        for &p in est.p_edge_known.iter().take(MSG_MAX_EDGES) {
+            let _ = m.p_edge_known.push(p);
+        }
+        m
+    }
+}
+
 /// The filter's prediction of the human's next action after one event.
 #[derive(
     Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize, JsonSchema, ZeroCopySend,
@@ -516,12 +643,14 @@ pub struct ActionPredictionMsg {
     pub p_action: [f64; HumanAction::COUNT],
 }
 
-/// The codes of [`SaAssessmentMsg::missing`].
-pub mod missing_piece {
-    pub const NONE: u8 = 0;
-    pub const STATE: u8 = 1;
-    pub const TASK: u8 = 2;
-    pub const ROBOT: u8 = 3;
+/// The filter's current prediction (its `seq` and `t_ns` are the caller's).
+impl From<&BeliefFilter> for ActionPredictionMsg {
+    fn from(filter: &BeliefFilter) -> Self {
+        ActionPredictionMsg {
+            p_action: filter.predict(),
+            ..Default::default()
+        }
+    }
 }
 
 /// The SA arbiter's assessment of the human's situation awareness after one event.
@@ -542,8 +671,22 @@ pub struct SaAssessmentMsg {
     pub voi: [f64; 3],
     /// 1 if the human is judged situation aware.
     pub aware: u8,
-    /// One of [`missing_piece`].
+    /// A [`MissingPiece`] code.
     pub missing: u8,
+}
+
+/// The assessment as a message (its `seq` and `t_ns` are the caller's).
+impl From<&Assessment> for SaAssessmentMsg {
+    fn from(a: &Assessment) -> Self {
+        SaAssessmentMsg {
+            regret: a.regret,
+            p_aware: a.p_aware,
+            voi: a.voi,
+            aware: u8::from(a.aware),
+            missing: a.missing.code(),
+            ..Default::default()
+        }
+    }
 }
 
 /// What the arbiter tells the human.
@@ -553,7 +696,7 @@ pub struct SaAssessmentMsg {
 pub struct InterventionMsg {
     pub seq: u64,
     pub t_ns: u64,
-    /// One of [`missing_piece`]: what is shown.
+    /// A [`MissingPiece`] code: what is shown.
     pub shows: u8,
     pub state: u16,
     #[schemars(with = "Vec<u8>")]
@@ -566,35 +709,23 @@ impl InterventionMsg {
         InterventionMsg {
             seq,
             t_ns,
-            shows: match kind {
-                GatherKind::State => missing_piece::STATE,
-                GatherKind::Task => missing_piece::TASK,
-                GatherKind::Robot => missing_piece::ROBOT,
-            },
+            shows: MissingPiece::of(kind).code(),
             ..Default::default()
         }
     }
 
     /// What it shows (a checked code).
     pub fn kind(&self) -> Result<GatherKind, MessageError> {
-        match self.shows {
-            missing_piece::STATE => Ok(GatherKind::State),
-            missing_piece::TASK => Ok(GatherKind::Task),
-            missing_piece::ROBOT => Ok(GatherKind::Robot),
-            other => Err(MessageError::OutOfRange {
+        match MissingPiece::from_code("shows", self.shows)? {
+            MissingPiece::State => Ok(GatherKind::State),
+            MissingPiece::Task => Ok(GatherKind::Task),
+            MissingPiece::Robot => Ok(GatherKind::Robot),
+            MissingPiece::None => Err(MessageError::OutOfRange {
                 field: "shows",
-                value: u64::from(other),
+                value: u64::from(self.shows),
             }),
         }
     }
-}
-
-/// The codes of [`ControlMsg::kind`].
-pub mod control_kind {
-    /// The launcher: every process is ready, begin the session.
-    pub const START: u8 = 0;
-    /// The task server: the last episode has ended.
-    pub const SESSION_END: u8 = 1;
 }
 
 /// Session control between the launcher and the task server.
@@ -604,10 +735,36 @@ pub mod control_kind {
 #[type_name("aware.Control.v1")]
 #[repr(C)]
 pub struct ControlMsg {
-    /// One of [`control_kind`].
+    /// A [`ControlKind`] code, or [`ControlMsg::CHILD_EXITED`].
     pub kind: u8,
     /// Events published so far (with SESSION_END).
     pub events: u64,
+}
+
+impl ControlMsg {
+    /// The launcher's wake-up of its own loop when a child exits (no process acts on it).
+    pub const CHILD_EXITED: u8 = 200;
+
+    /// Every process is ready: begin the session.
+    pub fn start() -> ControlMsg {
+        ControlMsg {
+            kind: ControlKind::Start.code(),
+            events: 0,
+        }
+    }
+
+    /// The last episode has ended, after `events` events.
+    pub fn session_end(events: u64) -> ControlMsg {
+        ControlMsg {
+            kind: ControlKind::SessionEnd.code(),
+            events,
+        }
+    }
+
+    /// Whether this message says `kind`.
+    pub fn is(&self, kind: ControlKind) -> bool {
+        self.kind == kind.code()
+    }
 }
 
 /// A process tells the launcher that its ports are up.
@@ -732,7 +889,7 @@ mod tests {
         let mut screen = ScreenMsg {
             seq: 9,
             t_ns: 10,
-            content: screen_content::STATE,
+            content: ScreenContent::State.code(),
             last_colour: 3,
             robot_target: NO_COLOUR,
             state: 4,
@@ -745,7 +902,7 @@ mod tests {
         round_trip(&RobotMotionMsg {
             seq: 1,
             t_ns: 2,
-            kind: motion_kind::PRESS,
+            kind: MotionKind::Press.code(),
             colour: 4,
             duration_ns: 3_000_000_000,
         });
@@ -780,27 +937,156 @@ mod tests {
             p_aware: 0.6,
             voi: [0.0, 0.1, 0.4],
             aware: 0,
-            missing: missing_piece::ROBOT,
+            missing: MissingPiece::Robot.code(),
         });
         let mut iv = InterventionMsg {
             seq: 1,
             t_ns: 2,
-            shows: missing_piece::STATE,
+            shows: MissingPiece::State.code(),
             state: 3,
             ..Default::default()
         };
         iv.colours.push(5).unwrap();
         round_trip(&iv);
-        round_trip(&ControlMsg {
-            kind: control_kind::SESSION_END,
-            events: 1234,
-        });
+        round_trip(&ControlMsg::session_end(1234));
         round_trip(&BenchPingMsg { seq: 3, sent_ns: 4 });
         round_trip(&BenchPongMsg { seq: 3, sent_ns: 4 });
         round_trip(&ReadyMsg {
             pid: 77,
             name: "belief".try_into().unwrap(),
         });
+    }
+
+    /// Every code of the wire, pinned: these bytes are in recordings and must not change.
+    #[test]
+    fn the_codes_are_positions_and_do_not_change() {
+        fn check<T: Code + std::fmt::Debug>(field: &'static str, expected: &[(T, u8)]) {
+            assert_eq!(
+                T::ALL.len(),
+                expected.len(),
+                "{field}: every value is pinned"
+            );
+            for (i, &(v, code)) in expected.iter().enumerate() {
+                assert_eq!(v.code(), code, "{field}: {v:?}");
+                assert_eq!(usize::from(code), i, "{field}: codes are positions");
+                assert_eq!(T::from_code(field, code), Ok(v));
+            }
+            let bad = expected.len() as u8;
+            assert_eq!(
+                T::from_code(field, bad),
+                Err(MessageError::OutOfRange {
+                    field,
+                    value: u64::from(bad)
+                })
+            );
+        }
+        let colours: Vec<(Colour, u8)> =
+            Colour::ALL.iter().map(|&c| (c, c.index() as u8)).collect();
+        check("colour", &colours);
+        check(
+            "gather",
+            &[
+                (GatherKind::Task, 0),
+                (GatherKind::State, 1),
+                (GatherKind::Robot, 2),
+            ],
+        );
+        check("actor", &[(Actor::Robot, 0), (Actor::Human, 1)]);
+        check(
+            "missing",
+            &[
+                (MissingPiece::None, 0),
+                (MissingPiece::State, 1),
+                (MissingPiece::Task, 2),
+                (MissingPiece::Robot, 3),
+            ],
+        );
+        check(
+            "content",
+            &[
+                (ScreenContent::Blank, 0),
+                (ScreenContent::Task, 1),
+                (ScreenContent::State, 2),
+                (ScreenContent::Robot, 3),
+            ],
+        );
+        check(
+            "button",
+            &[
+                (ButtonKind::Press, 0),
+                (ButtonKind::Hold, 1),
+                (ButtonKind::Release, 2),
+            ],
+        );
+        check(
+            "motion",
+            &[(MotionKind::MotionStart, 0), (MotionKind::Press, 1)],
+        );
+        check(
+            "control",
+            &[(ControlKind::Start, 0), (ControlKind::SessionEnd, 1)],
+        );
+        let kinds: Vec<(EventKind, u8)> = EventKind::ALL
+            .iter()
+            .enumerate()
+            .map(|(i, &k)| (k, i as u8))
+            .collect();
+        check("kind", &kinds);
+        assert_eq!(EventKind::Shown.code(), 11);
+    }
+
+    #[test]
+    fn screens_motions_and_assessments_convert_both_ways() {
+        let screen = Screen {
+            content: ScreenContent::State,
+            state: StateId(4),
+            turn: Some(Actor::Human),
+            last_colour: Some(Colour::Green),
+            next_colours: vec![Colour::Yellow, Colour::Rose],
+            robot_target: None,
+        };
+        let m = ScreenMsg {
+            seq: 9,
+            t_ns: 10,
+            ..(&screen).into()
+        };
+        assert_eq!((m.content, m.turn, m.state), (2, 1, 4));
+        assert_eq!((m.last_colour, m.robot_target), (3, NO_COLOUR));
+        assert_eq!(m.next_colours.as_slice(), &[2, 7]);
+        round_trip(&m);
+        assert_eq!(Screen::try_from(&m), Ok(screen.clone()));
+        let goal = Screen {
+            turn: None,
+            ..screen
+        };
+        assert_eq!(ScreenMsg::from(&goal).turn, NO_TURN);
+        let mut bad = m.clone();
+        bad.turn = 7;
+        assert!(Screen::try_from(&bad).is_err());
+
+        for out in [
+            RobotOutput::MotionStart {
+                target: Colour::Purple,
+                duration_ns: 4_000,
+            },
+            RobotOutput::Press(Colour::Purple),
+        ] {
+            let m = RobotMotionMsg::from(&out);
+            assert_eq!(RobotOutput::try_from(&m), Ok(out));
+        }
+        let mut m = RobotMotionMsg::from(&RobotOutput::Press(Colour::Red));
+        m.colour = 12;
+        assert!(RobotOutput::try_from(&m).is_err());
+
+        let a = Assessment {
+            regret: 0.5,
+            aware: false,
+            missing: MissingPiece::Task,
+            voi: [0.0, 0.5, 0.1],
+            p_aware: 0.25,
+        };
+        let m = SaAssessmentMsg::from(&a);
+        assert_eq!((m.aware, m.missing, m.voi), (0, 2, a.voi));
     }
 
     #[test]

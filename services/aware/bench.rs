@@ -954,10 +954,7 @@ fn run_graph(
     };
     let started = Instant::now();
     let before: Vec<u64> = pids.iter().map(|(_, p)| cpu_ticks(*p)).collect();
-    control.send(ControlMsg {
-        kind: control_kind::START,
-        events: 0,
-    })?;
+    control.send(ControlMsg::start())?;
     let mut sent_at: Vec<u64> = Vec::new();
     let mut press_seq: Vec<u64> = Vec::new();
     let mut at_server: Vec<f64> = Vec::new();
@@ -977,7 +974,7 @@ fn run_graph(
     run_loop(&listeners, || {
         let now = clock.now_ns();
         events.drain(|e| {
-            if e.kind == event_kind::HUMAN_PRESS {
+            if e.event_kind() == Ok(EventKind::HumanPress) {
                 press_seq.push(e.seq);
                 sent_at.push(e.input_ns);
                 at_server.push(e.t_ns.saturating_sub(e.input_ns) as f64 / 1e3);

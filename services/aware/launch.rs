@@ -1167,16 +1167,13 @@ impl WakeSender {
             && let Ok(p) = rt.publisher(services::LAUNCH_CONTROL)
         {
             let _ = p.send(ControlMsg {
-                kind: CONTROL_CHILD_EXIT,
+                kind: ControlMsg::CHILD_EXITED,
                 events: 0,
             });
         }
         self.in_flight.fetch_sub(1, SeqCst);
     }
 }
-
-/// A control code private to the launcher: a child exited.
-const CONTROL_CHILD_EXIT: u8 = 200;
 
 /// Signals the process group of `pid` (each child leads its own), so that whatever a driver
 /// script started goes with it.
@@ -1371,7 +1368,7 @@ pub fn launch(args: LaunchArgs) -> Result<ExitCode> {
         run_loop(&listeners, || {
             // The session's end first: the task server says so before it exits.
             control_in.drain(|c| {
-                if c.kind == control_kind::SESSION_END {
+                if c.is(ControlKind::SessionEnd) {
                     session_end = Some((Instant::now(), c.events));
                 }
             })?;
@@ -1466,10 +1463,7 @@ pub fn launch(args: LaunchArgs) -> Result<ExitCode> {
                         ready_names.join(", ")
                     );
                 }
-                control_out.send(ControlMsg {
-                    kind: control_kind::START,
-                    events: 0,
-                })?;
+                control_out.send(ControlMsg::start())?;
             }
             if !session_started && Instant::now() > ready_deadline {
                 let missing: Vec<&String> = expected_ready

@@ -8,7 +8,7 @@
 use aware_core::belief::{BeliefFilter, FilterConfig};
 use aware_core::rules::Event;
 use aware_core::rules::GatherKind;
-use aware_core::sa::{Arbiter, ArbiterConfig, Assessment, MissingPiece};
+use aware_core::sa::{Arbiter, ArbiterConfig};
 use aware_interfaces::messages::*;
 use aware_interfaces::services;
 use aware_runtime::{
@@ -53,24 +53,6 @@ impl Default for Settings {
             filter: FilterConfig::default(),
             publish_filter: false,
         }
-    }
-}
-
-/// The assessment message of `a` after event `seq`.
-pub fn assessment_msg(a: &Assessment, seq: u64, t_ns: u64) -> SaAssessmentMsg {
-    SaAssessmentMsg {
-        seq,
-        t_ns,
-        regret: a.regret,
-        p_aware: a.p_aware,
-        voi: a.voi,
-        aware: u8::from(a.aware),
-        missing: match a.missing {
-            MissingPiece::None => missing_piece::NONE,
-            MissingPiece::State => missing_piece::STATE,
-            MissingPiece::Task => missing_piece::TASK,
-            MissingPiece::Robot => missing_piece::ROBOT,
-        },
     }
 }
 
@@ -131,7 +113,12 @@ pub fn run(args: &ServiceArgs) -> Result<Exit, RuntimeError> {
             }
             filter.update(item.t_ns, &item.event);
             let (a, show) = arbiter.step(&filter, item.t_ns, holding.is_some() || !running);
-            let mut sent = out.publish(assessment_msg(&a, item.seq, item.t_ns));
+            let (seq, t_ns) = (item.seq, item.t_ns);
+            let mut sent = out.publish(SaAssessmentMsg {
+                seq,
+                t_ns,
+                ..(&a).into()
+            });
             if let Some(kind) = show {
                 sent = sent.and_then(|()| {
                     interventions.publish(InterventionMsg::showing(item.seq, item.t_ns, kind))
@@ -140,11 +127,18 @@ pub fn run(args: &ServiceArgs) -> Result<Exit, RuntimeError> {
             if let Some((predictions, estimates)) = &filter_out {
                 sent = sent
                     .and_then(|()| {
-                        predictions
-                            .publish(aware_belief::prediction_msg(&filter, item.seq, item.t_ns))
+                        predictions.publish(ActionPredictionMsg {
+                            seq,
+                            t_ns,
+                            ..(&filter).into()
+                        })
                     })
                     .and_then(|()| {
-                        estimates.publish(aware_belief::estimate_msg(&filter, item.seq, item.t_ns))
+                        estimates.publish(BeliefEstimateMsg {
+                            seq,
+                            t_ns,
+                            ..(&filter).into()
+                        })
                     });
             }
             if let Err(e) = sent {

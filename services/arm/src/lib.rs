@@ -7,7 +7,7 @@
 use std::collections::BTreeMap;
 
 use aware_core::RobotPolicy;
-use aware_core::agent::{RobotAgent, RobotOutput};
+use aware_core::agent::RobotAgent;
 use aware_core::experiment::{ExperimentConfig, robot_seed};
 use aware_core::rules::Event;
 use aware_core::task::TaskGraph;
@@ -93,19 +93,10 @@ pub fn run(args: &ServiceArgs) -> Result<Exit, RuntimeError> {
             |a| a.next_deadline(),
             |a, now| a.on_deadline(task, now),
             |out, now| {
-                let (kind, colour, duration_ns) = match out {
-                    RobotOutput::MotionStart {
-                        target,
-                        duration_ns,
-                    } => (motion_kind::MOTION_START, target, duration_ns),
-                    RobotOutput::Press(c) => (motion_kind::PRESS, c, 0),
-                };
                 motion.send(RobotMotionMsg {
                     seq,
                     t_ns: now,
-                    kind,
-                    colour: colour.index() as u8,
-                    duration_ns,
+                    ..(&out).into()
                 })?;
                 seq += 1;
                 Ok(())

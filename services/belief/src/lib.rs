@@ -19,35 +19,6 @@ struct File {
     process: FilterConfig,
 }
 
-/// The prediction message of the filter's state after the event `seq` at `t_ns`.
-pub fn prediction_msg(filter: &BeliefFilter, seq: u64, t_ns: u64) -> ActionPredictionMsg {
-    ActionPredictionMsg {
-        seq,
-        t_ns,
-        p_action: filter.predict(),
-    }
-}
-
-/// The estimate message (capacities permitting: tasks beyond the message's capacity are
-/// truncated, the rest is exact).
-pub fn estimate_msg(filter: &BeliefFilter, seq: u64, t_ns: u64) -> BeliefEstimateMsg {
-    let est = filter.estimate();
-    let mut m = BeliefEstimateMsg {
-        seq,
-        t_ns,
-        alpha_s_mean: est.alpha_s_mean,
-        p_robot_known: est.p_robot_known,
-        ..Default::default()
-    };
-    for &p in est.p_state.iter().take(MSG_MAX_STATES) {
-        let _ = m.p_state.push(p);
-    }
-    for &p in est.p_edge_known.iter().take(MSG_MAX_EDGES) {
-        let _ = m.p_edge_known.push(p);
-    }
-    m
-}
-
 /// Runs the filter until a signal arrives.
 pub fn run(args: &ServiceArgs) -> Result<Exit, RuntimeError> {
     let file: File = args.parse()?;
@@ -73,9 +44,20 @@ pub fn run(args: &ServiceArgs) -> Result<Exit, RuntimeError> {
                 filter.start_episode(item.task);
             }
             filter.update(item.t_ns, &item.event);
+            let (seq, t_ns) = (item.seq, item.t_ns);
             let sent = predictions
-                .publish(prediction_msg(&filter, item.seq, item.t_ns))
-                .and_then(|()| estimates.publish(estimate_msg(&filter, item.seq, item.t_ns)));
+                .publish(ActionPredictionMsg {
+                    seq,
+                    t_ns,
+                    ..(&filter).into()
+                })
+                .and_then(|()| {
+                    estimates.publish(BeliefEstimateMsg {
+                        seq,
+                        t_ns,
+                        ..(&filter).into()
+                    })
+                });
             if let Err(e) = sent {
                 failure.get_or_insert(e);
             }

@@ -9,15 +9,16 @@
 use std::collections::BTreeMap;
 use std::io::{BufRead, Write};
 
-use aware_core::agent::{HumanAgent, HumanOutput};
+use aware_core::agent::HumanAgent;
 use aware_core::experiment::{ExperimentConfig, participant_seed};
 use aware_core::participant::Participant;
-use aware_core::rules::{Event, GatherKind};
-use aware_core::task::{Colour, TaskGraph};
+use aware_core::rules::{Event, GatherKind, Screen, ScreenContent};
+use aware_core::task::{Actor, Colour, TaskGraph};
 use aware_interfaces::messages::*;
 use aware_interfaces::services;
 use aware_runtime::{
-    EpisodeStream, Exit, Next, RuntimeError, ServiceArgs, announce_ready, fire_due, run_loop,
+    EpisodeStream, Exit, Next, Rejects, RuntimeError, ServiceArgs, announce_ready, fire_due,
+    run_loop,
 };
 
 #[derive(Debug, Default, serde::Deserialize)]
@@ -119,12 +120,7 @@ fn run_sim(args: &ServiceArgs, config: &ExperimentConfig) -> Result<Exit, Runtim
             |a| a.next_deadline(),
             |a, now| a.on_deadline(task, now),
             |out, now| {
-                let input = match out {
-                    HumanOutput::Press(c, _) => ButtonInput::Press(c),
-                    HumanOutput::Hold(k, _) => ButtonInput::Hold(k),
-                    HumanOutput::Release(k) => ButtonInput::Release(k),
-                };
-                buttons.send(ButtonMsg::new(seq, now, input))?;
+                buttons.send(ButtonMsg::new(seq, now, (&out).into()))?;
                 seq += 1;
                 Ok(())
             },
@@ -147,7 +143,7 @@ fn run_bench(args: &ServiceArgs, settings: &Settings) -> Result<Exit, RuntimeErr
     // process to wake for every event it causes.
     let mut running = false;
     let exit = run_loop(&[events.listener()], || {
-        events.drain(|e| running |= e.kind == event_kind::PREVIEW_END)?;
+        events.drain(|e| running |= e.event_kind() == Ok(EventKind::PreviewEnd))?;
         Ok(if running {
             Next::Stop
         } else {
@@ -212,30 +208,26 @@ pub fn parse_line(line: &str) -> Result<Option<ButtonInput>, String> {
     }
 }
 
-fn colour_name(code: u8) -> &'static str {
-    Colour::from_index(usize::from(code)).map_or("-", |c| c.name())
+fn colour_name(c: Option<Colour>) -> &'static str {
+    c.map_or("-", Colour::name)
 }
 
 /// One line describing a screen update.
-pub fn screen_line(s: &ScreenMsg) -> String {
+pub fn screen_line(s: &Screen) -> String {
     match s.content {
-        screen_content::TASK => "screen task".to_string(),
-        screen_content::STATE => {
-            let next: Vec<&str> = s.next_colours.iter().map(|&c| colour_name(c)).collect();
-            let turn = match s.turn {
-                0 => "robot",
-                1 => "human",
-                _ => "none",
-            };
+        ScreenContent::Task => "screen task".to_string(),
+        ScreenContent::State => {
+            let next: Vec<&str> = s.next_colours.iter().map(|c| c.name()).collect();
             format!(
-                "screen state {} turn={turn} last={} next={}",
+                "screen state {} turn={} last={} next={}",
                 s.state,
+                s.turn.map_or("none", Actor::name),
                 colour_name(s.last_colour),
                 next.join(",")
             )
         }
-        screen_content::ROBOT => format!("screen robot {}", colour_name(s.robot_target)),
-        _ => "screen blank".to_string(),
+        ScreenContent::Robot => format!("screen robot {}", colour_name(s.robot_target)),
+        ScreenContent::Blank => "screen blank".to_string(),
     }
 }
 
@@ -292,6 +284,7 @@ fn run_lines(args: &ServiceArgs) -> Result<Exit, RuntimeError> {
     let _ready = announce_ready(&rt)?;
     let listeners = [screen.listener(), events.listener()];
     let stdout = std::io::stdout();
+    let mut rejects = Rejects::default();
     run_loop(&listeners, || {
         let mut out = stdout.lock();
         events.drain(|e| {
@@ -316,8 +309,11 @@ fn run_lines(args: &ServiceArgs) -> Result<Exit, RuntimeError> {
             };
             let _ = writeln!(out, "{line}");
         })?;
-        screen.drain(|s| {
-            let _ = writeln!(out, "{}", screen_line(s));
+        screen.drain(|s| match Screen::try_from(s) {
+            Ok(s) => {
+                let _ = writeln!(out, "{}", screen_line(&s));
+            }
+            Err(e) => rejects.reject("task server", &e),
         })?;
         let _ = out.flush();
         Ok(Next::Wait(None))

@@ -35,7 +35,8 @@ pub use participant::{BeliefSnapshot, Decision, Participant, ParticipantParams, 
 pub use record::{EpisodeRecord, LoggedEvent};
 pub use robot::RobotPolicy;
 pub use rules::{
-    Episode, Event, GatherKind, HumanAction, MotionModel, Rejected, RulesConfig, TimedEvent,
+    Episode, Event, GatherKind, HumanAction, MotionModel, Rejected, RulesConfig, Screen,
+    ScreenContent, TimedEvent,
 };
 pub use sim::{LoopConfig, LoopEpisode, Probe, SimError, simulate, simulate_closed_loop};
 pub use task::{Actor, BoardLayout, Colour, Edge, EdgeId, StateId, TaskError, TaskGraph, TaskSpec};

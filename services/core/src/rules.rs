@@ -250,6 +250,45 @@ pub struct TimedEvent {
     pub event: Event,
 }
 
+/// What the screen shows as its main content.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ScreenContent {
+    Blank,
+    /// The whole task (the preview, task gathering, or an intervention).
+    Task,
+    /// The current state with its last and next actions.
+    State,
+    /// The robot's target, or that it is not moving.
+    Robot,
+}
+
+impl ScreenContent {
+    /// The display of a gathering button.
+    pub fn of(kind: GatherKind) -> ScreenContent {
+        match kind {
+            GatherKind::Task => ScreenContent::Task,
+            GatherKind::State => ScreenContent::State,
+            GatherKind::Robot => ScreenContent::Robot,
+        }
+    }
+}
+
+/// The screen at one moment: the task server fills it, a board shows it. The state display's
+/// fields travel with every screen, whatever its content.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Screen {
+    pub content: ScreenContent,
+    pub state: StateId,
+    /// Whose turn it is in `state` (`None`: the goal).
+    pub turn: Option<Actor>,
+    /// The colour of the last action into `state`.
+    pub last_colour: Option<Colour>,
+    /// The colours of the actions out of `state`.
+    pub next_colours: Vec<Colour>,
+    /// The button the robot is moving to.
+    pub robot_target: Option<Colour>,
+}
+
 /// An input the rules did not accept. The episode is unchanged; the caller reports it.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum Rejected {
@@ -305,6 +344,7 @@ pub struct Episode {
     mistakes: u32,
     held: Option<Held>,
     robot_target: Option<Colour>,
+    last_edge: Option<EdgeId>,
 }
 
 impl Episode {
@@ -332,6 +372,7 @@ impl Episode {
             mistakes: 0,
             held: None,
             robot_target: None,
+            last_edge: None,
         }
     }
 
@@ -372,6 +413,10 @@ impl Episode {
     /// Whose turn it is in the true state (`None` at the goal).
     pub fn turn(&self) -> Option<Actor> {
         self.task.actor_at(self.state)
+    }
+    /// The edge of the last transition (`None` before the first).
+    pub fn last_edge(&self) -> Option<EdgeId> {
+        self.last_edge
     }
 
     /// The next time at which [`Episode::advance`] has something to do.
@@ -592,6 +637,7 @@ impl Episode {
         let e = *self.task.edge(edge);
         self.state = e.to;
         self.robot_target = None;
+        self.last_edge = Some(edge);
         out.push(TimedEvent {
             t_ns,
             event: Event::Transition {

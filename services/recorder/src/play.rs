@@ -8,7 +8,7 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
-use aware_interfaces::messages::{ControlMsg, control_kind};
+use aware_interfaces::messages::{Code, ControlKind, ControlMsg};
 use aware_interfaces::services;
 use aware_runtime::{Exit, Next, Runtime, RuntimeError, ServiceArgs, announce_ready, run_loop};
 
@@ -163,7 +163,7 @@ fn session_start(recording: &Recording) -> u64 {
         .find(|m| {
             Some(m.channel) == control
                 && aware_interfaces::codec::decode::<ControlMsg>(&m.data)
-                    .is_ok_and(|c| c.kind == control_kind::START)
+                    .is_ok_and(|c| c.is(ControlKind::Start))
         })
         .or(recording.messages.first())
         .map_or(0, |m| m.log_time)
@@ -203,7 +203,7 @@ pub fn play(
             let i = ports.iter().position(|(id, _)| *id == m.channel)?;
             // Of the control messages, only the session's end.
             match ports[i].1.control_kind(&m.data) {
-                Some(k) if k != control_kind::SESSION_END => None,
+                Some(k) if k != ControlKind::SessionEnd.code() => None,
                 _ => Some((i, m)),
             }
         })
@@ -228,7 +228,7 @@ pub fn play(
     };
     let exit = run_loop(&[control.listener()], || {
         control.drain(|c| {
-            if c.kind == control_kind::START && started.is_none() {
+            if c.is(ControlKind::Start) && started.is_none() {
                 started = Some(Instant::now());
             }
         })?;

@@ -4,8 +4,9 @@
 //! with its experiment time on arrival. The filter and the arbiter are pure functions of that
 //! stream.
 
+use aware_core::agent::RobotOutput;
 use aware_core::experiment::{ExperimentConfig, session_tasks};
-use aware_core::rules::{Episode, Event, TimedEvent};
+use aware_core::rules::{Episode, Event, Screen, ScreenContent, TimedEvent};
 use aware_core::task::TaskGraph;
 use aware_interfaces::messages::*;
 use aware_interfaces::services;
@@ -112,7 +113,7 @@ pub fn run(args: &ServiceArgs) -> Result<Exit, RuntimeError> {
         let now = clock.now_ns().max(last_ns);
         last_ns = now;
         control.drain(|c| {
-            if c.kind == control_kind::START && matches!(phase, Phase::Waiting) {
+            if c.is(ControlKind::Start) && matches!(phase, Phase::Waiting) {
                 phase = Phase::Gap {
                     slot: 0,
                     until_ns: now,
@@ -135,19 +136,14 @@ pub fn run(args: &ServiceArgs) -> Result<Exit, RuntimeError> {
                 Err(e) => rejects.reject("board", &e),
             })?;
             motion.drain(|m| {
-                let r = match (
-                    m.kind,
-                    aware_core::task::Colour::from_index(usize::from(m.colour)),
-                ) {
-                    (motion_kind::MOTION_START, Some(c)) => {
-                        episode.robot_motion_start(now, c, m.duration_ns, &mut out)
-                    }
-                    (motion_kind::PRESS, Some(c)) => episode.robot_press(now, c, &mut out),
-                    _ => {
-                        rejects.reject(
-                            "arm",
-                            &format!("kind {} colour {} out of range", m.kind, m.colour),
-                        );
+                let r = match RobotOutput::try_from(m) {
+                    Ok(RobotOutput::MotionStart {
+                        target,
+                        duration_ns,
+                    }) => episode.robot_motion_start(now, target, duration_ns, &mut out),
+                    Ok(RobotOutput::Press(c)) => episode.robot_press(now, c, &mut out),
+                    Err(e) => {
+                        rejects.reject("arm", &e);
                         return;
                     }
                 };
@@ -190,7 +186,11 @@ pub fn run(args: &ServiceArgs) -> Result<Exit, RuntimeError> {
             events_out.publish(msg)?;
             seq += 1;
             if let Phase::Running { episode, .. } = &phase {
-                let next = screen_for(episode, seq - 1, e.t_ns, &e.event);
+                let next = ScreenMsg {
+                    seq: seq - 1,
+                    t_ns: e.t_ns,
+                    ..(&screen_for(episode, &e.event)).into()
+                };
                 if next.content != screen.content
                     || next.state != screen.state
                     || next.robot_target != screen.robot_target
@@ -217,10 +217,7 @@ pub fn run(args: &ServiceArgs) -> Result<Exit, RuntimeError> {
                 Phase::Gap { slot, until_ns } if *until_ns <= now => {
                     let slot = *slot;
                     if slot >= slots {
-                        control_out.send(ControlMsg {
-                            kind: control_kind::SESSION_END,
-                            events: seq,
-                        })?;
+                        control_out.send(ControlMsg::session_end(seq))?;
                         tracing::info!(events = seq, rejected = rejects.count, "session over");
                         phase = Phase::Done;
                         continue;
@@ -245,10 +242,7 @@ pub fn run(args: &ServiceArgs) -> Result<Exit, RuntimeError> {
                     screen = ScreenMsg {
                         seq: seq - 1,
                         t_ns: now,
-                        content: screen_content::TASK,
-                        robot_target: NO_COLOUR,
-                        last_colour: NO_COLOUR,
-                        ..Default::default()
+                        ..(&episode_start_screen()).into()
                     };
                     screen_out.publish(screen.clone())?;
                     phase = Phase::Running { slot, episode };
@@ -271,51 +265,43 @@ pub fn run(args: &ServiceArgs) -> Result<Exit, RuntimeError> {
     })
 }
 
-/// What the screen shows after `event`.
-fn screen_for(episode: &Episode, seq: u64, t_ns: u64, event: &Event) -> ScreenMsg {
-    let task = episode.task();
-    let mut s = ScreenMsg {
-        seq,
-        t_ns,
-        content: screen_content::BLANK,
-        last_colour: NO_COLOUR,
-        robot_target: episode
-            .robot_target()
-            .map_or(NO_COLOUR, |c| c.index() as u8),
-        state: episode.state().0,
-        turn: match episode.turn() {
-            Some(aware_core::task::Actor::Robot) => 0,
-            Some(aware_core::task::Actor::Human) => 1,
-            None => 2,
-        },
-        ..Default::default()
-    };
-    if matches!(event, Event::PreviewStart) {
-        s.content = screen_content::TASK;
-    } else if let Event::Shown { kind } = event {
-        s.content = match kind {
-            aware_core::rules::GatherKind::Task => screen_content::TASK,
-            aware_core::rules::GatherKind::State => screen_content::STATE,
-            aware_core::rules::GatherKind::Robot => screen_content::ROBOT,
-        };
-    } else if episode.display_shown() {
-        s.content = match episode.held() {
-            Some(aware_core::rules::GatherKind::Task) => screen_content::TASK,
-            Some(aware_core::rules::GatherKind::State) => screen_content::STATE,
-            Some(aware_core::rules::GatherKind::Robot) => screen_content::ROBOT,
-            None => screen_content::BLANK,
-        };
+/// The screen as an episode begins: the task. Its state display is empty (state 0, the
+/// robot's turn code, no colours), as the wire has always carried it.
+fn episode_start_screen() -> Screen {
+    Screen {
+        content: ScreenContent::Task,
+        state: aware_core::task::StateId(0),
+        turn: Some(aware_core::task::Actor::Robot),
+        last_colour: None,
+        next_colours: Vec::new(),
+        robot_target: None,
     }
-    if let Some(&e) = task.incoming(episode.state()).first() {
-        s.last_colour = task.edge(e).colour.index() as u8;
-    }
-    for &e in task.outgoing(episode.state()) {
-        let _ = iceoryx2_push(&mut s, task.edge(e).colour.index() as u8);
-    }
-    s
 }
 
-fn iceoryx2_push(s: &mut ScreenMsg, colour: u8) -> bool {
-    use aware_interfaces::messages::Vector;
-    s.next_colours.push(colour).is_ok()
+/// What the screen shows after `event`.
+fn screen_for(episode: &Episode, event: &Event) -> Screen {
+    let task = episode.task();
+    let content = match event {
+        Event::PreviewStart => ScreenContent::Task,
+        Event::Shown { kind } => ScreenContent::of(*kind),
+        _ => match episode.held() {
+            Some(kind) if episode.display_shown() => ScreenContent::of(kind),
+            _ => ScreenContent::Blank,
+        },
+    };
+    // Issue 14: the state display names the first edge into the state, not the edge taken
+    // (`episode.last_edge()`); kept so until that fix.
+    let last = task.incoming(episode.state()).first().copied();
+    Screen {
+        content,
+        state: episode.state(),
+        turn: episode.turn(),
+        last_colour: last.map(|e| task.edge(e).colour),
+        next_colours: task
+            .outgoing(episode.state())
+            .iter()
+            .map(|&e| task.edge(e).colour)
+            .collect(),
+        robot_target: episode.robot_target(),
+    }
 }
