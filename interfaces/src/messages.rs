@@ -653,6 +653,27 @@ impl From<&BeliefFilter> for ActionPredictionMsg {
     }
 }
 
+/// What the filter publishes after the event `seq` at `t_ns`: its prediction and its
+/// estimate (the belief process does, and the arbiter when it runs the filter for it).
+pub fn filter_outputs(
+    filter: &BeliefFilter,
+    seq: u64,
+    t_ns: u64,
+) -> (ActionPredictionMsg, BeliefEstimateMsg) {
+    (
+        ActionPredictionMsg {
+            seq,
+            t_ns,
+            ..filter.into()
+        },
+        BeliefEstimateMsg {
+            seq,
+            t_ns,
+            ..filter.into()
+        },
+    )
+}
+
 /// The SA arbiter's assessment of the human's situation awareness after one event.
 #[derive(
     Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize, JsonSchema, ZeroCopySend,

@@ -878,20 +878,26 @@ pub fn service(cmd: ServiceCmd) -> Result<ExitCode> {
         speed: cmd.speed,
         config: std::env::var("AWARE_CONFIG").unwrap_or_default(),
     };
-    let exit = match cmd.service.as_str() {
-        "task-server" => aware_task_server::run(&args).map_err(anyhow::Error::from),
-        "board" => aware_board::run(&args).map_err(anyhow::Error::from),
-        "arm" => aware_arm::run(&args).map_err(anyhow::Error::from),
-        "belief" => aware_belief::run(&args).map_err(anyhow::Error::from),
-        "arbiter" => aware_arbiter::run(&args).map_err(anyhow::Error::from),
-        "recorder" => aware_recorder::record::run(&args).map_err(anyhow::Error::from),
-        "player" => aware_recorder::play::run(&args).map_err(anyhow::Error::from),
-        other => bail!(
-            "unknown service {other:?} (one of {}, recorder, player)",
+    let processes = [
+        &aware_task_server::PROCESS,
+        &aware_board::PROCESS,
+        &aware_arm::PROCESS,
+        &aware_belief::PROCESS,
+        &aware_arbiter::PROCESS,
+        &aware_recorder::record::PROCESS,
+        &aware_recorder::play::PROCESS,
+    ];
+    let Some(def) = processes.iter().find(|d| d.name == cmd.service) else {
+        bail!(
+            "unknown service {:?} (one of {}, recorder, player)",
+            cmd.service,
             BUILTINS.join(", ")
-        ),
-    }
-    .with_context(|| format!("{} failed", args.name))?;
+        )
+    };
+    let exit = def
+        .run(&args)
+        .map_err(|e| anyhow!(e))
+        .with_context(|| format!("{} failed", args.name))?;
     tracing::info!(process = args.name, ?exit, "stopped");
     // Stopped by a signal is not a normal end: the launcher must not take it for one.
     Ok(match exit {

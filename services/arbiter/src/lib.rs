@@ -4,42 +4,43 @@
 //! the human the missing piece when that pays (an intervention message, which the task server
 //! sequences as a `shown` event). It runs its own copy of the filter on the same stream (a
 //! pure function of it), which saves a hop on the hot path.
+//!
+//! [`Assessor`] is the step (filter, arbiter and what the stream says of the screen, without
+//! ports); [`run`] its glue.
 
 use aware_core::belief::{BeliefFilter, FilterConfig};
-use aware_core::rules::Event;
-use aware_core::rules::GatherKind;
+use aware_core::rules::{Event, GatherKind};
 use aware_core::sa::{Arbiter, ArbiterConfig};
 use aware_interfaces::messages::*;
-use aware_interfaces::services;
+use aware_interfaces::services::{
+    BELIEF_ESTIMATE, BELIEF_PREDICTION, SA_ASSESSMENT, SA_INTERVENTION, TASK_EVENTS, TASK_GRAPH,
+};
 use aware_runtime::{
-    EpisodeStream, Exit, Next, RuntimeError, ServiceArgs, announce_ready, run_loop,
+    EpisodeStream, Exit, Next, Ports, Process, ProcessDef, ProcessError, RuntimeError, ServiceArgs,
+    ServiceFile, StreamItem, announce_ready, run_loop,
 };
 
-#[derive(Debug, Default, serde::Deserialize)]
-#[serde(deny_unknown_fields)]
-struct File {
-    #[serde(default, rename = "experiment")]
-    _experiment: toml::Table,
-    #[serde(default)]
-    process: Settings,
-}
+/// The arbiter in the process table.
+pub const PROCESS: ProcessDef =
+    ProcessDef::new::<ArbiterProcess>("arbiter", "situation awareness and interventions");
 
-#[derive(Debug, serde::Deserialize)]
+/// The arbiter's own settings.
+#[derive(Debug, Clone, PartialEq, serde::Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields, default)]
-struct Settings {
+pub struct Settings {
     /// Regret (in mistakes) still judged situation aware.
-    threshold: f64,
+    pub threshold: f64,
     /// Tell the human the missing piece when its value exceeds the interruption cost.
-    interventions: bool,
+    pub interventions: bool,
     /// The cost of interrupting the human, in mistakes.
-    interruption_cost: f64,
+    pub interruption_cost: f64,
     /// At most one intervention per this many seconds of experiment time.
-    min_spacing_s: f64,
+    pub min_spacing_s: f64,
     /// The filter the arbiter infers the belief with.
-    filter: FilterConfig,
+    pub filter: FilterConfig,
     /// Also publish the filter's prediction and estimate: one process for belief and SA, one
     /// hop and one listener fewer on the hot path (run it without a belief process).
-    publish_filter: bool,
+    pub publish_filter: bool,
 }
 
 impl Default for Settings {
@@ -56,94 +57,144 @@ impl Default for Settings {
     }
 }
 
+impl Settings {
+    /// The arbiter's part of the settings.
+    pub fn arbiter(&self) -> ArbiterConfig {
+        ArbiterConfig {
+            threshold: self.threshold,
+            interventions: self.interventions,
+            interruption_cost: self.interruption_cost,
+            min_spacing_s: self.min_spacing_s,
+        }
+    }
+}
+
+/// The process: [`Assessor`] behind its ports.
+#[derive(Debug)]
+pub struct ArbiterProcess;
+
+impl Process for ArbiterProcess {
+    type Settings = Settings;
+
+    fn ports(config: &ServiceFile<Settings>) -> Ports {
+        let ports = Ports::default()
+            .publishes(SA_ASSESSMENT)
+            .publishes(SA_INTERVENTION);
+        let ports = if config.process.publish_filter {
+            ports
+                .publishes(BELIEF_PREDICTION)
+                .publishes(BELIEF_ESTIMATE)
+        } else {
+            ports
+        };
+        ports.needs(TASK_GRAPH).needs(TASK_EVENTS)
+    }
+
+    fn validate(config: &ServiceFile<Settings>) -> Result<(), String> {
+        config.process.filter.validate()?;
+        config.process.arbiter().validate()
+    }
+
+    fn run(args: &ServiceArgs, config: ServiceFile<Settings>) -> Result<Exit, ProcessError> {
+        Ok(run(args, &config.process)?)
+    }
+}
+
+/// What the arbiter publishes after one event.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Assessed {
+    pub assessment: SaAssessmentMsg,
+    pub intervention: Option<InterventionMsg>,
+    /// The filter's prediction and estimate, when the arbiter publishes them.
+    pub filter: Option<(ActionPredictionMsg, BeliefEstimateMsg)>,
+}
+
+/// The arbiter over the stream: its own filter, the arbiter, and what the stream says of the
+/// screen (the human's own display, and the preview).
+#[derive(Debug)]
+pub struct Assessor {
+    filter: BeliefFilter,
+    arbiter: Arbiter,
+    holding: Option<GatherKind>,
+    running: bool,
+    publish_filter: bool,
+}
+
+impl Assessor {
+    pub fn new(settings: &Settings) -> Assessor {
+        Assessor {
+            filter: BeliefFilter::new(settings.filter.clone()),
+            arbiter: Arbiter::new(settings.arbiter()),
+            holding: None,
+            running: false,
+            publish_filter: settings.publish_filter,
+        }
+    }
+
+    /// Takes in one event: the assessment after it, and the intervention, if one pays.
+    pub fn on_event(&mut self, item: &StreamItem<'_>) -> Assessed {
+        match item.event {
+            Event::PreviewStart => {
+                self.filter.start_episode(item.task);
+                self.arbiter.start_episode();
+                self.running = false;
+                self.holding = None;
+            }
+            Event::PreviewEnd => self.running = true,
+            Event::GatherStart { kind } => self.holding = Some(kind),
+            Event::GatherEnd { .. } => self.holding = None,
+            Event::EpisodeEnd { .. } => self.running = false,
+            _ => {}
+        }
+        self.filter.update(item.t_ns, &item.event);
+        let busy = self.holding.is_some() || !self.running;
+        let (a, show) = self.arbiter.step(&self.filter, item.t_ns, busy);
+        let (seq, t_ns) = (item.seq, item.t_ns);
+        Assessed {
+            assessment: SaAssessmentMsg {
+                seq,
+                t_ns,
+                ..(&a).into()
+            },
+            intervention: show.map(|kind| InterventionMsg::showing(seq, t_ns, kind)),
+            filter: self
+                .publish_filter
+                .then(|| filter_outputs(&self.filter, seq, t_ns)),
+        }
+    }
+}
+
 /// Runs the arbiter until a signal arrives.
-pub fn run(args: &ServiceArgs) -> Result<Exit, RuntimeError> {
-    let file: File = args.parse()?;
-    let settings = file.process;
-    let sa = ArbiterConfig {
-        threshold: settings.threshold,
-        interventions: settings.interventions,
-        interruption_cost: settings.interruption_cost,
-        min_spacing_s: settings.min_spacing_s,
-    };
-    settings
-        .filter
-        .validate()
-        .and_then(|()| sa.validate())
-        .map_err(|what| RuntimeError::Config {
-            process: args.name.clone(),
-            what,
-        })?;
+pub fn run(args: &ServiceArgs, settings: &Settings) -> Result<Exit, RuntimeError> {
     let rt = args.runtime()?;
-    let graphs = rt.subscriber(services::TASK_GRAPH)?;
-    let events = rt.subscriber(services::TASK_EVENTS)?;
-    let out = rt.publisher(services::SA_ASSESSMENT)?;
-    let interventions = rt.publisher(services::SA_INTERVENTION)?;
+    let graphs = rt.subscriber(TASK_GRAPH)?;
+    let events = rt.subscriber(TASK_EVENTS)?;
+    let out = rt.publisher(SA_ASSESSMENT)?;
+    let interventions = rt.publisher(SA_INTERVENTION)?;
     let filter_out = if settings.publish_filter {
         Some((
-            rt.publisher(services::BELIEF_PREDICTION)?,
-            rt.publisher(services::BELIEF_ESTIMATE)?,
+            rt.publisher(BELIEF_PREDICTION)?,
+            rt.publisher(BELIEF_ESTIMATE)?,
         ))
     } else {
         None
     };
     let _ready = announce_ready(&rt)?;
-    let mut filter = BeliefFilter::new(settings.filter.clone());
-    let mut arbiter = Arbiter::new(sa);
-    // What the stream says of the screen: the human's own display, and the preview.
-    let mut holding: Option<GatherKind> = None;
-    let mut running = false;
+    let mut assessor = Assessor::new(settings);
     let mut stream = EpisodeStream::default();
-    let mut failure: Option<RuntimeError> = None;
     let listeners = [graphs.listener(), events.listener()];
     run_loop(&listeners, || {
         stream.feed(&graphs, &events, |item| {
-            match item.event {
-                Event::PreviewStart => {
-                    filter.start_episode(item.task);
-                    arbiter.start_episode();
-                    running = false;
-                    holding = None;
-                }
-                Event::PreviewEnd => running = true,
-                Event::GatherStart { kind } => holding = Some(kind),
-                Event::GatherEnd { .. } => holding = None,
-                Event::EpisodeEnd { .. } => running = false,
-                _ => {}
+            let assessed = assessor.on_event(&item);
+            out.publish(assessed.assessment)?;
+            if let Some(i) = assessed.intervention {
+                interventions.publish(i)?;
             }
-            filter.update(item.t_ns, &item.event);
-            let (a, show) = arbiter.step(&filter, item.t_ns, holding.is_some() || !running);
-            let (seq, t_ns) = (item.seq, item.t_ns);
-            let mut sent = out.publish(SaAssessmentMsg {
-                seq,
-                t_ns,
-                ..(&a).into()
-            });
-            if let Some(kind) = show {
-                sent = sent.and_then(|()| {
-                    interventions.publish(InterventionMsg::showing(item.seq, item.t_ns, kind))
-                });
+            if let (Some((predictions, estimates)), Some((p, e))) = (&filter_out, assessed.filter) {
+                predictions.publish(p)?;
+                estimates.publish(e)?;
             }
-            if let Some((predictions, estimates)) = &filter_out {
-                sent = sent
-                    .and_then(|()| {
-                        predictions.publish(ActionPredictionMsg {
-                            seq,
-                            t_ns,
-                            ..(&filter).into()
-                        })
-                    })
-                    .and_then(|()| {
-                        estimates.publish(BeliefEstimateMsg {
-                            seq,
-                            t_ns,
-                            ..(&filter).into()
-                        })
-                    });
-            }
-            if let Err(e) = sent {
-                failure.get_or_insert(e);
-            }
+            Ok(())
         })?;
         // One wake-up per subscriber for the whole batch, the assessment first.
         out.flush()?;
@@ -152,9 +203,50 @@ pub fn run(args: &ServiceArgs) -> Result<Exit, RuntimeError> {
             predictions.flush()?;
             estimates.flush()?;
         }
-        match failure.take() {
-            Some(e) => Err(e),
-            None => Ok(Next::Wait(None)),
-        }
+        Ok(Next::Wait(None))
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use aware_core::generate::{TaskGenConfig, generate_task};
+    use aware_core::sa::MissingPiece;
+
+    #[test]
+    fn every_event_is_assessed_and_interventions_wait_for_the_preview_to_end() {
+        let task = generate_task(5, &TaskGenConfig::default()).unwrap();
+        let settings = Settings {
+            interventions: true,
+            interruption_cost: 0.0,
+            min_spacing_s: 0.0,
+            publish_filter: true,
+            ..Default::default()
+        };
+        let mut assessor = Assessor::new(&settings);
+        let item = |seq, t_ns, event| StreamItem {
+            participant: 1,
+            episode: 0,
+            seq,
+            t_ns,
+            event,
+            task: &task,
+        };
+        let first = assessor.on_event(&item(0, 0, Event::PreviewStart));
+        assert_eq!(first.assessment.seq, 0);
+        assert_eq!(first.intervention, None, "never during the preview");
+        let (p, e) = first.filter.unwrap();
+        assert_eq!((p.seq, e.seq), (0, 0));
+        let after = assessor.on_event(&item(1, 3_000_000_000, Event::PreviewEnd));
+        let a = after.assessment;
+        assert_eq!((a.seq, a.t_ns), (1, 3_000_000_000));
+        // At a free interruption, an unaware human is told what it misses.
+        if a.aware == 0 && a.missing != MissingPiece::None.code() {
+            let i = after.intervention.unwrap();
+            assert_eq!(i.seq, 1);
+            assert_eq!(i.shows, a.missing);
+        }
+        let quiet = Assessor::new(&Settings::default()).on_event(&item(0, 0, Event::PreviewStart));
+        assert_eq!(quiet.filter, None, "the filter's outputs only when asked");
+    }
 }

@@ -3,6 +3,9 @@
 //! after the motion time of the button's place on its board (the core's `MotionModel`). With
 //! the belief-aware policy (`[experiment.session] robot = "belief_aware"`) it also follows the
 //! filter's estimate, and at a branch takes the one the human most probably knows.
+//!
+//! [`Arm`] is the step (the participants' arms and their timers, without ports or clock);
+//! [`run`] is its glue.
 
 use std::collections::BTreeMap;
 
@@ -12,95 +15,208 @@ use aware_core::experiment::{ExperimentConfig, robot_seed};
 use aware_core::rules::Event;
 use aware_core::task::TaskGraph;
 use aware_interfaces::messages::*;
-use aware_interfaces::services;
+use aware_interfaces::services::{ARM_MOTION, BELIEF_ESTIMATE, TASK_EVENTS, TASK_GRAPH};
 use aware_runtime::{
-    EpisodeStream, Exit, Next, RuntimeError, ServiceArgs, announce_ready, fire_due, run_loop,
+    EpisodeStream, Exit, NoSettings, Ports, Process, ProcessDef, ProcessError, RuntimeError,
+    ServiceArgs, ServiceFile, StreamItem, announce_ready, fire_due, run_loop,
 };
 
-#[derive(Debug, Default, serde::Deserialize)]
-#[serde(deny_unknown_fields)]
-struct File {
-    #[serde(default)]
-    experiment: ExperimentConfig,
-    /// The arm has no settings of its own yet; an empty table is accepted.
-    #[serde(default, rename = "process")]
-    _process: toml::Table,
+/// The arm in the process table.
+pub const PROCESS: ProcessDef = ProcessDef::new::<ArmProcess>("arm", "the simulated arm");
+
+/// The process: [`Arm`] behind its ports.
+#[derive(Debug)]
+pub struct ArmProcess;
+
+/// Whether the arm of `experiment` follows the filter's estimate.
+fn follows_the_filter(experiment: &ExperimentConfig) -> bool {
+    experiment.session.robot == RobotPolicy::BeliefAware
+}
+
+impl Process for ArmProcess {
+    /// The arm has no settings of its own yet.
+    type Settings = NoSettings;
+
+    fn ports(config: &ServiceFile<NoSettings>) -> Ports {
+        let ports = Ports::default()
+            .publishes(ARM_MOTION)
+            .needs(TASK_GRAPH)
+            .needs(TASK_EVENTS);
+        // Only the belief-aware arm listens to the filter (every listener is woken by every
+        // sample).
+        if follows_the_filter(&config.experiment) {
+            ports.subscribes(BELIEF_ESTIMATE)
+        } else {
+            ports
+        }
+    }
+
+    fn run(args: &ServiceArgs, config: ServiceFile<NoSettings>) -> Result<Exit, ProcessError> {
+        Ok(run(args, &config.experiment)?)
+    }
+}
+
+/// The arms of the experiment's participants (each its own seeded robot stream); the arm of
+/// the running episode moves.
+#[derive(Debug)]
+pub struct Arm {
+    arms: BTreeMap<u32, RobotAgent>,
+    current: Option<(u32, TaskGraph)>,
+    seq: u64,
+}
+
+impl Arm {
+    pub fn new(experiment: &ExperimentConfig) -> Arm {
+        let session = &experiment.session;
+        Arm {
+            arms: experiment
+                .population()
+                .iter()
+                .map(|p| {
+                    let seed = robot_seed(experiment.seed, p.id);
+                    let agent = RobotAgent::new(session.robot, session.motion.clone(), seed);
+                    (p.id, agent)
+                })
+                .collect(),
+            current: None,
+            seq: 0,
+        }
+    }
+
+    /// One event of the stream.
+    pub fn on_event(&mut self, item: &StreamItem<'_>) {
+        let Some(arm) = self.arms.get_mut(&item.participant) else {
+            return;
+        };
+        if matches!(item.event, Event::PreviewStart) {
+            arm.begin_episode(item.task);
+            self.current = Some((item.participant, item.task.clone()));
+        }
+        arm.on_event(item.task, item.t_ns, &item.event);
+    }
+
+    /// The filter's estimate of which buttons the human knows; one of another task (its edges
+    /// do not match) is ignored.
+    pub fn on_estimate(&mut self, m: &BeliefEstimateMsg) {
+        let Some((pid, task)) = &self.current else {
+            return;
+        };
+        if let Some(arm) = self.arms.get_mut(pid)
+            && m.p_edge_known.len() == task.edges().len()
+        {
+            arm.observe_belief(&m.p_edge_known);
+        }
+    }
+
+    /// When the running arm's next motion or press is due.
+    pub fn next_deadline(&self) -> Option<u64> {
+        let (pid, _) = self.current.as_ref()?;
+        self.arms.get(pid)?.next_deadline()
+    }
+
+    /// Fires the running arm's timer at `now`: a motion start or a press.
+    pub fn on_deadline(&mut self, now: u64) -> Option<RobotMotionMsg> {
+        let (pid, task) = self.current.as_ref()?;
+        let out = self.arms.get_mut(pid)?.on_deadline(task, now)?;
+        let msg = RobotMotionMsg {
+            seq: self.seq,
+            t_ns: now,
+            ..(&out).into()
+        };
+        self.seq += 1;
+        Some(msg)
+    }
 }
 
 /// Runs the arm until a signal arrives.
-pub fn run(args: &ServiceArgs) -> Result<Exit, RuntimeError> {
-    let file: File = args.parse()?;
-    let config = file.experiment;
+pub fn run(args: &ServiceArgs, config: &ExperimentConfig) -> Result<Exit, RuntimeError> {
     let clock = args.clock();
     let rt = args.runtime()?;
-    let graphs = rt.subscriber(services::TASK_GRAPH)?;
-    let events = rt.subscriber(services::TASK_EVENTS)?;
-    let motion = rt.publisher(services::ARM_MOTION)?;
-    // Only the belief-aware arm listens to the filter (every listener is woken by every sample).
-    let estimates = if config.session.robot == RobotPolicy::BeliefAware {
-        Some(rt.subscriber(services::BELIEF_ESTIMATE)?)
+    let graphs = rt.subscriber(TASK_GRAPH)?;
+    let events = rt.subscriber(TASK_EVENTS)?;
+    let motion = rt.publisher(ARM_MOTION)?;
+    let estimates = if follows_the_filter(config) {
+        Some(rt.subscriber(BELIEF_ESTIMATE)?)
     } else {
         None
     };
     let _ready = announce_ready(&rt)?;
-    let mut arms: BTreeMap<u32, RobotAgent> = config
-        .population()
-        .iter()
-        .map(|p| {
-            let agent = RobotAgent::new(
-                config.session.robot,
-                config.session.motion.clone(),
-                robot_seed(config.seed, p.id),
-            );
-            (p.id, agent)
-        })
-        .collect();
+    let mut arm = Arm::new(config);
     let mut stream = EpisodeStream::default();
-    let mut current: Option<(u32, TaskGraph)> = None;
-    let mut seq = 0u64;
     let mut listeners = vec![graphs.listener(), events.listener()];
     listeners.extend(estimates.as_ref().map(|e| e.listener()));
     run_loop(&listeners, || {
         stream.feed(&graphs, &events, |item| {
-            let Some(arm) = arms.get_mut(&item.participant) else {
-                return;
-            };
-            if matches!(item.event, Event::PreviewStart) {
-                arm.begin_episode(item.task);
-                current = Some((item.participant, item.task.clone()));
-            }
-            arm.on_event(item.task, item.t_ns, &item.event);
+            arm.on_event(&item);
+            Ok(())
         })?;
-        let Some((pid, task)) = &current else {
-            return Ok(Next::Wait(None));
-        };
-        let Some(arm) = arms.get_mut(pid) else {
-            return Ok(Next::Wait(None));
-        };
         if let Some(estimates) = &estimates {
             // The latest estimate is the one that counts.
             let mut latest = None;
-            estimates.drain(|m| latest = Some(m.p_edge_known.clone()))?;
-            if let Some(p) = latest
-                && p.len() == task.edges().len()
-            {
-                arm.observe_belief(&p);
+            estimates.drain(|m| latest = Some(m.clone()))?;
+            if let Some(m) = latest {
+                arm.on_estimate(&m);
             }
         }
         fire_due(
             &clock,
-            arm,
-            |a| a.next_deadline(),
-            |a, now| a.on_deadline(task, now),
-            |out, now| {
-                motion.send(RobotMotionMsg {
-                    seq,
-                    t_ns: now,
-                    ..(&out).into()
-                })?;
-                seq += 1;
-                Ok(())
-            },
+            &mut arm,
+            Arm::next_deadline,
+            Arm::on_deadline,
+            |msg, _| motion.send(msg),
         )
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use aware_core::agent::RobotOutput;
+    use aware_core::generate::{TaskGenConfig, generate_task};
+    use aware_core::task::Actor;
+
+    #[test]
+    fn at_its_turn_the_arm_moves_then_presses_its_target() {
+        let experiment = ExperimentConfig {
+            participants: 1,
+            ..Default::default()
+        };
+        // A task whose first turn is the robot's.
+        let task = (1..)
+            .map(|seed| generate_task(seed, &TaskGenConfig::default()).unwrap())
+            .find(|t| t.actor_at(t.start()) == Some(Actor::Robot))
+            .unwrap();
+        let mut arm = Arm::new(&experiment);
+        let item = |seq, t_ns, event| StreamItem {
+            participant: 1,
+            episode: 0,
+            seq,
+            t_ns,
+            event,
+            task: &task,
+        };
+        arm.on_event(&item(0, 0, Event::PreviewStart));
+        assert_eq!(arm.next_deadline(), None, "still in the preview");
+        arm.on_event(&item(1, 3_000_000_000, Event::PreviewEnd));
+        let due = arm.next_deadline().unwrap();
+        assert!(due > 3_000_000_000, "after its reaction time");
+        let start = arm.on_deadline(due).unwrap();
+        let Ok(RobotOutput::MotionStart {
+            target,
+            duration_ns,
+        }) = RobotOutput::try_from(&start)
+        else {
+            panic!("a motion first: {start:?}");
+        };
+        assert_eq!((start.seq, start.t_ns), (0, due));
+        assert_eq!(arm.next_deadline(), Some(due + duration_ns));
+        let press = arm.on_deadline(due + duration_ns).unwrap();
+        assert_eq!(
+            RobotOutput::try_from(&press),
+            Ok(RobotOutput::Press(target))
+        );
+        assert_eq!(press.seq, 1);
+        // An estimate of another task is ignored, not a panic.
+        arm.on_estimate(&BeliefEstimateMsg::default());
+    }
 }

@@ -15,30 +15,25 @@ use aware_core::participant::Participant;
 use aware_core::rules::{Event, GatherKind, Screen, ScreenContent};
 use aware_core::task::{Actor, Colour, TaskGraph};
 use aware_interfaces::messages::*;
-use aware_interfaces::services;
+use aware_interfaces::services::{BOARD_BUTTONS, LAUNCH_CONTROL, SCREEN, TASK_EVENTS, TASK_GRAPH};
 use aware_runtime::{
-    EpisodeStream, Exit, Next, Rejects, RuntimeError, ServiceArgs, announce_ready, fire_due,
-    run_loop,
+    EpisodeStream, Exit, Next, Ports, Process, ProcessDef, ProcessError, Rejects, RuntimeError,
+    ServiceArgs, ServiceFile, StreamItem, announce_ready, fire_due, run_loop,
 };
 
-#[derive(Debug, Default, serde::Deserialize)]
-#[serde(deny_unknown_fields)]
-struct File {
-    #[serde(default)]
-    experiment: ExperimentConfig,
-    #[serde(default)]
-    process: Settings,
-}
+/// The board in the process table.
+pub const PROCESS: ProcessDef = ProcessDef::new::<Board>("board", "the human's board");
 
-#[derive(Debug, serde::Deserialize)]
+/// The board's own settings.
+#[derive(Debug, Clone, PartialEq, serde::Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields, default)]
-struct Settings {
-    backend: Backend,
+pub struct Settings {
+    pub backend: Backend,
     /// `bench`: how many presses, how many per second, and of which colour (one that is no
     /// transition anywhere, so that every press is a mistake and the episode never ends).
-    events: u64,
-    rate_hz: f64,
-    colour: String,
+    pub events: u64,
+    pub rate_hz: f64,
+    pub colour: String,
 }
 
 impl Default for Settings {
@@ -52,78 +47,126 @@ impl Default for Settings {
     }
 }
 
-#[derive(Debug, Default, Clone, Copy, PartialEq, Eq, serde::Deserialize)]
+/// Who presses the buttons.
+#[derive(Debug, Default, Clone, Copy, PartialEq, Eq, serde::Deserialize, serde::Serialize)]
 #[serde(rename_all = "snake_case")]
-enum Backend {
+pub enum Backend {
+    /// The simulated participants.
     #[default]
     Sim,
+    /// A person, through the line protocol on stdin/stdout.
     Lines,
     /// The latency benchmark's load: presses at a fixed rate.
     Bench,
 }
 
-/// Runs the board until a signal arrives.
-pub fn run(args: &ServiceArgs) -> Result<Exit, RuntimeError> {
-    let file: File = args.parse()?;
-    match file.process.backend {
-        Backend::Sim => run_sim(args, &file.experiment),
-        Backend::Lines => run_lines(args),
-        Backend::Bench => run_bench(args, &file.process),
+/// The process: one of the backends behind its ports.
+#[derive(Debug)]
+pub struct Board;
+
+impl Process for Board {
+    type Settings = Settings;
+
+    fn ports(config: &ServiceFile<Settings>) -> Ports {
+        let ports = Ports::default().publishes(BOARD_BUTTONS);
+        match config.process.backend {
+            // A person reads the screen; the simulated participants read the stream.
+            Backend::Lines => ports.needs(SCREEN).needs(TASK_EVENTS),
+            Backend::Sim | Backend::Bench => ports.needs(TASK_GRAPH).needs(TASK_EVENTS),
+        }
+    }
+
+    fn run(args: &ServiceArgs, config: ServiceFile<Settings>) -> Result<Exit, ProcessError> {
+        Ok(match config.process.backend {
+            Backend::Sim => run_sim(args, &config.experiment),
+            Backend::Lines => run_lines(args),
+            Backend::Bench => run_bench(args, &config.process),
+        }?)
+    }
+}
+
+/// The simulated participants at the board: each reacts to the stream of its own episodes
+/// (what the screen shows, the robot's sound, the buzz of a mistake) with its own timers.
+#[derive(Debug)]
+pub struct SimBoard {
+    people: BTreeMap<u32, HumanAgent>,
+    /// The participant of the running episode and its task.
+    current: Option<(u32, TaskGraph)>,
+    seq: u64,
+}
+
+impl SimBoard {
+    /// The participants of `experiment`, each with its own seeded stream.
+    pub fn new(experiment: &ExperimentConfig) -> SimBoard {
+        SimBoard {
+            people: experiment
+                .population()
+                .into_iter()
+                .map(|p| {
+                    let seed = participant_seed(experiment.seed, p.id);
+                    (p.id, HumanAgent::new(Participant::new(p.params, seed)))
+                })
+                .collect(),
+            current: None,
+            seq: 0,
+        }
+    }
+
+    /// One event of the stream: the running episode's participant takes it in.
+    pub fn on_event(&mut self, item: &StreamItem<'_>) {
+        let Some(agent) = self.people.get_mut(&item.participant) else {
+            return;
+        };
+        if matches!(item.event, Event::PreviewStart) {
+            agent.begin_episode(item.task);
+            self.current = Some((item.participant, item.task.clone()));
+        }
+        if self
+            .current
+            .as_ref()
+            .is_some_and(|(p, _)| *p == item.participant)
+        {
+            agent.on_event(item.task, item.t_ns, &item.event);
+        }
+    }
+
+    /// When the running participant's next timer fires.
+    pub fn next_deadline(&self) -> Option<u64> {
+        let (pid, _) = self.current.as_ref()?;
+        self.people.get(pid)?.next_deadline()
+    }
+
+    /// Fires the running participant's timer at `now`: what it presses, holds or releases.
+    pub fn on_deadline(&mut self, now: u64) -> Option<ButtonMsg> {
+        let (pid, task) = self.current.as_ref()?;
+        let out = self.people.get_mut(pid)?.on_deadline(task, now)?;
+        let msg = ButtonMsg::new(self.seq, now, (&out).into());
+        self.seq += 1;
+        Some(msg)
     }
 }
 
 fn run_sim(args: &ServiceArgs, config: &ExperimentConfig) -> Result<Exit, RuntimeError> {
     let clock = args.clock();
     let rt = args.runtime()?;
-    let graphs = rt.subscriber(services::TASK_GRAPH)?;
-    let events = rt.subscriber(services::TASK_EVENTS)?;
-    let buttons = rt.publisher(services::BOARD_BUTTONS)?;
+    let graphs = rt.subscriber(TASK_GRAPH)?;
+    let events = rt.subscriber(TASK_EVENTS)?;
+    let buttons = rt.publisher(BOARD_BUTTONS)?;
     let _ready = announce_ready(&rt)?;
-    let people: BTreeMap<u32, HumanAgent> = config
-        .population()
-        .into_iter()
-        .map(|p| {
-            let seed = participant_seed(config.seed, p.id);
-            (p.id, HumanAgent::new(Participant::new(p.params, seed)))
-        })
-        .collect();
-    let mut people = people;
+    let mut board = SimBoard::new(config);
     let mut stream = EpisodeStream::default();
-    let mut current: Option<(u32, TaskGraph)> = None;
-    let mut seq = 0u64;
     let listeners = [graphs.listener(), events.listener()];
     run_loop(&listeners, || {
         stream.feed(&graphs, &events, |item| {
-            let Some(agent) = people.get_mut(&item.participant) else {
-                return;
-            };
-            if matches!(item.event, Event::PreviewStart) {
-                agent.begin_episode(item.task);
-                current = Some((item.participant, item.task.clone()));
-            }
-            if current
-                .as_ref()
-                .is_some_and(|(p, _)| *p == item.participant)
-            {
-                agent.on_event(item.task, item.t_ns, &item.event);
-            }
+            board.on_event(&item);
+            Ok(())
         })?;
-        let Some((pid, task)) = &current else {
-            return Ok(Next::Wait(None));
-        };
-        let Some(agent) = people.get_mut(pid) else {
-            return Ok(Next::Wait(None));
-        };
         fire_due(
             &clock,
-            agent,
-            |a| a.next_deadline(),
-            |a, now| a.on_deadline(task, now),
-            |out, now| {
-                buttons.send(ButtonMsg::new(seq, now, (&out).into()))?;
-                seq += 1;
-                Ok(())
-            },
+            &mut board,
+            SimBoard::next_deadline,
+            SimBoard::on_deadline,
+            |msg, _| buttons.send(msg),
         )
     })
 }
@@ -135,8 +178,8 @@ fn run_bench(args: &ServiceArgs, settings: &Settings) -> Result<Exit, RuntimeErr
     })?;
     let clock = args.clock();
     let rt = args.runtime()?;
-    let events = rt.subscriber(services::TASK_EVENTS)?;
-    let buttons = rt.publisher(services::BOARD_BUTTONS)?;
+    let events = rt.subscriber(TASK_EVENTS)?;
+    let buttons = rt.publisher(BOARD_BUTTONS)?;
     let _ready = announce_ready(&rt)?;
     let period = std::time::Duration::from_secs_f64(1.0 / settings.rate_hz.max(0.001));
     // Wait for the episode to run, then stop listening: the load generator must not add a
@@ -167,7 +210,7 @@ fn run_bench(args: &ServiceArgs, settings: &Settings) -> Result<Exit, RuntimeErr
         next += period;
     }
     // Then sleep until stopped (the control service carries nothing for the board).
-    let control = rt.subscriber(services::LAUNCH_CONTROL)?;
+    let control = rt.subscriber(LAUNCH_CONTROL)?;
     run_loop(&[control.listener()], || {
         control.drain(|_| {})?;
         Ok(Next::Wait(None))
@@ -208,6 +251,30 @@ pub fn parse_line(line: &str) -> Result<Option<ButtonInput>, String> {
     }
 }
 
+/// The line of the protocol for an event of the stream, if it has one: an episode's start and
+/// end, the robot's sound, the buzz of a mistake, and what an intervention shows.
+pub fn event_line(e: &TaskEventMsg) -> Option<String> {
+    Some(match e.to_event().ok()? {
+        Event::PreviewStart => format!("episode {} {} start", e.participant, e.episode),
+        Event::RobotPress { .. } => "sound".to_string(),
+        Event::Mistake { .. } => "buzz".to_string(),
+        // An intervention: the robot shows the task, the state or its choice (the screen line
+        // that follows says what).
+        Event::Shown { kind } => format!("shown {}", kind.name()),
+        Event::EpisodeEnd {
+            mistakes,
+            duration_ns,
+            score,
+        } => format!(
+            "episode {} {} end mistakes={mistakes} time={:.3} score={score:.3}",
+            e.participant,
+            e.episode,
+            duration_ns as f64 * 1e-9
+        ),
+        _ => return None,
+    })
+}
+
 fn colour_name(c: Option<Colour>) -> &'static str {
     c.map_or("-", Colour::name)
 }
@@ -234,8 +301,8 @@ pub fn screen_line(s: &Screen) -> String {
 fn run_lines(args: &ServiceArgs) -> Result<Exit, RuntimeError> {
     let clock = args.clock();
     let rt = args.runtime()?;
-    let screen = rt.subscriber(services::SCREEN)?;
-    let events = rt.subscriber(services::TASK_EVENTS)?;
+    let screen = rt.subscriber(SCREEN)?;
+    let events = rt.subscriber(TASK_EVENTS)?;
     // The input side runs on its own thread with its own node: stdin blocks.
     let input_args = ServiceArgs {
         name: format!("{}-input", args.name),
@@ -250,7 +317,7 @@ fn run_lines(args: &ServiceArgs) -> Result<Exit, RuntimeError> {
                 return;
             }
         };
-        let buttons = match rt.publisher(services::BOARD_BUTTONS) {
+        let buttons = match rt.publisher(BOARD_BUTTONS) {
             Ok(p) => p,
             Err(e) => {
                 let _ = ready_tx.send(Err(e.to_string()));
@@ -288,26 +355,9 @@ fn run_lines(args: &ServiceArgs) -> Result<Exit, RuntimeError> {
     run_loop(&listeners, || {
         let mut out = stdout.lock();
         events.drain(|e| {
-            let line = match e.to_event() {
-                Ok(Event::PreviewStart) => format!("episode {} {} start", e.participant, e.episode),
-                Ok(Event::RobotPress { .. }) => "sound".to_string(),
-                Ok(Event::Mistake { .. }) => "buzz".to_string(),
-                // An intervention: the robot shows the task, the state or its choice (the
-                // screen line that follows says what).
-                Ok(Event::Shown { kind }) => format!("shown {}", kind.name()),
-                Ok(Event::EpisodeEnd {
-                    mistakes,
-                    duration_ns,
-                    score,
-                }) => format!(
-                    "episode {} {} end mistakes={mistakes} time={:.3} score={score:.3}",
-                    e.participant,
-                    e.episode,
-                    duration_ns as f64 * 1e-9
-                ),
-                _ => return,
-            };
-            let _ = writeln!(out, "{line}");
+            if let Some(line) = event_line(e) {
+                let _ = writeln!(out, "{line}");
+            }
         })?;
         screen.drain(|s| match Screen::try_from(s) {
             Ok(s) => {
@@ -323,6 +373,100 @@ fn run_lines(args: &ServiceArgs) -> Result<Exit, RuntimeError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use aware_core::generate::{TaskGenConfig, generate_task};
+    use aware_core::task::StateId;
+
+    #[test]
+    fn a_simulated_participant_acts_after_the_preview_and_its_presses_are_numbered() {
+        let experiment = ExperimentConfig {
+            participants: 1,
+            ..Default::default()
+        };
+        let task = generate_task(3, &TaskGenConfig::default()).unwrap();
+        let mut board = SimBoard::new(&experiment);
+        let item = |seq, t_ns, event| StreamItem {
+            participant: 1,
+            episode: 0,
+            seq,
+            t_ns,
+            event,
+            task: &task,
+        };
+        assert_eq!(board.next_deadline(), None, "nobody acts before an episode");
+        board.on_event(&item(0, 0, Event::PreviewStart));
+        board.on_event(&item(1, 3_000_000_000, Event::PreviewEnd));
+        let mut msgs = Vec::new();
+        for _ in 0..10 {
+            let Some(due) = board.next_deadline() else {
+                break;
+            };
+            msgs.extend(board.on_deadline(due));
+        }
+        assert!(!msgs.is_empty(), "the participant acts");
+        for (i, m) in msgs.iter().enumerate() {
+            assert_eq!(m.seq, i as u64);
+            assert!(m.t_ns >= 3_000_000_000);
+            assert!(m.input().is_ok());
+        }
+        // A participant the experiment does not have changes nothing.
+        let before = board.next_deadline();
+        board.on_event(&StreamItem {
+            participant: 7,
+            ..item(2, 0, Event::PreviewStart)
+        });
+        assert_eq!(board.next_deadline(), before);
+    }
+
+    #[test]
+    fn the_line_protocol_writes_events_and_screens() {
+        let end = TaskEventMsg::from_event(
+            9,
+            0,
+            2,
+            3,
+            &Event::EpisodeEnd {
+                mistakes: 1,
+                duration_ns: 1_500_000_000,
+                score: -1.5,
+            },
+        );
+        assert_eq!(
+            event_line(&end).unwrap(),
+            "episode 2 3 end mistakes=1 time=1.500 score=-1.500"
+        );
+        let sound = TaskEventMsg::from_event(
+            1,
+            0,
+            2,
+            3,
+            &Event::RobotPress {
+                colour: Colour::Red,
+            },
+        );
+        assert_eq!(event_line(&sound).unwrap(), "sound");
+        assert_eq!(
+            event_line(&TaskEventMsg::from_event(0, 0, 2, 3, &Event::PreviewEnd)),
+            None
+        );
+        let screen = Screen {
+            content: ScreenContent::State,
+            state: StateId(4),
+            turn: Some(Actor::Human),
+            last_colour: None,
+            next_colours: vec![Colour::Rose, Colour::Green],
+            robot_target: None,
+        };
+        assert_eq!(
+            screen_line(&screen),
+            "screen state 4 turn=human last=- next=rose,green"
+        );
+        let robot = Screen {
+            content: ScreenContent::Robot,
+            robot_target: Some(Colour::Brown),
+            ..screen
+        };
+        assert_eq!(screen_line(&robot), "screen robot brown");
+    }
 
     #[test]
     fn the_line_protocol_parses_and_says_what_is_wrong() {

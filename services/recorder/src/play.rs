@@ -10,7 +10,10 @@ use std::time::{Duration, Instant};
 
 use aware_interfaces::messages::{Code, ControlKind, ControlMsg};
 use aware_interfaces::services;
-use aware_runtime::{Exit, Next, Runtime, RuntimeError, ServiceArgs, announce_ready, run_loop};
+use aware_runtime::{
+    Exit, Next, Ports, Process, ProcessDef, ProcessError, Runtime, RuntimeError, ServiceArgs,
+    ServiceFile, announce_ready, run_loop,
+};
 
 use crate::file::{self, Recording};
 use crate::ports::{PlayError, PlayPort, publish, select};
@@ -60,13 +63,34 @@ impl Default for PlayerConfig {
     }
 }
 
-#[derive(Debug, Default, serde::Deserialize)]
-#[serde(deny_unknown_fields)]
-struct File {
-    #[serde(default, rename = "experiment")]
-    _experiment: toml::Table,
-    #[serde(default)]
-    process: PlayerConfig,
+/// The player in the process table: `--replace` puts it in place of a process.
+pub const PROCESS: ProcessDef =
+    ProcessDef::new::<PlayerProcess>("player", "publishes a recording's topics");
+
+/// The process: [`play`] with its settings from the launcher.
+#[derive(Debug)]
+pub struct PlayerProcess;
+
+impl Process for PlayerProcess {
+    type Settings = PlayerConfig;
+
+    /// It publishes the services its topics select (every one, until the recording is read,
+    /// when none are named), and waits for the launcher's START.
+    fn ports(config: &ServiceFile<PlayerConfig>) -> Ports {
+        let all = services::ALL.iter().map(|s| s.name);
+        let playable = select(all, &config.process.topics, &config.process.exclude)
+            .into_iter()
+            .filter(|t| *t != services::LAUNCH_READY.name());
+        Ports {
+            publishes: playable.collect(),
+            ..Ports::default()
+        }
+        .subscribes(services::LAUNCH_CONTROL)
+    }
+
+    fn run(args: &ServiceArgs, config: ServiceFile<PlayerConfig>) -> Result<Exit, ProcessError> {
+        Ok(run(args, &config.process)?)
+    }
 }
 
 /// How a playback ended.
@@ -137,9 +161,8 @@ pub fn check(recording: &Recording, config: &PlayerConfig) -> Result<Vec<String>
 }
 
 /// Runs the player as a process of a launched graph.
-pub fn run(args: &ServiceArgs) -> Result<Exit, PlayerError> {
-    let file: File = args.parse()?;
-    let recording = file::read(std::path::Path::new(&file.process.file))?;
+pub fn run(args: &ServiceArgs, config: &PlayerConfig) -> Result<Exit, PlayerError> {
+    let recording = file::read(std::path::Path::new(&config.file))?;
     if let Some(report) = recording.damage_report() {
         tracing::warn!("{report}");
     }
@@ -147,7 +170,7 @@ pub fn run(args: &ServiceArgs) -> Result<Exit, PlayerError> {
     let played = play(
         &rt,
         &recording,
-        &file.process,
+        config,
         true,
         &Arc::new(AtomicBool::new(false)),
     )?;

@@ -10,7 +10,10 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use aware_interfaces::services;
-use aware_runtime::{Exit, Next, Runtime, RuntimeError, ServiceArgs, announce_ready, run_loop};
+use aware_runtime::{
+    Exit, Next, Ports, Process, ProcessDef, ProcessError, Runtime, RuntimeError, ServiceArgs,
+    ServiceFile, announce_ready, run_loop,
+};
 
 use crate::file::{About, MEDIA_TOML, RecordingError, TopicStats, Writer, unix_ns};
 use crate::ports::{RecordPort, select, subscribe};
@@ -53,13 +56,36 @@ impl Default for RecorderConfig {
     }
 }
 
-#[derive(Debug, Default, serde::Deserialize)]
-#[serde(deny_unknown_fields)]
-struct File {
-    #[serde(default)]
-    experiment: Option<toml::Value>,
-    #[serde(default)]
-    process: RecorderConfig,
+/// The recorder in the process table: stopped after every other process, so that it sees
+/// everything they publish.
+pub const PROCESS: ProcessDef =
+    ProcessDef::new::<RecorderProcess>("recorder", "records every topic to MCAP").stopped_last();
+
+/// The process: [`record`] with its settings from the launcher.
+#[derive(Debug)]
+pub struct RecorderProcess;
+
+impl Process for RecorderProcess {
+    type Settings = RecorderConfig;
+
+    fn ports(config: &ServiceFile<RecorderConfig>) -> Ports {
+        Ports {
+            subscribes: topics(&config.process),
+            ..Ports::default()
+        }
+    }
+
+    fn run(args: &ServiceArgs, config: ServiceFile<RecorderConfig>) -> Result<Exit, ProcessError> {
+        Ok(run(args, &config)?)
+    }
+}
+
+/// The topics `config` records, the launcher's control first: within one wake-up the topics
+/// are read in this order, so the session's START is logged before what it caused.
+pub fn topics(config: &RecorderConfig) -> Vec<&'static str> {
+    let mut all: Vec<&'static str> = services::ALL.iter().map(|s| s.name).collect();
+    all.sort_by_key(|t| *t != services::LAUNCH_CONTROL.name());
+    select(all, &config.include, &config.exclude)
 }
 
 /// What a finished recording holds.
@@ -91,18 +117,17 @@ pub enum RecorderError {
 }
 
 /// Runs the recorder as a process of a launched graph (its configuration from the launcher).
-pub fn run(args: &ServiceArgs) -> Result<Exit, RecorderError> {
-    let file: File = args.parse()?;
-    let experiment_json = file
-        .experiment
-        .as_ref()
-        .and_then(|e| serde_json::to_string(e).ok());
+pub fn run(
+    args: &ServiceArgs,
+    config: &ServiceFile<RecorderConfig>,
+) -> Result<Exit, RecorderError> {
+    let experiment_json = serde_json::to_string(&config.experiment).ok();
     let rt = args.runtime()?;
     let recorded = record(
         &rt,
-        &file.process,
+        &config.process,
         About {
-            created_by: file.process.created_by.clone(),
+            created_by: config.process.created_by.clone(),
             domain: args.domain.clone(),
             speed: args.speed,
             origin_ns: args.origin_ns,
@@ -157,11 +182,7 @@ pub fn record(
     if config.output.is_empty() {
         return Err(RecorderError::Config("no output file given".into()));
     }
-    // The launcher's control first: within one wake-up the topics are read in this order, so
-    // the session's START is logged before what it caused.
-    let mut all: Vec<&'static str> = services::ALL.iter().map(|s| s.name).collect();
-    all.sort_by_key(|t| *t != services::LAUNCH_CONTROL.name());
-    let topics = select(all, &config.include, &config.exclude);
+    let topics = topics(config);
     if topics.is_empty() {
         return Err(RecorderError::Config(format!(
             "the include/exclude patterns ({:?} / {:?}) leave no topic to record",

@@ -21,6 +21,9 @@ use iceoryx2::waitset::WaitSetRunResult;
 
 pub use aware_interfaces::services::Topic;
 
+mod process;
+pub use process::{NoSettings, Ports, Process, ProcessDef, ProcessError, ServiceArgs, ServiceFile};
+
 /// Samples a subscriber can hold before its publisher waits: large enough for the recorder and
 /// the slowest consumer; publishers retry rather than drop.
 pub const BUFFER: usize = 4096;
@@ -457,6 +460,29 @@ pub enum Next {
     Stop,
 }
 
+/// When a step wants to run again, in experiment time: a step of a process is clock-free, and
+/// its glue turns this into the loop's wait with [`Due::wait`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Due {
+    /// When an input arrives.
+    OnInput,
+    /// When an input arrives, or at this experiment time at the latest.
+    At(u64),
+    /// Never: the work is done.
+    Stop,
+}
+
+impl Due {
+    /// The loop's wait for this, by `clock`.
+    pub fn wait(self, clock: &ExperimentClock) -> Next {
+        match self {
+            Due::OnInput => Next::Wait(None),
+            Due::At(t_ns) => Next::Wait(Some(clock.until(t_ns))),
+            Due::Stop => Next::Stop,
+        }
+    }
+}
+
 /// Why the loop ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Exit {
@@ -644,37 +670,6 @@ pub fn wall_now() -> Instant {
     Instant::now()
 }
 
-/// How the launcher starts a service process: its name, the domain, the shared experiment
-/// clock, and its configuration (TOML text: `[experiment]` and `[process]` tables).
-#[derive(Debug, Clone)]
-pub struct ServiceArgs {
-    pub name: String,
-    pub domain: String,
-    pub origin_ns: u64,
-    pub speed: f64,
-    pub config: String,
-}
-
-impl ServiceArgs {
-    /// The experiment clock of the run.
-    pub fn clock(&self) -> ExperimentClock {
-        ExperimentClock::new(self.origin_ns, self.speed)
-    }
-
-    /// The configuration, parsed (unknown keys are refused by the target type).
-    pub fn parse<T: serde::de::DeserializeOwned>(&self) -> Result<T, RuntimeError> {
-        toml::from_str(&self.config).map_err(|e| RuntimeError::Config {
-            process: self.name.clone(),
-            what: e.to_string(),
-        })
-    }
-
-    /// Joins the domain as this process.
-    pub fn runtime(&self) -> Result<Runtime, RuntimeError> {
-        Runtime::new(&self.name, &self.domain)
-    }
-}
-
 /// Tells the launcher that this process's ports are up.
 pub fn announce_ready(
     rt: &Runtime,
@@ -732,12 +727,13 @@ pub struct StreamItem<'a> {
 }
 
 impl EpisodeStream {
-    /// Reads what has arrived on the two services and hands each event to `f`, in order.
+    /// Reads what has arrived on the two services and hands each event to `f`, in order; the
+    /// first error of `f` ends the feed and is returned.
     pub fn feed(
         &mut self,
         graphs: &Sub<aware_interfaces::messages::TaskGraphMsg>,
         events: &Sub<aware_interfaces::messages::TaskEventMsg>,
-        mut f: impl FnMut(StreamItem<'_>),
+        mut f: impl FnMut(StreamItem<'_>) -> Result<(), RuntimeError>,
     ) -> Result<(), RuntimeError> {
         let mut new_graphs = Vec::new();
         graphs.drain(|g| new_graphs.push(g.clone()))?;
@@ -779,7 +775,7 @@ impl EpisodeStream {
                     t_ns: e.t_ns,
                     event,
                     task,
-                }),
+                })?,
                 Err(err) => self.rejects.reject(events.service(), &err),
             }
         }

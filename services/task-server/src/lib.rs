@@ -3,32 +3,64 @@
 //! becomes one numbered event on the one authoritative stream (`aware/task/events`), stamped
 //! with its experiment time on arrival. The filter and the arbiter are pure functions of that
 //! stream.
+//!
+//! [`TaskServer`] is the step, without ports or clock: inputs go in through its `on_*`
+//! methods, and [`TaskServer::advance`] fills an [`Outbox`] with what to publish. [`run`]'s
+//! glue drains the ports into it and publishes the outbox.
 
 use aware_core::agent::RobotOutput;
 use aware_core::experiment::{ExperimentConfig, session_tasks};
-use aware_core::rules::{Episode, Event, Screen, ScreenContent, TimedEvent};
-use aware_core::task::TaskGraph;
+use aware_core::rules::{Episode, Event, RulesConfig, Screen, ScreenContent, TimedEvent};
+use aware_core::task::{Actor, StateId, TaskGraph};
 use aware_interfaces::messages::*;
-use aware_interfaces::services;
-use aware_runtime::{Exit, Next, Rejects, RuntimeError, ServiceArgs, announce_ready, run_loop};
+use aware_interfaces::services::{
+    ARM_MOTION, BOARD_BUTTONS, LAUNCH_CONTROL, SA_INTERVENTION, SCREEN, TASK_EVENTS, TASK_GRAPH,
+};
+use aware_runtime::{
+    Due, Exit, Ports, Process, ProcessDef, ProcessError, Rejects, RuntimeError, ServiceArgs,
+    ServiceFile, announce_ready, run_loop,
+};
 
-#[derive(Debug, Default, serde::Deserialize)]
-#[serde(deny_unknown_fields)]
-struct File {
-    #[serde(default)]
-    experiment: ExperimentConfig,
-    #[serde(default)]
-    process: Settings,
-}
+/// The task server in the process table. It cannot be restarted: it owns the session (the true
+/// state, the sequence numbers).
+pub const PROCESS: ProcessDef =
+    ProcessDef::new::<TaskServerProcess>("task-server", "the rules and the one event stream")
+        .not_restartable();
 
-#[derive(Debug, Default, serde::Deserialize)]
+/// The task server's own settings.
+#[derive(Debug, Default, Clone, PartialEq, serde::Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields, default)]
-struct Settings {
+pub struct Settings {
     /// Start at once instead of waiting for the launcher's START.
-    autostart: bool,
+    pub autostart: bool,
     /// Play this task (JSON, as `aware task generate` writes it) in every episode instead of
     /// generating one per episode.
-    task_file: Option<String>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub task_file: Option<String>,
+}
+
+/// The process: [`TaskServer`] behind its ports.
+#[derive(Debug)]
+pub struct TaskServerProcess;
+
+impl Process for TaskServerProcess {
+    type Settings = Settings;
+
+    fn ports(_: &ServiceFile<Settings>) -> Ports {
+        Ports::default()
+            .publishes(TASK_GRAPH)
+            .publishes(TASK_EVENTS)
+            .publishes(SCREEN)
+            .publishes(LAUNCH_CONTROL)
+            .subscribes(BOARD_BUTTONS)
+            .subscribes(ARM_MOTION)
+            .subscribes(LAUNCH_CONTROL)
+            .subscribes(SA_INTERVENTION)
+    }
+
+    fn run(args: &ServiceArgs, config: ServiceFile<Settings>) -> Result<Exit, ProcessError> {
+        Ok(run(args, &config)?)
+    }
 }
 
 /// The task of every episode from `path`.
@@ -41,7 +73,88 @@ fn load_task(path: &str) -> Result<TaskGraph, String> {
         .map_err(|e| format!("{path} is not a valid task: {e}"))
 }
 
+/// The tasks of a session's episodes, in order: generated from the seed, or one task file.
+pub fn tasks(config: &ServiceFile<Settings>) -> Result<Vec<TaskGraph>, String> {
+    let experiment = &config.experiment;
+    match &config.process.task_file {
+        Some(path) => {
+            let task = load_task(path)?;
+            let n = experiment.session.habituation_episodes + experiment.session.episodes;
+            Ok(vec![task; n])
+        }
+        None => Ok(session_tasks(&experiment.session, experiment.seed)
+            .map_err(|e| e.to_string())?
+            .into_iter()
+            .map(|(_, t)| t)
+            .collect()),
+    }
+}
+
+/// Runs the task server until the session ends or a signal arrives.
+pub fn run(args: &ServiceArgs, config: &ServiceFile<Settings>) -> Result<Exit, RuntimeError> {
+    let clock = args.clock();
+    let rt = args.runtime()?;
+    let graph_out = rt.publisher(TASK_GRAPH)?;
+    let events_out = rt.publisher(TASK_EVENTS)?;
+    let screen_out = rt.publisher(SCREEN)?;
+    let control_out = rt.publisher(LAUNCH_CONTROL)?;
+    let buttons = rt.subscriber(BOARD_BUTTONS)?;
+    let motion = rt.subscriber(ARM_MOTION)?;
+    let control = rt.subscriber(LAUNCH_CONTROL)?;
+    let interventions = rt.subscriber(SA_INTERVENTION)?;
+    let _ready = announce_ready(&rt)?;
+    let tasks = tasks(config).map_err(|what| args.config_error(what))?;
+    let mut server = TaskServer::new(&config.experiment, tasks, config.process.autostart);
+    let mut out = Outbox::default();
+    let listeners = [
+        buttons.listener(),
+        motion.listener(),
+        control.listener(),
+        interventions.listener(),
+    ];
+    run_loop(&listeners, || {
+        let now = server.now(clock.now_ns());
+        control.drain(|c| server.on_control(now, c))?;
+        buttons.drain(|b| server.on_button(now, b))?;
+        motion.drain(|m| server.on_motion(now, m))?;
+        interventions.drain(|i| server.on_intervention(now, i))?;
+        server
+            .advance(now, &mut out)
+            .map_err(|e| args.config_error(e.to_string()))?;
+        // In order (a task before its events), then one wake-up per subscriber for everything
+        // this step caused, the events first: they are the hot path.
+        for g in out.graphs.drain(..) {
+            graph_out.publish(g)?;
+        }
+        for e in out.events.drain(..) {
+            events_out.publish(e)?;
+        }
+        for s in out.screens.drain(..) {
+            screen_out.publish(s)?;
+        }
+        for c in out.control.drain(..) {
+            control_out.publish(c)?;
+        }
+        events_out.flush()?;
+        screen_out.flush()?;
+        graph_out.flush()?;
+        control_out.flush()?;
+        tracing::debug!(now, seq = server.seq, "step");
+        Ok(server.due().wait(&clock))
+    })
+}
+
+/// What one step of the task server publishes: each list in order, the lists in this order.
+#[derive(Debug, Default)]
+pub struct Outbox {
+    pub graphs: Vec<TaskGraphMsg>,
+    pub events: Vec<TaskEventMsg>,
+    pub screens: Vec<ScreenMsg>,
+    pub control: Vec<ControlMsg>,
+}
+
 #[allow(clippy::large_enum_variant)] // one value, held for the whole run
+#[derive(Debug)]
 enum Phase {
     Waiting,
     Running { slot: usize, episode: Episode },
@@ -49,237 +162,266 @@ enum Phase {
     Done,
 }
 
-/// Runs the task server until the session ends or a signal arrives.
-pub fn run(args: &ServiceArgs) -> Result<Exit, RuntimeError> {
-    let file: File = args.parse()?;
-    let config = file.experiment;
-    let clock = args.clock();
-    let rt = args.runtime()?;
-    let graph_out = rt.publisher(services::TASK_GRAPH)?;
-    let events_out = rt.publisher(services::TASK_EVENTS)?;
-    let screen_out = rt.publisher(services::SCREEN)?;
-    let control_out = rt.publisher(services::LAUNCH_CONTROL)?;
-    let buttons = rt.subscriber(services::BOARD_BUTTONS)?;
-    let motion = rt.subscriber(services::ARM_MOTION)?;
-    let control = rt.subscriber(services::LAUNCH_CONTROL)?;
-    let interventions = rt.subscriber(services::SA_INTERVENTION)?;
-    let _ready = announce_ready(&rt)?;
+/// The session as a state machine: every participant meets every task, one episode (a slot)
+/// after the other with a gap between them; inputs are applied to the running episode by the
+/// rules, and what they cause is numbered into the stream.
+#[derive(Debug)]
+pub struct TaskServer {
+    rules: RulesConfig,
+    tasks: Vec<TaskGraph>,
+    people: Vec<u32>,
+    gap_ns: u64,
+    phase: Phase,
+    /// The next sequence number.
+    seq: u64,
+    last_ns: u64,
+    /// The first event of the running episode: an intervention decided before it is stale.
+    episode_first_seq: u64,
+    /// What the screen shows now.
+    screen: ScreenMsg,
+    /// Events of the running episode not yet numbered, with the stamp of the input that
+    /// caused each (0 for timers).
+    pending: Vec<TimedEvent>,
+    sources: Vec<u64>,
+    pub rejects: Rejects,
+}
 
-    let config_error = |what: String| RuntimeError::Config {
-        process: args.name.clone(),
-        what,
-    };
-    let tasks: Vec<TaskGraph> = match &file.process.task_file {
-        Some(path) => {
-            let task = load_task(path).map_err(config_error)?;
-            let n = config.session.habituation_episodes + config.session.episodes;
-            vec![task; n]
-        }
-        None => session_tasks(&config.session, config.seed)
-            .map_err(|e| config_error(e.to_string()))?
-            .into_iter()
-            .map(|(_, t)| t)
-            .collect(),
-    };
-    let people: Vec<u32> = config.population().iter().map(|p| p.id).collect();
-    let slots = people.len() * tasks.len();
-    let mut phase = if file.process.autostart {
-        Phase::Gap {
-            slot: 0,
-            until_ns: 0,
-        }
-    } else {
-        Phase::Waiting
-    };
-    let mut seq = 0u64;
-    let mut last_ns = 0u64;
-    let mut rejects = Rejects::default();
-    let mut screen = ScreenMsg::default();
-    let gap_ns = config.session.episode_gap_ms * 1_000_000;
-    let mut out: Vec<TimedEvent> = Vec::new();
-    // The stamp of the input that caused each event of `out` (0 for timers).
-    let mut sources: Vec<u64> = Vec::new();
-    let listeners = [
-        buttons.listener(),
-        motion.listener(),
-        control.listener(),
-        interventions.listener(),
-    ];
-    // The first event of the running episode: an intervention decided before it is stale.
-    let mut episode_first_seq = 0u64;
-    let where_of = |slot: usize| (people[slot / tasks.len()], slot % tasks.len());
-
-    run_loop(&listeners, || {
-        let now = clock.now_ns().max(last_ns);
-        last_ns = now;
-        control.drain(|c| {
-            if c.is(ControlKind::Start) && matches!(phase, Phase::Waiting) {
-                phase = Phase::Gap {
+impl TaskServer {
+    /// A session of `experiment`'s participants over `tasks` (one per episode). It waits for
+    /// the launcher's START unless `autostart`.
+    pub fn new(experiment: &ExperimentConfig, tasks: Vec<TaskGraph>, autostart: bool) -> Self {
+        TaskServer {
+            rules: experiment.session.rules.clone(),
+            tasks,
+            people: experiment.population().iter().map(|p| p.id).collect(),
+            gap_ns: experiment.session.episode_gap_ms * 1_000_000,
+            phase: if autostart {
+                Phase::Gap {
                     slot: 0,
-                    until_ns: now,
-                };
-            }
-        })?;
-        if let Phase::Running { episode, .. } = &mut phase {
-            buttons.drain(|b| match b.input() {
-                Ok(input) => {
-                    let r = match input {
-                        ButtonInput::Press(c) => episode.human_press(now, c, &mut out),
-                        ButtonInput::Hold(k) => episode.gather_start(now, k, &mut out),
-                        ButtonInput::Release(k) => episode.gather_end(now, k, &mut out),
-                    };
-                    if let Err(e) = r {
-                        rejects.reject("board", &e);
-                    }
-                    sources.resize(out.len(), b.t_ns);
+                    until_ns: 0,
                 }
-                Err(e) => rejects.reject("board", &e),
-            })?;
-            motion.drain(|m| {
-                let r = match RobotOutput::try_from(m) {
-                    Ok(RobotOutput::MotionStart {
-                        target,
-                        duration_ns,
-                    }) => episode.robot_motion_start(now, target, duration_ns, &mut out),
-                    Ok(RobotOutput::Press(c)) => episode.robot_press(now, c, &mut out),
-                    Err(e) => {
-                        rejects.reject("arm", &e);
-                        return;
-                    }
-                };
-                if let Err(e) = r {
-                    rejects.reject("arm", &e);
-                }
-                sources.resize(out.len(), m.t_ns);
-            })?;
-            interventions.drain(|i| {
-                if i.seq < episode_first_seq {
-                    rejects.reject("arbiter", &"an intervention for an earlier episode");
-                    return;
-                }
-                match i.kind() {
-                    Ok(kind) => {
-                        if let Err(e) = episode.show(now, kind, &mut out) {
-                            rejects.reject("arbiter", &e);
-                        }
-                    }
-                    Err(e) => rejects.reject("arbiter", &e),
-                }
-                sources.resize(out.len(), i.t_ns);
-            })?;
-            episode.advance(now, &mut out);
-        } else {
+            } else {
+                Phase::Waiting
+            },
+            seq: 0,
+            last_ns: 0,
+            episode_first_seq: 0,
+            screen: ScreenMsg::default(),
+            pending: Vec::new(),
+            sources: Vec::new(),
+            rejects: Rejects::default(),
+        }
+    }
+
+    /// The experiment time of this step: the clock's, never going back.
+    pub fn now(&mut self, clock_ns: u64) -> u64 {
+        self.last_ns = clock_ns.max(self.last_ns);
+        self.last_ns
+    }
+
+    /// Events published so far.
+    pub fn events(&self) -> u64 {
+        self.seq
+    }
+
+    fn slots(&self) -> usize {
+        self.people.len() * self.tasks.len()
+    }
+
+    /// The participant and the episode index of a slot.
+    fn where_of(&self, slot: usize) -> (u32, u32) {
+        let n = self.tasks.len().max(1);
+        (self.people[slot / n], (slot % n) as u32)
+    }
+
+    /// The launcher's control: START begins the session.
+    pub fn on_control(&mut self, now: u64, c: &ControlMsg) {
+        if c.is(ControlKind::Start) && matches!(self.phase, Phase::Waiting) {
+            self.phase = Phase::Gap {
+                slot: 0,
+                until_ns: now,
+            };
+        }
+    }
+
+    /// A press, hold or release of the human board.
+    pub fn on_button(&mut self, now: u64, b: &ButtonMsg) {
+        let Phase::Running { episode, .. } = &mut self.phase else {
             // Inputs between episodes belong to no episode.
-            buttons.drain(|_| rejects.reject("board", &"input between episodes"))?;
-            motion.drain(|_| rejects.reject("arm", &"input between episodes"))?;
-            interventions.drain(|_| {})?;
-        }
-        // Publish what happened, in order, numbered.
-        let (pid, k) = match &phase {
-            Phase::Running { slot, .. } => where_of(*slot),
-            _ => (0, 0),
+            return self.rejects.reject("board", &"input between episodes");
         };
-        sources.resize(out.len(), 0);
-        for (e, source) in out.drain(..).zip(sources.drain(..)) {
-            let mut msg = TaskEventMsg::from_event(seq, e.t_ns, pid, k as u32, &e.event);
-            msg.input_ns = source;
-            events_out.publish(msg)?;
-            seq += 1;
-            if let Phase::Running { episode, .. } = &phase {
-                let next = ScreenMsg {
-                    seq: seq - 1,
-                    t_ns: e.t_ns,
-                    ..(&screen_for(episode, &e.event)).into()
-                };
-                if next.content != screen.content
-                    || next.state != screen.state
-                    || next.robot_target != screen.robot_target
-                {
-                    screen = next.clone();
-                    screen_out.publish(next)?;
+        let applied = match b.input() {
+            Ok(ButtonInput::Press(c)) => episode.human_press(now, c, &mut self.pending),
+            Ok(ButtonInput::Hold(k)) => episode.gather_start(now, k, &mut self.pending),
+            Ok(ButtonInput::Release(k)) => episode.gather_end(now, k, &mut self.pending),
+            Err(e) => return self.rejects.reject("board", &e),
+        };
+        if let Err(e) = applied {
+            self.rejects.reject("board", &e);
+        }
+        self.sources.resize(self.pending.len(), b.t_ns);
+    }
+
+    /// The arm's motion start or press.
+    pub fn on_motion(&mut self, now: u64, m: &RobotMotionMsg) {
+        let Phase::Running { episode, .. } = &mut self.phase else {
+            return self.rejects.reject("arm", &"input between episodes");
+        };
+        let applied = match RobotOutput::try_from(m) {
+            Ok(RobotOutput::MotionStart {
+                target,
+                duration_ns,
+            }) => episode.robot_motion_start(now, target, duration_ns, &mut self.pending),
+            Ok(RobotOutput::Press(c)) => episode.robot_press(now, c, &mut self.pending),
+            Err(e) => return self.rejects.reject("arm", &e),
+        };
+        if let Err(e) = applied {
+            self.rejects.reject("arm", &e);
+        }
+        self.sources.resize(self.pending.len(), m.t_ns);
+    }
+
+    /// The arbiter's intervention: shown to the human, unless it was decided in an earlier
+    /// episode (or between episodes, when it is dropped).
+    pub fn on_intervention(&mut self, now: u64, i: &InterventionMsg) {
+        let Phase::Running { episode, .. } = &mut self.phase else {
+            return;
+        };
+        if i.seq < self.episode_first_seq {
+            return self
+                .rejects
+                .reject("arbiter", &"an intervention for an earlier episode");
+        }
+        match i.kind() {
+            Ok(kind) => {
+                if let Err(e) = episode.show(now, kind, &mut self.pending) {
+                    self.rejects.reject("arbiter", &e);
                 }
             }
+            Err(e) => self.rejects.reject("arbiter", &e),
         }
-        // One wake-up per subscriber for everything this input caused, the events first: they
-        // are the hot path.
-        events_out.flush()?;
-        screen_out.flush()?;
-        // Move between episodes.
+        self.sources.resize(self.pending.len(), i.t_ns);
+    }
+
+    /// Fires the running episode's timers, numbers everything that happened into `out` (with
+    /// the screens it changed), and moves between episodes: the next task and its preview, or
+    /// the session's end.
+    pub fn advance(&mut self, now: u64, out: &mut Outbox) -> Result<(), MessageError> {
+        if let Phase::Running { episode, .. } = &mut self.phase {
+            episode.advance(now, &mut self.pending);
+        }
+        self.number(out);
         loop {
-            match &mut phase {
+            match &mut self.phase {
                 Phase::Running { slot, episode } if episode.is_done() => {
-                    let slot = *slot;
-                    phase = Phase::Gap {
-                        slot: slot + 1,
-                        until_ns: now + gap_ns,
+                    self.phase = Phase::Gap {
+                        slot: *slot + 1,
+                        until_ns: now + self.gap_ns,
                     };
                 }
                 Phase::Gap { slot, until_ns } if *until_ns <= now => {
                     let slot = *slot;
-                    if slot >= slots {
-                        control_out.send(ControlMsg::session_end(seq))?;
-                        tracing::info!(events = seq, rejected = rejects.count, "session over");
-                        phase = Phase::Done;
+                    if slot >= self.slots() {
+                        out.control.push(ControlMsg::session_end(self.seq));
+                        tracing::info!(
+                            events = self.seq,
+                            rejected = self.rejects.count,
+                            "session over"
+                        );
+                        self.phase = Phase::Done;
                         continue;
                     }
-                    let (pid, k) = where_of(slot);
-                    let task = tasks[k].clone();
-                    let msg = TaskGraphMsg::from_task(pid, k as u32, &task).map_err(|e| {
-                        RuntimeError::Config {
-                            process: "task-server".into(),
-                            what: e.to_string(),
-                        }
-                    })?;
-                    graph_out.publish(msg)?;
-                    let episode = Episode::start(task, config.session.rules.clone(), now, &mut out);
-                    episode_first_seq = seq;
-                    for e in out.drain(..) {
-                        events_out.publish(TaskEventMsg::from_event(
-                            seq, e.t_ns, pid, k as u32, &e.event,
-                        ))?;
-                        seq += 1;
-                    }
-                    screen = ScreenMsg {
-                        seq: seq - 1,
-                        t_ns: now,
-                        ..(&episode_start_screen()).into()
-                    };
-                    screen_out.publish(screen.clone())?;
-                    phase = Phase::Running { slot, episode };
+                    self.begin(slot, now, out)?;
                 }
-                _ => break,
+                _ => return Ok(()),
             }
         }
-        graph_out.flush()?;
-        events_out.flush()?;
-        screen_out.flush()?;
-        tracing::debug!(now, seq, "step");
-        Ok(match &phase {
-            Phase::Done => Next::Stop,
-            Phase::Waiting => Next::Wait(None),
-            Phase::Gap { until_ns, .. } => Next::Wait(Some(clock.until(*until_ns))),
-            Phase::Running { episode, .. } => {
-                Next::Wait(episode.next_deadline().map(|t| clock.until(t)))
+    }
+
+    /// Starts the episode of `slot` at `now`: its task, its preview, the task on the screen.
+    fn begin(&mut self, slot: usize, now: u64, out: &mut Outbox) -> Result<(), MessageError> {
+        let (pid, k) = self.where_of(slot);
+        let task = self.tasks[k as usize].clone();
+        out.graphs.push(TaskGraphMsg::from_task(pid, k, &task)?);
+        let mut started = Vec::new();
+        let episode = Episode::start(task, self.rules.clone(), now, &mut started);
+        self.episode_first_seq = self.seq;
+        for e in started {
+            out.events
+                .push(TaskEventMsg::from_event(self.seq, e.t_ns, pid, k, &e.event));
+            self.seq += 1;
+        }
+        self.screen = ScreenMsg {
+            seq: self.seq - 1,
+            t_ns: now,
+            ..(&preview_screen()).into()
+        };
+        out.screens.push(self.screen.clone());
+        self.phase = Phase::Running { slot, episode };
+        Ok(())
+    }
+
+    /// Numbers the pending events into `out`, each with the screen it leaves if that changed.
+    fn number(&mut self, out: &mut Outbox) {
+        let Phase::Running { slot, episode } = &self.phase else {
+            self.pending.clear();
+            self.sources.clear();
+            return;
+        };
+        let (pid, k) = self.where_of(*slot);
+        self.sources.resize(self.pending.len(), 0);
+        for (e, source) in self.pending.drain(..).zip(self.sources.drain(..)) {
+            let seq = self.seq;
+            self.seq += 1;
+            out.events.push(TaskEventMsg {
+                input_ns: source,
+                ..TaskEventMsg::from_event(seq, e.t_ns, pid, k, &e.event)
+            });
+            let next = ScreenMsg {
+                seq,
+                t_ns: e.t_ns,
+                ..(&screen_after(episode, &e.event)).into()
+            };
+            if (next.content, next.state, next.robot_target)
+                != (
+                    self.screen.content,
+                    self.screen.state,
+                    self.screen.robot_target,
+                )
+            {
+                self.screen = next.clone();
+                out.screens.push(next);
             }
-        })
-    })
+        }
+    }
+
+    /// When the next step is due: at once when waiting for START or an input, at the end of
+    /// the gap between episodes, at the running episode's next timer; never once it is over.
+    pub fn due(&self) -> Due {
+        match &self.phase {
+            Phase::Done => Due::Stop,
+            Phase::Waiting => Due::OnInput,
+            Phase::Gap { until_ns, .. } => Due::At(*until_ns),
+            Phase::Running { episode, .. } => episode.next_deadline().map_or(Due::OnInput, Due::At),
+        }
+    }
 }
 
 /// The screen as an episode begins: the task. Its state display is empty (state 0, the
 /// robot's turn code, no colours), as the wire has always carried it.
-fn episode_start_screen() -> Screen {
+fn preview_screen() -> Screen {
     Screen {
         content: ScreenContent::Task,
-        state: aware_core::task::StateId(0),
-        turn: Some(aware_core::task::Actor::Robot),
+        state: StateId(0),
+        turn: Some(Actor::Robot),
         last_colour: None,
         next_colours: Vec::new(),
         robot_target: None,
     }
 }
 
-/// What the screen shows after `event`.
-fn screen_for(episode: &Episode, event: &Event) -> Screen {
+/// What the screen shows after `event` (the episode as it is after the whole step).
+fn screen_after(episode: &Episode, event: &Event) -> Screen {
     let task = episode.task();
     let content = match event {
         Event::PreviewStart => ScreenContent::Task,
@@ -290,7 +432,7 @@ fn screen_for(episode: &Episode, event: &Event) -> Screen {
         },
     };
     // Issue 14: the state display names the first edge into the state, not the edge taken
-    // (`episode.last_edge()`); kept so until that fix.
+    // (that is `episode.last_edge()`); kept so until that fix.
     let last = task.incoming(episode.state()).first().copied();
     Screen {
         content,
@@ -303,5 +445,174 @@ fn screen_for(episode: &Episode, event: &Event) -> Screen {
             .map(|&e| task.edge(e).colour)
             .collect(),
         robot_target: episode.robot_target(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use aware_core::rules::GatherKind;
+    use aware_core::task::{Colour, Edge, TaskSpec};
+
+    const S: u64 = 1_000_000_000;
+
+    /// A task of one human press: red from state 0 to the goal.
+    fn one_press() -> TaskGraph {
+        let board = aware_core::task::BoardLayout {
+            buttons: Colour::ALL,
+        };
+        TaskGraph::new(TaskSpec {
+            n_states: 2,
+            start: StateId(0),
+            goal: StateId(1),
+            edges: vec![Edge {
+                from: StateId(0),
+                to: StateId(1),
+                actor: Actor::Human,
+                colour: Colour::Red,
+            }],
+            human_board: board,
+            robot_board: board,
+        })
+        .unwrap()
+    }
+
+    /// One participant, `episodes` episodes of `one_press`, a 1 s preview and a 2 s gap.
+    fn server(episodes: usize) -> TaskServer {
+        let mut experiment = ExperimentConfig {
+            participants: 1,
+            ..Default::default()
+        };
+        experiment.session.rules.preview_ms = 1000;
+        experiment.session.episode_gap_ms = 2000;
+        TaskServer::new(&experiment, vec![one_press(); episodes], false)
+    }
+
+    fn kinds(out: &Outbox) -> Vec<Event> {
+        out.events.iter().map(|e| e.to_event().unwrap()).collect()
+    }
+
+    fn step(s: &mut TaskServer, now: u64) -> Outbox {
+        let mut out = Outbox::default();
+        s.advance(now, &mut out).unwrap();
+        out
+    }
+
+    #[test]
+    fn a_session_waits_for_start_and_a_press_becomes_numbered_events() {
+        let mut s = server(1);
+        assert!(step(&mut s, 0).events.is_empty(), "nothing before START");
+        assert_eq!(s.due(), Due::OnInput);
+        s.on_control(5, &ControlMsg::start());
+        let out = step(&mut s, 5);
+        assert_eq!(out.graphs.len(), 1);
+        assert_eq!(kinds(&out), vec![Event::PreviewStart]);
+        assert_eq!(out.screens[0].content, ScreenContent::Task.code());
+        assert_eq!(s.due(), Due::At(5 + S), "the preview's end");
+        let out = step(&mut s, 5 + S);
+        assert_eq!(kinds(&out), vec![Event::PreviewEnd]);
+
+        let press = ButtonMsg::new(0, 2 * S, ButtonInput::Press(Colour::Red));
+        s.on_button(2 * S + 10, &press);
+        let out = step(&mut s, 2 * S + 10);
+        let seqs: Vec<u64> = out.events.iter().map(|e| e.seq).collect();
+        assert_eq!(seqs, vec![2, 3, 4], "numbered on, without gaps");
+        assert!(matches!(
+            kinds(&out)[..],
+            [
+                Event::HumanPress {
+                    colour: Colour::Red
+                },
+                Event::Transition { .. },
+                Event::EpisodeEnd { .. }
+            ]
+        ));
+        // Each carries the press's own stamp, and its arrival time.
+        assert!(out.events.iter().all(|e| e.input_ns == 2 * S));
+        assert!(out.events.iter().all(|e| e.t_ns == 2 * S + 10));
+        assert_eq!(s.rejects.count, 0);
+    }
+
+    #[test]
+    fn the_session_end_is_announced_after_the_last_slot() {
+        let mut s = server(2);
+        s.on_control(0, &ControlMsg::start());
+        let mut now = 0;
+        let mut ends = Vec::new();
+        for _ in 0..20 {
+            let mut out = step(&mut s, now);
+            ends.append(&mut out.control);
+            if s.due() == Due::Stop {
+                break;
+            }
+            // Press red as soon as the preview is over.
+            s.on_button(
+                now,
+                &ButtonMsg::new(0, now, ButtonInput::Press(Colour::Red)),
+            );
+            now += S;
+        }
+        assert_eq!(s.due(), Due::Stop);
+        // Two episodes of preview start and end, press, transition, end: 10 events.
+        assert_eq!(ends, vec![ControlMsg::session_end(10)]);
+        assert_eq!(s.events(), 10);
+    }
+
+    #[test]
+    fn an_intervention_for_an_earlier_episode_is_refused_and_a_timely_one_is_shown() {
+        let mut s = server(2);
+        s.on_control(0, &ControlMsg::start());
+        step(&mut s, 0);
+        step(&mut s, S);
+        s.on_intervention(S, &InterventionMsg::showing(1, S, GatherKind::State));
+        let out = step(&mut s, S);
+        assert_eq!(
+            kinds(&out),
+            vec![Event::Shown {
+                kind: GatherKind::State
+            }]
+        );
+        assert_eq!(
+            out.screens.last().unwrap().content,
+            ScreenContent::State.code()
+        );
+        // The first episode ends; the second begins after the gap.
+        s.on_button(
+            2 * S,
+            &ButtonMsg::new(0, 2 * S, ButtonInput::Press(Colour::Red)),
+        );
+        step(&mut s, 2 * S);
+        let out = step(&mut s, 4 * S);
+        assert_eq!(kinds(&out), vec![Event::PreviewStart]);
+        let first_of_second = out.events[0].seq;
+        s.on_intervention(
+            5 * S,
+            &InterventionMsg::showing(first_of_second - 1, 0, GatherKind::Task),
+        );
+        let out = step(&mut s, 5 * S);
+        assert!(
+            kinds(&out)
+                .iter()
+                .all(|e| !matches!(e, Event::Shown { .. }))
+        );
+        assert_eq!(s.rejects.count, 1);
+    }
+
+    #[test]
+    fn inputs_between_episodes_and_bad_codes_are_rejected_not_applied() {
+        let mut s = server(1);
+        s.on_button(0, &ButtonMsg::new(0, 0, ButtonInput::Press(Colour::Red)));
+        assert_eq!(s.rejects.count, 1);
+        s.on_control(0, &ControlMsg::start());
+        step(&mut s, 0);
+        step(&mut s, S);
+        let mut bad = ButtonMsg::new(1, S, ButtonInput::Hold(GatherKind::Task));
+        bad.gather = 9;
+        s.on_button(S, &bad);
+        let mut motion = RobotMotionMsg::from(&RobotOutput::Press(Colour::Red));
+        motion.colour = 40;
+        s.on_motion(S, &motion);
+        assert!(step(&mut s, S).events.is_empty());
+        assert_eq!(s.rejects.count, 3);
     }
 }
