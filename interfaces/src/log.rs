@@ -679,7 +679,8 @@ pub fn read_log<R: BufRead>(reader: R) -> std::io::Result<LoadedLog> {
                                 e.participant, e.episode
                             ),
                         );
-                        (placeholder_task(), true)
+                        // A stand-in: the episode is skipped anyway.
+                        (TaskGraph::single_press(), true)
                     }
                 };
                 order.push(key);
@@ -829,27 +830,6 @@ fn check_event(
         event,
         decision,
     })
-}
-
-/// A stand-in for an episode whose task is invalid; the episode is skipped anyway.
-fn placeholder_task() -> TaskGraph {
-    let spec = TaskSpec {
-        n_states: 2,
-        start: StateId(0),
-        goal: StateId(1),
-        edges: vec![Edge {
-            from: StateId(0),
-            to: StateId(1),
-            actor: Actor::Human,
-            colour: Colour::Red,
-        }],
-        human_board: BoardLayout::CANONICAL,
-        robot_board: BoardLayout::CANONICAL,
-    };
-    match TaskGraph::new(spec) {
-        Ok(t) => t,
-        Err(_) => unreachable!("the placeholder task is valid"),
-    }
 }
 
 /// serde_json appends "at line 1 column N" (of the one-line document); keep the column only.

@@ -224,14 +224,7 @@ mod tests {
             ..Default::default()
         };
         let mut assessor = Assessor::new(&settings);
-        let item = |seq, t_ns, event| StreamItem {
-            participant: 1,
-            episode: 0,
-            seq,
-            t_ns,
-            event,
-            task: &task,
-        };
+        let item = |seq, t_ns, event| StreamItem::new((1, 0), &task, seq, t_ns, event);
         let first = assessor.on_event(&item(0, 0, Event::PreviewStart));
         assert_eq!(first.assessment.seq, 0);
         assert_eq!(first.intervention, None, "never during the preview");

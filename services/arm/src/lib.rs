@@ -7,18 +7,14 @@
 //! [`Arm`] is the step (the participants' arms and their timers, without ports or clock);
 //! [`run`] is its glue.
 
-use std::collections::BTreeMap;
-
 use aware_core::RobotPolicy;
 use aware_core::agent::RobotAgent;
 use aware_core::experiment::{ExperimentConfig, robot_seed};
-use aware_core::rules::Event;
-use aware_core::task::TaskGraph;
 use aware_interfaces::messages::*;
 use aware_interfaces::services::{ARM_MOTION, BELIEF_ESTIMATE, TASK_EVENTS, TASK_GRAPH};
 use aware_runtime::{
-    EpisodeStream, Exit, NoSettings, Ports, Process, ProcessDef, ProcessError, RuntimeError,
-    ServiceArgs, ServiceFile, StreamItem, announce_ready, fire_due, run_loop,
+    Audience, Cast, EpisodeStream, Exit, NoSettings, Ports, Process, ProcessDef, ProcessError,
+    RuntimeError, ServiceArgs, ServiceFile, StreamItem, announce_ready, fire_due, run_loop,
 };
 
 /// The arm in the process table.
@@ -60,48 +56,34 @@ impl Process for ArmProcess {
 /// the running episode moves.
 #[derive(Debug)]
 pub struct Arm {
-    arms: BTreeMap<u32, RobotAgent>,
-    current: Option<(u32, TaskGraph)>,
+    arms: Cast<RobotAgent>,
     seq: u64,
 }
 
 impl Arm {
     pub fn new(experiment: &ExperimentConfig) -> Arm {
         let session = &experiment.session;
+        let arms = experiment.population().into_iter().map(|p| {
+            let seed = robot_seed(experiment.seed, p.id);
+            let agent = RobotAgent::new(session.robot, session.motion.clone(), seed);
+            (p.id, agent)
+        });
         Arm {
-            arms: experiment
-                .population()
-                .iter()
-                .map(|p| {
-                    let seed = robot_seed(experiment.seed, p.id);
-                    let agent = RobotAgent::new(session.robot, session.motion.clone(), seed);
-                    (p.id, agent)
-                })
-                .collect(),
-            current: None,
+            // Each arm follows its own participant's events, whichever episode runs.
+            arms: Cast::new(arms, Audience::Own),
             seq: 0,
         }
     }
 
     /// One event of the stream.
     pub fn on_event(&mut self, item: &StreamItem<'_>) {
-        let Some(arm) = self.arms.get_mut(&item.participant) else {
-            return;
-        };
-        if matches!(item.event, Event::PreviewStart) {
-            arm.begin_episode(item.task);
-            self.current = Some((item.participant, item.task.clone()));
-        }
-        arm.on_event(item.task, item.t_ns, &item.event);
+        self.arms.on_event(item);
     }
 
     /// The filter's estimate of which buttons the human knows; one of another task (its edges
     /// do not match) is ignored.
     pub fn on_estimate(&mut self, m: &BeliefEstimateMsg) {
-        let Some((pid, task)) = &self.current else {
-            return;
-        };
-        if let Some(arm) = self.arms.get_mut(pid)
+        if let Some((arm, task)) = self.arms.running()
             && m.p_edge_known.len() == task.edges().len()
         {
             arm.observe_belief(&m.p_edge_known);
@@ -110,21 +92,18 @@ impl Arm {
 
     /// When the running arm's next motion or press is due.
     pub fn next_deadline(&self) -> Option<u64> {
-        let (pid, _) = self.current.as_ref()?;
-        self.arms.get(pid)?.next_deadline()
+        self.arms.next_deadline()
     }
 
     /// Fires the running arm's timer at `now`: a motion start or a press.
     pub fn on_deadline(&mut self, now: u64) -> Option<RobotMotionMsg> {
-        let (pid, task) = self.current.as_ref()?;
-        let out = self.arms.get_mut(pid)?.on_deadline(task, now)?;
-        let msg = RobotMotionMsg {
-            seq: self.seq,
+        let out = self.arms.on_deadline(now)?;
+        self.seq += 1;
+        Some(RobotMotionMsg {
+            seq: self.seq - 1,
             t_ns: now,
             ..(&out).into()
-        };
-        self.seq += 1;
-        Some(msg)
+        })
     }
 }
 
@@ -173,6 +152,7 @@ mod tests {
     use super::*;
     use aware_core::agent::RobotOutput;
     use aware_core::generate::{TaskGenConfig, generate_task};
+    use aware_core::rules::Event;
     use aware_core::task::Actor;
 
     #[test]
@@ -187,14 +167,7 @@ mod tests {
             .find(|t| t.actor_at(t.start()) == Some(Actor::Robot))
             .unwrap();
         let mut arm = Arm::new(&experiment);
-        let item = |seq, t_ns, event| StreamItem {
-            participant: 1,
-            episode: 0,
-            seq,
-            t_ns,
-            event,
-            task: &task,
-        };
+        let item = |seq, t_ns, event| StreamItem::new((1, 0), &task, seq, t_ns, event);
         arm.on_event(&item(0, 0, Event::PreviewStart));
         assert_eq!(arm.next_deadline(), None, "still in the preview");
         arm.on_event(&item(1, 3_000_000_000, Event::PreviewEnd));

@@ -96,14 +96,7 @@ mod tests {
     fn every_event_gets_a_prediction_and_an_estimate_with_its_seq() {
         let task = generate_task(2, &TaskGenConfig::default()).unwrap();
         let mut filter = Filter::new(FilterConfig::default());
-        let item = |seq, t_ns, event| StreamItem {
-            participant: 1,
-            episode: 0,
-            seq,
-            t_ns,
-            event,
-            task: &task,
-        };
+        let item = |seq, t_ns, event| StreamItem::new((1, 0), &task, seq, t_ns, event);
         let (p, e) = filter.on_event(&item(7, 0, Event::PreviewStart));
         assert_eq!((p.seq, e.seq, p.t_ns), (7, 7, 0));
         assert!((p.p_action.iter().sum::<f64>() - 1.0).abs() < 1e-9);

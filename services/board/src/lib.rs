@@ -6,19 +6,18 @@
 //!   (see the README): one line per press, hold or release in, one line per screen update,
 //!   sound and buzz out.
 
-use std::collections::BTreeMap;
 use std::io::{BufRead, Write};
 
 use aware_core::agent::HumanAgent;
 use aware_core::experiment::{ExperimentConfig, participant_seed};
 use aware_core::participant::Participant;
 use aware_core::rules::{Event, GatherKind, Screen, ScreenContent};
-use aware_core::task::{Actor, Colour, TaskGraph};
+use aware_core::task::{Actor, Colour};
 use aware_interfaces::messages::*;
 use aware_interfaces::services::{BOARD_BUTTONS, LAUNCH_CONTROL, SCREEN, TASK_EVENTS, TASK_GRAPH};
 use aware_runtime::{
-    EpisodeStream, Exit, Next, Ports, Process, ProcessDef, ProcessError, Rejects, RuntimeError,
-    ServiceArgs, ServiceFile, StreamItem, announce_ready, fire_due, run_loop,
+    Audience, Cast, EpisodeStream, Exit, Next, Ports, Process, ProcessDef, ProcessError, Rejects,
+    RuntimeError, ServiceArgs, ServiceFile, StreamItem, announce_ready, fire_due, run_loop,
 };
 
 /// The board in the process table.
@@ -85,64 +84,42 @@ impl Process for Board {
     }
 }
 
-/// The simulated participants at the board: each reacts to the stream of its own episodes
-/// (what the screen shows, the robot's sound, the buzz of a mistake) with its own timers.
+/// The simulated participants at the board: the running episode's participant reacts to the
+/// stream (what the screen shows, the robot's sound, the buzz of a mistake) and its timers.
 #[derive(Debug)]
 pub struct SimBoard {
-    people: BTreeMap<u32, HumanAgent>,
-    /// The participant of the running episode and its task.
-    current: Option<(u32, TaskGraph)>,
+    people: Cast<HumanAgent>,
     seq: u64,
 }
 
 impl SimBoard {
     /// The participants of `experiment`, each with its own seeded stream.
     pub fn new(experiment: &ExperimentConfig) -> SimBoard {
+        let people = experiment.population().into_iter().map(|p| {
+            let seed = participant_seed(experiment.seed, p.id);
+            (p.id, HumanAgent::new(Participant::new(p.params, seed)))
+        });
         SimBoard {
-            people: experiment
-                .population()
-                .into_iter()
-                .map(|p| {
-                    let seed = participant_seed(experiment.seed, p.id);
-                    (p.id, HumanAgent::new(Participant::new(p.params, seed)))
-                })
-                .collect(),
-            current: None,
+            people: Cast::new(people, Audience::Running),
             seq: 0,
         }
     }
 
-    /// One event of the stream: the running episode's participant takes it in.
+    /// One event of the stream.
     pub fn on_event(&mut self, item: &StreamItem<'_>) {
-        let Some(agent) = self.people.get_mut(&item.participant) else {
-            return;
-        };
-        if matches!(item.event, Event::PreviewStart) {
-            agent.begin_episode(item.task);
-            self.current = Some((item.participant, item.task.clone()));
-        }
-        if self
-            .current
-            .as_ref()
-            .is_some_and(|(p, _)| *p == item.participant)
-        {
-            agent.on_event(item.task, item.t_ns, &item.event);
-        }
+        self.people.on_event(item);
     }
 
     /// When the running participant's next timer fires.
     pub fn next_deadline(&self) -> Option<u64> {
-        let (pid, _) = self.current.as_ref()?;
-        self.people.get(pid)?.next_deadline()
+        self.people.next_deadline()
     }
 
     /// Fires the running participant's timer at `now`: what it presses, holds or releases.
     pub fn on_deadline(&mut self, now: u64) -> Option<ButtonMsg> {
-        let (pid, task) = self.current.as_ref()?;
-        let out = self.people.get_mut(pid)?.on_deadline(task, now)?;
-        let msg = ButtonMsg::new(self.seq, now, (&out).into());
+        let out = self.people.on_deadline(now)?;
         self.seq += 1;
-        Some(msg)
+        Some(ButtonMsg::new(self.seq - 1, now, (&out).into()))
     }
 }
 
@@ -384,14 +361,7 @@ mod tests {
         };
         let task = generate_task(3, &TaskGenConfig::default()).unwrap();
         let mut board = SimBoard::new(&experiment);
-        let item = |seq, t_ns, event| StreamItem {
-            participant: 1,
-            episode: 0,
-            seq,
-            t_ns,
-            event,
-            task: &task,
-        };
+        let item = |seq, t_ns, event| StreamItem::new((1, 0), &task, seq, t_ns, event);
         assert_eq!(board.next_deadline(), None, "nobody acts before an episode");
         board.on_event(&item(0, 0, Event::PreviewStart));
         board.on_event(&item(1, 3_000_000_000, Event::PreviewEnd));

@@ -416,6 +416,29 @@ impl TaskGraph {
         })
     }
 
+    /// The smallest task: one human press of red from the start (state 0) to the goal, both
+    /// boards canonical. A stand-in where any valid task will do, and the latency benchmark's
+    /// episode (every other colour is a mistake, so it never ends).
+    pub fn single_press() -> TaskGraph {
+        let spec = TaskSpec {
+            n_states: 2,
+            start: StateId(0),
+            goal: StateId(1),
+            edges: vec![Edge {
+                from: StateId(0),
+                to: StateId(1),
+                actor: Actor::Human,
+                colour: Colour::Red,
+            }],
+            human_board: BoardLayout::CANONICAL,
+            robot_board: BoardLayout::CANONICAL,
+        };
+        match TaskGraph::new(spec) {
+            Ok(t) => t,
+            Err(_) => unreachable!("the single-press task is valid"),
+        }
+    }
+
     pub fn spec(&self) -> &TaskSpec {
         &self.spec
     }

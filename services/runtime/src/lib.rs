@@ -21,7 +21,9 @@ use iceoryx2::waitset::WaitSetRunResult;
 
 pub use aware_interfaces::services::Topic;
 
+mod cast;
 mod process;
+pub use cast::{Agent, Audience, Cast};
 pub use process::{NoSettings, Ports, Process, ProcessDef, ProcessError, ServiceArgs, ServiceFile};
 
 /// Samples a subscriber can hold before its publisher waits: large enough for the recorder and
@@ -724,6 +726,26 @@ pub struct StreamItem<'a> {
     pub t_ns: u64,
     pub event: aware_core::rules::Event,
     pub task: &'a aware_core::task::TaskGraph,
+}
+
+impl<'a> StreamItem<'a> {
+    /// Event `seq` of episode `episode` of `participant`, at `t_ns`, of `task`.
+    pub fn new(
+        (participant, episode): (u32, u32),
+        task: &'a aware_core::task::TaskGraph,
+        seq: u64,
+        t_ns: u64,
+        event: aware_core::rules::Event,
+    ) -> StreamItem<'a> {
+        StreamItem {
+            participant,
+            episode,
+            seq,
+            t_ns,
+            event,
+            task,
+        }
+    }
 }
 
 impl EpisodeStream {

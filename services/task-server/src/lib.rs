@@ -452,32 +452,11 @@ fn screen_after(episode: &Episode, event: &Event) -> Screen {
 mod tests {
     use super::*;
     use aware_core::rules::GatherKind;
-    use aware_core::task::{Colour, Edge, TaskSpec};
+    use aware_core::task::Colour;
 
     const S: u64 = 1_000_000_000;
 
-    /// A task of one human press: red from state 0 to the goal.
-    fn one_press() -> TaskGraph {
-        let board = aware_core::task::BoardLayout {
-            buttons: Colour::ALL,
-        };
-        TaskGraph::new(TaskSpec {
-            n_states: 2,
-            start: StateId(0),
-            goal: StateId(1),
-            edges: vec![Edge {
-                from: StateId(0),
-                to: StateId(1),
-                actor: Actor::Human,
-                colour: Colour::Red,
-            }],
-            human_board: board,
-            robot_board: board,
-        })
-        .unwrap()
-    }
-
-    /// One participant, `episodes` episodes of `one_press`, a 1 s preview and a 2 s gap.
+    /// One participant, `episodes` episodes of the single-press task, a 1 s preview and a 2 s gap.
     fn server(episodes: usize) -> TaskServer {
         let mut experiment = ExperimentConfig {
             participants: 1,
@@ -485,7 +464,11 @@ mod tests {
         };
         experiment.session.rules.preview_ms = 1000;
         experiment.session.episode_gap_ms = 2000;
-        TaskServer::new(&experiment, vec![one_press(); episodes], false)
+        TaskServer::new(
+            &experiment,
+            vec![TaskGraph::single_press(); episodes],
+            false,
+        )
     }
 
     fn kinds(out: &Outbox) -> Vec<Event> {
