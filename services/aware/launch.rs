@@ -200,12 +200,12 @@ impl Plan {
 
 /// What the launcher itself reads (for the live output, the log and the checks).
 const LAUNCHER_SUBSCRIBES: [&str; 6] = [
-    services::LAUNCH_READY,
-    services::LAUNCH_CONTROL,
-    services::TASK_GRAPH,
-    services::TASK_EVENTS,
-    services::BELIEF_PREDICTION,
-    services::SA_ASSESSMENT,
+    services::LAUNCH_READY.name(),
+    services::LAUNCH_CONTROL.name(),
+    services::TASK_GRAPH.name(),
+    services::TASK_EVENTS.name(),
+    services::BELIEF_PREDICTION.name(),
+    services::SA_ASSESSMENT.name(),
 ];
 
 const BUILTINS: [&str; 5] = ["task-server", "board", "arm", "belief", "arbiter"];
@@ -214,7 +214,12 @@ const BUILTINS: [&str; 5] = ["task-server", "board", "arm", "belief", "arbiter"]
 fn builtin_subscribes(service: &str, config: &toml::Table) -> Vec<&'static str> {
     use services::*;
     match service {
-        "task-server" => vec![BOARD_BUTTONS, ARM_MOTION, LAUNCH_CONTROL, SA_INTERVENTION],
+        "task-server" => vec![
+            BOARD_BUTTONS.name(),
+            ARM_MOTION.name(),
+            LAUNCH_CONTROL.name(),
+            SA_INTERVENTION.name(),
+        ],
         _ => builtin_ports(service, config).1,
     }
 }
@@ -224,24 +229,38 @@ fn builtin_ports(service: &str, config: &toml::Table) -> (Vec<&'static str>, Vec
     use services::*;
     match service {
         "task-server" => (
-            vec![TASK_GRAPH, TASK_EVENTS, SCREEN, LAUNCH_CONTROL],
+            vec![
+                TASK_GRAPH.name(),
+                TASK_EVENTS.name(),
+                SCREEN.name(),
+                LAUNCH_CONTROL.name(),
+            ],
             vec![],
         ),
         "board" => {
             if config.get("backend").and_then(|v| v.as_str()) == Some("lines") {
-                (vec![BOARD_BUTTONS], vec![SCREEN, TASK_EVENTS])
+                (
+                    vec![BOARD_BUTTONS.name()],
+                    vec![SCREEN.name(), TASK_EVENTS.name()],
+                )
             } else {
-                (vec![BOARD_BUTTONS], vec![TASK_GRAPH, TASK_EVENTS])
+                (
+                    vec![BOARD_BUTTONS.name()],
+                    vec![TASK_GRAPH.name(), TASK_EVENTS.name()],
+                )
             }
         }
-        "arm" => (vec![ARM_MOTION], vec![TASK_GRAPH, TASK_EVENTS]),
+        "arm" => (
+            vec![ARM_MOTION.name()],
+            vec![TASK_GRAPH.name(), TASK_EVENTS.name()],
+        ),
         "belief" => (
-            vec![BELIEF_PREDICTION, BELIEF_ESTIMATE],
-            vec![TASK_GRAPH, TASK_EVENTS],
+            vec![BELIEF_PREDICTION.name(), BELIEF_ESTIMATE.name()],
+            vec![TASK_GRAPH.name(), TASK_EVENTS.name()],
         ),
         "arbiter" => (
-            vec![SA_ASSESSMENT, SA_INTERVENTION],
-            vec![TASK_GRAPH, TASK_EVENTS],
+            vec![SA_ASSESSMENT.name(), SA_INTERVENTION.name()],
+            vec![TASK_GRAPH.name(), TASK_EVENTS.name()],
         ),
         _ => (vec![], vec![]),
     }
@@ -571,7 +590,7 @@ pub(crate) fn apply_record_options(plan: &mut Plan, o: &RecordOptions) -> Result
             p.program = me.clone();
             p.args = vec!["service".into(), "player".into()];
             p.builtin = Some("player".into());
-            p.subscribes = vec![services::LAUNCH_CONTROL.to_string()];
+            p.subscribes = vec![services::LAUNCH_CONTROL.name().to_string()];
             p.needs = Vec::new();
             p.restart = Restart::Never;
             p.stdio = StdioMode::Null;
@@ -860,20 +879,26 @@ pub fn service(cmd: ServiceCmd) -> Result<ExitCode> {
         speed: cmd.speed,
         config: std::env::var("AWARE_CONFIG").unwrap_or_default(),
     };
-    let exit = match cmd.service.as_str() {
-        "task-server" => aware_task_server::run(&args).map_err(anyhow::Error::from),
-        "board" => aware_board::run(&args).map_err(anyhow::Error::from),
-        "arm" => aware_arm::run(&args).map_err(anyhow::Error::from),
-        "belief" => aware_belief::run(&args).map_err(anyhow::Error::from),
-        "arbiter" => aware_arbiter::run(&args).map_err(anyhow::Error::from),
-        "recorder" => aware_recorder::record::run(&args).map_err(anyhow::Error::from),
-        "player" => aware_recorder::play::run(&args).map_err(anyhow::Error::from),
-        other => bail!(
-            "unknown service {other:?} (one of {}, recorder, player)",
+    let processes = [
+        &aware_task_server::PROCESS,
+        &aware_board::PROCESS,
+        &aware_arm::PROCESS,
+        &aware_belief::PROCESS,
+        &aware_arbiter::PROCESS,
+        &aware_recorder::record::PROCESS,
+        &aware_recorder::play::PROCESS,
+    ];
+    let Some(def) = processes.iter().find(|d| d.name == cmd.service) else {
+        bail!(
+            "unknown service {:?} (one of {}, recorder, player)",
+            cmd.service,
             BUILTINS.join(", ")
-        ),
-    }
-    .with_context(|| format!("{} failed", args.name))?;
+        )
+    };
+    let exit = def
+        .run(&args)
+        .map_err(|e| anyhow!(e))
+        .with_context(|| format!("{} failed", args.name))?;
     tracing::info!(process = args.name, ?exit, "stopped");
     // Stopped by a signal is not a normal end: the launcher must not take it for one.
     Ok(match exit {
@@ -1146,19 +1171,16 @@ impl WakeSender {
                 &format!("launcher-wake-{}", std::process::id()),
                 &self.domain,
             )
-            && let Ok(p) = rt.publisher::<ControlMsg>(services::LAUNCH_CONTROL)
+            && let Ok(p) = rt.publisher(services::LAUNCH_CONTROL)
         {
             let _ = p.send(ControlMsg {
-                kind: CONTROL_CHILD_EXIT,
+                kind: ControlMsg::CHILD_EXITED,
                 events: 0,
             });
         }
         self.in_flight.fetch_sub(1, SeqCst);
     }
 }
-
-/// A control code private to the launcher: a child exited.
-const CONTROL_CHILD_EXIT: u8 = 200;
 
 /// Signals the process group of `pid` (each child leads its own), so that whatever a driver
 /// script started goes with it.
@@ -1224,9 +1246,9 @@ pub fn launch(args: LaunchArgs) -> Result<ExitCode> {
         );
     }
     let rt = Runtime::new("launcher", &plan.domain)?;
-    let ready = rt.subscriber::<ReadyMsg>(services::LAUNCH_READY)?;
-    let control_in = rt.subscriber::<ControlMsg>(services::LAUNCH_CONTROL)?;
-    let control_out = rt.publisher::<ControlMsg>(services::LAUNCH_CONTROL)?;
+    let ready = rt.subscriber(services::LAUNCH_READY)?;
+    let control_in = rt.subscriber(services::LAUNCH_CONTROL)?;
+    let control_out = rt.publisher(services::LAUNCH_CONTROL)?;
 
     let origin_ns = aware_runtime::monotonic_ns();
     let (tx, rx) = mpsc::channel::<Notice>();
@@ -1307,10 +1329,10 @@ pub fn launch(args: LaunchArgs) -> Result<ExitCode> {
     // Only now the stream's subscribers: had the launcher opened these services first, "the
     // services a process needs exist" would hold before their publishers started. The session
     // starts after every process is ready, so nothing is missed.
-    let graphs = rt.subscriber::<TaskGraphMsg>(services::TASK_GRAPH)?;
-    let events = rt.subscriber::<TaskEventMsg>(services::TASK_EVENTS)?;
-    let predictions = rt.subscriber::<ActionPredictionMsg>(services::BELIEF_PREDICTION)?;
-    let assessments = rt.subscriber::<SaAssessmentMsg>(services::SA_ASSESSMENT)?;
+    let graphs = rt.subscriber(services::TASK_GRAPH)?;
+    let events = rt.subscriber(services::TASK_EVENTS)?;
+    let predictions = rt.subscriber(services::BELIEF_PREDICTION)?;
+    let assessments = rt.subscriber(services::SA_ASSESSMENT)?;
     let expected_ready: Vec<String> = plan
         .processes
         .iter()
@@ -1353,7 +1375,7 @@ pub fn launch(args: LaunchArgs) -> Result<ExitCode> {
         run_loop(&listeners, || {
             // The session's end first: the task server says so before it exits.
             control_in.drain(|c| {
-                if c.kind == control_kind::SESSION_END {
+                if c.is(ControlKind::SessionEnd) {
                     session_end = Some((Instant::now(), c.events));
                 }
             })?;
@@ -1448,10 +1470,7 @@ pub fn launch(args: LaunchArgs) -> Result<ExitCode> {
                         ready_names.join(", ")
                     );
                 }
-                control_out.send(ControlMsg {
-                    kind: control_kind::START,
-                    events: 0,
-                })?;
+                control_out.send(ControlMsg::start())?;
             }
             if !session_started && Instant::now() > ready_deadline {
                 let missing: Vec<&String> = expected_ready

@@ -6,37 +6,32 @@
 //!   (see the README): one line per press, hold or release in, one line per screen update,
 //!   sound and buzz out.
 
-use std::collections::BTreeMap;
 use std::io::{BufRead, Write};
 
-use aware_core::agent::{HumanAgent, HumanOutput};
+use aware_core::agent::HumanAgent;
 use aware_core::experiment::{ExperimentConfig, participant_seed};
-use aware_core::rules::{Event, GatherKind};
-use aware_core::task::{Colour, TaskGraph};
+use aware_core::rules::{Event, GatherKind, Screen, ScreenContent};
+use aware_core::task::{Actor, Colour};
 use aware_interfaces::messages::*;
-use aware_interfaces::services;
+use aware_interfaces::services::{BOARD_BUTTONS, LAUNCH_CONTROL, SCREEN, TASK_EVENTS, TASK_GRAPH};
 use aware_runtime::{
-    EpisodeStream, Exit, Next, RuntimeError, ServiceArgs, announce_ready, fire_due, run_loop,
+    Audience, Cast, EpisodeStream, Exit, Next, Ports, Process, ProcessDef, ProcessError, Rejects,
+    RuntimeError, ServiceArgs, ServiceFile, StreamItem, announce_ready, fire_due, run_loop,
 };
 
-#[derive(Debug, Default, serde::Deserialize)]
-#[serde(deny_unknown_fields)]
-struct File {
-    #[serde(default)]
-    experiment: ExperimentConfig,
-    #[serde(default)]
-    process: Settings,
-}
+/// The board in the process table.
+pub const PROCESS: ProcessDef = ProcessDef::new::<Board>("board", "the human's board");
 
-#[derive(Debug, serde::Deserialize)]
+/// The board's own settings.
+#[derive(Debug, Clone, PartialEq, serde::Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields, default)]
-struct Settings {
-    backend: Backend,
+pub struct Settings {
+    pub backend: Backend,
     /// `bench`: how many presses, how many per second, and of which colour (one that is no
     /// transition anywhere, so that every press is a mistake and the episode never ends).
-    events: u64,
-    rate_hz: f64,
-    colour: String,
+    pub events: u64,
+    pub rate_hz: f64,
+    pub colour: String,
 }
 
 impl Default for Settings {
@@ -50,83 +45,104 @@ impl Default for Settings {
     }
 }
 
-#[derive(Debug, Default, Clone, Copy, PartialEq, Eq, serde::Deserialize)]
+/// Who presses the buttons.
+#[derive(Debug, Default, Clone, Copy, PartialEq, Eq, serde::Deserialize, serde::Serialize)]
 #[serde(rename_all = "snake_case")]
-enum Backend {
+pub enum Backend {
+    /// The simulated participants.
     #[default]
     Sim,
+    /// A person, through the line protocol on stdin/stdout.
     Lines,
     /// The latency benchmark's load: presses at a fixed rate.
     Bench,
 }
 
-/// Runs the board until a signal arrives.
-pub fn run(args: &ServiceArgs) -> Result<Exit, RuntimeError> {
-    let file: File = args.parse()?;
-    match file.process.backend {
-        Backend::Sim => run_sim(args, &file.experiment),
-        Backend::Lines => run_lines(args),
-        Backend::Bench => run_bench(args, &file.process),
+/// The process: one of the backends behind its ports.
+#[derive(Debug)]
+pub struct Board;
+
+impl Process for Board {
+    type Settings = Settings;
+
+    fn ports(config: &ServiceFile<Settings>) -> Ports {
+        let ports = Ports::default().publishes(BOARD_BUTTONS);
+        match config.process.backend {
+            // A person reads the screen; the simulated participants read the stream.
+            Backend::Lines => ports.needs(SCREEN).needs(TASK_EVENTS),
+            Backend::Sim | Backend::Bench => ports.needs(TASK_GRAPH).needs(TASK_EVENTS),
+        }
+    }
+
+    fn run(args: &ServiceArgs, config: ServiceFile<Settings>) -> Result<Exit, ProcessError> {
+        Ok(match config.process.backend {
+            Backend::Sim => run_sim(args, &config.experiment),
+            Backend::Lines => run_lines(args),
+            Backend::Bench => run_bench(args, &config.process),
+        }?)
+    }
+}
+
+/// The simulated participants at the board: the running episode's participant reacts to the
+/// stream (what the screen shows, the robot's sound, the buzz of a mistake) and its timers.
+#[derive(Debug)]
+pub struct SimBoard {
+    people: Cast<HumanAgent>,
+    seq: u64,
+}
+
+impl SimBoard {
+    /// The participants of `experiment`, each with its own seeded stream.
+    pub fn new(experiment: &ExperimentConfig) -> SimBoard {
+        let people = experiment.population().into_iter().map(|p| {
+            let seed = participant_seed(experiment.seed, p.id);
+            (p.id, HumanAgent::new(p.params.person(seed)))
+        });
+        SimBoard {
+            people: Cast::new(people, Audience::Running),
+            seq: 0,
+        }
+    }
+
+    /// One event of the stream.
+    pub fn on_event(&mut self, item: &StreamItem<'_>) {
+        self.people.on_event(item);
+    }
+
+    /// When the running participant's next timer fires.
+    pub fn next_deadline(&self) -> Option<u64> {
+        self.people.next_deadline()
+    }
+
+    /// Fires the running participant's timer at `now`: what it presses, holds or releases.
+    pub fn on_deadline(&mut self, now: u64) -> Option<ButtonMsg> {
+        let out = self.people.on_deadline(now)?;
+        self.seq += 1;
+        Some(ButtonMsg::new(self.seq - 1, now, (&out).into()))
     }
 }
 
 fn run_sim(args: &ServiceArgs, config: &ExperimentConfig) -> Result<Exit, RuntimeError> {
     let clock = args.clock();
     let rt = args.runtime()?;
-    let graphs = rt.subscriber::<TaskGraphMsg>(services::TASK_GRAPH)?;
-    let events = rt.subscriber::<TaskEventMsg>(services::TASK_EVENTS)?;
-    let buttons = rt.publisher::<ButtonMsg>(services::BOARD_BUTTONS)?;
+    let graphs = rt.subscriber(TASK_GRAPH)?;
+    let events = rt.subscriber(TASK_EVENTS)?;
+    let buttons = rt.publisher(BOARD_BUTTONS)?;
     let _ready = announce_ready(&rt)?;
-    let people: BTreeMap<u32, HumanAgent> = config
-        .population()
-        .into_iter()
-        .map(|p| {
-            let seed = participant_seed(config.seed, p.id);
-            (p.id, HumanAgent::new(p.params.person(seed)))
-        })
-        .collect();
-    let mut people = people;
+    let mut board = SimBoard::new(config);
     let mut stream = EpisodeStream::default();
-    let mut current: Option<(u32, TaskGraph)> = None;
-    let mut seq = 0u64;
     let listeners = [graphs.listener(), events.listener()];
     run_loop(&listeners, || {
         stream.feed(&graphs, &events, |item| {
-            let Some(agent) = people.get_mut(&item.participant) else {
-                return;
-            };
-            if matches!(item.event, Event::PreviewStart) {
-                agent.begin_episode(item.task);
-                current = Some((item.participant, item.task.clone()));
-            }
-            if current
-                .as_ref()
-                .is_some_and(|(p, _)| *p == item.participant)
-            {
-                agent.on_event(item.task, item.t_ns, &item.event);
-            }
+            board.on_event(&item);
+            Ok(())
         })?;
-        let Some((pid, task)) = &current else {
-            return Ok(Next::Wait(None));
-        };
-        let Some(agent) = people.get_mut(pid) else {
-            return Ok(Next::Wait(None));
-        };
         fire_due(
             &clock,
-            agent,
-            |a| a.next_deadline(),
-            |a, now| a.on_deadline(task, now),
-            |out, now| {
-                let input = match out {
-                    HumanOutput::Press(c, _) => ButtonInput::Press(c),
-                    HumanOutput::Hold(k, _) => ButtonInput::Hold(k),
-                    HumanOutput::Release(k) => ButtonInput::Release(k),
-                };
-                buttons.send(ButtonMsg::new(seq, now, input))?;
-                seq += 1;
-                Ok(())
-            },
+            &mut board,
+            SimBoard::next_deadline,
+            SimBoard::on_deadline,
+            |msg, _| buttons.send(msg),
         )
     })
 }
@@ -138,15 +154,15 @@ fn run_bench(args: &ServiceArgs, settings: &Settings) -> Result<Exit, RuntimeErr
     })?;
     let clock = args.clock();
     let rt = args.runtime()?;
-    let events = rt.subscriber::<TaskEventMsg>(services::TASK_EVENTS)?;
-    let buttons = rt.publisher::<ButtonMsg>(services::BOARD_BUTTONS)?;
+    let events = rt.subscriber(TASK_EVENTS)?;
+    let buttons = rt.publisher(BOARD_BUTTONS)?;
     let _ready = announce_ready(&rt)?;
     let period = std::time::Duration::from_secs_f64(1.0 / settings.rate_hz.max(0.001));
     // Wait for the episode to run, then stop listening: the load generator must not add a
     // process to wake for every event it causes.
     let mut running = false;
     let exit = run_loop(&[events.listener()], || {
-        events.drain(|e| running |= e.kind == event_kind::PREVIEW_END)?;
+        events.drain(|e| running |= e.event_kind() == Ok(EventKind::PreviewEnd))?;
         Ok(if running {
             Next::Stop
         } else {
@@ -170,7 +186,7 @@ fn run_bench(args: &ServiceArgs, settings: &Settings) -> Result<Exit, RuntimeErr
         next += period;
     }
     // Then sleep until stopped (the control service carries nothing for the board).
-    let control = rt.subscriber::<ControlMsg>(services::LAUNCH_CONTROL)?;
+    let control = rt.subscriber(LAUNCH_CONTROL)?;
     run_loop(&[control.listener()], || {
         control.drain(|_| {})?;
         Ok(Next::Wait(None))
@@ -211,38 +227,58 @@ pub fn parse_line(line: &str) -> Result<Option<ButtonInput>, String> {
     }
 }
 
-fn colour_name(code: u8) -> &'static str {
-    Colour::from_index(usize::from(code)).map_or("-", |c| c.name())
+/// The line of the protocol for an event of the stream, if it has one: an episode's start and
+/// end, the robot's sound, the buzz of a mistake, and what an intervention shows.
+pub fn event_line(e: &TaskEventMsg) -> Option<String> {
+    Some(match e.to_event().ok()? {
+        Event::PreviewStart => format!("episode {} {} start", e.participant, e.episode),
+        Event::RobotPress { .. } => "sound".to_string(),
+        Event::Mistake { .. } => "buzz".to_string(),
+        // An intervention: the robot shows the task, the state or its choice (the screen line
+        // that follows says what).
+        Event::Shown { kind } => format!("shown {}", kind.name()),
+        Event::EpisodeEnd {
+            mistakes,
+            duration_ns,
+            score,
+        } => format!(
+            "episode {} {} end mistakes={mistakes} time={:.3} score={score:.3}",
+            e.participant,
+            e.episode,
+            duration_ns as f64 * 1e-9
+        ),
+        _ => return None,
+    })
+}
+
+fn colour_name(c: Option<Colour>) -> &'static str {
+    c.map_or("-", Colour::name)
 }
 
 /// One line describing a screen update.
-pub fn screen_line(s: &ScreenMsg) -> String {
+pub fn screen_line(s: &Screen) -> String {
     match s.content {
-        screen_content::TASK => "screen task".to_string(),
-        screen_content::STATE => {
-            let next: Vec<&str> = s.next_colours.iter().map(|&c| colour_name(c)).collect();
-            let turn = match s.turn {
-                0 => "robot",
-                1 => "human",
-                _ => "none",
-            };
+        ScreenContent::Task => "screen task".to_string(),
+        ScreenContent::State => {
+            let next: Vec<&str> = s.next_colours.iter().map(|c| c.name()).collect();
             format!(
-                "screen state {} turn={turn} last={} next={}",
+                "screen state {} turn={} last={} next={}",
                 s.state,
+                s.turn.map_or("none", Actor::name),
                 colour_name(s.last_colour),
                 next.join(",")
             )
         }
-        screen_content::ROBOT => format!("screen robot {}", colour_name(s.robot_target)),
-        _ => "screen blank".to_string(),
+        ScreenContent::Robot => format!("screen robot {}", colour_name(s.robot_target)),
+        ScreenContent::Blank => "screen blank".to_string(),
     }
 }
 
 fn run_lines(args: &ServiceArgs) -> Result<Exit, RuntimeError> {
     let clock = args.clock();
     let rt = args.runtime()?;
-    let screen = rt.subscriber::<ScreenMsg>(services::SCREEN)?;
-    let events = rt.subscriber::<TaskEventMsg>(services::TASK_EVENTS)?;
+    let screen = rt.subscriber(SCREEN)?;
+    let events = rt.subscriber(TASK_EVENTS)?;
     // The input side runs on its own thread with its own node: stdin blocks.
     let input_args = ServiceArgs {
         name: format!("{}-input", args.name),
@@ -257,7 +293,7 @@ fn run_lines(args: &ServiceArgs) -> Result<Exit, RuntimeError> {
                 return;
             }
         };
-        let buttons = match rt.publisher::<ButtonMsg>(services::BOARD_BUTTONS) {
+        let buttons = match rt.publisher(BOARD_BUTTONS) {
             Ok(p) => p,
             Err(e) => {
                 let _ = ready_tx.send(Err(e.to_string()));
@@ -291,32 +327,19 @@ fn run_lines(args: &ServiceArgs) -> Result<Exit, RuntimeError> {
     let _ready = announce_ready(&rt)?;
     let listeners = [screen.listener(), events.listener()];
     let stdout = std::io::stdout();
+    let mut rejects = Rejects::default();
     run_loop(&listeners, || {
         let mut out = stdout.lock();
         events.drain(|e| {
-            let line = match e.to_event() {
-                Ok(Event::PreviewStart) => format!("episode {} {} start", e.participant, e.episode),
-                Ok(Event::RobotPress { .. }) => "sound".to_string(),
-                Ok(Event::Mistake { .. }) => "buzz".to_string(),
-                // An intervention: the robot shows the task, the state or its choice (the
-                // screen line that follows says what).
-                Ok(Event::Shown { kind }) => format!("shown {}", kind.name()),
-                Ok(Event::EpisodeEnd {
-                    mistakes,
-                    duration_ns,
-                    score,
-                }) => format!(
-                    "episode {} {} end mistakes={mistakes} time={:.3} score={score:.3}",
-                    e.participant,
-                    e.episode,
-                    duration_ns as f64 * 1e-9
-                ),
-                _ => return,
-            };
-            let _ = writeln!(out, "{line}");
+            if let Some(line) = event_line(e) {
+                let _ = writeln!(out, "{line}");
+            }
         })?;
-        screen.drain(|s| {
-            let _ = writeln!(out, "{}", screen_line(s));
+        screen.drain(|s| match Screen::try_from(s) {
+            Ok(s) => {
+                let _ = writeln!(out, "{}", screen_line(&s));
+            }
+            Err(e) => rejects.reject("task server", &e),
         })?;
         let _ = out.flush();
         Ok(Next::Wait(None))
@@ -326,6 +349,93 @@ fn run_lines(args: &ServiceArgs) -> Result<Exit, RuntimeError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use aware_core::generate::{TaskGenConfig, generate_task};
+    use aware_core::task::StateId;
+
+    #[test]
+    fn a_simulated_participant_acts_after_the_preview_and_its_presses_are_numbered() {
+        let experiment = ExperimentConfig {
+            participants: 1,
+            ..Default::default()
+        };
+        let task = generate_task(3, &TaskGenConfig::default()).unwrap();
+        let mut board = SimBoard::new(&experiment);
+        let item = |seq, t_ns, event| StreamItem::new((1, 0), &task, seq, t_ns, event);
+        assert_eq!(board.next_deadline(), None, "nobody acts before an episode");
+        board.on_event(&item(0, 0, Event::PreviewStart));
+        board.on_event(&item(1, 3_000_000_000, Event::PreviewEnd));
+        let mut msgs = Vec::new();
+        for _ in 0..10 {
+            let Some(due) = board.next_deadline() else {
+                break;
+            };
+            msgs.extend(board.on_deadline(due));
+        }
+        assert!(!msgs.is_empty(), "the participant acts");
+        for (i, m) in msgs.iter().enumerate() {
+            assert_eq!(m.seq, i as u64);
+            assert!(m.t_ns >= 3_000_000_000);
+            assert!(m.input().is_ok());
+        }
+        // A participant the experiment does not have changes nothing.
+        let before = board.next_deadline();
+        board.on_event(&StreamItem {
+            participant: 7,
+            ..item(2, 0, Event::PreviewStart)
+        });
+        assert_eq!(board.next_deadline(), before);
+    }
+
+    #[test]
+    fn the_line_protocol_writes_events_and_screens() {
+        let end = TaskEventMsg::from_event(
+            9,
+            0,
+            2,
+            3,
+            &Event::EpisodeEnd {
+                mistakes: 1,
+                duration_ns: 1_500_000_000,
+                score: -1.5,
+            },
+        );
+        assert_eq!(
+            event_line(&end).unwrap(),
+            "episode 2 3 end mistakes=1 time=1.500 score=-1.500"
+        );
+        let sound = TaskEventMsg::from_event(
+            1,
+            0,
+            2,
+            3,
+            &Event::RobotPress {
+                colour: Colour::Red,
+            },
+        );
+        assert_eq!(event_line(&sound).unwrap(), "sound");
+        assert_eq!(
+            event_line(&TaskEventMsg::from_event(0, 0, 2, 3, &Event::PreviewEnd)),
+            None
+        );
+        let screen = Screen {
+            content: ScreenContent::State,
+            state: StateId(4),
+            turn: Some(Actor::Human),
+            last_colour: None,
+            next_colours: vec![Colour::Rose, Colour::Green],
+            robot_target: None,
+        };
+        assert_eq!(
+            screen_line(&screen),
+            "screen state 4 turn=human last=- next=rose,green"
+        );
+        let robot = Screen {
+            content: ScreenContent::Robot,
+            robot_target: Some(Colour::Brown),
+            ..screen
+        };
+        assert_eq!(screen_line(&robot), "screen robot brown");
+    }
 
     #[test]
     fn the_line_protocol_parses_and_says_what_is_wrong() {

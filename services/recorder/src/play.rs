@@ -8,9 +8,12 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
-use aware_interfaces::messages::{ControlMsg, control_kind};
+use aware_interfaces::messages::{Code, ControlKind, ControlMsg};
 use aware_interfaces::services;
-use aware_runtime::{Exit, Next, Runtime, RuntimeError, ServiceArgs, announce_ready, run_loop};
+use aware_runtime::{
+    Exit, Next, Ports, Process, ProcessDef, ProcessError, Runtime, RuntimeError, ServiceArgs,
+    ServiceFile, announce_ready, run_loop,
+};
 
 use crate::file::{self, Recording};
 use crate::ports::{PlayError, PlayPort, publish, select};
@@ -60,13 +63,34 @@ impl Default for PlayerConfig {
     }
 }
 
-#[derive(Debug, Default, serde::Deserialize)]
-#[serde(deny_unknown_fields)]
-struct File {
-    #[serde(default, rename = "experiment")]
-    _experiment: toml::Table,
-    #[serde(default)]
-    process: PlayerConfig,
+/// The player in the process table: `--replace` puts it in place of a process.
+pub const PROCESS: ProcessDef =
+    ProcessDef::new::<PlayerProcess>("player", "publishes a recording's topics");
+
+/// The process: [`play`] with its settings from the launcher.
+#[derive(Debug)]
+pub struct PlayerProcess;
+
+impl Process for PlayerProcess {
+    type Settings = PlayerConfig;
+
+    /// It publishes the services its topics select (every one, until the recording is read,
+    /// when none are named), and waits for the launcher's START.
+    fn ports(config: &ServiceFile<PlayerConfig>) -> Ports {
+        let all = services::ALL.iter().map(|s| s.name);
+        let playable = select(all, &config.process.topics, &config.process.exclude)
+            .into_iter()
+            .filter(|t| *t != services::LAUNCH_READY.name());
+        Ports {
+            publishes: playable.collect(),
+            ..Ports::default()
+        }
+        .subscribes(services::LAUNCH_CONTROL)
+    }
+
+    fn run(args: &ServiceArgs, config: ServiceFile<PlayerConfig>) -> Result<Exit, ProcessError> {
+        Ok(run(args, &config.process)?)
+    }
 }
 
 /// How a playback ended.
@@ -94,7 +118,7 @@ pub fn topics_to_play(recording: &Recording, config: &PlayerConfig) -> Vec<Strin
     let recorded: Vec<&str> = recording.topics().map(|(_, c)| c.topic.as_str()).collect();
     select(recorded, &config.topics, &config.exclude)
         .into_iter()
-        .filter(|t| *t != services::LAUNCH_READY)
+        .filter(|t| *t != services::LAUNCH_READY.name())
         .map(str::to_string)
         .collect()
 }
@@ -137,9 +161,8 @@ pub fn check(recording: &Recording, config: &PlayerConfig) -> Result<Vec<String>
 }
 
 /// Runs the player as a process of a launched graph.
-pub fn run(args: &ServiceArgs) -> Result<Exit, PlayerError> {
-    let file: File = args.parse()?;
-    let recording = file::read(std::path::Path::new(&file.process.file))?;
+pub fn run(args: &ServiceArgs, config: &PlayerConfig) -> Result<Exit, PlayerError> {
+    let recording = file::read(std::path::Path::new(&config.file))?;
     if let Some(report) = recording.damage_report() {
         tracing::warn!("{report}");
     }
@@ -147,7 +170,7 @@ pub fn run(args: &ServiceArgs) -> Result<Exit, PlayerError> {
     let played = play(
         &rt,
         &recording,
-        &file.process,
+        config,
         true,
         &Arc::new(AtomicBool::new(false)),
     )?;
@@ -156,14 +179,14 @@ pub fn run(args: &ServiceArgs) -> Result<Exit, PlayerError> {
 
 /// When (in recorded log time) the session started: the launcher's START, else the first message.
 fn session_start(recording: &Recording) -> u64 {
-    let control = recording.channel_of(services::LAUNCH_CONTROL);
+    let control = recording.channel_of(services::LAUNCH_CONTROL.name());
     recording
         .messages
         .iter()
         .find(|m| {
             Some(m.channel) == control
                 && aware_interfaces::codec::decode::<ControlMsg>(&m.data)
-                    .is_ok_and(|c| c.kind == control_kind::START)
+                    .is_ok_and(|c| c.is(ControlKind::Start))
         })
         .or(recording.messages.first())
         .map_or(0, |m| m.log_time)
@@ -185,7 +208,7 @@ pub fn play(
             ports.push((id, publish(rt, t)?));
         }
     }
-    let control = rt.subscriber::<ControlMsg>(services::LAUNCH_CONTROL)?;
+    let control = rt.subscriber(services::LAUNCH_CONTROL)?;
     let _ready = if announce {
         Some(announce_ready(rt)?)
     } else {
@@ -203,7 +226,7 @@ pub fn play(
             let i = ports.iter().position(|(id, _)| *id == m.channel)?;
             // Of the control messages, only the session's end.
             match ports[i].1.control_kind(&m.data) {
-                Some(k) if k != control_kind::SESSION_END => None,
+                Some(k) if k != ControlKind::SessionEnd.code() => None,
                 _ => Some((i, m)),
             }
         })
@@ -228,7 +251,7 @@ pub fn play(
     };
     let exit = run_loop(&[control.listener()], || {
         control.drain(|c| {
-            if c.kind == control_kind::START && started.is_none() {
+            if c.is(ControlKind::Start) && started.is_none() {
                 started = Some(Instant::now());
             }
         })?;

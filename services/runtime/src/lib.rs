@@ -19,6 +19,13 @@ use iceoryx2::prelude::*;
 use iceoryx2::service::messaging_pattern::MessagingPattern;
 use iceoryx2::waitset::WaitSetRunResult;
 
+pub use aware_interfaces::services::Topic;
+
+mod cast;
+mod process;
+pub use cast::{Agent, Audience, Cast};
+pub use process::{NoSettings, Ports, Process, ProcessDef, ProcessError, ServiceArgs, ServiceFile};
+
 /// Samples a subscriber can hold before its publisher waits: large enough for the recorder and
 /// the slowest consumer; publishers retry rather than drop.
 pub const BUFFER: usize = 4096;
@@ -306,11 +313,12 @@ impl Runtime {
             .map_err(|e| service_err(service, e))
     }
 
-    /// A publisher on `service` that wakes its subscribers.
+    /// A publisher on `topic` that wakes its subscribers.
     pub fn publisher<T: ZeroCopySend + Debug + 'static>(
         &self,
-        service: &'static str,
+        topic: Topic<T>,
     ) -> Result<Pub<T>, RuntimeError> {
+        let service = topic.name();
         let publisher = self
             .pubsub::<T>(service)?
             .publisher_builder()
@@ -330,11 +338,12 @@ impl Runtime {
         })
     }
 
-    /// A subscriber on `service` with its listener.
+    /// A subscriber on `topic` with its listener.
     pub fn subscriber<T: ZeroCopySend + Debug + 'static>(
         &self,
-        service: &'static str,
+        topic: Topic<T>,
     ) -> Result<Sub<T>, RuntimeError> {
+        let service = topic.name();
         let subscriber = self
             .pubsub::<T>(service)?
             .subscriber_builder()
@@ -451,6 +460,29 @@ pub enum Next {
     Wait(Option<Duration>),
     /// Leave the loop.
     Stop,
+}
+
+/// When a step wants to run again, in experiment time: a step of a process is clock-free, and
+/// its glue turns this into the loop's wait with [`Due::wait`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Due {
+    /// When an input arrives.
+    OnInput,
+    /// When an input arrives, or at this experiment time at the latest.
+    At(u64),
+    /// Never: the work is done.
+    Stop,
+}
+
+impl Due {
+    /// The loop's wait for this, by `clock`.
+    pub fn wait(self, clock: &ExperimentClock) -> Next {
+        match self {
+            Due::OnInput => Next::Wait(None),
+            Due::At(t_ns) => Next::Wait(Some(clock.until(t_ns))),
+            Due::Stop => Next::Stop,
+        }
+    }
 }
 
 /// Why the loop ended.
@@ -640,44 +672,11 @@ pub fn wall_now() -> Instant {
     Instant::now()
 }
 
-/// How the launcher starts a service process: its name, the domain, the shared experiment
-/// clock, and its configuration (TOML text: `[experiment]` and `[process]` tables).
-#[derive(Debug, Clone)]
-pub struct ServiceArgs {
-    pub name: String,
-    pub domain: String,
-    pub origin_ns: u64,
-    pub speed: f64,
-    pub config: String,
-}
-
-impl ServiceArgs {
-    /// The experiment clock of the run.
-    pub fn clock(&self) -> ExperimentClock {
-        ExperimentClock::new(self.origin_ns, self.speed)
-    }
-
-    /// The configuration, parsed (unknown keys are refused by the target type).
-    pub fn parse<T: serde::de::DeserializeOwned>(&self) -> Result<T, RuntimeError> {
-        toml::from_str(&self.config).map_err(|e| RuntimeError::Config {
-            process: self.name.clone(),
-            what: e.to_string(),
-        })
-    }
-
-    /// Joins the domain as this process.
-    pub fn runtime(&self) -> Result<Runtime, RuntimeError> {
-        Runtime::new(&self.name, &self.domain)
-    }
-}
-
 /// Tells the launcher that this process's ports are up.
 pub fn announce_ready(
     rt: &Runtime,
 ) -> Result<Pub<aware_interfaces::messages::ReadyMsg>, RuntimeError> {
-    let ready = rt.publisher::<aware_interfaces::messages::ReadyMsg>(
-        aware_interfaces::services::LAUNCH_READY,
-    )?;
+    let ready = rt.publisher(aware_interfaces::services::LAUNCH_READY)?;
     let mut msg = aware_interfaces::messages::ReadyMsg {
         pid: std::process::id(),
         ..Default::default()
@@ -729,13 +728,34 @@ pub struct StreamItem<'a> {
     pub task: &'a aware_core::task::TaskGraph,
 }
 
+impl<'a> StreamItem<'a> {
+    /// Event `seq` of episode `episode` of `participant`, at `t_ns`, of `task`.
+    pub fn new(
+        (participant, episode): (u32, u32),
+        task: &'a aware_core::task::TaskGraph,
+        seq: u64,
+        t_ns: u64,
+        event: aware_core::rules::Event,
+    ) -> StreamItem<'a> {
+        StreamItem {
+            participant,
+            episode,
+            seq,
+            t_ns,
+            event,
+            task,
+        }
+    }
+}
+
 impl EpisodeStream {
-    /// Reads what has arrived on the two services and hands each event to `f`, in order.
+    /// Reads what has arrived on the two services and hands each event to `f`, in order; the
+    /// first error of `f` ends the feed and is returned.
     pub fn feed(
         &mut self,
         graphs: &Sub<aware_interfaces::messages::TaskGraphMsg>,
         events: &Sub<aware_interfaces::messages::TaskEventMsg>,
-        mut f: impl FnMut(StreamItem<'_>),
+        mut f: impl FnMut(StreamItem<'_>) -> Result<(), RuntimeError>,
     ) -> Result<(), RuntimeError> {
         let mut new_graphs = Vec::new();
         graphs.drain(|g| new_graphs.push(g.clone()))?;
@@ -777,7 +797,7 @@ impl EpisodeStream {
                     t_ns: e.t_ns,
                     event,
                     task,
-                }),
+                })?,
                 Err(err) => self.rejects.reject(events.service(), &err),
             }
         }
@@ -792,8 +812,17 @@ impl EpisodeStream {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use aware_interfaces::messages::{BenchPingMsg, BenchPongMsg};
-    use aware_interfaces::services::{BENCH_PING, BENCH_PONG};
+
+    /// A message of these tests alone, on two topics of their own.
+    #[derive(Debug, Clone, Copy, Default, ZeroCopySend)]
+    #[type_name("aware.test.Probe.v1")]
+    #[repr(C)]
+    struct Probe {
+        seq: u64,
+    }
+
+    const A: Topic<Probe> = Topic::new("aware/test/a");
+    const B: Topic<Probe> = Topic::new("aware/test/b");
 
     /// A domain of this test alone, removed when dropped.
     struct Domain(String);
@@ -810,8 +839,8 @@ mod tests {
         }
     }
 
-    fn ping(seq: u64) -> BenchPingMsg {
-        BenchPingMsg { seq, sent_ns: 0 }
+    fn probe(seq: u64) -> Probe {
+        Probe { seq }
     }
 
     #[test]
@@ -819,11 +848,11 @@ mod tests {
         let d = Domain::new("flush");
         {
             let rt = Runtime::new("t", &d.0)?;
-            let out = rt.publisher::<BenchPingMsg>(BENCH_PING)?;
-            let sub = rt.subscriber::<BenchPingMsg>(BENCH_PING)?;
-            let notifications = |s: &Sub<BenchPingMsg>| s.listener().try_wait(|_| {}).unwrap_or(0);
+            let out = rt.publisher(A)?;
+            let sub = rt.subscriber(A)?;
+            let notifications = |s: &Sub<Probe>| s.listener().try_wait(|_| {}).unwrap_or(0);
             for seq in 0..3 {
-                out.publish(ping(seq))?;
+                out.publish(probe(seq))?;
             }
             assert_eq!(notifications(&sub), 0, "publish alone must not notify");
             out.flush()?;
@@ -837,7 +866,7 @@ mod tests {
             let mut seen = Vec::new();
             sub.drain(|m| seen.push(m.seq))?;
             assert_eq!(seen, vec![0, 1, 2]);
-            out.send(ping(3))?;
+            out.send(probe(3))?;
             assert_eq!(notifications(&sub), 1, "send notifies at once");
         }
         Ok(())
@@ -851,10 +880,10 @@ mod tests {
         let d = Domain::new("loop");
         {
             let rt = Runtime::new("t", &d.0)?;
-            let a_out = rt.publisher::<BenchPingMsg>(BENCH_PING)?;
-            let b_out = rt.publisher::<BenchPongMsg>(BENCH_PONG)?;
-            let a = rt.subscriber::<BenchPingMsg>(BENCH_PING)?;
-            let b = rt.subscriber::<BenchPongMsg>(BENCH_PONG)?;
+            let a_out = rt.publisher(A)?;
+            let b_out = rt.publisher(B)?;
+            let a = rt.subscriber(A)?;
+            let b = rt.subscriber(B)?;
             let mut steps = 0;
             let mut got = Vec::new();
             let exit = run_loop(&[a.listener(), b.listener()], || {
@@ -864,9 +893,9 @@ mod tests {
                 b.drain(|m| got.push(("b", m.seq)))?;
                 match steps {
                     // The first step: feed the first input.
-                    1 => a_out.send(ping(1))?,
+                    1 => a_out.send(probe(1))?,
                     // Woken by it: feed the other one.
-                    2 => b_out.send(BenchPongMsg { seq: 2, sent_ns: 0 })?,
+                    2 => b_out.send(probe(2))?,
                     _ => {}
                 }
                 assert!(
