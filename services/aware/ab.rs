@@ -136,6 +136,27 @@ fn figures(name: &str, eps: &[LoopEpisode], reps: usize) -> Figures {
     }
 }
 
+/// Reliability of probabilistic predictions: in ten bins of the predicted probability, the
+/// mean prediction, how often it was true, and how many fell in the bin.
+fn calibration(pairs: &[(f64, bool)]) -> Vec<serde_json::Value> {
+    (0..10)
+        .filter_map(|b| {
+            let (lo, hi) = (b as f64 / 10.0, (b + 1) as f64 / 10.0);
+            let inside: Vec<&(f64, bool)> = pairs
+                .iter()
+                .filter(|(p, _)| *p >= lo && (*p < hi || (b == 9 && *p <= 1.0)))
+                .collect();
+            if inside.is_empty() {
+                return None;
+            }
+            let n = inside.len() as f64;
+            let mean = inside.iter().map(|(p, _)| p).sum::<f64>() / n;
+            let rate = inside.iter().filter(|(_, t)| *t).count() as f64 / n;
+            Some(json!({"bin": [lo, hi], "n": inside.len(), "predicted": mean, "observed": rate}))
+        })
+        .collect()
+}
+
 /// SAGAT-style: the arbiter's probabilities against the participant's true knowledge.
 fn sagat(eps: &[LoopEpisode]) -> serde_json::Value {
     let probes: Vec<_> = eps
@@ -146,7 +167,7 @@ fn sagat(eps: &[LoopEpisode]) -> serde_json::Value {
     let score = |pairs: Vec<(f64, bool)>| {
         let truth_rate = pairs.iter().filter(|p| p.1).count() as f64 / pairs.len().max(1) as f64;
         let (accuracy, brier, auroc) = binary_scores(&pairs);
-        json!({"n": pairs.len(), "truly_known": truth_rate, "accuracy": accuracy, "brier": brier, "auroc": auroc})
+        json!({"n": pairs.len(), "truly_known": truth_rate, "accuracy": accuracy, "brier": brier, "auroc": auroc, "calibration": calibration(&pairs)})
     };
     let mut out = serde_json::Map::new();
     for (i, piece) in ["state", "task", "robot"].iter().enumerate() {
@@ -155,8 +176,14 @@ fn sagat(eps: &[LoopEpisode]) -> serde_json::Value {
             score(probes.iter().map(|p| (p.p_knows[i], p.truth[i])).collect()),
         );
     }
+    // SAGAT's "aware": knows all three; the filter's probability of exactly that, and
+    // beside it the arbiter's own notion (no regret), which is a different construct.
     out.insert(
         "aware".into(),
+        score(probes.iter().map(|p| (p.p_all, p.truly_aware())).collect()),
+    );
+    out.insert(
+        "no_regret".into(),
         score(
             probes
                 .iter()
@@ -227,6 +254,26 @@ pub fn run(args: Args) -> Result<ExitCode> {
     };
     let mut results = Vec::new();
     let mut sagat_off = serde_json::Value::Null;
+    // SAGAT on the held-out population as well: the arbiter watching habitual people.
+    let habitual = aware_core::experiment::population(
+        aware_core::experiment::PopulationModel::Habitual,
+        experiment.participants,
+        experiment.seed,
+    );
+    let mut held_out = Vec::new();
+    for k in 0..args.seeds {
+        held_out.extend(simulate_closed_loop(
+            &habitual,
+            &experiment.session,
+            experiment.seed + k,
+            &LoopConfig {
+                filter: filter.clone(),
+                arbiter: arbiter.clone(),
+                robot: RobotPolicy::UniformRandom,
+            },
+        )?);
+    }
+    let sagat_habitual = sagat(&held_out);
     for (name, interventions, robot) in &conditions {
         let lc = LoopConfig {
             filter: filter.clone(),
@@ -306,6 +353,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
                 "arbiter": arbiter,
                 "conditions": results,
                 "sagat_arbiter_off": sagat_off,
+                "sagat_habitual_population": sagat_habitual,
                 "sweep": sweep.iter().map(|(c, f)| json!({"interruption_cost": c, "figures": f})).collect::<Vec<_>>(),
                 "elapsed_s": elapsed,
             }))?
@@ -349,24 +397,47 @@ pub fn run(args: Args) -> Result<ExitCode> {
             f.condition, f.shown_per_episode[0], f.shown_per_episode[1], f.shown_per_episode[2]
         );
     }
-    println!(
-        "\nSAGAT-style, arbiter off: the filter's probabilities against what the participant truly knew"
-    );
-    println!(
-        "{:<8} {:>8} {:>12} {:>9} {:>7} {:>7}",
-        "piece", "probes", "truly known", "accuracy", "Brier", "AUROC"
-    );
-    for piece in ["state", "task", "robot", "aware"] {
-        let s = &sagat_off[piece];
+    for (who, table) in [
+        ("the launch file's population", &sagat_off),
+        ("the habitual population (held out)", &sagat_habitual),
+    ] {
         println!(
-            "{piece:<8} {:>8} {:>11.1}% {:>8.1}% {:>7.3} {:>7.3}",
-            s["n"],
-            s["truly_known"].as_f64().unwrap_or(f64::NAN) * 100.0,
-            s["accuracy"].as_f64().unwrap_or(f64::NAN) * 100.0,
-            s["brier"].as_f64().unwrap_or(f64::NAN),
-            s["auroc"].as_f64().unwrap_or(f64::NAN)
+            "\nSAGAT-style, arbiter off, {who}: the filter's probabilities against what the participant truly knew"
         );
+        println!(
+            "{:<10} {:>8} {:>12} {:>9} {:>7} {:>7}  calibration (predicted -> observed, per decile)",
+            "piece", "probes", "truly known", "accuracy", "Brier", "AUROC"
+        );
+        for piece in ["state", "task", "robot", "aware", "no_regret"] {
+            let s = &table[piece];
+            let bins: Vec<String> = s["calibration"]
+                .as_array()
+                .map(|b| {
+                    b.iter()
+                        .map(|x| {
+                            format!(
+                                "{:.2}->{:.2}",
+                                x["predicted"].as_f64().unwrap_or(f64::NAN),
+                                x["observed"].as_f64().unwrap_or(f64::NAN)
+                            )
+                        })
+                        .collect()
+                })
+                .unwrap_or_default();
+            println!(
+                "{piece:<10} {:>8} {:>11.1}% {:>8.1}% {:>7.3} {:>7.3}  {}",
+                s["n"],
+                s["truly_known"].as_f64().unwrap_or(f64::NAN) * 100.0,
+                s["accuracy"].as_f64().unwrap_or(f64::NAN) * 100.0,
+                s["brier"].as_f64().unwrap_or(f64::NAN),
+                s["auroc"].as_f64().unwrap_or(f64::NAN),
+                bins.join(" ")
+            );
+        }
     }
+    println!(
+        "  (aware: knows all three, the filter's probability of that; no_regret: the arbiter's own p_aware, a different construct)"
+    );
     println!("\ninterruption cost sweep (interventions on):");
     println!(
         "{:>6} {:>18} {:>18} {:>10}",

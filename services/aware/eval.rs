@@ -1,6 +1,10 @@
-//! `aware eval`: predict every human action of a session log from the events before it, and
-//! score the belief filter against baselines, lesions and the participant's own policy.
+//! `aware eval`: predict every human action of a session from the events before it, and
+//! score the belief filter against the paper's filter, baselines, lesions, the ideal observer
+//! and the participant's own policy. Without a file, both simulated populations (the default
+//! memory-limited one and the habitual one, written apart from the first) are simulated and
+//! evaluated side by side.
 
+use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::BufReader;
 use std::path::{Path, PathBuf};
@@ -10,30 +14,54 @@ use std::time::Instant;
 use anyhow::{Context, Result, bail};
 use aware_core::EpisodeRecord;
 use aware_core::QModel;
-use aware_core::belief::FilterConfig;
+use aware_core::belief::{FilterConfig, FilterModel};
 use aware_core::eval::{
-    ActionKind, Moment, Score, confusion, filter_predictions, frequency_predictions, moments, score,
+    ActionKind, Moment, Score, adaptive_predictions_lopo, confusion, filter_predictions,
+    frequency_predictions, ideal_predictions, moments, rule_predictions, score,
 };
+use aware_core::experiment::{PopulationModel, SessionConfig, population};
+use aware_core::habitual::HabitParams;
+use aware_core::ideal::IdealConfig;
+use aware_core::participant::ParticipantParams;
+use aware_core::people::PersonParams;
 use aware_core::rules::HumanAction;
-use aware_interfaces::log::read_log;
+use aware_interfaces::log::{ParticipantLine, read_log};
 use serde_json::json;
+
+use crate::plot::{PALETTE, Panel, Series, line_panels, write_svg_and_png};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// The session: a JSON Lines log, or an MCAP recording (`aware launch --record`)
-    file: PathBuf,
-    /// Filter hyperparameters (TOML; see launch/filter.toml); defaults are the paper's
+    /// The session: a JSON Lines log, or an MCAP recording (`aware launch --record`); without
+    /// one, both simulated populations are simulated and evaluated
+    file: Option<PathBuf>,
+    /// Filter settings (TOML; see launch/filter.toml); default: the adaptive filter, and the
+    /// paper's values for the paper's filter
     #[arg(long, value_name = "FILE")]
     config: Option<PathBuf>,
     /// Print one JSON object instead of tables
     #[arg(long)]
     json: bool,
-    /// Include the habituation episodes (by default only recorded episodes are evaluated)
+    /// Also score the habituation episodes (every predictor follows them either way)
     #[arg(long)]
     with_habituation: bool,
     /// Bootstrap resamples for the 95% intervals (0 to skip)
     #[arg(long, default_value_t = 1000)]
     bootstrap: usize,
+    /// Without a file: the seed of the simulated sessions (held-out seeds: anything but 1)
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Particles of the ideal observer, per participant (0: no ideal observer)
+    #[arg(long, default_value_t = 256)]
+    particles: usize,
+    /// Also run the adaptive filter with each person's prior fitted to the other people of the
+    /// session (leave-one-participant-out), beside the default prior of the people before
+    #[arg(long)]
+    lopo: bool,
+    /// Also draw the learning curve (hit rate and likelihood by episode of the session) as
+    /// SVG, with a PNG beside it
+    #[arg(long, value_name = "FILE.svg")]
+    curve: Option<PathBuf>,
 }
 
 /// Reads a filter config file (TOML, unknown keys refused) and validates it.
@@ -55,15 +83,38 @@ pub fn load_filter_config(path: Option<&Path>) -> Result<FilterConfig> {
     Ok(config)
 }
 
-/// Loads the episodes of a log, reporting problems on stderr (the bad episodes are skipped).
-pub fn load_episodes(file: &Path, with_habituation: bool) -> Result<(Vec<EpisodeRecord>, usize)> {
-    let (all, skipped) = if crate::recording::is_mcap(file) {
+/// A session to evaluate: its episodes in order (habituation included), and what is known
+/// of its participants' true models (a simulator's log says; people's logs do not).
+pub struct Session {
+    pub episodes: Vec<EpisodeRecord>,
+    pub params: BTreeMap<u32, PersonParams>,
+    pub skipped: usize,
+}
+
+/// A participant line's model and parameters, if it has them and they parse.
+fn person_params(line: &ParticipantLine) -> Option<PersonParams> {
+    let params = line.params.clone()?;
+    match line.model.as_deref().unwrap_or("memory_limited") {
+        "memory_limited" => serde_json::from_value::<ParticipantParams>(params)
+            .ok()
+            .map(PersonParams::MemoryLimited),
+        "habitual" => serde_json::from_value::<HabitParams>(params)
+            .ok()
+            .map(PersonParams::Habitual),
+        _ => None,
+    }
+}
+
+/// Loads the session of a log or recording, reporting problems on stderr (the bad episodes
+/// are skipped).
+pub fn load_session(file: &Path) -> Result<Session> {
+    let (episodes, skipped, params) = if crate::recording::is_mcap(file) {
         let recording = crate::recording::open(file)?;
         let session = aware_recorder::episodes::session(&recording);
         for p in &session.problems {
             eprintln!("{}: {p}", file.display());
         }
-        (session.episodes, 0)
+        (session.episodes, 0, BTreeMap::new())
     } else {
         let f = File::open(file).with_context(|| format!("cannot open {}", file.display()))?;
         let log = read_log(BufReader::new(f))
@@ -79,16 +130,35 @@ pub fn load_episodes(file: &Path, with_habituation: bool) -> Result<(Vec<Episode
                 log.episodes.len()
             );
         }
-        (log.episodes, log.skipped.len())
+        let params = log
+            .participants
+            .iter()
+            .filter_map(|l| Some((l.participant, person_params(l)?)))
+            .collect();
+        (log.episodes, log.skipped.len(), params)
     };
-    let episodes: Vec<EpisodeRecord> = all
+    if episodes.is_empty() {
+        bail!("{}: no episode to evaluate", file.display());
+    }
+    Ok(Session {
+        episodes,
+        params,
+        skipped,
+    })
+}
+
+/// Loads the episodes of a log, reporting problems on stderr (the bad episodes are skipped).
+pub fn load_episodes(file: &Path, with_habituation: bool) -> Result<(Vec<EpisodeRecord>, usize)> {
+    let session = load_session(file)?;
+    let episodes: Vec<EpisodeRecord> = session
+        .episodes
         .into_iter()
         .filter(|e| with_habituation || !e.habituation)
         .collect();
     if episodes.is_empty() {
         bail!("{}: no episode to evaluate", file.display());
     }
-    Ok((episodes, skipped))
+    Ok((episodes, session.skipped))
 }
 
 /// One predictor's predictions, with its name and what it is.
@@ -98,91 +168,271 @@ pub struct Predictor {
     pub predictions: Vec<[f64; HumanAction::COUNT]>,
 }
 
-pub fn run(args: Args) -> Result<ExitCode> {
-    let config = load_filter_config(args.config.as_deref())?;
-    let started = Instant::now();
-    let (episodes, skipped) = load_episodes(&args.file, args.with_habituation)?;
-    let ms = moments(&episodes);
-    let predictors = all_predictors(&episodes, &ms, &config);
-    let elapsed = started.elapsed();
-    let seed = 1;
-    let report = Report::new(&ms, &predictors, args.bootstrap, seed);
-    if args.json {
-        println!(
-            "{:#}",
-            report.json(&episodes, skipped, &config, elapsed.as_secs_f64())
-        );
-    } else {
-        report.print(&episodes, skipped, elapsed.as_secs_f64());
-    }
-    Ok(ExitCode::SUCCESS)
-}
-
+/// Every predictor of `episodes` (all of them, habituation included, in order; each
+/// prediction aligned with [`moments`] of them), computed on both cores.
 pub fn all_predictors(
     episodes: &[EpisodeRecord],
-    ms: &[Moment],
+    params: &BTreeMap<u32, PersonParams>,
     config: &FilterConfig,
+    particles: usize,
+    lopo: bool,
+    scored: &dyn Fn(&Moment) -> bool,
 ) -> Vec<Predictor> {
+    let ms = moments(episodes);
+    let paper = config.paper();
     let with = |f: &dyn Fn(&mut FilterConfig)| {
-        let mut c = config.clone();
+        let mut c = paper.clone();
         f(&mut c);
         filter_predictions(episodes, &c)
     };
-    let other_q = match config.q_model {
+    let other_q = match paper.q_model {
         QModel::Paper => QModel::CostToGo,
         QModel::CostToGo => QModel::Paper,
     };
-    let mut list = vec![
-        Predictor {
-            name: "filter",
-            what: "the belief filter with the given config",
-            predictions: filter_predictions(episodes, config),
+    let adaptive = config.model == FilterModel::Adaptive;
+    // The slow ones on the other core.
+    let (filter, lopo, ideal) = std::thread::scope(|s| {
+        let ideal = s.spawn(|| {
+            (particles > 0)
+                .then(|| {
+                    let c = IdealConfig {
+                        particles,
+                        ..IdealConfig::default()
+                    };
+                    ideal_predictions(episodes, params, c)
+                })
+                .flatten()
+        });
+        let lopo = s.spawn(|| {
+            (adaptive && lopo).then(|| adaptive_predictions_lopo(episodes, &config.adaptive))
+        });
+        let filter = filter_predictions(episodes, config);
+        (
+            filter,
+            lopo.join().ok().flatten(),
+            ideal.join().ok().flatten(),
+        )
+    });
+    let mut list = vec![Predictor {
+        name: "filter",
+        what: if adaptive {
+            "the adaptive filter (default): each person's parameters learnt online, prior from the people before"
+        } else {
+            "the paper's filter, as configured"
         },
+        predictions: filter,
+    }];
+    if let Some(p) = lopo {
+        list.push(Predictor {
+            name: "filter_lopo",
+            what: "the adaptive filter, each person's prior fitted to the other people (leave-one-participant-out)",
+            predictions: p,
+        });
+    }
+    if adaptive {
+        list.push(Predictor {
+            name: "paper",
+            what: "the paper's filter with its hand-made values (model = \"paper\")",
+            predictions: filter_predictions(episodes, &paper),
+        });
+    }
+    list.extend([
         Predictor {
             name: match other_q {
-                QModel::Paper => "filter_q_paper",
-                QModel::CostToGo => "filter_q_cost_to_go",
+                QModel::Paper => "paper_q_paper",
+                QModel::CostToGo => "paper_q_cost_to_go",
             },
-            what: "the same filter with the other Q model",
+            what: "the paper's filter with the other Q model",
             predictions: with(&|c| c.q_model = other_q),
         },
         Predictor {
             name: "lesion_no_gathering",
-            what: "filter that ignores gathering",
+            what: "the paper's filter ignoring gathering",
             predictions: with(&|c| c.ignore_gathering = true),
         },
         Predictor {
             name: "lesion_knows_state",
-            what: "filter that assumes the human always knows the true state",
+            what: "the paper's filter assuming the human always knows the true state",
             predictions: with(&|c| c.knows_true_state = true),
         },
         Predictor {
-            name: "frequency",
-            what: "most frequent action / relative frequencies",
-            predictions: frequency_predictions(ms, false),
+            name: "rules",
+            what: "a hand-written rule predictor (press after looking, else look; track the robot at branches)",
+            predictions: rule_predictions(episodes),
         },
-        Predictor {
-            name: "frequency_by_turn",
-            what: "most frequent action per state kind (human's or robot's turn)",
-            predictions: frequency_predictions(ms, true),
-        },
-    ];
+    ]);
+    // The frequency baselines are fitted on the scored actions themselves, as the paper's are.
+    let scored_ms: Vec<Moment> = ms.iter().filter(|m| scored(m)).cloned().collect();
+    let fitted = |by_turn: bool| {
+        let f = frequency_predictions(&scored_ms, by_turn);
+        let mut it = f.into_iter();
+        ms.iter()
+            .map(|m| {
+                if scored(m) {
+                    it.next().unwrap_or([0.0; HumanAction::COUNT])
+                } else {
+                    [1.0 / 12.0; HumanAction::COUNT]
+                }
+            })
+            .collect()
+    };
+    list.push(Predictor {
+        name: "frequency",
+        what: "most frequent action / relative frequencies",
+        predictions: fitted(false),
+    });
+    list.push(Predictor {
+        name: "frequency_by_turn",
+        what: "most frequent action per state kind (human's or robot's turn)",
+        predictions: fitted(true),
+    });
+    if let Some(p) = ideal {
+        list.push(Predictor {
+            name: "ideal",
+            what: "the ideal observer: a particle filter with the participant's true model and parameters, seeing what the robot sees",
+            predictions: p,
+        });
+    }
     if ms.iter().all(|m| m.oracle.is_some()) {
         list.push(Predictor {
             name: "oracle",
-            what: "the participant's own policy (upper bound)",
+            what: "the participant's own policy (sees its memory: unreachable)",
             predictions: ms.iter().map(|m| m.oracle.unwrap_or([0.0; 12])).collect(),
         });
     }
     list
 }
 
-struct Report<'a> {
-    ms: &'a [Moment],
-    predictors: &'a [Predictor],
-    overall: Vec<Score>,
-    bootstrap: usize,
-    seed: u64,
+/// One evaluated population: its name, its session, the scored moments and the predictors'
+/// predictions on them.
+struct Evaluated {
+    name: String,
+    episodes: usize,
+    skipped: usize,
+    participants: Vec<u32>,
+    /// Every moment and prediction, habituation included (the learning curve).
+    all_ms: Vec<Moment>,
+    all: Vec<Predictor>,
+    /// The scored ones.
+    ms: Vec<Moment>,
+    predictors: Vec<Predictor>,
+}
+
+impl Evaluated {
+    fn new(name: String, session: &Session, config: &FilterConfig, args: &Args) -> Evaluated {
+        let with_habituation = args.with_habituation;
+        let scored = |m: &Moment| with_habituation || !m.habituation;
+        let all_ms = moments(&session.episodes);
+        let all = all_predictors(
+            &session.episodes,
+            &session.params,
+            config,
+            args.particles,
+            args.lopo,
+            &scored,
+        );
+        let keep: Vec<bool> = all_ms.iter().map(scored).collect();
+        let ms: Vec<Moment> = all_ms.iter().filter(|m| scored(m)).cloned().collect();
+        let predictors = all
+            .iter()
+            .map(|p| Predictor {
+                name: p.name,
+                what: p.what,
+                predictions: p
+                    .predictions
+                    .iter()
+                    .zip(&keep)
+                    .filter(|(_, k)| **k)
+                    .map(|(p, _)| *p)
+                    .collect(),
+            })
+            .collect();
+        let mut participants: Vec<u32> = all_ms.iter().map(|m| m.participant).collect();
+        participants.sort_unstable();
+        participants.dedup();
+        Evaluated {
+            name,
+            episodes: session
+                .episodes
+                .iter()
+                .filter(|e| with_habituation || !e.habituation)
+                .count(),
+            skipped: session.skipped,
+            participants,
+            all_ms,
+            all,
+            ms,
+            predictors,
+        }
+    }
+}
+
+pub fn run(args: Args) -> Result<ExitCode> {
+    let config = load_filter_config(args.config.as_deref())?;
+    let started = Instant::now();
+    let sessions: Vec<(String, Session)> = match &args.file {
+        Some(file) => vec![(file.display().to_string(), load_session(file)?)],
+        None => [PopulationModel::MemoryLimited, PopulationModel::Habitual]
+            .into_iter()
+            .map(|model| {
+                let people = population(model, 9, args.seed);
+                let episodes =
+                    aware_core::sim::simulate(&people, &SessionConfig::default(), args.seed)
+                        .context("simulation failed")?;
+                let name = format!("simulated {} population, seed {}", model.name(), args.seed);
+                let params = people.iter().map(|p| (p.id, p.params.clone())).collect();
+                Ok((
+                    name,
+                    Session {
+                        episodes,
+                        params,
+                        skipped: 0,
+                    },
+                ))
+            })
+            .collect::<Result<_>>()?,
+    };
+    let evaluated: Vec<Evaluated> = sessions
+        .iter()
+        .map(|(name, s)| Evaluated::new(name.clone(), s, &config, &args))
+        .collect();
+    let elapsed = started.elapsed().as_secs_f64();
+    let seed = 1;
+    if let Some(path) = &args.curve {
+        draw_curve(&evaluated, path)?;
+    }
+    let reports: Vec<Report> = evaluated
+        .iter()
+        .map(|e| Report::new(e, args.bootstrap, seed))
+        .collect();
+    if args.json {
+        let mut out = if reports.len() == 1 {
+            reports[0].json(&config)
+        } else {
+            json!({
+                "populations": reports.iter().map(|r| (r.e.name.clone(), r.json(&config))).collect::<serde_json::Map<_, _>>(),
+            })
+        };
+        out["elapsed_s"] = elapsed.into();
+        println!("{out:#}");
+    } else {
+        for (i, r) in reports.iter().enumerate() {
+            if reports.len() > 1 {
+                println!("{}== {}\n", if i > 0 { "\n" } else { "" }, r.e.name);
+            }
+            r.print();
+        }
+        print_paper();
+        println!("\nevaluated in {elapsed:.3} s");
+        if let Some(path) = &args.curve {
+            println!(
+                "wrote {} and {}",
+                path.display(),
+                path.with_extension("png").display()
+            );
+        }
+    }
+    Ok(ExitCode::SUCCESS)
 }
 
 /// The paper's figures (III.D, Fig. 5), measured on 9 real people x 20 episodes.
@@ -196,55 +446,115 @@ const PAPER: [(&str, f64); 7] = [
     ("hit rate at w = 100 (sweep)", 0.59),
 ];
 
+fn print_paper() {
+    println!("\nthe paper's figures, measured on 9 real people x 20 episodes (not on this data):");
+    for (what, v) in PAPER {
+        println!("  {what:<42} {:>5.0}%", 100.0 * v);
+    }
+}
+
+/// Episodes of a session in the blocks of the learning curve's table.
+const BLOCKS: [(u32, u32); 5] = [(0, 5), (5, 10), (10, 15), (15, 20), (20, 25)];
+
+/// Which predictors the learning curve shows.
+const CURVE: [&str; 5] = ["filter", "paper", "rules", "ideal", "oracle"];
+
+struct Report<'a> {
+    e: &'a Evaluated,
+    overall: Vec<Score>,
+    bootstrap: usize,
+    seed: u64,
+}
+
 impl<'a> Report<'a> {
-    fn new(ms: &'a [Moment], predictors: &'a [Predictor], bootstrap: usize, seed: u64) -> Self {
-        let overall = predictors
+    fn new(e: &'a Evaluated, bootstrap: usize, seed: u64) -> Self {
+        let overall = e
+            .predictors
             .iter()
-            .map(|p| score(ms, &p.predictions, |_| true, bootstrap, seed))
+            .map(|p| score(&e.ms, &p.predictions, |_| true, bootstrap, seed))
             .collect();
         Report {
-            ms,
-            predictors,
+            e,
             overall,
             bootstrap,
             seed,
         }
     }
 
-    fn participants(&self) -> Vec<u32> {
-        let mut ids: Vec<u32> = self.ms.iter().map(|m| m.participant).collect();
-        ids.sort_unstable();
-        ids.dedup();
-        ids
-    }
-
+    /// A breakdown of one predictor (no intervals: the tables do not show them).
     fn by(&self, predictor: usize, include: impl Fn(&Moment) -> bool) -> Score {
         score(
-            self.ms,
-            &self.predictors[predictor].predictions,
+            &self.e.ms,
+            &self.e.predictors[predictor].predictions,
+            include,
+            0,
+            self.seed,
+        )
+    }
+
+    /// The same with bootstrap intervals (for the JSON).
+    fn by_ci(&self, predictor: usize, include: impl Fn(&Moment) -> bool) -> Score {
+        score(
+            &self.e.ms,
+            &self.e.predictors[predictor].predictions,
             include,
             self.bootstrap,
             self.seed,
         )
     }
 
-    fn print(&self, episodes: &[EpisodeRecord], skipped: usize, elapsed_s: f64) {
+    fn index(&self, name: &str) -> Option<usize> {
+        self.e.predictors.iter().position(|p| p.name == name)
+    }
+
+    /// The ideal observer's overall score, if it ran.
+    fn ideal(&self) -> Option<&Score> {
+        self.index("ideal").map(|i| &self.overall[i])
+    }
+
+    /// Hit rate and likelihood of `name` over the whole session by blocks of episodes.
+    fn curve(&self, name: &str) -> Option<Vec<(f64, f64, usize)>> {
+        let p = self.e.all.iter().find(|p| p.name == name)?;
+        Some(
+            BLOCKS
+                .iter()
+                .map(|&(lo, hi)| {
+                    let s = score(
+                        &self.e.all_ms,
+                        &p.predictions,
+                        |m| (lo..hi).contains(&m.session_episode),
+                        0,
+                        1,
+                    );
+                    (s.hit_rate, s.likelihood, s.n)
+                })
+                .collect(),
+        )
+    }
+
+    fn print(&self) {
+        let e = self.e;
         println!(
             "{} predictions over {} episodes of {} participants{}",
-            self.ms.len(),
-            episodes.len(),
-            self.participants().len(),
-            if skipped > 0 {
-                format!(" ({skipped} episodes skipped)")
+            e.ms.len(),
+            e.episodes,
+            e.participants.len(),
+            if e.skipped > 0 {
+                format!(" ({} episodes skipped)", e.skipped)
             } else {
                 String::new()
             }
         );
+        let ideal = self.ideal();
         println!(
-            "\n{:<22} {:>20} {:>20} {:>9}  what",
-            "predictor", "hit rate [95% CI]", "likelihood [95% CI]", "log-loss"
+            "\n{:<20} {:>20} {:>20} {:>9} {:>14}  what",
+            "predictor",
+            "hit rate [95% CI]",
+            "likelihood [95% CI]",
+            "log-loss",
+            if ideal.is_some() { "vs ideal" } else { "" }
         );
-        for (p, s) in self.predictors.iter().zip(&self.overall) {
+        for (p, s) in e.predictors.iter().zip(&self.overall) {
             let ci = |(lo, hi): (f64, f64)| {
                 if lo.is_nan() {
                     "            ".to_string()
@@ -252,30 +562,40 @@ impl<'a> Report<'a> {
                     format!("[{:>4.1}, {:>4.1}]", 100.0 * lo, 100.0 * hi)
                 }
             };
+            let ratio = ideal.map_or(String::new(), |i| {
+                format!(
+                    "{:.2} {:.2} {:.2}",
+                    s.hit_rate / i.hit_rate,
+                    s.likelihood / i.likelihood,
+                    s.log_loss / i.log_loss
+                )
+            });
             println!(
-                "{:<22} {:>6.1}% {} {:>6.1}% {} {:>9.3}  {}",
+                "{:<20} {:>6.1}% {} {:>6.1}% {} {:>9.3} {:>14}  {}",
                 p.name,
                 100.0 * s.hit_rate,
                 ci(s.hit_rate_ci),
                 100.0 * s.likelihood,
                 ci(s.likelihood_ci),
                 s.log_loss,
+                ratio,
                 p.what
             );
         }
-        if self
-            .ms
-            .iter()
-            .any(|m| m.own_alpha_s.is_some_and(|a| a < 0.99))
-        {
+        if ideal.is_some() {
+            println!(
+                "  (vs ideal: hit rate, likelihood and log-loss as ratios to the ideal observer's)"
+            );
+        }
+        if e.ms.iter().any(|m| m.own_alpha_s.is_some_and(|a| a < 0.99)) {
             let unsure = |m: &Moment| m.own_alpha_s.is_some_and(|a| a < 0.99);
             println!(
                 "\nwhere the participant itself was unsure of the state (its own alpha_s < 1, from the log):"
             );
-            for (i, p) in self.predictors.iter().enumerate() {
+            for (i, p) in e.predictors.iter().enumerate() {
                 let s = self.by(i, unsure);
                 println!(
-                    "  {:<22} n = {:>4}  hit rate {:>5.1}%  likelihood {:>5.1}%",
+                    "  {:<20} n = {:>4}  hit rate {:>5.1}%  likelihood {:>5.1}%",
                     p.name,
                     s.n,
                     100.0 * s.hit_rate,
@@ -283,26 +603,59 @@ impl<'a> Report<'a> {
                 );
             }
         }
-        println!("\nfilter by action kind:");
+        println!("\nby action kind (hit rate / likelihood):");
+        let kinds_of = ["filter", "paper", "ideal"];
+        print!("  {:<16} {:>5}", "", "n");
+        for name in kinds_of.iter().filter(|n| self.index(n).is_some()) {
+            print!(" {:>16}", name);
+        }
+        println!();
         for kind in ActionKind::ALL {
-            let s = self.by(0, |m| ActionKind::of(m.actual) == kind);
-            println!(
-                "  {:<16} n = {:>5}  hit rate {:>5.1}%  likelihood {:>5.1}%",
-                kind.name(),
-                s.n,
-                100.0 * s.hit_rate,
-                100.0 * s.likelihood
-            );
+            let n =
+                e.ms.iter()
+                    .filter(|m| ActionKind::of(m.actual) == kind)
+                    .count();
+            print!("  {:<16} {n:>5}", kind.name());
+            for i in kinds_of.iter().filter_map(|n| self.index(n)) {
+                let s = self.by(i, |m| ActionKind::of(m.actual) == kind);
+                print!(
+                    " {:>7.1}% /{:>5.1}%",
+                    100.0 * s.hit_rate,
+                    100.0 * s.likelihood
+                );
+            }
+            println!();
+        }
+        println!(
+            "\nlearning curve: hit rate / likelihood by episode of the session (habituation first):"
+        );
+        print!("  {:<20}", "episodes");
+        for (lo, hi) in BLOCKS {
+            print!(" {:>13}", format!("{lo}-{}", hi - 1));
+        }
+        println!();
+        for name in CURVE {
+            if let Some(c) = self.curve(name) {
+                print!("  {name:<20}");
+                for (h, l, n) in c {
+                    if n == 0 {
+                        print!(" {:>13}", "-");
+                    } else {
+                        print!(" {:>13}", format!("{:.1}/{:.1}", 100.0 * h, 100.0 * l));
+                    }
+                }
+                println!();
+            }
         }
         println!("\nper participant (hit rate / likelihood):");
         print!("  {:<6}", "id");
-        for p in self.predictors {
+        for p in &e.predictors {
             print!(" {:>20}", p.name);
         }
         println!();
-        for id in self.participants() {
+        for &id in &e.participants {
             print!("  {id:<6}");
-            for i in 0..self.predictors.len() {
+            for i in 0..e.predictors.len() {
                 let s = self.by(i, |m| m.participant == id);
                 print!(
                     " {:>9.1}% /{:>6.1}%",
@@ -312,7 +665,7 @@ impl<'a> Report<'a> {
             }
             println!();
         }
-        let c = confusion(self.ms, &self.predictors[0].predictions);
+        let c = confusion(&e.ms, &e.predictors[0].predictions);
         println!("\nfilter confusion (rows: actual, columns: predicted):");
         print!("  {:<16}", "");
         for k in ActionKind::ALL {
@@ -326,22 +679,10 @@ impl<'a> Report<'a> {
             }
             println!();
         }
-        println!(
-            "\nthe paper's figures, measured on 9 real people x 20 episodes (not on this data):"
-        );
-        for (what, v) in PAPER {
-            println!("  {what:<42} {:>5.0}%", 100.0 * v);
-        }
-        println!("\nevaluated in {elapsed_s:.3} s");
     }
 
-    fn json(
-        &self,
-        episodes: &[EpisodeRecord],
-        skipped: usize,
-        config: &FilterConfig,
-        elapsed_s: f64,
-    ) -> serde_json::Value {
+    fn json(&self, config: &FilterConfig) -> serde_json::Value {
+        let e = self.e;
         let score_json = |s: &Score| {
             json!({
                 "n": s.n, "hit_rate": s.hit_rate, "likelihood": s.likelihood, "log_loss": s.log_loss,
@@ -349,36 +690,47 @@ impl<'a> Report<'a> {
                 "likelihood_ci95": [s.likelihood_ci.0, s.likelihood_ci.1],
             })
         };
-        let predictors: serde_json::Map<String, serde_json::Value> = self
+        let ideal = self.ideal();
+        let predictors: serde_json::Map<String, serde_json::Value> = e
             .predictors
             .iter()
             .enumerate()
             .map(|(i, p)| {
-                let per_participant: serde_json::Map<String, serde_json::Value> = self
-                    .participants()
-                    .into_iter()
-                    .map(|id| {
-                        (
-                            id.to_string(),
-                            score_json(&self.by(i, |m| m.participant == id)),
-                        )
-                    })
+                let per_participant: serde_json::Map<String, serde_json::Value> = e
+                    .participants
+                    .iter()
+                    .map(|&id| (id.to_string(), score_json(&self.by_ci(i, |m| m.participant == id))))
                     .collect();
                 let per_kind: serde_json::Map<String, serde_json::Value> = ActionKind::ALL
                     .iter()
                     .map(|&k| {
                         (
                             k.name().replace(' ', "_"),
-                            score_json(&self.by(i, |m| ActionKind::of(m.actual) == k)),
+                            score_json(&self.by_ci(i, |m| ActionKind::of(m.actual) == k)),
                         )
                     })
                     .collect();
                 let unsure = self.by(i, |m| m.own_alpha_s.is_some_and(|a| a < 0.99));
+                let s = &self.overall[i];
+                let curve = self.curve(p.name).map(|c| {
+                    c.iter()
+                        .zip(BLOCKS)
+                        .map(|(&(h, l, n), (lo, hi))| {
+                            json!({"episodes": [lo, hi - 1], "n": n, "hit_rate": h, "likelihood": l})
+                        })
+                        .collect::<Vec<_>>()
+                });
                 (
                     p.name.to_string(),
                     json!({
                         "what": p.what,
-                        "overall": score_json(&self.overall[i]),
+                        "overall": score_json(s),
+                        "vs_ideal": ideal.map(|i| json!({
+                            "hit_rate": s.hit_rate / i.hit_rate,
+                            "likelihood": s.likelihood / i.likelihood,
+                            "log_loss": s.log_loss / i.log_loss,
+                        })),
+                        "learning_curve": curve,
                         "participant_unsure_of_state": score_json(&unsure),
                         "per_participant": per_participant,
                         "per_kind": per_kind,
@@ -388,16 +740,74 @@ impl<'a> Report<'a> {
             .collect();
         let kinds: Vec<&str> = ActionKind::ALL.iter().map(|k| k.name()).collect();
         json!({
-            "predictions": self.ms.len(),
-            "episodes": episodes.len(),
-            "skipped_episodes": skipped,
-            "participants": self.participants(),
+            "session": e.name,
+            "predictions": e.ms.len(),
+            "episodes": e.episodes,
+            "skipped_episodes": e.skipped,
+            "participants": e.participants,
             "filter_config": config,
             "predictors": predictors,
-            "confusion": { "kinds": kinds, "rows_actual_columns_predicted": confusion(self.ms, &self.predictors[0].predictions) },
+            "confusion": { "kinds": kinds, "rows_actual_columns_predicted": confusion(&e.ms, &e.predictors[0].predictions) },
             "paper_real_people": PAPER.iter().map(|(k, v)| json!({"figure": k, "value": v})).collect::<Vec<_>>(),
             "bootstrap": { "resamples": self.bootstrap, "unit": "episode", "seed": self.seed },
-            "elapsed_s": elapsed_s,
         })
     }
+}
+
+/// The learning curve as a chart: hit rate and likelihood by episode of the session, one
+/// line per predictor, a panel pair per population.
+fn draw_curve(evaluated: &[Evaluated], path: &Path) -> Result<()> {
+    let mut panels = Vec::new();
+    for e in evaluated {
+        let episodes = e
+            .all_ms
+            .iter()
+            .map(|m| m.session_episode)
+            .max()
+            .unwrap_or(0);
+        for (metric, label) in [
+            (true, "hit rate"),
+            (false, "likelihood of the actual action"),
+        ] {
+            let series = CURVE
+                .iter()
+                .enumerate()
+                .filter_map(|(k, name)| {
+                    let p = e.all.iter().find(|p| p.name == *name)?;
+                    let points = (0..=episodes)
+                        .filter_map(|ep| {
+                            let s =
+                                score(&e.all_ms, &p.predictions, |m| m.session_episode == ep, 0, 1);
+                            (s.n > 0).then(|| {
+                                (
+                                    f64::from(ep),
+                                    if metric { s.hit_rate } else { s.likelihood },
+                                )
+                            })
+                        })
+                        .collect();
+                    Some(Series {
+                        label: name.to_string(),
+                        points,
+                        colour: PALETTE[k],
+                        dashed: *name == "oracle" || *name == "ideal",
+                    })
+                })
+                .collect();
+            panels.push(Panel {
+                title: format!("{label}: {}", e.name),
+                x_label: "episode of the session (0-4 habituation)".into(),
+                log_x: false,
+                series,
+            });
+        }
+    }
+    let width = 700 * panels.len().min(4) as u32;
+    let svg = line_panels(
+        "does the filter learn the person? (by episode)",
+        &panels,
+        width.max(700),
+        460,
+    )?;
+    write_svg_and_png(&svg, path)
 }

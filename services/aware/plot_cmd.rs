@@ -9,7 +9,7 @@ use aware_core::belief::BeliefFilter;
 use aware_core::eval::{moments, score};
 use aware_core::rules::HumanAction;
 
-use crate::eval::{all_predictors, load_episodes, load_filter_config};
+use crate::eval::{all_predictors, load_filter_config, load_session};
 use crate::plot::{PALETTE, Snapshot, belief_snapshot, grouped_bars, write_svg_and_png};
 
 #[derive(Debug, clap::Args)]
@@ -36,15 +36,34 @@ pub struct Args {
 
 pub fn run(args: Args) -> Result<ExitCode> {
     let config = load_filter_config(args.config.as_deref())?;
-    let (episodes, _) = load_episodes(&args.file, false)?;
+    let session = load_session(&args.file)?;
     std::fs::create_dir_all(&args.out_dir)
         .with_context(|| format!("cannot create {}", args.out_dir.display()))?;
-    let ms = moments(&episodes);
-    let predictors = all_predictors(&episodes, &ms, &config);
+    // Every predictor follows the whole session; the recorded episodes are scored.
+    let recorded = |m: &aware_core::eval::Moment| !m.habituation;
+    let all_ms = moments(&session.episodes);
+    let keep: Vec<bool> = all_ms.iter().map(recorded).collect();
+    let ms: Vec<_> = all_ms.iter().filter(|m| recorded(m)).cloned().collect();
+    let predictors: Vec<_> = all_predictors(
+        &session.episodes,
+        &session.params,
+        &config,
+        256,
+        false,
+        &recorded,
+    )
+    .into_iter()
+    .map(|mut p| {
+        let mut k = keep.iter();
+        p.predictions.retain(|_| *k.next().unwrap_or(&false));
+        p
+    })
+    .collect();
+    let episodes: Vec<aware_core::EpisodeRecord> = session.episodes.clone();
     let mut ids: Vec<u32> = ms.iter().map(|m| m.participant).collect();
     ids.sort_unstable();
     ids.dedup();
-    let shown: Vec<usize> = ["filter", "frequency", "frequency_by_turn", "oracle"]
+    let shown: Vec<usize> = ["filter", "paper", "rules", "frequency", "ideal", "oracle"]
         .iter()
         .filter_map(|name| predictors.iter().position(|p| p.name == *name))
         .collect();

@@ -104,7 +104,9 @@ fn participant_from_table(i: usize, mut table: toml::Table) -> Result<Participan
         None => i as u32 + 1,
     };
     let model = match table.remove("model") {
-        Some(toml::Value::String(s)) => parse_model(&s).map_err(|e| anyhow::anyhow!("{at}.model: {e}"))?,
+        Some(toml::Value::String(s)) => {
+            parse_model(&s).map_err(|e| anyhow::anyhow!("{at}.model: {e}"))?
+        }
         Some(other) => bail!("{at}.model must be a string, not {other}"),
         None => PopulationModel::MemoryLimited,
     };
@@ -139,7 +141,9 @@ fn participant_from_table(i: usize, mut table: toml::Table) -> Result<Participan
         PopulationModel::MemoryLimited => {
             PersonParams::MemoryLimited(merged.try_into().with_context(context)?)
         }
-        PopulationModel::Habitual => PersonParams::Habitual(merged.try_into().with_context(context)?),
+        PopulationModel::Habitual => {
+            PersonParams::Habitual(merged.try_into().with_context(context)?)
+        }
     };
     Ok(ParticipantSpec { id, params })
 }

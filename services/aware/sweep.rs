@@ -69,7 +69,8 @@ fn axes() -> Vec<Axis> {
 }
 
 pub fn run(args: Args) -> Result<ExitCode> {
-    let base = load_filter_config(args.config.as_deref())?;
+    // The sweep is of the paper's hyperparameters: it runs the paper's filter.
+    let base = load_filter_config(args.config.as_deref())?.paper();
     let (episodes, _) = load_episodes(&args.file, args.with_habituation)?;
     let ms = moments(&episodes);
     let axes = axes();

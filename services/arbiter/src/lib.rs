@@ -135,7 +135,7 @@ impl Assessor {
     pub fn on_event(&mut self, item: &StreamItem<'_>) -> Assessed {
         match item.event {
             Event::PreviewStart => {
-                self.filter.start_episode(item.task);
+                self.filter.start_episode_of(item.participant, item.task);
                 self.arbiter.start_episode();
                 self.running = false;
                 self.holding = None;

@@ -57,7 +57,7 @@ impl Filter {
     /// Takes in one event; returns the prediction and the estimate after it.
     pub fn on_event(&mut self, item: &StreamItem<'_>) -> (ActionPredictionMsg, BeliefEstimateMsg) {
         if matches!(item.event, Event::PreviewStart) {
-            self.filter.start_episode(item.task);
+            self.filter.start_episode_of(item.participant, item.task);
         }
         self.filter.update(item.t_ns, &item.event);
         filter_outputs(&self.filter, item.seq, item.t_ns)

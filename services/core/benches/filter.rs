@@ -1,6 +1,7 @@
-//! Belief filter speed: one update (the event and the new prediction) for tasks of 8, 64,
-//! 256 and 1024 states, and the accuracy of the bounded filter against the exact one; and the
-//! SA assessment after an update (what the arbiter adds per event).
+//! Belief filter speed: one update (the event and the new prediction) of the adaptive filter
+//! (the default, with its person-level mixture) and of the paper's filter, for tasks of 8, 64,
+//! 256 and 1024 states; the accuracy of the paper filter's bound against its exact self; and
+//! the SA assessment after an update (what the arbiter adds per event).
 //!
 //! `cargo bench -p aware-core --bench filter`; criterion reports the time per event.
 #![allow(clippy::expect_used)] // a benchmark with bad input may panic
@@ -29,7 +30,7 @@ fn episodes(n_states: usize, count: usize) -> Vec<EpisodeRecord> {
 fn run(filter: &mut BeliefFilter, episodes: &[EpisodeRecord]) -> f64 {
     let mut acc = 0.0;
     for ep in episodes {
-        filter.start_episode(&ep.task);
+        filter.start_episode_of(ep.participant, &ep.task);
         for e in &ep.events {
             filter.update(e.t_ns, &e.event);
             acc += filter.predict()[0];
@@ -75,14 +76,16 @@ fn bench(c: &mut Criterion) {
     let bounded = FilterConfig {
         max_hypotheses: 64,
         ..Default::default()
-    };
+    }
+    .paper();
     // Accuracy of the bound where the exact filter still runs.
     for n in [8usize, 64] {
         let eps = episodes(n, if n == 8 { 20 } else { 3 });
         let exact = FilterConfig {
             max_hypotheses: 1 << 20,
             ..Default::default()
-        };
+        }
+        .paper();
         let (tv, agree, most) = accuracy(&eps, &exact, &bounded);
         eprintln!(
             "accuracy of max_hypotheses = 64 against the exact filter on {n}-state tasks: \
@@ -90,24 +93,36 @@ fn bench(c: &mut Criterion) {
             100.0 * agree
         );
     }
-    let mut group = c.benchmark_group("filter_update");
-    group.sample_size(20);
-    for n in sizes {
-        let eps = episodes(n, if n == 8 { 10 } else { 1 });
-        let events: usize = eps.iter().map(|e| e.events.len()).sum();
-        let config = if n == 8 {
-            FilterConfig::default()
-        } else {
-            bounded.clone()
-        };
-        let mut filter = BeliefFilter::new(config);
-        group.throughput(Throughput::Elements(events as u64));
-        group.bench_with_input(BenchmarkId::from_parameter(n), &eps, |b, eps| {
-            b.iter(|| black_box(run(&mut filter, eps)))
-        });
-        let _ = StateId(0);
+    for (name, large) in [
+        ("adaptive_update", FilterConfig::default()),
+        ("paper_update", bounded.clone()),
+    ] {
+        let mut group = c.benchmark_group(name);
+        group.sample_size(20);
+        for n in sizes {
+            let eps = episodes(n, if n == 8 { 10 } else { 1 });
+            let events: usize = eps.iter().map(|e| e.events.len()).sum();
+            let config = if n == 8 {
+                FilterConfig {
+                    model: large.model,
+                    ..FilterConfig::default()
+                }
+            } else {
+                let mut c = large.clone();
+                c.adaptive.max_hypotheses = 64;
+                c
+            };
+            let mut filter = BeliefFilter::new(config);
+            // Warm: the person posterior has met the participant.
+            run(&mut filter, &eps);
+            group.throughput(Throughput::Elements(events as u64));
+            group.bench_with_input(BenchmarkId::from_parameter(n), &eps, |b, eps| {
+                b.iter(|| black_box(run(&mut filter, eps)))
+            });
+            let _ = StateId(0);
+        }
+        group.finish();
     }
-    group.finish();
 
     let mut group = c.benchmark_group("sa_assess");
     group.sample_size(20);

@@ -90,19 +90,15 @@ impl HumanAgent {
                 let d = self.person.delay_ns(Delay::Act);
                 self.think_at(t_ns + d);
             }
-            Event::GatherDisplay { kind } => {
-                if self.holding == Some(kind) {
-                    let d = self.person.delay_ns(Delay::Read(kind));
-                    self.due = Some((t_ns + d, HumanDue::Release(kind)));
-                }
+            Event::GatherDisplay { kind } if self.holding == Some(kind) => {
+                let d = self.person.delay_ns(Delay::Read(kind));
+                self.due = Some((t_ns + d, HumanDue::Release(kind)));
             }
-            Event::Shown { .. } => {
-                // An intervention: the information appears without being asked for; the
-                // participant takes it in and thinks again after a reaction.
-                if self.holding.is_none() {
-                    let d = self.person.delay_ns(Delay::Reaction);
-                    self.think_at(t_ns + d);
-                }
+            // An intervention: the information appears without being asked for; the
+            // participant takes it in and thinks again after a reaction.
+            Event::Shown { .. } if self.holding.is_none() => {
+                let d = self.person.delay_ns(Delay::Reaction);
+                self.think_at(t_ns + d);
             }
             Event::Transition {
                 actor: Actor::Robot,

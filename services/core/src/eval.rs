@@ -79,7 +79,7 @@ pub fn filter_predictions(
     let mut filter = BeliefFilter::new(config.clone());
     let mut out = Vec::new();
     for ep in episodes {
-        filter.start_episode(&ep.task);
+        filter.start_episode_of(ep.participant, &ep.task);
         for e in &ep.events {
             if action_of(&e.event).is_some() {
                 out.push(filter.predict());
@@ -155,10 +155,15 @@ pub fn ideal_predictions(
             }
         }
         fn predict(&self) -> [f64; HumanAction::COUNT] {
-            self.observer.as_ref().map_or([0.0; HumanAction::COUNT], |o| o.predict())
+            self.observer
+                .as_ref()
+                .map_or([0.0; HumanAction::COUNT], |o| o.predict())
         }
     }
-    if episodes.iter().any(|e| !params.contains_key(&e.participant)) {
+    if episodes
+        .iter()
+        .any(|e| !params.contains_key(&e.participant))
+    {
         return None;
     }
     let mut ideal = Ideal {
@@ -197,7 +202,11 @@ pub fn adaptive_predictions_lopo(
     let sessions: Vec<(u32, Vec<EpisodeRecord>)> = ids
         .iter()
         .map(|&id| {
-            let eps = episodes.iter().filter(|e| e.participant == id).cloned().collect();
+            let eps = episodes
+                .iter()
+                .filter(|e| e.participant == id)
+                .cloned()
+                .collect();
             (id, eps)
         })
         .collect();
@@ -222,6 +231,79 @@ pub fn adaptive_predictions_lopo(
         let mut f = AdaptiveFilter::new(config.clone());
         f.set_population(&others);
         out.extend(online_predictions(eps, &mut f));
+    }
+    out
+}
+
+/// A hand-written rule predictor, the non-filter baseline a careful person would write down:
+/// at the human's turn, after it looked at the task or the state (or at an episode's start
+/// with few buttons to go) it presses the next button of a shortest way on, else it looks
+/// at the state (or, early in the episode, at the task); while the robot moves at a branch it
+/// looks at the robot, otherwise at the state.
+pub fn rule_predictions(episodes: &[EpisodeRecord]) -> Vec<[f64; HumanAction::COUNT]> {
+    let mut out = Vec::new();
+    for ep in episodes {
+        let task = &ep.task;
+        let presses = crate::belief::own_presses(task);
+        let mut state = task.start();
+        let mut looked = false;
+        let mut moving = false;
+        let mut steps = 0usize;
+        for e in &ep.events {
+            if action_of(&e.event).is_some() {
+                let mut p = [0.01; HumanAction::COUNT];
+                match task.actor_at(state) {
+                    Some(Actor::Human) => {
+                        let short = task.outgoing(state).iter().copied().find(|&x| {
+                            let edge = task.edge(x);
+                            presses[edge.to.index()] + 1 == presses[state.index()]
+                        });
+                        let next = short.or_else(|| task.outgoing(state).first().copied());
+                        let early = steps == 0 && presses[state.index()] <= 2;
+                        if looked || early {
+                            if let Some(x) = next {
+                                p[task.edge(x).colour.index()] = 0.7;
+                            }
+                            p[10] = 0.15;
+                            p[9] = 0.1;
+                        } else if steps == 0 {
+                            p[9] = 0.5;
+                            p[10] = 0.3;
+                        } else {
+                            p[10] = 0.5;
+                            p[9] = 0.3;
+                        }
+                    }
+                    Some(Actor::Robot) => {
+                        if moving && task.outgoing(state).len() > 1 {
+                            p[11] = 0.6;
+                            p[10] = 0.2;
+                        } else {
+                            p[10] = 0.5;
+                            p[9] = 0.3;
+                        }
+                    }
+                    None => p[10] = 0.8,
+                }
+                let total: f64 = p.iter().sum();
+                out.push(p.map(|x| x / total));
+            }
+            match e.event {
+                Event::GatherDisplay { kind } | Event::Shown { kind }
+                    if kind != GatherKind::Robot =>
+                {
+                    looked = true
+                }
+                Event::RobotMotionStart { .. } => moving = true,
+                Event::Transition { to, actor, .. } => {
+                    state = to;
+                    moving = false;
+                    steps += 1;
+                    looked = looked && actor == Actor::Human;
+                }
+                _ => {}
+            }
+        }
     }
     out
 }

@@ -57,7 +57,8 @@ impl ExGauss {
     }
 
     fn sample_ns(&self, rng: &mut ChaCha8Rng, speed: f64) -> u64 {
-        let n = Normal::new(self.mu_ms, self.sigma_ms.max(0.0)).map_or(self.mu_ms, |d| d.sample(rng));
+        let n =
+            Normal::new(self.mu_ms, self.sigma_ms.max(0.0)).map_or(self.mu_ms, |d| d.sample(rng));
         let e = Exp::new(1.0 / self.tau_ms.max(1e-3)).map_or(self.tau_ms, |d| d.sample(rng));
         ((n + e) * speed).clamp(150.0, 60_000.0) as u64 * 1_000_000
     }
@@ -263,7 +264,8 @@ impl HabitParams {
             HabitParams::guesser,
         ];
         let mut p = ROTATION[i % ROTATION.len()]();
-        let mut rng = ChaCha8Rng::seed_from_u64(seed ^ (i as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
+        let mut rng =
+            ChaCha8Rng::seed_from_u64(seed ^ (i as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
         let mut vary = |x: f64, spread: f64| x * (1.0 + spread * (rng.random::<f64>() * 2.0 - 1.0));
         p.encode_ms = vary(p.encode_ms, 0.25);
         p.encode_p = vary(p.encode_p, 0.1).clamp(0.3, 1.0);
@@ -449,7 +451,13 @@ impl Habitual {
     }
 
     /// Adds `p` for a press meant for `colour`: mostly that button, sometimes a neighbour.
-    fn add_press(task: &TaskGraph, joint: &mut [f64; HumanAction::COUNT], colour: Colour, p: f64, slip: f64) {
+    fn add_press(
+        task: &TaskGraph,
+        joint: &mut [f64; HumanAction::COUNT],
+        colour: Colour,
+        p: f64,
+        slip: f64,
+    ) {
         let (near, n) = Habitual::neighbours(task, colour);
         joint[colour.index()] += p * (1.0 - slip);
         for c in &near[..n] {
@@ -480,9 +488,20 @@ impl Habitual {
     }
 
     /// At a state it believes is its own, sure of it.
-    fn decide_at(&self, task: &TaskGraph, state: StateId, t_ns: u64, joint: &mut [f64; HumanAction::COUNT], mass: f64) {
+    fn decide_at(
+        &self,
+        task: &TaskGraph,
+        state: StateId,
+        t_ns: u64,
+        joint: &mut [f64; HumanAction::COUNT],
+        mass: f64,
+    ) {
         let prm = &self.params;
-        let ritual = if self.just_heard_robot { self.check_habit } else { 0.0 };
+        let ritual = if self.just_heard_robot {
+            self.check_habit
+        } else {
+            0.0
+        };
         let careful = if self.mistakes > 0 && self.checked_at != Some(state) {
             self.caution
         } else {
@@ -499,9 +518,21 @@ impl Habitual {
             Some((colour, r)) => {
                 // A recalled colour may be a neighbour's.
                 let (near, n) = Habitual::neighbours(task, colour);
-                Habitual::add_press(task, joint, colour, rest * r * (1.0 - prm.swap_p), prm.slip_p);
+                Habitual::add_press(
+                    task,
+                    joint,
+                    colour,
+                    rest * r * (1.0 - prm.swap_p),
+                    prm.slip_p,
+                );
                 for c in &near[..n] {
-                    Habitual::add_press(task, joint, *c, rest * r * prm.swap_p / n as f64, prm.slip_p);
+                    Habitual::add_press(
+                        task,
+                        joint,
+                        *c,
+                        rest * r * prm.swap_p / n as f64,
+                        prm.slip_p,
+                    );
                 }
                 self.add_unknown(joint, rest * (1.0 - r));
             }
@@ -769,7 +800,8 @@ impl Person for Habitual {
 
     fn snapshot(&self, t_ns: u64) -> BeliefSnapshot {
         let n = self.candidates.len().max(1) as f64;
-        let mut states: Vec<(StateId, f64)> = self.candidates.iter().map(|&s| (s, 1.0 / n)).collect();
+        let mut states: Vec<(StateId, f64)> =
+            self.candidates.iter().map(|&s| (s, 1.0 / n)).collect();
         states.sort_by_key(|&(s, _)| s);
         let (mu_s, alpha_s) = states.first().copied().unwrap_or((StateId(0), 1.0));
         BeliefSnapshot {
@@ -815,7 +847,9 @@ impl Habitual {
             if !self.rng.random_bool(self.params.encode_p.clamp(0.0, 1.0)) {
                 continue;
             }
-            let at = from_ns.saturating_add(step.saturating_mul(i as u64 + 1)).min(to_ns);
+            let at = from_ns
+                .saturating_add(step.saturating_mul(i as u64 + 1))
+                .min(to_ns);
             self.remember(e, task.edge(e).colour, at);
         }
     }
@@ -829,7 +863,9 @@ impl Habitual {
                 self.remember(e, task.edge(e).colour, t_ns);
             }
         }
-        if task.actor_at(state) == Some(Actor::Human) && !self.path.iter().any(|&e| task.edge(e).from == state) {
+        if task.actor_at(state) == Some(Actor::Human)
+            && !self.path.iter().any(|&e| task.edge(e).from == state)
+        {
             // Off its plan: the way on is whatever the display shows first.
             self.path.clear();
         }
@@ -843,7 +879,9 @@ impl Habitual {
             if task.actor_at(s) != Some(Actor::Robot) {
                 continue;
             }
-            let seen = self.robot_seen.and_then(|c| task.transition(s, Actor::Robot, c));
+            let seen = self
+                .robot_seen
+                .and_then(|c| task.transition(s, Actor::Robot, c));
             match seen {
                 Some(e) => next.push(task.edge(e).to),
                 None => next.extend(task.outgoing(s).iter().map(|&e| task.edge(e).to)),
@@ -851,11 +889,20 @@ impl Habitual {
         }
         if next.is_empty() {
             // It thought it was its own turn: somewhere after some robot press.
-            next.extend(task.edges().iter().filter(|e| e.actor == Actor::Robot).map(|e| e.to));
+            next.extend(
+                task.edges()
+                    .iter()
+                    .filter(|e| e.actor == Actor::Robot)
+                    .map(|e| e.to),
+            );
         }
         next.sort_unstable();
         next.dedup();
-        if next.len() > 1 && self.rng.random_bool(self.params.commit_guess_p.clamp(0.0, 1.0)) {
+        if next.len() > 1
+            && self
+                .rng
+                .random_bool(self.params.commit_guess_p.clamp(0.0, 1.0))
+        {
             let pick = next[self.rng.random_range(0..next.len())];
             next = vec![pick];
         }
@@ -886,10 +933,15 @@ impl Habitual {
             let pick = if shortest {
                 out.iter().copied().min_by_key(|&e| {
                     let edge = task.edge(e);
-                    (presses[edge.to.index()] + usize::from(edge.actor == Actor::Human), edge.colour.index())
+                    (
+                        presses[edge.to.index()] + usize::from(edge.actor == Actor::Human),
+                        edge.colour.index(),
+                    )
                 })
             } else {
-                out.iter().copied().min_by_key(|&e| task.edge(e).colour.index())
+                out.iter()
+                    .copied()
+                    .min_by_key(|&e| task.edge(e).colour.index())
             };
             let Some(e) = pick else { break };
             path.push(e);

@@ -179,9 +179,8 @@ impl IdealObserver {
         let step = 1.0 / n as f64;
         let mut u = self.rng.random::<f64>() * step;
         let mut acc = 0.0;
-        let mut i = 0;
         self.scratch.clear();
-        for w in self.weights.iter() {
+        for (i, w) in self.weights.iter().enumerate() {
             acc += w;
             while u < acc && self.scratch.len() < n {
                 let mut copy = self.particles[i].clone();
@@ -190,7 +189,6 @@ impl IdealObserver {
                 self.scratch.push(copy);
                 u += step;
             }
-            i += 1;
         }
         while self.scratch.len() < n {
             let mut copy = self.particles[n - 1].clone();

@@ -20,8 +20,8 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Exp, LogNormal};
 
-pub use crate::person::{BeliefSnapshot, Decision};
 use crate::person::{ActionPolicy, Delay, Person, WorldView};
+pub use crate::person::{BeliefSnapshot, Decision};
 use crate::rules::{Event, GatherKind, HumanAction};
 use crate::stats::softmax;
 use crate::task::{Actor, Colour, EdgeId, StateId, TaskGraph};

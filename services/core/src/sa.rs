@@ -65,7 +65,11 @@ pub struct Assessment {
 /// Assesses the human from the filter's current belief; `threshold` is the regret still
 /// counted as aware.
 pub fn assess(filter: &BeliefFilter, threshold: f64) -> Assessment {
-    let report = filter.regret_report(PIECES);
+    assess_report(filter.regret_report(PIECES), threshold)
+}
+
+/// The assessment of a regret report over [`PIECES`].
+pub fn assess_report(report: crate::belief::RegretReport<3>, threshold: f64) -> Assessment {
     let (regret, p_aware) = (report.regret, report.p_no_regret);
     let voi = report.knowing.map(|r| (regret - r).max(0.0));
     let aware = regret <= threshold;

@@ -119,6 +119,9 @@ pub struct Probe {
     /// The arbiter's assessment: aware, and the probability that the choice has no regret.
     pub assessed_aware: bool,
     pub p_aware: f64,
+    /// The filter's probability that the participant knows all three at once (SAGAT's
+    /// "aware").
+    pub p_all: f64,
 }
 
 impl Probe {
@@ -181,6 +184,7 @@ impl SaLoop {
             p_knows: [p[0].1, p[1].1, p[2].1],
             assessed_aware: a.aware,
             p_aware: a.p_aware,
+            p_all: self.filter.p_aware(),
         });
         if robot.policy() == RobotPolicy::BeliefAware {
             robot.observe_belief(&self.filter.estimate().p_edge_known);
@@ -210,7 +214,7 @@ pub fn simulate_closed_loop(
         };
         let mut t_ns = 0u64;
         for (k, (task_seed, task)) in tasks.iter().enumerate() {
-            sa.filter.start_episode(task);
+            sa.filter.start_episode_of(spec.id, task);
             sa.arbiter.start_episode();
             sa.interventions = 0;
             sa.probes.clear();

@@ -34,16 +34,22 @@ static GLOBAL: Counting = Counting;
 
 #[test]
 fn updates_and_predictions_do_not_allocate_once_warm() {
+    for config in [FilterConfig::default(), FilterConfig::default().paper()] {
+        no_allocation(config);
+    }
+}
+
+fn no_allocation(filter_config: FilterConfig) {
     let config = SessionConfig {
         habituation_episodes: 0,
         episodes: 6,
         ..Default::default()
     };
     let episodes = simulate(&default_population(), &config, 9).expect("simulation runs");
-    let mut filter = BeliefFilter::new(FilterConfig::default());
+    let mut filter = BeliefFilter::new(filter_config.clone());
     // Warm up: the buffers grow to what these episodes need.
     for ep in &episodes {
-        filter.start_episode(&ep.task);
+        filter.start_episode_of(ep.participant, &ep.task);
         for e in &ep.events {
             filter.update(e.t_ns, &e.event);
             std::hint::black_box(filter.predict());
@@ -52,7 +58,7 @@ fn updates_and_predictions_do_not_allocate_once_warm() {
     let mut updates = 0;
     let mut allocations = 0;
     for ep in &episodes {
-        filter.start_episode(&ep.task);
+        filter.start_episode_of(ep.participant, &ep.task);
         let before = ALLOCATIONS.load(Ordering::Relaxed);
         for e in &ep.events {
             filter.update(e.t_ns, &e.event);
@@ -64,6 +70,7 @@ fn updates_and_predictions_do_not_allocate_once_warm() {
     assert!(updates > 500);
     assert_eq!(
         allocations, 0,
-        "{allocations} allocations in {updates} updates"
+        "{:?} filter: {allocations} allocations in {updates} updates",
+        filter_config.model
     );
 }

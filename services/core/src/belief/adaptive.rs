@@ -3,7 +3,7 @@
 //!
 //! **Two levels.** Within an episode, hypotheses over what the human believes (its state and
 //! certainty, the buttons it learnt with when and how, whether it saw the robot's choice) as
-//! in [`BeliefFilter`]: the same structure, task displays, state displays, the robot's sound,
+//! in [`PaperFilter`]: the same structure, task displays, state displays, the robot's sound,
 //! press outcomes. Across episodes, a posterior over *person-level* parameters — a
 //! [`Profile`]: the cost of each gathering kind, the value of planning ahead, of tracking
 //! the robot and of certainty while waiting, rationality, lapses, how many buttons it holds,
@@ -31,12 +31,15 @@
 //! outputs bit for bit. Nothing allocates per update once an episode has begun.
 
 use super::hypothesis::source;
-use super::{ActionEvidence, BeliefFilter, FilterConfig, Hypothesis, Scene};
+use super::{ActionEvidence, FilterConfig, FilterModel, Hypothesis, PaperFilter, Scene};
 use crate::rules::{Event, HumanAction};
 use crate::task::{Actor, StateId, TaskGraph};
 
 /// How long a button lasts in each half-life class (s).
 pub const HALF_LIVES_S: [f64; 3] = [8.0, 20.0, 60.0];
+
+/// The most profiles the prediction mixes (the heaviest); the others are too light to count.
+const ACTIVE: usize = 12;
 
 /// The most buttons a hypothesis's feature table holds ahead of the human.
 const AHEAD: usize = 8;
@@ -104,7 +107,9 @@ impl Profile {
     /// parameters at the middle of their cells).
     pub fn coords(&self) -> [f64; DIMS] {
         let lin = |v: f64, a: f64, b: f64| ((v - a) / (b - a)).clamp(0.0, 1.0);
-        let log = |v: f64, a: f64, b: f64| ((v.max(1e-12).ln() - a.ln()) / (b.ln() - a.ln())).clamp(0.0, 1.0);
+        let log = |v: f64, a: f64, b: f64| {
+            ((v.max(1e-12).ln() - a.ln()) / (b.ln() - a.ln())).clamp(0.0, 1.0)
+        };
         [
             lin(self.cost_task, 0.0, 1.2),
             lin(self.cost_state, 0.0, 1.2),
@@ -181,8 +186,8 @@ pub struct AdaptiveConfig {
     pub habit_fade: f64,
     /// Past this many hypotheses, only the heaviest are kept.
     pub max_hypotheses: usize,
-    /// Persons with less posterior weight than this (relative to the heaviest) are left out
-    /// of the prediction (they still learn).
+    /// The prediction mixes the heaviest profiles that hold all but this share of the person
+    /// posterior (at most twelve); the others take the mixture's likelihood of each action.
     pub negligible: f64,
     /// Move the profiles towards where the posterior is (resample and jitter, Liu–West)
     /// at an episode start when the effective number of profiles has fallen below this share.
@@ -194,14 +199,14 @@ pub struct AdaptiveConfig {
 impl Default for AdaptiveConfig {
     fn default() -> Self {
         AdaptiveConfig {
-            profiles: 48,
+            profiles: 32,
             tempering: 0.9,
             prior_share: 0.02,
             habits: true,
             habit_rate: 0.3,
             habit_fade: 0.01,
             max_hypotheses: 96,
-            negligible: 1e-4,
+            negligible: 0.005,
             rejuvenate_below: 0.5,
             shrinkage: 0.9,
         }
@@ -236,6 +241,7 @@ impl AdaptiveConfig {
     /// The configuration of the hypothesis structure under the person model.
     fn structure(&self) -> FilterConfig {
         FilterConfig {
+            model: FilterModel::Paper,
             n_mem: super::MAX_MEM,
             max_hypotheses: self.max_hypotheses,
             doubt_after_mistake: true,
@@ -315,7 +321,9 @@ fn policy(p: &Profile, f: &Features) -> [f64; HumanAction::COUNT] {
                 .min_by_key(|(_, i, _)| i.map_or(u8::MAX, |i| i.rank));
             let mut intend = [0.0; NEXT];
             let recall: [f64; NEXT] = std::array::from_fn(|j| {
-                next.get(j).and_then(|(_, i, _)| *i).map_or(0.0, |i| i.recall(p))
+                next.get(j)
+                    .and_then(|(_, i, _)| *i)
+                    .map_or(0.0, |i| i.recall(p))
             });
             match planned {
                 Some(plan) => {
@@ -345,7 +353,12 @@ fn policy(p: &Profile, f: &Features) -> [f64; HumanAction::COUNT] {
             );
             // Not knowing it: a blind press risks a mistake; each display reveals it.
             let unknown = softmax_by_count(
-                [-(1.0 - a / 9.0), -c_task, -p.cost_state, -p.cost_robot - 1.0],
+                [
+                    -(1.0 - a / 9.0),
+                    -c_task,
+                    -p.cost_state,
+                    -p.cost_robot - 1.0,
+                ],
                 plan,
                 plan,
                 counts,
@@ -386,7 +399,12 @@ fn policy(p: &Profile, f: &Features) -> [f64; HumanAction::COUNT] {
         Turn::Goal => {
             // It thinks it is done: if it acts, it looks.
             let share = crate::stats::softmax(
-                &[-1.5, -p.cost_task - 0.5, -p.cost_state * 0.3, -p.cost_robot - 0.5],
+                &[
+                    -1.5,
+                    -p.cost_task - 0.5,
+                    -p.cost_state * 0.3,
+                    -p.cost_robot - 0.5,
+                ],
                 p.beta,
             );
             for v in out[..9].iter_mut() {
@@ -410,7 +428,9 @@ fn policy(p: &Profile, f: &Features) -> [f64; HumanAction::COUNT] {
 /// next `n_mem − 1` of its way on) it does not know — each learnt one known with its recall,
 /// independently; those it never learnt surely unknown — and the window's size.
 fn unknown_ahead(p: &Profile, f: &Features) -> ([f64; AHEAD + 1], usize) {
-    let window = usize::from(f.remaining).min(p.n_mem.saturating_sub(1)).min(AHEAD);
+    let window = usize::from(f.remaining)
+        .min(p.n_mem.saturating_sub(1))
+        .min(AHEAD);
     let mut dist = [0.0; AHEAD + 1];
     dist[0] = 1.0;
     let learnt = usize::from(f.n_ahead).min(window);
@@ -501,13 +521,21 @@ impl Habits {
     }
 
     /// The frequencies' prediction in coarse context `c`, the colour of a press by `model`.
-    fn frequencies(&self, model: &[f64; HumanAction::COUNT], c: usize) -> [f64; HumanAction::COUNT] {
+    fn frequencies(
+        &self,
+        model: &[f64; HumanAction::COUNT],
+        c: usize,
+    ) -> [f64; HumanAction::COUNT] {
         let total: f64 = self.counts[c].iter().sum();
         let press: f64 = model[..9].iter().sum();
         std::array::from_fn(|i| {
             let kind = self.counts[c][kind_of_index(i)] / total;
             if i < 9 {
-                kind * if press > 0.0 { model[i] / press } else { 1.0 / 9.0 }
+                kind * if press > 0.0 {
+                    model[i] / press
+                } else {
+                    1.0 / 9.0
+                }
             } else {
                 kind
             }
@@ -515,7 +543,11 @@ impl Habits {
     }
 
     /// The whole model-free component: the biased model mixed with the frequencies.
-    fn predict(&self, model: &[f64; HumanAction::COUNT], ctx: (usize, usize)) -> [f64; HumanAction::COUNT] {
+    fn predict(
+        &self,
+        model: &[f64; HumanAction::COUNT],
+        ctx: (usize, usize),
+    ) -> [f64; HumanAction::COUNT] {
         let biased = self.apply(model, ctx);
         let free = self.frequencies(model, ctx.0);
         let w = self.weight;
@@ -523,7 +555,11 @@ impl Habits {
     }
 
     /// The model's prediction with the biases of context `(coarse, fine)`.
-    fn apply(&self, model: &[f64; HumanAction::COUNT], ctx: (usize, usize)) -> [f64; HumanAction::COUNT] {
+    fn apply(
+        &self,
+        model: &[f64; HumanAction::COUNT],
+        ctx: (usize, usize),
+    ) -> [f64; HumanAction::COUNT] {
         let factor: [f64; KINDS] =
             std::array::from_fn(|k| (self.coarse[ctx.0][k] + self.fine[ctx.1][k]).exp());
         let mut out: [f64; HumanAction::COUNT] =
@@ -532,7 +568,14 @@ impl Habits {
         out
     }
 
-    fn learn(&mut self, model: &[f64; HumanAction::COUNT], ctx: (usize, usize), a: HumanAction, rate: f64, fade: f64) {
+    fn learn(
+        &mut self,
+        model: &[f64; HumanAction::COUNT],
+        ctx: (usize, usize),
+        a: HumanAction,
+        rate: f64,
+        fade: f64,
+    ) {
         let p = self.apply(model, ctx);
         let free = self.frequencies(model, ctx.0);
         let (pb, pf) = (p[a.index()].max(1e-12), free[a.index()].max(1e-12));
@@ -544,8 +587,8 @@ impl Habits {
             q[kind_of_index(i)] += v;
         }
         let actual = kind_of_index(a.index());
-        for k in 0..KINDS {
-            let g = f64::from(u8::from(k == actual)) - q[k];
+        for (k, qk) in q.iter().enumerate() {
+            let g = f64::from(u8::from(k == actual)) - qk;
             self.coarse[ctx.0][k] += 0.5 * rate * g - fade * self.coarse[ctx.0][k];
             self.fine[ctx.1][k] += rate * g - fade * self.fine[ctx.1][k];
         }
@@ -557,7 +600,7 @@ impl Habits {
 #[derive(Debug, Clone)]
 pub struct AdaptiveFilter {
     config: AdaptiveConfig,
-    structure: BeliefFilter,
+    structure: PaperFilter,
     profiles: Vec<Profile>,
     /// Where each profile lies in the unit cube, and those a new person starts from.
     points: Vec<[f64; DIMS]>,
@@ -574,6 +617,10 @@ pub struct AdaptiveFilter {
     // Per event: features of each hypothesis, and the person model's policy of each
     // (profile, hypothesis) pair.
     features: Vec<Features>,
+    /// The profiles heavy enough to count now, and the person model's policy of each under
+    /// each hypothesis (a row per active profile).
+    active: Vec<usize>,
+    table: Vec<[f64; HumanAction::COUNT]>,
     /// The context of the model-free component now (coarse, fine), and the model's own
     /// prediction (before the model-free component).
     context: (usize, usize),
@@ -604,7 +651,7 @@ impl AdaptiveFilter {
         let points = Profile::design_points(config.profiles.max(1));
         let profiles: Vec<Profile> = points.iter().map(Profile::at).collect();
         let k = profiles.len();
-        let structure = BeliefFilter::new(config.structure());
+        let structure = PaperFilter::new(config.structure());
         let cap = config.max_hypotheses.max(1) * 4 + 64;
         let scratch = (k + 1) * cap;
         AdaptiveFilter {
@@ -618,6 +665,8 @@ impl AdaptiveFilter {
             structure,
             reach: Vec::new(),
             features: Vec::with_capacity(cap),
+            active: Vec::with_capacity(k),
+            table: Vec::with_capacity(k * cap),
             context: (0, 0),
             model: [0.0; HumanAction::COUNT],
             after_robot: false,
@@ -669,7 +718,7 @@ impl AdaptiveFilter {
     }
 
     /// The filter of the belief structure (its hypotheses carry this filter's weights).
-    pub fn structure(&self) -> &BeliefFilter {
+    pub fn structure(&self) -> &PaperFilter {
         &self.structure
     }
 
@@ -692,7 +741,11 @@ impl AdaptiveFilter {
     /// The person posterior as points of the unit cube with their weights (for a population
     /// prior of other people: [`AdaptiveFilter::set_population`]).
     pub fn posterior_points(&self) -> Vec<([f64; DIMS], f64)> {
-        self.points.iter().copied().zip(self.person.iter().copied()).collect()
+        self.points
+            .iter()
+            .copied()
+            .zip(self.person.iter().copied())
+            .collect()
     }
 
     /// The population prior a new person starts from: the posteriors of other people (each
@@ -702,7 +755,8 @@ impl AdaptiveFilter {
         use rand::{Rng, SeedableRng};
         let k = self.points.len();
         let design = Profile::design_points(k);
-        let people: Vec<&Vec<([f64; DIMS], f64)>> = people.iter().filter(|p| !p.is_empty()).collect();
+        let people: Vec<&Vec<([f64; DIMS], f64)>> =
+            people.iter().filter(|p| !p.is_empty()).collect();
         if people.is_empty() {
             self.start_points = design;
             return;
@@ -764,7 +818,8 @@ impl AdaptiveFilter {
             self.topo[s.index()] = i;
         }
         self.choice_p = vec![1.0; task.edges().len()];
-        self.choice.probabilities(task, &self.edge_features, &mut self.choice_p);
+        self.choice
+            .probabilities(task, &self.edge_features, &mut self.choice_p);
         self.structure.set_choice(&self.choice_p);
         self.after_robot = false;
         self.mistaken = false;
@@ -816,8 +871,10 @@ impl AdaptiveFilter {
                 continue;
             }
             for d in 0..DIMS {
-                let z: f64 = rand_distr::Distribution::sample(&rand_distr::StandardNormal, &mut rng);
-                u[d] = (a * u[d] + (1.0 - a) * mean[d] + spread * var[d].sqrt() * z).clamp(0.0, 1.0);
+                let z: f64 =
+                    rand_distr::Distribution::sample(&rand_distr::StandardNormal, &mut rng);
+                u[d] =
+                    (a * u[d] + (1.0 - a) * mean[d] + spread * var[d].sqrt() * z).clamp(0.0, 1.0);
             }
         }
         self.points = chosen;
@@ -841,9 +898,9 @@ impl AdaptiveFilter {
             }
         }
         let mut weigh = Weigh {
-            profiles: &self.profiles,
             person: &mut self.person,
-            features: &self.features,
+            active: &self.active,
+            table: &self.table,
             scratch: &mut self.scratch,
         };
         self.structure.update_with(t_ns, event, Some(&mut weigh));
@@ -883,17 +940,38 @@ impl AdaptiveFilter {
     }
 
     /// The person model's prediction: the mixture over persons and hypotheses.
-    fn model_prediction(&self) -> [f64; HumanAction::COUNT] {
-        let mut model = [0.0; HumanAction::COUNT];
+    fn model_prediction(&mut self) -> [f64; HumanAction::COUNT] {
         let hyps = self.structure.hyps();
-        let top = self.person.iter().copied().fold(0.0, f64::max);
-        for (p, &w) in self.profiles.iter().zip(&self.person) {
-            if w < top * self.config.negligible {
-                continue;
+        // The heaviest profiles that hold all but `negligible` of the posterior (at most
+        // `ACTIVE` of them), in the order of the design.
+        self.active.clear();
+        self.active.extend(0..self.person.len());
+        let person = &self.person;
+        self.active
+            .sort_unstable_by(|&a, &b| person[b].total_cmp(&person[a]).then(a.cmp(&b)));
+        let mut mass = 0.0;
+        let mut keep = 0;
+        for &j in &self.active {
+            if keep >= ACTIVE || mass >= 1.0 - self.config.negligible {
+                break;
             }
-            for (h, f) in hyps.iter().zip(&self.features) {
-                let q = policy(p, f);
-                for (o, v) in model.iter_mut().zip(q) {
+            mass += person[j];
+            keep += 1;
+        }
+        self.active.truncate(keep.max(1));
+        self.active.sort_unstable();
+        self.table.clear();
+        for &j in &self.active {
+            for f in &self.features {
+                self.table.push(policy(&self.profiles[j], f));
+            }
+        }
+        let mut model = [0.0; HumanAction::COUNT];
+        let stride = self.features.len();
+        for (r, &j) in self.active.iter().enumerate() {
+            let w = self.person[j];
+            for (i, h) in hyps.iter().enumerate().take(stride) {
+                for (o, v) in model.iter_mut().zip(self.table[r * stride + i]) {
                     *o += w * h.weight * v;
                 }
             }
@@ -910,6 +988,64 @@ impl AdaptiveFilter {
         }
     }
 
+    /// How probably the human recalls `edge` under hypothesis `h`, over the person posterior.
+    fn recall_of(&self, h: &Hypothesis, learnt: &Learnt, edge: crate::task::EdgeId) -> f64 {
+        let Some(i) = learnt.find(edge.0) else {
+            return 0.0;
+        };
+        let item = learnt.item(i, self.last_step_ns);
+        let _ = h;
+        self.profiles
+            .iter()
+            .zip(&self.person)
+            .map(|(p, w)| w * item.recall(p))
+            .sum()
+    }
+
+    /// For every edge, the probability that the human knows its button.
+    pub fn p_edge_known(&self) -> Vec<f64> {
+        let Some(scene) = self.structure.scene() else {
+            return Vec::new();
+        };
+        let mut out = vec![0.0; scene.task.edges().len()];
+        for h in self.structure.hyps() {
+            let learnt = Learnt::of(h, scene.t_ns);
+            for (e, _, _) in h.known.items() {
+                out[e.index()] += h.weight * self.recall_of(h, &learnt, e);
+            }
+        }
+        out
+    }
+
+    /// The probability that the human knows each piece: its state, the next button (it
+    /// recalls one of the buttons out of the true state), the robot's current choice.
+    pub fn p_knows(&self) -> [(crate::rules::GatherKind, f64); 3] {
+        use crate::rules::GatherKind;
+        let (p, _) = self.knowledge();
+        [
+            (GatherKind::State, p[0]),
+            (GatherKind::Task, p[1]),
+            (GatherKind::Robot, p[2]),
+        ]
+    }
+
+    /// The probability that the human knows all three at once (SAGAT's "aware").
+    pub fn p_aware(&self) -> f64 {
+        self.knowledge().1
+    }
+
+    fn knowledge(&self) -> ([f64; 3], f64) {
+        let t_ns = self.structure.scene().map_or(0, |s| s.t_ns);
+        self.structure.knowledge(&|h, next| {
+            let learnt = Learnt::of(h, t_ns);
+            // It knows one of them: one minus the chance that it recalls none.
+            1.0 - next
+                .iter()
+                .map(|&e| 1.0 - self.recall_of(h, &learnt, e))
+                .product::<f64>()
+        })
+    }
+
     /// A press at a branch of the human's own: how does this person choose?
     fn learn_path_choice(&mut self, colour: crate::task::Colour) {
         let Some(scene) = self.structure.scene() else {
@@ -923,8 +1059,10 @@ impl AdaptiveFilter {
         if out.len() < 2 {
             return;
         }
-        self.choice.learn(out, e, &self.edge_features, &self.choice_p);
-        self.choice.probabilities(task, &self.edge_features, &mut self.choice_p);
+        self.choice
+            .learn(out, e, &self.edge_features, &self.choice_p);
+        self.choice
+            .probabilities(task, &self.edge_features, &mut self.choice_p);
         self.structure.set_choice(&self.choice_p);
     }
 
@@ -1009,7 +1147,11 @@ impl Choice {
                 continue;
             }
             let score = |e: &crate::task::EdgeId| -> f64 {
-                x[e.index()].iter().zip(&self.theta).map(|(a, b)| a * b).sum()
+                x[e.index()]
+                    .iter()
+                    .zip(&self.theta)
+                    .map(|(a, b)| a * b)
+                    .sum()
             };
             let max = edges.iter().map(score).fold(f64::NEG_INFINITY, f64::max);
             let total: f64 = edges.iter().map(|e| (score(e) - max).exp()).sum();
@@ -1028,13 +1170,12 @@ impl Choice {
         p: &[f64],
     ) {
         let total: f64 = edges.iter().map(|e| p[e.index()]).sum();
-        for k in 0..CHOICE_FEATURES {
+        for (k, theta) in self.theta.iter_mut().enumerate() {
             let expected: f64 = edges
                 .iter()
                 .map(|e| p[e.index()] / total * x[e.index()][k])
                 .sum();
-            self.theta[k] +=
-                Choice::RATE * (x[chosen.index()][k] - expected) - Choice::PRIOR * self.theta[k];
+            *theta += Choice::RATE * (x[chosen.index()][k] - expected) - Choice::PRIOR * *theta;
         }
     }
 }
@@ -1064,38 +1205,58 @@ fn choice_features(task: &TaskGraph) -> Vec<[f64; CHOICE_FEATURES]> {
 
 /// The ADF weighing of the hypotheses and the person posterior by one action.
 struct Weigh<'a> {
-    profiles: &'a [Profile],
     person: &'a mut Vec<f64>,
-    features: &'a [Features],
+    /// The profiles that count (ascending), and their policy under each hypothesis as the
+    /// last refresh computed it (row-major: a row of hypotheses per active profile).
+    active: &'a [usize],
+    table: &'a [[f64; HumanAction::COUNT]],
     scratch: &'a mut Vec<f64>,
 }
 
 impl ActionEvidence for Weigh<'_> {
     fn weigh(&mut self, _scene: &Scene<'_>, hyps: &mut [Hypothesis], action: HumanAction) {
-        let k = self.profiles.len();
-        let m = hyps.len().min(self.features.len());
-        // L[j][i] = p_j(action | hypothesis i).
+        let a = action.index();
+        let rows = self.active.len();
+        if rows == 0 {
+            return;
+        }
+        let stride = self.table.len() / rows;
+        let m = stride.min(hyps.len());
+        let table = self.table;
+        let l = |r: usize, i: usize| table[r * stride + i][a];
+        // The person's likelihoods use the hypotheses' weights before this action, the
+        // hypotheses' the person's: both marginals of the joint.
         self.scratch.clear();
-        for p in self.profiles {
-            for f in &self.features[..m] {
-                self.scratch.push(policy(p, f)[action.index()]);
-            }
-        }
-        // The hypotheses' new weights use the person posterior before this action, the
-        // person's new weights the hypotheses' before it: both marginals of the joint.
-        for i in 0..m {
-            let lik: f64 = (0..k).map(|j| self.person[j] * self.scratch[j * m + i]).sum();
+        let (mut mass, mut overall) = (0.0, 0.0);
+        for (r, &j) in self.active.iter().enumerate() {
+            let lik: f64 = (0..m).map(|i| l(r, i) * hyps[i].weight).sum();
             self.scratch.push(lik);
+            mass += self.person[j];
+            overall += self.person[j] * lik;
         }
+        let mass = mass.max(1e-300);
+        for (i, h) in hyps.iter_mut().enumerate().take(m) {
+            let lik: f64 = self
+                .active
+                .iter()
+                .enumerate()
+                .map(|(r, &j)| self.person[j] * l(r, i))
+                .sum();
+            h.weight *= lik / mass;
+        }
+        // Profiles too light to count take the mixture's likelihood: they neither gain nor
+        // lose on what nobody asked them about.
+        let overall = overall / mass;
+        let mut r = 0;
         let mut total = 0.0;
-        for j in 0..k {
-            let row = &self.scratch[j * m..(j + 1) * m];
-            let lik: f64 = row.iter().zip(hyps.iter()).map(|(l, h)| l * h.weight).sum();
-            self.person[j] *= lik;
-            total += self.person[j];
-        }
-        for (h, lik) in hyps.iter_mut().zip(&self.scratch[k * m..]) {
-            h.weight *= lik;
+        for (j, w) in self.person.iter_mut().enumerate() {
+            if r < rows && self.active[r] == j {
+                *w *= self.scratch[r];
+                r += 1;
+            } else {
+                *w *= overall;
+            }
+            total += *w;
         }
         if total > 0.0 && total.is_finite() {
             for w in self.person.iter_mut() {
@@ -1146,6 +1307,57 @@ fn reaches(reach: &[Vec<u64>], from: StateId, to: StateId) -> bool {
     from == to || reach[from.index()][t / 64] & (1 << (t % 64)) != 0
 }
 
+/// What a hypothesis says the human learnt, as the person model reads it.
+struct Learnt {
+    items: [(u16, u64, u8); super::MAX_MEM],
+    n: usize,
+    t_ns: u64,
+}
+
+impl Learnt {
+    fn of(h: &Hypothesis, t_ns: u64) -> Learnt {
+        let mut items = [(0, 0, 0); super::MAX_MEM];
+        let mut n = 0;
+        for (e, since, tag) in h.known.items() {
+            items[n] = (e.0, since, tag);
+            n += 1;
+        }
+        Learnt { items, n, t_ns }
+    }
+
+    fn find(&self, e: u16) -> Option<usize> {
+        self.items[..self.n].iter().position(|x| x.0 == e)
+    }
+
+    /// 2^(−age / half-life) of each class for something learnt at `since`.
+    fn decay(&self, since: u64) -> [f64; 3] {
+        let age_s = self.t_ns.saturating_sub(since) as f64 * 1e-9;
+        std::array::from_fn(|c| (-age_s * std::f64::consts::LN_2 / HALF_LIVES_S[c]).exp())
+    }
+
+    /// The `i`-th learnt button: ranked the last learnt first (ties: the first along the
+    /// path first), primed at `primed_at` if it is the next of its path.
+    fn item(&self, i: usize, primed_at: Option<u64>) -> Item {
+        let (_, since, tag) = self.items[i];
+        let rank = self.items[..self.n]
+            .iter()
+            .filter(|&&(_, s2, t2)| {
+                s2 > since || (s2 == since && source::position(t2) < source::position(tag))
+            })
+            .count() as u8;
+        let d = self.decay(since);
+        Item {
+            tag,
+            rank,
+            decay: d,
+            primed: match primed_at {
+                Some(t) if t > since && source::on_path(tag) => self.decay(t),
+                _ => d,
+            },
+        }
+    }
+}
+
 /// The features of hypothesis `h` in `scene`.
 fn features(
     scene: &Scene<'_>,
@@ -1166,40 +1378,10 @@ fn features(
         alpha: h.alpha_s,
         ..Features::default()
     };
-    // Rank the learnt buttons, the last learnt first (ties: the first along the path first).
-    let mut items: [(u16, u64, u8); super::MAX_MEM] = [(0, 0, 0); super::MAX_MEM];
-    let mut n = 0;
-    for (e, since, tag) in h.known.items() {
-        items[n] = (e.0, since, tag);
-        n += 1;
-    }
-    let rank_of = |i: usize| -> u8 {
-        let (_, since, tag) = items[i];
-        items[..n]
-            .iter()
-            .filter(|&&(_, s2, t2)| {
-                s2 > since || (s2 == since && source::position(t2) < source::position(tag))
-            })
-            .count() as u8
-    };
-    let decay = |since: u64| -> [f64; 3] {
-        let age_s = scene.t_ns.saturating_sub(since) as f64 * 1e-9;
-        std::array::from_fn(|c| (-age_s * std::f64::consts::LN_2 / HALF_LIVES_S[c]).exp())
-    };
-    let item = |i: usize, primed_at: Option<u64>| -> Item {
-        let (_, since, tag) = items[i];
-        let d = decay(since);
-        Item {
-            tag,
-            rank: rank_of(i),
-            decay: d,
-            primed: match primed_at {
-                Some(t) if t > since && source::on_path(tag) => decay(t),
-                _ => d,
-            },
-        }
-    };
-    let find = |e: u16| items[..n].iter().position(|x| x.0 == e);
+    let learnt = Learnt::of(h, scene.t_ns);
+    let (items, n) = (&learnt.items, learnt.n);
+    let item = |i: usize, primed_at: Option<u64>| learnt.item(i, primed_at);
+    let find = |e: u16| learnt.find(e);
     if f.turn == Turn::Human {
         for &e in task.outgoing(h.mu_s) {
             if usize::from(f.n_next) < NEXT {
@@ -1222,9 +1404,9 @@ fn features(
     // In the order of the way on (the topological position of where each is pressed).
     let mut order: [(usize, usize); super::MAX_MEM] = [(0, 0); super::MAX_MEM];
     let mut m = 0;
-    for i in 0..n {
-        if ahead(i) && (planned == 0 || source::on_path(items[i].2)) {
-            let from = task.edge(crate::task::EdgeId(items[i].0)).from;
+    for (i, it) in items.iter().enumerate().take(n) {
+        if ahead(i) && (planned == 0 || source::on_path(it.2)) {
+            let from = task.edge(crate::task::EdgeId(it.0)).from;
             order[m] = (topo[from.index()], i);
             m += 1;
         }

@@ -7,10 +7,25 @@ use crate::rules::GatherKind;
 /// The most buttons a hypothesis can hold (the paper varies n_mem from 2 to 8).
 pub const MAX_MEM: usize = 8;
 
-/// All hyperparameters of the filter. Defaults are the paper's (III.C).
+/// Which filter: the adaptive one (the default), or the paper's with its fixed parameters.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FilterModel {
+    /// The person's own parameters inferred online ([`super::adaptive`]).
+    #[default]
+    Adaptive,
+    /// The paper's filter with the hand-made values below.
+    Paper,
+}
+
+/// All hyperparameters of the filter. The paper's keys default to the paper's values (III.C).
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct FilterConfig {
+    /// `adaptive` (default) or `paper`.
+    pub model: FilterModel,
+    /// The adaptive filter's settings.
+    pub adaptive: super::adaptive::AdaptiveConfig,
     /// Buttons the human can remember (paper: 4).
     pub n_mem: usize,
     /// Rationality: p(a | θ) ∝ exp(τ Q(a, θ)) (paper: 3).
@@ -54,6 +69,8 @@ pub struct FilterConfig {
 impl Default for FilterConfig {
     fn default() -> Self {
         FilterConfig {
+            model: FilterModel::Adaptive,
+            adaptive: super::adaptive::AdaptiveConfig::default(),
             n_mem: 4,
             tau: 3.0,
             gamma: 0.5,
@@ -118,8 +135,19 @@ impl FilterConfig {
         }
     }
 
+    /// The paper's filter with these values (the adaptive filter's settings left as they are).
+    pub fn paper(&self) -> FilterConfig {
+        FilterConfig {
+            model: FilterModel::Paper,
+            ..self.clone()
+        }
+    }
+
     /// Checks the ranges; the message names the key.
     pub fn validate(&self) -> Result<(), String> {
+        self.adaptive
+            .validate()
+            .map_err(|e| format!("adaptive.{e}"))?;
         if !(1..=MAX_MEM).contains(&self.n_mem) {
             return Err(format!("n_mem = {} must lie in 1..={MAX_MEM}", self.n_mem));
         }

@@ -57,8 +57,7 @@ impl Known {
 
     /// Each known button with when and how it was learnt.
     pub(crate) fn items(&self) -> impl Iterator<Item = (EdgeId, u64, u8)> + '_ {
-        (0..usize::from(self.len))
-            .map(|i| (EdgeId(self.edges[i]), self.since_ns[i], self.tags[i]))
+        (0..usize::from(self.len)).map(|i| (EdgeId(self.edges[i]), self.since_ns[i], self.tags[i]))
     }
 
     pub(crate) fn iter(&self) -> impl Iterator<Item = (EdgeId, u64)> + '_ {

@@ -21,20 +21,23 @@
 //!
 //! Hypotheses equal in every parameter are merged after each update; past
 //! `max_hypotheses` only the heaviest are kept (the bounded approximation for large tasks).
-//! Nothing allocates after [`BeliefFilter::start_episode`], and the same events give the same
+//! Nothing allocates after [`PaperFilter::start_episode`], and the same events give the same
 //! outputs bit for bit.
 
 use nalgebra::DMatrix;
 
 pub mod adaptive;
 mod config;
+mod filter;
 mod hypothesis;
 pub mod q;
 mod tables;
 
-pub use config::{CostUnit, FilterConfig, MAX_MEM, TaskTerm};
+pub use config::{CostUnit, FilterConfig, FilterModel, MAX_MEM, TaskTerm};
+pub use filter::BeliefFilter;
 pub(crate) use hypothesis::{Hypothesis, Known, source};
 pub(crate) use tables::TaskTables;
+pub use tables::own_presses;
 
 use crate::rules::{Event, GatherKind, HumanAction};
 use crate::task::{Actor, Colour, EdgeId, StateId, TaskGraph};
@@ -58,7 +61,7 @@ pub struct BeliefEstimate {
     pub hypotheses: usize,
 }
 
-/// The expected regret now and with each piece known ([`BeliefFilter::regret_report`]).
+/// The expected regret now and with each piece known ([`PaperFilter::regret_report`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RegretReport<const N: usize> {
     pub regret: f64,
@@ -68,10 +71,10 @@ pub struct RegretReport<const N: usize> {
     pub knowing: [f64; N],
 }
 
-/// The belief filter. Feed it one episode at a time: [`BeliefFilter::start_episode`], then
-/// [`BeliefFilter::update`] for each event of the stream, in order.
+/// The paper's filter. Feed it one episode at a time: [`PaperFilter::start_episode`], then
+/// [`PaperFilter::update`] for each event of the stream, in order.
 #[derive(Debug, Clone)]
-pub struct BeliefFilter {
+pub struct PaperFilter {
     config: FilterConfig,
     task: Option<TaskGraph>,
     tables: TaskTables,
@@ -109,11 +112,11 @@ pub(crate) trait ActionEvidence {
 /// A hypothesis with less weight than this (relative) is dropped.
 const PRUNE: f64 = 1e-12;
 
-impl BeliefFilter {
+impl PaperFilter {
     /// A filter with `config` (checked with [`FilterConfig::validate`] by the caller).
-    pub fn new(config: FilterConfig) -> BeliefFilter {
+    pub fn new(config: FilterConfig) -> PaperFilter {
         let cap = config.max_hypotheses.max(1) * 4 + 64;
-        BeliefFilter {
+        PaperFilter {
             config,
             task: None,
             tables: TaskTables::default(),
@@ -173,7 +176,7 @@ impl BeliefFilter {
         };
         self.t_ns = t_ns;
         let gathering_on = !self.config.ignore_gathering;
-        let mut weigh = |f: &mut BeliefFilter, action: HumanAction| match evidence.as_deref_mut() {
+        let mut weigh = |f: &mut PaperFilter, action: HumanAction| match evidence.as_deref_mut() {
             Some(e) => {
                 let scene = Scene {
                     task: &task,
@@ -458,42 +461,69 @@ impl BeliefFilter {
     /// the true state), the next human button(s) from the true state, and the robot's current
     /// choice (1 when the robot is not moving: nothing to know).
     pub fn p_knows(&self) -> [(GatherKind, f64); 3] {
+        let (p, _) = self.knowledge(&|h, next| {
+            let known = next
+                .iter()
+                .any(|&e| h.known.contains(e).is_some_and(|t| self.recall(t) > 0.5));
+            f64::from(u8::from(known))
+        });
+        [
+            (GatherKind::State, p[0]),
+            (GatherKind::Task, p[1]),
+            (GatherKind::Robot, p[2]),
+        ]
+    }
+
+    /// The probability that the human knows all three pieces at once (SAGAT's "aware").
+    pub fn p_aware(&self) -> f64 {
+        self.knowledge(&|h, next| {
+            let known = next
+                .iter()
+                .any(|&e| h.known.contains(e).is_some_and(|t| self.recall(t) > 0.5));
+            f64::from(u8::from(known))
+        })
+        .1
+    }
+
+    /// The probability of each piece being known — the state (μ_s is the true state), the
+    /// next button (`knows_next` of a hypothesis and the human edges out of the true state;
+    /// nothing to know at the goal), the robot's choice (nothing to know while it does not
+    /// move) — and of all three at once.
+    pub(crate) fn knowledge(
+        &self,
+        knows_next: &dyn Fn(&Hypothesis, &[EdgeId]) -> f64,
+    ) -> ([f64; 3], f64) {
         let Some(task) = &self.task else {
-            return [
-                (GatherKind::State, 1.0),
-                (GatherKind::Task, 1.0),
-                (GatherKind::Robot, 1.0),
-            ];
+            return ([1.0; 3], 1.0);
         };
-        let next: Vec<EdgeId> = task
-            .outgoing(self.true_state)
-            .iter()
-            .copied()
-            .filter(|&e| task.edge(e).actor == Actor::Human)
-            .collect();
-        let (mut state, mut buttons, mut robot, mut total) = (0.0, 0.0, 0.0, 0.0);
-        for h in &self.hyps {
-            total += h.weight;
-            if h.mu_s == self.true_state {
-                state += h.weight;
-            }
-            let knows_next = next.is_empty()
-                || next
-                    .iter()
-                    .any(|&e| h.known.contains(e).is_some_and(|t| self.recall(t) > 0.5));
-            if knows_next {
-                buttons += h.weight;
-            }
-            if self.robot_target.is_none() || h.robot_known {
-                robot += h.weight;
+        let mut next = [EdgeId(0); 9];
+        let mut n = 0;
+        for &e in task.outgoing(self.true_state) {
+            if task.edge(e).actor == Actor::Human && n < next.len() {
+                next[n] = e;
+                n += 1;
             }
         }
-        let p = |x: f64| if total > 0.0 { x / total } else { 1.0 };
-        [
-            (GatherKind::State, p(state)),
-            (GatherKind::Task, p(buttons)),
-            (GatherKind::Robot, p(robot)),
-        ]
+        let next = &next[..n];
+        let (mut piece, mut all, mut total) = ([0.0; 3], 0.0, 0.0);
+        for h in &self.hyps {
+            total += h.weight;
+            let state = f64::from(u8::from(h.mu_s == self.true_state));
+            let button = if next.is_empty() {
+                1.0
+            } else {
+                knows_next(h, next)
+            };
+            let robot = f64::from(u8::from(self.robot_target.is_none() || h.robot_known));
+            piece[0] += h.weight * state;
+            piece[1] += h.weight * button;
+            piece[2] += h.weight * robot;
+            all += h.weight * state * button * robot;
+        }
+        if total <= 0.0 {
+            return ([1.0; 3], 1.0);
+        }
+        (piece.map(|x| x / total), all / total)
     }
 
     pub(crate) fn recall(&self, since_ns: u64) -> f64 {
@@ -556,7 +586,8 @@ impl BeliefFilter {
                 g.known.clear_path();
                 // Seen last, so older buttons are the ones forgotten when memory is full.
                 for (i, &e) in prefix.edges.iter().enumerate() {
-                    g.known.insert(e, t_ns, cap, source::tag(from, i) | source::ON_PATH);
+                    g.known
+                        .insert(e, t_ns, cap, source::tag(from, i) | source::ON_PATH);
                 }
                 self.scratch.push(g);
             }
@@ -572,7 +603,8 @@ impl BeliefFilter {
             h.alpha_s = 1.0;
             for (i, &e) in task.outgoing(s).iter().enumerate() {
                 if task.edge(e).actor == Actor::Human {
-                    h.known.insert(e, t_ns, self.config.n_mem, source::tag(source::STATE, i));
+                    h.known
+                        .insert(e, t_ns, self.config.n_mem, source::tag(source::STATE, i));
                 }
             }
         }

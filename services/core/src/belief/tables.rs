@@ -101,8 +101,8 @@ impl Prefix {
     }
 }
 
-/// The fewest own presses from each state to the goal.
-pub(crate) fn own_presses(task: &TaskGraph) -> Vec<usize> {
+/// The fewest own (human) presses from each state to the goal.
+pub fn own_presses(task: &TaskGraph) -> Vec<usize> {
     let mut presses = vec![usize::MAX; task.n_states()];
     presses[task.goal().index()] = 0;
     for &s in task.topological_order().iter().rev() {

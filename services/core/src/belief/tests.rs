@@ -112,7 +112,7 @@ fn gather_state() -> Vec<(u64, Event)> {
     ]
 }
 
-fn feed(f: &mut BeliefFilter, events: &[(u64, Event)]) {
+fn feed(f: &mut PaperFilter, events: &[(u64, Event)]) {
     for (t, e) in events {
         f.update(*t, e);
     }
@@ -121,7 +121,7 @@ fn feed(f: &mut BeliefFilter, events: &[(u64, Event)]) {
 #[test]
 fn the_story_of_fig_4() {
     let t = fig4();
-    let mut f = BeliefFilter::new(FilterConfig::default());
+    let mut f = PaperFilter::new(FilterConfig::default());
     f.start_episode(&t);
     feed(&mut f, &preview());
     // b) the human presses purple and moves on.
@@ -188,7 +188,7 @@ fn the_story_of_fig_4() {
 #[test]
 fn a_seen_robot_target_keeps_the_state_certain() {
     let t = fig4();
-    let mut f = BeliefFilter::new(FilterConfig::default());
+    let mut f = PaperFilter::new(FilterConfig::default());
     f.start_episode(&t);
     f.update(3 * S, &Event::PreviewEnd);
     f.update(
@@ -269,7 +269,7 @@ fn action_evidence_is_the_softmax_probability() {
         4,
     );
     let config = FilterConfig::default();
-    let mut f = BeliefFilter::new(config.clone());
+    let mut f = PaperFilter::new(config.clone());
     f.start_episode(&t);
     f.update(3 * S, &Event::PreviewEnd);
     let est = f.estimate();
@@ -298,7 +298,7 @@ fn action_evidence_is_the_softmax_probability() {
 #[test]
 fn a_mistake_keeps_the_state_and_raises_certainty_a_little() {
     let t = fig4();
-    let mut f = BeliefFilter::new(FilterConfig::default());
+    let mut f = PaperFilter::new(FilterConfig::default());
     f.start_episode(&t);
     f.update(3 * S, &Event::PreviewEnd);
     f.update(
@@ -330,7 +330,7 @@ fn the_same_events_give_bit_identical_outputs() {
     };
     let eps = simulate(&default_population()[..3], &config, 4).unwrap();
     let run = || {
-        let mut f = BeliefFilter::new(FilterConfig::default());
+        let mut f = PaperFilter::new(FilterConfig::default());
         let mut bits = Vec::new();
         for ep in &eps {
             f.start_episode(&ep.task);
@@ -358,7 +358,7 @@ fn the_bounded_filter_keeps_at_most_its_budget() {
         },
     )
     .unwrap();
-    let mut f = BeliefFilter::new(FilterConfig {
+    let mut f = PaperFilter::new(FilterConfig {
         max_hypotheses: 16,
         ..Default::default()
     });
@@ -398,9 +398,11 @@ fn bad_configs_name_the_key() {
 /// gathered the state.
 #[test]
 fn regret_after_an_unseen_robot_press_and_after_state_gathering() {
-    use crate::sa::{MissingPiece, assess};
+    use crate::sa::MissingPiece;
+    let assess =
+        |f: &PaperFilter, th: f64| crate::sa::assess_report(f.regret_report(crate::sa::PIECES), th);
     let t = fig4();
-    let mut f = BeliefFilter::new(FilterConfig::default());
+    let mut f = PaperFilter::new(FilterConfig::default());
     f.start_episode(&t);
     feed(&mut f, &preview());
     // After the preview it remembers the first buttons only: it would look at the task

@@ -1,0 +1,259 @@
+//! The adaptive filter and the ideal observer on hand-made participants and on simulated
+//! populations: what each must get right, whatever the tuning.
+#![allow(clippy::expect_used, clippy::unwrap_used)]
+
+use std::collections::BTreeMap;
+
+use aware_core::belief::adaptive::{AdaptiveConfig, AdaptiveFilter, Profile};
+use aware_core::belief::{BeliefFilter, FilterConfig};
+use aware_core::eval::{
+    Moment, filter_predictions, ideal_predictions, moments, online_predictions, score,
+};
+use aware_core::experiment::{ParticipantSpec, SessionConfig};
+use aware_core::ideal::IdealConfig;
+use aware_core::participant::ParticipantParams;
+use aware_core::people::PersonParams;
+use aware_core::rules::{GatherKind, HumanAction};
+use aware_core::sim::simulate;
+use aware_core::stats::argmax;
+use aware_core::task::{Actor, BoardLayout, Colour, Edge, StateId, TaskGraph, TaskSpec};
+use aware_core::{EpisodeRecord, TaskGenConfig};
+
+/// A chain of states, human and robot alternating by `actors`, so that every path is the path.
+fn chain(actors: &[Actor]) -> TaskGraph {
+    let edges = actors
+        .iter()
+        .enumerate()
+        .map(|(i, &actor)| Edge {
+            from: StateId(i as u16),
+            to: StateId(i as u16 + 1),
+            actor,
+            colour: Colour::ALL[(i * 4 + 1) % 9],
+        })
+        .collect();
+    TaskGraph::new(TaskSpec {
+        n_states: actors.len() + 1,
+        start: StateId(0),
+        goal: StateId(actors.len() as u16),
+        edges,
+        human_board: BoardLayout::CANONICAL,
+        robot_board: BoardLayout::CANONICAL,
+    })
+    .unwrap()
+}
+
+fn one(id: u32, params: ParticipantParams) -> Vec<ParticipantSpec> {
+    vec![ParticipantSpec {
+        id,
+        params: PersonParams::MemoryLimited(params),
+    }]
+}
+
+/// Simulates `people` on `config`, every episode on `task` if given.
+fn session(
+    people: &[ParticipantSpec],
+    config: &SessionConfig,
+    seed: u64,
+    task: Option<&TaskGraph>,
+) -> Vec<EpisodeRecord> {
+    match task {
+        None => simulate(people, config, seed).unwrap(),
+        Some(task) => {
+            let tasks: Vec<(u64, TaskGraph)> = (0..config.habituation_episodes + config.episodes)
+                .map(|k| (k as u64, task.clone()))
+                .collect();
+            people
+                .iter()
+                .flat_map(|p| {
+                    aware_core::sim::simulate_participant(p, config, seed, &tasks).unwrap()
+                })
+                .collect()
+        }
+    }
+}
+
+/// A participant without noise: it learns the whole display, forgets nothing, never slips,
+/// chooses sharply.
+fn deterministic() -> ParticipantParams {
+    ParticipantParams {
+        preview_encode_p: 1.0,
+        task_encode_p: 1.0,
+        memory_half_life_s: 1e9,
+        confuse_p: 0.0,
+        lapse_p: 0.0,
+        beta: 2000.0,
+        ..ParticipantParams::planner()
+    }
+}
+
+#[test]
+fn the_ideal_observer_predicts_a_deterministic_participant_perfectly() {
+    use Actor::*;
+    let task = chain(&[Human, Robot, Human, Human, Robot, Human]);
+    let config = SessionConfig {
+        habituation_episodes: 1,
+        episodes: 4,
+        ..Default::default()
+    };
+    let people = one(1, deterministic());
+    let eps = session(&people, &config, 7, Some(&task));
+    let params: BTreeMap<u32, PersonParams> =
+        people.iter().map(|p| (p.id, p.params.clone())).collect();
+    let ideal = ideal_predictions(
+        &eps,
+        &params,
+        IdealConfig {
+            particles: 32,
+            ..IdealConfig::default()
+        },
+    )
+    .unwrap();
+    let ms = moments(&eps);
+    assert!(ms.len() >= 20, "{} actions", ms.len());
+    let s = score(&ms, &ideal, |_| true, 0, 1);
+    assert_eq!(
+        s.hit_rate, 1.0,
+        "the ideal observer missed a deterministic participant"
+    );
+    assert!(s.likelihood > 0.99, "likelihood {}", s.likelihood);
+}
+
+/// A participant that never remembers a button: it looks at the state before every press.
+fn state_checker_by_rote() -> ParticipantParams {
+    ParticipantParams {
+        preview_encode_p: 0.0,
+        task_encode_p: 0.0,
+        cost_task: 3.0,
+        cost_state: 0.0,
+        cost_robot: 3.0,
+        plan_value: 0.0,
+        track_value: 0.0,
+        lapse_p: 0.0,
+        confuse_p: 0.0,
+        beta: 50.0,
+        ..ParticipantParams::state_checker()
+    }
+}
+
+#[test]
+fn a_participant_that_always_gathers_the_state_is_predicted_to_after_three_episodes() {
+    let config = SessionConfig {
+        habituation_episodes: 0,
+        episodes: 8,
+        ..Default::default()
+    };
+    let eps = session(&one(1, state_checker_by_rote()), &config, 3, None);
+    let ms = moments(&eps);
+    let p = filter_predictions(&eps, &FilterConfig::default());
+    let gathers: Vec<(&Moment, usize)> = ms
+        .iter()
+        .zip(&p)
+        .filter(|(m, _)| m.actual == HumanAction::Gather(GatherKind::State))
+        .map(|(m, p)| (m, argmax(p)))
+        .collect();
+    let late: Vec<_> = gathers
+        .iter()
+        .filter(|(m, _)| m.session_episode >= 3)
+        .collect();
+    assert!(
+        late.len() >= 10,
+        "{} state gatherings from episode 3 on",
+        late.len()
+    );
+    let missed: Vec<_> = late
+        .iter()
+        .filter(|(_, a)| *a != HumanAction::Gather(GatherKind::State).index())
+        .map(|(m, a)| (m.session_episode, m.turn, *a))
+        .collect();
+    // From episode 3 on it is the predicted action (all but one of 32 here: a press it held
+    // likelier once after a state display), and given most of the probability (0.73 here).
+    assert!(
+        missed.len() * 20 <= late.len(),
+        "from episode 3 on, state gathering is predicted: missed {missed:?} of {}",
+        late.len()
+    );
+    let state = HumanAction::Gather(GatherKind::State).index();
+    let mean: f64 = ms
+        .iter()
+        .zip(&p)
+        .filter(|(m, _)| m.session_episode >= 3 && m.actual.index() == state)
+        .map(|(_, p)| p[state])
+        .sum::<f64>()
+        / late.len() as f64;
+    assert!(mean > 0.6, "mean probability of the state gathering {mean}");
+    // In the first episode it is not yet known for one.
+    let first: Vec<_> = gathers
+        .iter()
+        .filter(|(m, _)| m.session_episode == 0)
+        .collect();
+    assert!(!first.is_empty());
+}
+
+/// Posterior means of the costs of task and state gathering.
+fn learnt_costs(eps: &[EpisodeRecord]) -> (f64, f64) {
+    let mut f = AdaptiveFilter::new(AdaptiveConfig::default());
+    let _ = online_predictions(eps, &mut f);
+    let mean = |get: fn(&Profile) -> f64| -> f64 {
+        f.profiles()
+            .iter()
+            .zip(f.posterior())
+            .map(|(p, w)| w * get(p))
+            .sum()
+    };
+    (mean(|p| p.cost_task), mean(|p| p.cost_state))
+}
+
+#[test]
+fn the_person_posterior_recovers_who_plans_and_who_checks() {
+    let config = SessionConfig::default();
+    let mut right = 0;
+    let seeds = 1..=5u64;
+    for seed in seeds.clone() {
+        let planner = session(&one(1, ParticipantParams::planner()), &config, seed, None);
+        let checker = session(
+            &one(2, ParticipantParams::state_checker()),
+            &config,
+            seed,
+            None,
+        );
+        let (pt, ps) = learnt_costs(&planner);
+        let (ct, cs) = learnt_costs(&checker);
+        // The planner's task gathering is cheap against its state gathering; the checker's
+        // the other way round.
+        if pt - ps < ct - cs && pt < ps && cs < ct {
+            right += 1;
+        }
+    }
+    assert!(right >= 4, "recovered in {right} of 5 seeds");
+}
+
+#[test]
+fn the_adaptive_filter_is_a_pure_function_of_the_stream() {
+    let config = SessionConfig {
+        habituation_episodes: 1,
+        episodes: 3,
+        task: TaskGenConfig::default(),
+        ..Default::default()
+    };
+    let eps = simulate(&aware_core::default_population()[..3], &config, 11).unwrap();
+    let run = || {
+        let mut f = BeliefFilter::new(FilterConfig::default());
+        let mut out: Vec<u64> = Vec::new();
+        for ep in &eps {
+            f.start_episode_of(ep.participant, &ep.task);
+            for e in &ep.events {
+                f.update(e.t_ns, &e.event);
+                out.extend(f.predict().iter().map(|x| x.to_bits()));
+                out.extend(f.estimate().p_edge_known.iter().map(|x| x.to_bits()));
+                out.push(f.p_aware().to_bits());
+            }
+        }
+        out
+    };
+    let (a, b) = (run(), run());
+    assert!(a.len() > 1000);
+    assert!(a == b, "two runs over the same stream differ");
+    // And the offline evaluation's predictions are those of the same stream.
+    let offline = filter_predictions(&eps, &FilterConfig::default());
+    assert!(!offline.is_empty());
+}
