@@ -4,22 +4,6 @@
 
 use std::process::Command;
 
-/// Whether this process may make itself a SCHED_FIFO thread (root or CAP_SYS_NICE).
-fn realtime_allowed() -> bool {
-    let param = libc::sched_param { sched_priority: 1 };
-    // SAFETY: sched_setscheduler reads the parameter struct; the thread goes back to ordinary
-    // scheduling at once.
-    #[allow(unsafe_code)]
-    unsafe {
-        if libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) != 0 {
-            return false;
-        }
-        let ordinary = libc::sched_param { sched_priority: 0 };
-        libc::sched_setscheduler(0, libc::SCHED_OTHER, &ordinary);
-    }
-    true
-}
-
 fn main() {
     // `cargo bench` passes `--bench`; any further arguments go to the benchmark.
     let extra: Vec<String> = std::env::args()
@@ -35,7 +19,7 @@ fn main() {
         "--fused",
         "--hog",
     ]);
-    if realtime_allowed() {
+    if aware_launcher::spawn::realtime_allowed() {
         cmd.arg("--realtime");
     } else {
         eprintln!("(no --realtime runs: SCHED_FIFO needs root or CAP_SYS_NICE)");

@@ -3,11 +3,11 @@
 
 mod ab;
 mod bench;
-mod bench_record;
 mod eval;
 mod launch;
 mod plot;
 mod plot_cmd;
+mod processes;
 mod recording;
 mod simulate;
 mod sweep;
@@ -73,7 +73,7 @@ enum Command {
 }
 
 fn main() -> ExitCode {
-    restore_sigpipe();
+    aware_launcher::spawn::restore_sigpipe();
     init_tracing();
     let cli = Cli::parse();
     let result = match cli.command {
@@ -101,17 +101,6 @@ fn main() -> ExitCode {
             eprintln!("error: {err:#}");
             ExitCode::from(2)
         }
-    }
-}
-
-/// Dies quietly on a closed pipe (`aware eval log | head`) instead of panicking in `print!`:
-/// Rust ignores SIGPIPE by default, which turns a closed stdout into a panic.
-fn restore_sigpipe() {
-    // SAFETY: called first thing in main, before any thread exists; SIG_DFL is a valid
-    // disposition for SIGPIPE.
-    #[allow(unsafe_code)]
-    unsafe {
-        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
 }
 

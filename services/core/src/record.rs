@@ -3,6 +3,7 @@
 //! simulation writes these, the session log and recordings are read into them, and the
 //! evaluation and summaries take them.
 
+use crate::experiment::{ExperimentConfig, task_seed};
 use crate::participant::Decision;
 use crate::rules::Event;
 use crate::task::TaskGraph;
@@ -28,4 +29,27 @@ pub struct EpisodeRecord {
     pub events: Vec<LoggedEvent>,
     /// Cut off at `max_episode_ms` before reaching the goal.
     pub timed_out: bool,
+}
+
+impl EpisodeRecord {
+    /// Episode `index` of `participant` in `experiment`, begun at `start_ns` with `task`, no
+    /// events yet; whether it is a habituation episode, and its task's seed, follow from the
+    /// experiment.
+    pub fn begin(
+        experiment: &ExperimentConfig,
+        (participant, index): (u32, u32),
+        task: TaskGraph,
+        start_ns: u64,
+    ) -> EpisodeRecord {
+        EpisodeRecord {
+            participant,
+            index,
+            habituation: (index as usize) < experiment.session.habituation_episodes,
+            task_seed: task_seed(experiment.seed, index as usize),
+            task,
+            start_ns,
+            events: Vec::new(),
+            timed_out: false,
+        }
+    }
 }

@@ -84,19 +84,8 @@ pub fn session(recording: &Recording) -> Session {
             finished = false;
             match tasks.get(&(e.participant, e.episode)) {
                 Some(task) => {
-                    current = Some(EpisodeRecord {
-                        participant: e.participant,
-                        index: e.episode,
-                        habituation: (e.episode as usize) < known.session.habituation_episodes,
-                        task_seed: aware_core::experiment::task_seed(
-                            known.seed,
-                            e.episode as usize,
-                        ),
-                        task: task.clone(),
-                        start_ns: e.t_ns,
-                        events: Vec::new(),
-                        timed_out: false,
-                    })
+                    let at = (e.participant, e.episode);
+                    current = Some(EpisodeRecord::begin(&known, at, task.clone(), e.t_ns))
                 }
                 None => out.problems.push(format!(
                     "event {}: the task of participant {} episode {} is not in the recording",

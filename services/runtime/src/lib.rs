@@ -21,6 +21,9 @@ use iceoryx2::waitset::WaitSetRunResult;
 
 pub use aware_interfaces::services::Topic;
 
+/// A subscriber's listener, as the wait loop attaches it.
+pub type PortListener = Listener<ipc::Service>;
+
 mod cast;
 mod process;
 pub use cast::{Agent, Audience, Cast};
@@ -498,7 +501,7 @@ pub enum Exit {
 /// asked for passed), until it stops or a termination signal arrives. Every listener's
 /// notifications are consumed before `step` runs, so the step only drains its subscribers.
 pub fn run_loop(
-    listeners: &[&Listener<ipc::Service>],
+    listeners: &[&PortListener],
     mut step: impl FnMut() -> Result<Next, RuntimeError>,
 ) -> Result<Exit, RuntimeError> {
     let waitset = WaitSetBuilder::new()

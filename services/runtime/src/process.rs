@@ -124,8 +124,8 @@ pub struct ProcessDef {
     pub name: &'static str,
     /// One line on what it does.
     pub about: &'static str,
-    /// Whether the launcher may restart it after a failure.
-    pub restartable: bool,
+    /// Why the launcher may never restart it, if it may not.
+    pub never_restart: Option<&'static str>,
     /// Whether it is stopped after every other process (it must see everything).
     pub stop_last: bool,
     check: fn(&ExperimentConfig, &toml::Table) -> Result<Ports, String>,
@@ -152,17 +152,17 @@ impl ProcessDef {
         ProcessDef {
             name,
             about,
-            restartable: true,
+            never_restart: None,
             stop_last: false,
             check: check::<P>,
             start: start::<P>,
         }
     }
 
-    /// Never restarted (it owns state that a new instance would not have).
-    pub const fn not_restartable(self) -> ProcessDef {
+    /// Never restarted, because `why` (it owns state that a new instance would not have).
+    pub const fn not_restartable(self, why: &'static str) -> ProcessDef {
         ProcessDef {
-            restartable: false,
+            never_restart: Some(why),
             ..self
         }
     }

@@ -21,11 +21,10 @@ use aware_runtime::{
     ServiceFile, announce_ready, run_loop,
 };
 
-/// The task server in the process table. It cannot be restarted: it owns the session (the true
-/// state, the sequence numbers).
+/// The task server in the process table.
 pub const PROCESS: ProcessDef =
     ProcessDef::new::<TaskServerProcess>("task-server", "the rules and the one event stream")
-        .not_restartable();
+        .not_restartable("it owns the session: the true state, the sequence numbers");
 
 /// The task server's own settings.
 #[derive(Debug, Default, Clone, PartialEq, serde::Deserialize, serde::Serialize)]

@@ -1,0 +1,537 @@
+//! `aware bench latency`: the real process graph under a stream of human presses, every process
+//! restricted to the given CPUs, measured per press from the board publishing it to the task
+//! server's sequenced event, the filter's prediction and the arbiter's assessment; beside it the
+//! machine's floor ([`crate::floor`]), so that every stage reads as a ratio to hops × floor.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+use aware_core::experiment::ExperimentConfig;
+use aware_core::task::TaskGraph;
+use aware_interfaces::log::TaskRecord;
+use aware_interfaces::messages::EventKind;
+use aware_interfaces::services::{BELIEF_PREDICTION, SA_ASSESSMENT, TASK_EVENTS};
+use aware_launcher::Console;
+use aware_launcher::plan::{Plan, ProcessPlan, Scheduling};
+use aware_launcher::spawn::{set_affinity, set_realtime, usable_cpus};
+use aware_runtime::{ExperimentClock, Next, run_loop};
+
+use crate::report::{Floors, LatencyReport, RunReport, Stage};
+use crate::{BenchError, io, me, start_ready};
+
+#[derive(Debug, Clone, clap::Args)]
+pub struct LatencyArgs {
+    /// Human presses to inject
+    #[arg(long, default_value_t = 10_000)]
+    pub events: u64,
+    /// Presses per second
+    #[arg(long, default_value_t = 500.0)]
+    pub rate: f64,
+    /// Round trips of the floor measurement
+    #[arg(long, default_value_t = 1_000)]
+    pub pings: u64,
+    /// CPUs every process is restricted to
+    #[arg(long, value_delimiter = ',', default_value = "0,1")]
+    pub cpus: Vec<usize>,
+    /// Also run with the other core loaded by a busy loop
+    #[arg(long)]
+    pub hog: bool,
+    /// Print one JSON object instead of tables
+    #[arg(long)]
+    pub json: bool,
+    /// Also run with every process spinning this long (µs) before it sleeps (repeatable)
+    #[arg(long)]
+    pub spin_us: Vec<u64>,
+    /// Where the processes run (repeatable, comma-separated): `together` — the graph and its
+    /// consumer on the first CPU, so that every wake-up stays on one core; `shared` — every
+    /// process may use every CPU and the kernel decides; `spread` — one CPU each, round robin
+    #[arg(long, value_enum, value_delimiter = ',', default_value = "together")]
+    pub placement: Vec<Placement>,
+    /// Also run the fused graph: the arbiter publishes the filter's outputs, no belief process
+    #[arg(long)]
+    pub fused: bool,
+    /// Also run every placement at real-time priorities rising along the pipeline (SCHED_FIFO:
+    /// board 10, task server and filter 11, arbiter 12, the consumer 13), so that each stage
+    /// runs as soon as its input arrives; needs root or CAP_SYS_NICE
+    #[arg(long)]
+    pub realtime: bool,
+    /// Split every run and the floor into this many rounds, interleaved, so that a drift of a
+    /// shared machine touches every variant alike
+    #[arg(long, default_value_t = 5, value_parser = clap::value_parser!(u64).range(1..))]
+    pub rounds: u64,
+    /// Also run every placement with the recorder recording every topic (when the placement
+    /// pins the graph to one core, on the cores it leaves free, as `aware launch --record`)
+    #[arg(long)]
+    pub record: bool,
+    /// Also draw each run's latency distribution (SVG, and PNG beside it)
+    #[arg(long, value_name = "FILE.svg")]
+    pub plot: Option<std::path::PathBuf>,
+}
+
+/// Where the graph's processes (and the harness, their consumer) run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Placement {
+    /// All on the first CPU: a wake-up never crosses cores.
+    Together,
+    /// All on every CPU: the kernel places each wake-up.
+    Shared,
+    /// One CPU each, round robin: every hop crosses cores.
+    Spread,
+}
+
+impl Placement {
+    pub fn name(self) -> &'static str {
+        match self {
+            Placement::Together => "together",
+            Placement::Shared => "shared",
+            Placement::Spread => "spread",
+        }
+    }
+
+    /// The CPUs of the `i`-th process (the harness is process 0).
+    fn cpus(self, all: &[usize], i: usize) -> Vec<usize> {
+        match (self, all) {
+            (_, []) => Vec::new(),
+            (Placement::Together, [first, ..]) => vec![*first],
+            (Placement::Shared, _) => all.to_vec(),
+            (Placement::Spread, _) => vec![all[i % all.len()]],
+        }
+    }
+}
+
+/// One run of the graph: where it runs and how.
+#[derive(Debug, Clone, Copy)]
+pub struct Variant {
+    pub placement: Placement,
+    pub hog: bool,
+    pub spin_us: u64,
+    pub fused: bool,
+    pub realtime: bool,
+    pub record: bool,
+}
+
+impl Variant {
+    pub fn describe(&self) -> String {
+        let mut s = format!("placement {}", self.placement.name());
+        if self.realtime {
+            s.push_str(", real-time priorities");
+        }
+        if self.fused {
+            s.push_str(", fused belief + arbiter");
+        }
+        if self.record {
+            s.push_str(", recorded");
+        }
+        if self.hog {
+            s.push_str(", the other core busy");
+        }
+        if self.spin_us > 0 {
+            s.push_str(&format!(", spinning {} µs before sleeping", self.spin_us));
+        }
+        s
+    }
+}
+
+/// The variants `args` asks for, in the order they run in each round.
+fn variants(args: &LatencyArgs) -> Vec<Variant> {
+    let mut variants = Vec::new();
+    for &placement in &args.placement {
+        for realtime in [false, true] {
+            if realtime && !args.realtime {
+                continue;
+            }
+            let base = Variant {
+                placement,
+                hog: false,
+                spin_us: 0,
+                fused: false,
+                realtime,
+                record: false,
+            };
+            variants.push(base);
+            if args.fused {
+                variants.push(Variant {
+                    fused: true,
+                    ..base
+                });
+            }
+            if args.hog {
+                variants.push(Variant { hog: true, ..base });
+            }
+            if args.record {
+                variants.push(Variant {
+                    record: true,
+                    ..base
+                });
+                if args.fused {
+                    variants.push(Variant {
+                        record: true,
+                        fused: true,
+                        ..base
+                    });
+                }
+            }
+            for &spin_us in &args.spin_us {
+                variants.push(Variant { spin_us, ..base });
+            }
+        }
+    }
+    variants
+}
+
+/// The SCHED_FIFO priority of a process of the benchmark's graph at `--realtime`: rising along
+/// the pipeline, so that a stage preempts the one that fed it and its consumer runs before
+/// what is left of the stages behind it. A separate filter runs at the server's priority: were
+/// it above, whichever of filter and arbiter the server wakes first (the one that joined the
+/// event service first, a start-up race) would preempt the server before the other is woken;
+/// this way the arbiter, whose assessment ends the pipeline, always goes first.
+fn pipeline_priority(name: &str) -> i32 {
+    match name {
+        "board" => 10,
+        "task-server" | "belief" => 11,
+        "arbiter" => 12,
+        _ => CONSUMER_PRIORITY,
+    }
+}
+
+/// The harness's own priority at `--realtime`: it stands for the assessment's consumer.
+pub(crate) const CONSUMER_PRIORITY: i32 = 13;
+
+/// Puts the calling thread back to ordinary scheduling when dropped.
+pub(crate) struct OrdinaryAgain;
+
+impl Drop for OrdinaryAgain {
+    fn drop(&mut self) {
+        let _ = set_realtime(None);
+    }
+}
+
+/// Runs the benchmark; `console` hears of each run as it starts.
+pub fn latency(args: &LatencyArgs, console: &dyn Console) -> Result<LatencyReport, BenchError> {
+    let (Some(&first), Some(&last)) = (args.cpus.first(), args.cpus.last()) else {
+        return Err(BenchError::Refused("--cpus needs at least one CPU".into()));
+    };
+    let usable = usable_cpus();
+    if let Some(bad) = args.cpus.iter().find(|c| !usable.contains(c)) {
+        return Err(BenchError::Refused(format!(
+            "--cpus: CPU {bad} is not one this process may use (usable: {usable:?})"
+        )));
+    }
+    set_affinity(&args.cpus).map_err(io(format!(
+        "restricting the benchmark to CPUs {:?}",
+        args.cpus
+    )))?;
+    if args.realtime && !aware_launcher::spawn::realtime_allowed() {
+        return Err(BenchError::Refused(
+            "--realtime: SCHED_FIFO is refused here (it needs root or CAP_SYS_NICE)".into(),
+        ));
+    }
+    let dir = tempfile::tempdir().map_err(io("cannot make a temporary directory"))?;
+    let variants = variants(args);
+    // Each round: the floor, then every variant once, with an equal share of the presses.
+    let rounds = args.rounds.min(args.events.max(1));
+    let pings = (args.pings / rounds).max(20);
+    let mut floors = Floors::default();
+    let mut runs: Vec<Option<RunReport>> = variants.iter().map(|_| None).collect();
+    for round in 0..rounds {
+        let events = args.events / rounds + u64::from(round < args.events % rounds);
+        // The floor: one wake-up between two processes on one core (the cheapest there is),
+        // across two cores (what a hop costs when its ends are apart), and on one core at a
+        // real-time priority (the floor of the --realtime runs).
+        let ping = |mode: &str, cpus: (usize, usize), priority: Option<i32>| {
+            crate::floor::floor(mode, pings, args.rate, cpus, priority, dir.path())
+        };
+        floors.uds.extend(ping("uds", (first, first), None)?);
+        floors.iox.extend(ping("iox", (first, first), None)?);
+        if first != last {
+            floors.across.extend(ping("iox", (first, last), None)?);
+        }
+        if args.realtime {
+            floors
+                .iox_realtime
+                .extend(ping("iox", (first, first), Some(CONSUMER_PRIORITY))?);
+        }
+        for (i, v) in variants.iter().enumerate() {
+            console.progress(&format!(
+                "round {}/{rounds}, run {}/{}: {} ({events} presses at {} Hz)",
+                round + 1,
+                i + 1,
+                variants.len(),
+                v.describe(),
+                args.rate
+            ));
+            let part = run_graph(args, dir.path(), *v, events, round == 0)?;
+            match &mut runs[i] {
+                Some(r) => r.merge(part),
+                slot => *slot = Some(part),
+            }
+        }
+    }
+    set_affinity(&args.cpus).map_err(io("restoring the benchmark's CPUs"))?;
+    let floor = |v: &[f64]| aware_core::stats::quantile(&aware_core::stats::sorted(v), 0.5);
+    let mut runs: Vec<RunReport> = runs.into_iter().flatten().collect();
+    for r in &mut runs {
+        // Each run against the floor of its own scheduling class.
+        let f = if r.variant.realtime {
+            &floors.iox_realtime
+        } else {
+            &floors.iox
+        };
+        r.floor_us = floor(f).max(1e-3);
+    }
+    Ok(LatencyReport {
+        rounds,
+        pings: pings * rounds,
+        rate: args.rate,
+        cpus: (first, last),
+        floors,
+        runs,
+    })
+}
+
+/// Clock ticks (user + system) of `pid`.
+fn cpu_ticks(pid: u32) -> u64 {
+    std::fs::read_to_string(format!("/proc/{pid}/stat"))
+        .ok()
+        .and_then(|s| {
+            let rest = s.rsplit(')').next()?.to_string();
+            let f: Vec<&str> = rest.split_whitespace().collect();
+            Some(f.get(11)?.parse::<u64>().ok()? + f.get(12)?.parse::<u64>().ok()?)
+        })
+        .unwrap_or(0)
+}
+
+/// The graph of a run: one episode that never ends (the human's only button is red, the
+/// board presses brown at the given rate), the filter and the arbiter, placed and prioritised
+/// as the variant says.
+fn plan(
+    args: &LatencyArgs,
+    dir: &Path,
+    variant: Variant,
+    presses: u64,
+) -> Result<Plan, BenchError> {
+    let task = dir.join("bench-task.json");
+    let record = TaskRecord::from(&TaskGraph::single_press());
+    let text = serde_json::to_string(&record)
+        .map_err(|e| BenchError::Refused(format!("the benchmark's task: {e}")))?;
+    std::fs::write(&task, text).map_err(io(format!("cannot write {}", task.display())))?;
+    let mut experiment = ExperimentConfig {
+        participants: 1,
+        ..Default::default()
+    };
+    experiment.session.habituation_episodes = 0;
+    experiment.session.episodes = 1;
+    experiment.session.rules.preview_ms = 0;
+    let task_server = aware_task_server::Settings {
+        task_file: Some(task.to_string_lossy().into_owned()),
+        ..Default::default()
+    };
+    let board = aware_board::Settings {
+        backend: aware_board::Backend::Bench,
+        events: presses,
+        rate_hz: args.rate,
+        colour: "brown".into(),
+    };
+    let plan = Plan::new(experiment)
+        .with(&aware_task_server::PROCESS, &task_server)?
+        .with(&aware_board::PROCESS, &board)?;
+    let plan = if variant.fused {
+        let arbiter = aware_arbiter::Settings {
+            publish_filter: true,
+            ..Default::default()
+        };
+        plan.with(&aware_arbiter::PROCESS, &arbiter)?
+    } else {
+        plan.with(&aware_belief::PROCESS, &aware_core::FilterConfig::default())?
+            .with(&aware_arbiter::PROCESS, &aware_arbiter::Settings::default())?
+    };
+    let mut plan = plan.ordered()?;
+    for (i, p) in plan.processes.iter_mut().enumerate() {
+        p.cpus = variant.placement.cpus(&args.cpus, i + 1);
+        if variant.realtime {
+            p.scheduling = Scheduling::Fifo(pipeline_priority(&p.name));
+        }
+        if variant.spin_us > 0 {
+            p.env
+                .insert("AWARE_SPIN_US".into(), variant.spin_us.to_string());
+        }
+    }
+    if variant.record {
+        // After the placement: the recorder goes where the graph is not.
+        plan.add_recorder(
+            &dir.join("bench.mcap"),
+            Vec::new(),
+            Vec::new(),
+            "aware bench latency --record".into(),
+        )?;
+    }
+    Ok(plan)
+}
+
+/// One run of the graph with `presses` presses; `measure_idle` also measures the CPU of the
+/// idle graph (a second before the presses).
+fn run_graph(
+    args: &LatencyArgs,
+    dir: &Path,
+    variant: Variant,
+    presses: u64,
+    measure_idle: bool,
+) -> Result<RunReport, BenchError> {
+    // The harness is the graph's consumer: it runs where the placement puts process 0.
+    let mine = variant.placement.cpus(&args.cpus, 0);
+    set_affinity(&mine).map_err(io(format!("running the harness on CPUs {mine:?}")))?;
+    let plan = plan(args, dir, variant, presses)?;
+    let mut graph = start_ready(&plan, Duration::from_secs(20))?;
+    let pids = graph.pids();
+    // The harness subscribes after the graph is up, so that a publisher wakes it after the
+    // graph's own consumers (iceoryx2 notifies listeners in the order they joined): measuring
+    // the sequenced event must not delay the filter and the arbiter that also wait for it.
+    let rt = graph.runtime();
+    let events = rt.subscriber(TASK_EVENTS)?;
+    let predictions = rt.subscriber(BELIEF_PREDICTION)?;
+    let assessments = rt.subscriber(SA_ASSESSMENT)?;
+    // Idle: one second before the session starts (in the first round; later ones settle for
+    // a fifth of that).
+    let tick = 100.0;
+    let before: Vec<u64> = pids.iter().map(|(_, p)| cpu_ticks(*p)).collect();
+    std::thread::sleep(Duration::from_millis(if measure_idle { 1000 } else { 200 }));
+    let idle_cpu: Vec<(String, f64)> = if measure_idle {
+        pids.iter()
+            .zip(&before)
+            .map(|((n, p), b)| (n.clone(), (cpu_ticks(*p) - b) as f64 / tick * 100.0))
+            .collect()
+    } else {
+        Vec::new()
+    };
+    // The harness stands for the assessment's consumer: at --realtime it is the last stage.
+    let _realtime = if variant.realtime {
+        set_realtime(Some(CONSUMER_PRIORITY))
+            .map_err(io("running the harness at a real-time priority"))?;
+        Some(OrdinaryAgain)
+    } else {
+        None
+    };
+    if variant.hog {
+        let secs = presses as f64 / args.rate + 5.0;
+        let hog = ProcessPlan {
+            cpus: vec![*args.cpus.last().unwrap_or(&1)],
+            // An ordinary process, whatever the harness is: a real-time busy loop would
+            // starve the graph's processes on that core instead of competing with them.
+            scheduling: Scheduling::Ordinary,
+            ..ProcessPlan::exec(
+                "hog",
+                me()?,
+                vec![
+                    "bench".into(),
+                    "hog".into(),
+                    "--seconds".into(),
+                    secs.to_string(),
+                ],
+            )
+        };
+        graph.add(hog)?;
+    }
+    let started = Instant::now();
+    let before: Vec<u64> = pids.iter().map(|(_, p)| cpu_ticks(*p)).collect();
+    graph.begin_session()?;
+    let mut sent_at: Vec<u64> = Vec::new();
+    let mut press_seq: Vec<u64> = Vec::new();
+    let mut at_server: Vec<f64> = Vec::new();
+    let mut event_seen: Vec<f64> = Vec::new();
+    let mut prediction_seen: BTreeMap<u64, u64> = BTreeMap::new();
+    let mut assessment_seen: BTreeMap<u64, u64> = BTreeMap::new();
+    let clock = ExperimentClock::new(graph.origin_ns(), 1.0);
+    let limit = Duration::from_secs_f64(presses as f64 / args.rate + 10.0);
+    // The harness does not listen to the board: the sequenced event carries the press's own
+    // stamp (input_ns), so the board wakes nobody but the task server.
+    let listeners = [
+        events.listener(),
+        predictions.listener(),
+        assessments.listener(),
+    ];
+    run_loop(&listeners, || {
+        let now = clock.now_ns();
+        events.drain(|e| {
+            if e.event_kind() == Ok(EventKind::HumanPress) {
+                press_seq.push(e.seq);
+                sent_at.push(e.input_ns);
+                at_server.push(e.t_ns.saturating_sub(e.input_ns) as f64 / 1e3);
+                event_seen.push(now.saturating_sub(e.input_ns) as f64 / 1e3);
+            }
+        })?;
+        predictions.drain(|p| {
+            prediction_seen.insert(p.seq, now);
+        })?;
+        assessments.drain(|a| {
+            assessment_seen.insert(a.seq, now);
+        })?;
+        let done = press_seq.len() as u64 >= presses
+            && press_seq
+                .iter()
+                .all(|s| prediction_seen.contains_key(s) && assessment_seen.contains_key(s));
+        Ok(if done || started.elapsed() > limit {
+            Next::Stop
+        } else {
+            Next::Wait(Some(Duration::from_millis(500)))
+        })
+    })?;
+    let seconds = started.elapsed().as_secs_f64();
+    let load_cpu: Vec<(String, f64)> = pids
+        .iter()
+        .zip(&before)
+        .map(|((n, p), b)| {
+            (
+                n.clone(),
+                (cpu_ticks(*p) - b) as f64 / tick * 100.0 / seconds,
+            )
+        })
+        .collect();
+    let lag = |seen: &BTreeMap<u64, u64>| -> Vec<f64> {
+        press_seq
+            .iter()
+            .zip(&sent_at)
+            .filter_map(|(s, sent)| seen.get(s).map(|t| t.saturating_sub(*sent) as f64 / 1e3))
+            .collect()
+    };
+    let missing = |seen: &BTreeMap<u64, u64>| {
+        press_seq.iter().filter(|s| !seen.contains_key(s)).count() as u64
+    };
+    let report = RunReport {
+        variant,
+        sent: presses,
+        lost_events: presses.saturating_sub(press_seq.len() as u64),
+        lost_predictions: missing(&prediction_seen),
+        lost_assessments: missing(&assessment_seen),
+        stages: vec![
+            Stage {
+                name: "sequenced event (server's stamp)",
+                hops: 1,
+                samples: at_server,
+            },
+            Stage {
+                name: "sequenced event (seen here)",
+                hops: 2,
+                samples: event_seen,
+            },
+            Stage {
+                name: "filter prediction (seen here)",
+                hops: 3,
+                samples: lag(&prediction_seen),
+            },
+            Stage {
+                name: "arbiter assessment (seen here)",
+                hops: 3,
+                samples: lag(&assessment_seen),
+            },
+        ],
+        idle_cpu,
+        load_cpu,
+        floor_us: f64::NAN,
+        seconds,
+    };
+    graph.stop();
+    drop((events, predictions, assessments));
+    graph.close();
+    Ok(report)
+}

@@ -1,0 +1,56 @@
+//! The benchmarks of aware: [`latency`] (the real process graph under paced presses, against
+//! the machine's one-hop floor, [`floor`]), [`record`] (the recorder's throughput) and
+//! [`ports`] (what each port operation costs in one process), with their reports
+//! ([`report`]). Graphs are planned with the launcher's typed `Plan` and run with its
+//! `supervise` functions, like any other.
+
+pub mod floor;
+pub mod latency;
+pub mod ports;
+pub mod record;
+pub mod report;
+
+use aware_launcher::LaunchError;
+use aware_recorder::file::RecordingError;
+use aware_runtime::RuntimeError;
+
+/// Why a benchmark could not run, or failed.
+#[derive(Debug, thiserror::Error)]
+pub enum BenchError {
+    /// It cannot run as asked, or what it measured is not what it should be.
+    #[error("{0}")]
+    Refused(String),
+    /// A launcher's error, or an I/O error (`LaunchError::Io`).
+    #[error(transparent)]
+    Launch(#[from] LaunchError),
+    #[error(transparent)]
+    Runtime(#[from] RuntimeError),
+    #[error(transparent)]
+    Recording(#[from] RecordingError),
+}
+
+/// An I/O error with what was being done.
+fn io(what: impl Into<String>) -> impl FnOnce(std::io::Error) -> BenchError {
+    let io = LaunchError::io(what);
+    move |source| BenchError::Launch(io(source))
+}
+
+/// Starts `plan` and waits until it is ready, or says why it is not.
+fn start_ready<'a>(
+    plan: &'a aware_launcher::plan::Plan,
+    timeout: std::time::Duration,
+) -> Result<aware_launcher::supervise::Graph<'a>, BenchError> {
+    let mut graph = aware_launcher::supervise::start(plan, &aware_launcher::Silent, timeout)?;
+    graph.wait_ready(timeout)?;
+    match graph.failure() {
+        Some(why) => Err(BenchError::Refused(format!(
+            "the graph did not come up: {why}"
+        ))),
+        None => Ok(graph),
+    }
+}
+
+/// The `aware` binary, which runs every process of a benchmark.
+fn me() -> Result<std::path::PathBuf, BenchError> {
+    std::env::current_exe().map_err(io("cannot find the aware binary itself"))
+}

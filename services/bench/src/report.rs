@@ -1,0 +1,226 @@
+//! The latency benchmark's results: each run's stages with their quantiles against the floor,
+//! as text tables or one JSON object.
+
+use std::fmt::Write;
+
+use aware_core::stats::{quantile, sorted};
+use serde_json::json;
+
+use crate::latency::Variant;
+
+/// One stage of the pipeline, measured from the board's publish.
+#[derive(Debug, Clone)]
+pub struct Stage {
+    pub name: &'static str,
+    /// Wake-ups between the board and this stage.
+    pub hops: u32,
+    /// Latencies (µs).
+    pub samples: Vec<f64>,
+}
+
+/// The floor's samples (µs, one way), pooled over the rounds.
+#[derive(Debug, Default, Clone)]
+pub struct Floors {
+    pub uds: Vec<f64>,
+    pub iox: Vec<f64>,
+    pub across: Vec<f64>,
+    pub iox_realtime: Vec<f64>,
+}
+
+/// One variant of the graph, over all its rounds.
+#[derive(Debug, Clone)]
+pub struct RunReport {
+    pub variant: Variant,
+    pub sent: u64,
+    pub stages: Vec<Stage>,
+    pub lost_events: u64,
+    pub lost_predictions: u64,
+    pub lost_assessments: u64,
+    pub idle_cpu: Vec<(String, f64)>,
+    pub load_cpu: Vec<(String, f64)>,
+    /// The p50 of the floor of its scheduling class (µs).
+    pub floor_us: f64,
+    pub seconds: f64,
+}
+
+/// The whole benchmark.
+#[derive(Debug, Clone)]
+pub struct LatencyReport {
+    pub rounds: u64,
+    /// Round trips of the floor, in all.
+    pub pings: u64,
+    /// Presses (and pings) per second.
+    pub rate: f64,
+    /// The first and the last CPU of the benchmark.
+    pub cpus: (usize, usize),
+    pub floors: Floors,
+    pub runs: Vec<RunReport>,
+}
+
+fn p50(v: &[f64]) -> f64 {
+    quantile(&sorted(v), 0.5)
+}
+
+fn p99(v: &[f64]) -> f64 {
+    quantile(&sorted(v), 0.99)
+}
+
+impl RunReport {
+    /// Adds another round of the same variant.
+    pub fn merge(&mut self, other: RunReport) {
+        let (a, b) = (self.seconds, other.seconds);
+        for ((_, p), (_, q)) in self.load_cpu.iter_mut().zip(&other.load_cpu) {
+            *p = (*p * a + q * b) / (a + b).max(1e-9);
+        }
+        if self.idle_cpu.is_empty() {
+            self.idle_cpu = other.idle_cpu;
+        }
+        for (s, o) in self.stages.iter_mut().zip(other.stages) {
+            s.samples.extend(o.samples);
+        }
+        self.sent += other.sent;
+        self.lost_events += other.lost_events;
+        self.lost_predictions += other.lost_predictions;
+        self.lost_assessments += other.lost_assessments;
+        self.seconds += other.seconds;
+    }
+
+    /// The run as a text table.
+    pub fn text(&self) -> String {
+        let mut s = String::new();
+        let _ = writeln!(
+            s,
+            "\n{}: {} presses at the board in {:.1} s; lost: {} events, {} predictions, {} assessments",
+            self.variant.describe(),
+            self.sent,
+            self.seconds,
+            self.lost_events,
+            self.lost_predictions,
+            self.lost_assessments
+        );
+        let _ = writeln!(
+            s,
+            "{:<40} {:>4} {:>9} {:>9} {:>9} {:>9} {:>12}",
+            "stage (from the board's publish)",
+            "hops",
+            "p50 µs",
+            "p90 µs",
+            "p99 µs",
+            "max µs",
+            "p50/(hops*iox floor)"
+        );
+        for stage in &self.stages {
+            let v = sorted(&stage.samples);
+            let Some(max) = v.last() else {
+                continue;
+            };
+            let at = |q: f64| quantile(&v, q);
+            let _ = writeln!(
+                s,
+                "{:<40} {:>4} {:>9.0} {:>9.0} {:>9.0} {:>9.0} {:>12.2}",
+                stage.name,
+                stage.hops,
+                at(0.5),
+                at(0.9),
+                at(0.99),
+                max,
+                at(0.5) / (f64::from(stage.hops) * self.floor_us)
+            );
+        }
+        let cpu = |v: &[(String, f64)]| {
+            v.iter()
+                .map(|(n, p)| format!("{n} {p:.1}%"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
+        let _ = writeln!(s, "CPU (of one core) idle: {}", cpu(&self.idle_cpu));
+        let _ = writeln!(s, "CPU (of one core) under load: {}", cpu(&self.load_cpu));
+        s
+    }
+
+    pub fn json(&self) -> serde_json::Value {
+        let stages: Vec<serde_json::Value> = self
+            .stages
+            .iter()
+            .map(|s| {
+                let v = sorted(&s.samples);
+                let at = |q: f64| quantile(&v, q);
+                json!({
+                    "stage": s.name, "hops": s.hops, "n": v.len(),
+                    "p50_us": at(0.5), "p90_us": at(0.9), "p99_us": at(0.99), "max_us": v.last(),
+                    "p50_over_hops_floor": at(0.5) / (f64::from(s.hops) * self.floor_us),
+                })
+            })
+            .collect();
+        let cpu = |v: &[(String, f64)]| -> Vec<serde_json::Value> {
+            v.iter()
+                .map(|(n, p)| json!({"process": n, "percent": p}))
+                .collect()
+        };
+        let v = &self.variant;
+        json!({
+            "placement": v.placement.name(), "realtime": v.realtime, "recorded": v.record,
+            "hog": v.hog, "fused": v.fused, "spin_us": v.spin_us,
+            "presses": self.sent, "seconds": self.seconds,
+            "lost": {"events": self.lost_events, "predictions": self.lost_predictions, "assessments": self.lost_assessments},
+            "stages": stages,
+            "cpu_idle_percent": cpu(&self.idle_cpu),
+            "cpu_load_percent": cpu(&self.load_cpu),
+        })
+    }
+}
+
+impl LatencyReport {
+    /// The floor, then every run, as text.
+    pub fn text(&self) -> String {
+        let f = &self.floors;
+        let (first, last) = self.cpus;
+        let mut s = String::new();
+        let _ = writeln!(
+            s,
+            "floor, one wake-up between two processes on one core (one way, {} pings at {} Hz in {} rounds): unix datagram p50 {:.1} µs p99 {:.1} µs; iceoryx2 events p50 {:.1} µs p99 {:.1} µs",
+            self.pings,
+            self.rate,
+            self.rounds,
+            p50(&f.uds),
+            p99(&f.uds),
+            p50(&f.iox),
+            p99(&f.iox)
+        );
+        if !f.across.is_empty() {
+            let _ = writeln!(
+                s,
+                "across two cores (CPU {first} to CPU {last}), iceoryx2 events: p50 {:.1} µs p99 {:.1} µs",
+                p50(&f.across),
+                p99(&f.across)
+            );
+        }
+        if !f.iox_realtime.is_empty() {
+            let _ = writeln!(
+                s,
+                "on one core at real-time priority, iceoryx2 events: p50 {:.1} µs p99 {:.1} µs (the floor of the real-time runs)",
+                p50(&f.iox_realtime),
+                p99(&f.iox_realtime)
+            );
+        }
+        for r in &self.runs {
+            s.push_str(&r.text());
+        }
+        s
+    }
+
+    pub fn json(&self) -> serde_json::Value {
+        let f = &self.floors;
+        let both = |v: &[f64]| json!({"p50": p50(v), "p99": p99(v)});
+        json!({
+            "rounds": self.rounds,
+            "floor_one_way_us": {
+                "unix_datagram": both(&f.uds),
+                "iceoryx2_event": both(&f.iox),
+                "iceoryx2_event_across_cores": both(&f.across),
+                "iceoryx2_event_realtime": both(&f.iox_realtime),
+            },
+            "runs": self.runs.iter().map(RunReport::json).collect::<Vec<_>>(),
+        })
+    }
+}

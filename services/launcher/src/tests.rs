@@ -1,0 +1,223 @@
+//! The launcher's planning without processes: launch files with two made-up built-ins, the
+//! typed builder, the start order, and the dry run.
+#![allow(clippy::unwrap_used)] // a failing test may panic
+
+use std::path::Path;
+
+use aware_interfaces::services::{SA_ASSESSMENT, TASK_EVENTS, TASK_GRAPH};
+use aware_runtime::{
+    Exit, NoSettings, Ports, Process, ProcessDef, ProcessError, ServiceArgs, ServiceFile,
+};
+
+use crate::describe::{describe, dot};
+use crate::plan::{Overrides, Plan, Scheduling, parse};
+
+/// Publishes the stream.
+struct Source;
+
+impl Process for Source {
+    type Settings = NoSettings;
+    fn ports(_: &ServiceFile<NoSettings>) -> Ports {
+        Ports::default()
+            .publishes(TASK_GRAPH)
+            .publishes(TASK_EVENTS)
+    }
+    fn run(_: &ServiceArgs, _: ServiceFile<NoSettings>) -> Result<Exit, ProcessError> {
+        Ok(Exit::Done)
+    }
+}
+
+#[derive(Debug, Default, serde::Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields, default)]
+struct SinkSettings {
+    loud: bool,
+}
+
+/// Needs the stream; publishes assessments when `loud`.
+struct Sink;
+
+impl Process for Sink {
+    type Settings = SinkSettings;
+    fn ports(config: &ServiceFile<SinkSettings>) -> Ports {
+        let ports = Ports::default().needs(TASK_EVENTS);
+        if config.process.loud {
+            ports.publishes(SA_ASSESSMENT)
+        } else {
+            ports
+        }
+    }
+    fn validate(config: &ServiceFile<SinkSettings>) -> Result<(), String> {
+        match config.experiment.participants {
+            0..=20 => Ok(()),
+            n => Err(format!("{n} participants is too many for a sink")),
+        }
+    }
+    fn run(_: &ServiceArgs, _: ServiceFile<SinkSettings>) -> Result<Exit, ProcessError> {
+        Ok(Exit::Done)
+    }
+}
+
+const SOURCE: ProcessDef =
+    ProcessDef::new::<Source>("source", "the stream").not_restartable("it numbers the stream");
+const SINK: ProcessDef = ProcessDef::new::<Sink>("sink", "a consumer");
+const REGISTRY: &[&ProcessDef] = &[&SOURCE, &SINK];
+
+fn load(text: &str) -> Result<Plan, String> {
+    parse(text, Path::new("t.toml"), &Overrides::default(), REGISTRY).map_err(|e| e.to_string())
+}
+
+fn names(plan: &Plan) -> Vec<&str> {
+    plan.processes.iter().map(|p| p.name.as_str()).collect()
+}
+
+#[test]
+fn processes_start_after_the_publishers_of_what_they_need() {
+    let plan = load(
+        "[[process]]\nname = \"late\"\nservice = \"sink\"\nconfig = { loud = true }\n\
+         [[process]]\nname = \"src\"\nservice = \"source\"\n",
+    )
+    .unwrap();
+    assert_eq!(names(&plan), ["src", "late"]);
+    let sink = &plan.processes[1];
+    assert_eq!(
+        sink.publishes,
+        ["aware/sa/assessment"],
+        "ports follow the settings"
+    );
+    assert_eq!(sink.needs, ["aware/task/events"]);
+    assert!(sink.config.contains("[process]") && sink.config.contains("loud = true"));
+    assert_eq!(
+        plan.builtin_config("sink").unwrap()["loud"].as_bool(),
+        Some(true)
+    );
+}
+
+#[test]
+fn bad_launch_files_say_what_and_where() {
+    let cases = [
+        (
+            "[[process]]\nname = \"s\"\nservice = \"sink\"\nconfig = { lodu = true }\n",
+            "t.toml:4: config of s: unknown field `lodu`",
+        ),
+        (
+            "[experiment]\nparticipants = 30\n[[process]]\nname = \"s\"\nservice = \"sink\"\n",
+            "t.toml:4: config of s: 30 participants is too many for a sink",
+        ),
+        (
+            "[[process]]\nname = \"s\"\nservice = \"source\"\nrestart = { on_failure = {} }\n",
+            "t.toml:2: the source cannot be restarted (it numbers the stream)",
+        ),
+        (
+            "[[process]]\nname = \"x\"\nservice = \"plotter\"\n",
+            "t.toml:3: service = \"plotter\" is not a built-in service (source, sink)",
+        ),
+        (
+            "[[process]]\nname = \"s\"\nservice = \"source\"\npriority = 0\n",
+            "t.toml:4: priority = 0: a SCHED_FIFO priority is 1 to 99",
+        ),
+        (
+            "[[process]]\nname = \"a b\"\nservice = \"source\"\n",
+            "t.toml:2: process name \"a b\": use letters",
+        ),
+        (
+            "[[process]]\nname = \"q\"\nexec = \"true\"\nneeds = [\"lab/nothing\"]\n",
+            "t.toml:4: needs = \"lab/nothing\": no process publishes it",
+        ),
+        ("[graph]\n", "t.toml: no [[process]]"),
+    ];
+    for (text, expected) in cases {
+        let err = load(text).unwrap_err();
+        assert!(
+            err.contains(expected),
+            "{err:?} should contain {expected:?}"
+        );
+    }
+}
+
+#[test]
+fn a_cycle_is_named_with_its_lines() {
+    let err = load(
+        "[[process]]\nname = \"p\"\nexec = \"true\"\npublishes = [\"lab/p\"]\nneeds = [\"lab/q\"]\n\
+         [[process]]\nname = \"q\"\nexec = \"true\"\npublishes = [\"lab/q\"]\nneeds = [\"lab/p\"]\n",
+    )
+    .unwrap_err();
+    assert!(
+        err.contains("the required services form a cycle: p (line 2) -> q (line 7) -> p (line 2)"),
+        "{err}"
+    );
+}
+
+#[test]
+fn the_builder_makes_the_same_plan_and_the_dry_run_shows_it() {
+    let mut plan = Plan::new(Default::default())
+        .with(&SINK, &SinkSettings { loud: false })
+        .unwrap()
+        .with(&SOURCE, &NoSettings {})
+        .unwrap()
+        .ordered()
+        .unwrap();
+    assert_eq!(names(&plan), ["source", "sink"]);
+    assert!(
+        plan.clone().with(&SINK, &SinkSettings::default()).is_err(),
+        "one name, one process"
+    );
+    plan.processes[0].cpus = vec![0];
+    plan.processes[0].scheduling = Scheduling::Fifo(11);
+    let text = describe(&plan);
+    assert!(text.starts_with("a plan built in code\n"), "{text}");
+    assert!(
+        text.contains("runs on:    CPUs [0], SCHED_FIFO 11"),
+        "{text}"
+    );
+    assert!(
+        text.contains("aware/task/events          aware.TaskEvent.v1         published by source; subscribed by sink, launcher"),
+        "{text}"
+    );
+    let dot = dot(&plan);
+    assert!(
+        dot.contains("\"source\" -> \"aware/task/events\";"),
+        "{dot}"
+    );
+    assert!(
+        dot.contains("\"aware/task/events\" -> \"sink\" [style=solid];"),
+        "{dot}"
+    );
+}
+
+#[test]
+fn the_recorder_is_added_last_records_every_topic_and_stops_last() {
+    let mut plan = Plan::new(Default::default())
+        .with(&SOURCE, &NoSettings {})
+        .unwrap();
+    plan.add_recorder(
+        Path::new("out.mcap"),
+        Vec::new(),
+        vec!["aware/sa/*".into()],
+        "test".into(),
+    )
+    .unwrap();
+    let recorder = plan.processes.last().unwrap();
+    assert_eq!(recorder.builtin_name(), Some("recorder"));
+    assert!(recorder.stop_last && recorder.publishes.is_empty());
+    assert!(
+        recorder
+            .subscribes
+            .contains(&"aware/task/events".to_string())
+    );
+    assert!(
+        !recorder
+            .subscribes
+            .iter()
+            .any(|t| t.starts_with("aware/sa/")),
+        "what it excludes it does not subscribe to"
+    );
+    assert!(
+        plan.add_recorder(
+            Path::new("again.mcap"),
+            Vec::new(),
+            Vec::new(),
+            "test".into()
+        )
+        .is_err()
+    );
+}

@@ -1,0 +1,396 @@
+//! The launcher's watch over a running session: it reads the authoritative stream, the
+//! filter's predictions and the arbiter's assessments; prints a line per episode; writes the
+//! predictions as they come (`--predictions`); and at the end writes the session log (`--log`)
+//! and sums up the session, with the check that the live filter's outputs equal the offline
+//! filter's on the same stream, bit for bit.
+
+use std::cell::RefCell;
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+use aware_core::belief::FilterConfig;
+use aware_core::eval::{action_of, filter_predictions, moments, score};
+use aware_core::record::{EpisodeRecord, LoggedEvent};
+use aware_core::rules::{Event, HumanAction};
+use aware_core::stats::{quantile, sorted};
+use aware_core::summary::summarise;
+use aware_core::task::TaskGraph;
+use aware_interfaces::log::{HeaderLine, LOG_FORMAT, LOG_VERSION, write_log};
+use aware_interfaces::messages::*;
+use aware_interfaces::services::{BELIEF_PREDICTION, SA_ASSESSMENT, TASK_EVENTS, TASK_GRAPH};
+use aware_runtime::{PortListener, Runtime, RuntimeError, Sub};
+
+use crate::plan::Plan;
+use crate::supervise::Observer;
+use crate::{Console, LaunchError};
+
+/// What the watch subscribes to.
+pub const SUBSCRIBES: &[&str] = &[
+    TASK_GRAPH.name(),
+    TASK_EVENTS.name(),
+    BELIEF_PREDICTION.name(),
+    SA_ASSESSMENT.name(),
+];
+
+/// What the watch collected of a session.
+#[derive(Debug, Default)]
+pub struct Session {
+    tasks: BTreeMap<(u32, u32), TaskGraph>,
+    pub episodes: Vec<EpisodeRecord>,
+    /// Events seen.
+    pub events: u64,
+    predictions: BTreeMap<u64, [f64; HumanAction::COUNT]>,
+    event_seqs: Vec<u64>,
+    assessments: u64,
+    last_assessment: Option<SaAssessmentMsg>,
+    /// The sequence number of each event of each episode.
+    episode_seqs: Vec<Vec<u64>>,
+    /// When the watch received each event, and how long after it the prediction and the
+    /// assessment of that event arrived (µs).
+    event_seen: BTreeMap<u64, Instant>,
+    prediction_lag_us: Vec<f64>,
+    assessment_lag_us: Vec<f64>,
+    /// The running episode, its events' sequence numbers, and its predicted actions.
+    current: Option<EpisodeRecord>,
+    current_seqs: Vec<u64>,
+    episode_hits: usize,
+    episode_actions: usize,
+}
+
+/// The watch: its ports, and what it collects.
+#[derive(Debug)]
+pub struct SessionWatch<'a> {
+    plan: &'a Plan,
+    console: &'a dyn Console,
+    graphs: Sub<TaskGraphMsg>,
+    events: Sub<TaskEventMsg>,
+    predictions: Sub<ActionPredictionMsg>,
+    assessments: Sub<SaAssessmentMsg>,
+    /// Whether the graph has a filter whose answers the end of the session waits for.
+    has_filter: bool,
+    state: RefCell<(Session, Option<BufWriter<File>>)>,
+}
+
+/// Whether `plan` runs the belief process.
+fn has_belief(plan: &Plan) -> bool {
+    plan.processes
+        .iter()
+        .any(|p| p.builtin_name() == Some("belief"))
+}
+
+/// The filter config the belief process of `plan` runs with.
+fn filter_config_of(plan: &Plan) -> FilterConfig {
+    plan.builtin_config("belief")
+        .and_then(|t| toml::Value::Table(t).try_into::<FilterConfig>().ok())
+        .unwrap_or_default()
+}
+
+impl<'a> SessionWatch<'a> {
+    /// Opens the watch's subscribers on `rt` (after the graph has started: see
+    /// [`crate::supervise::start`]); `predictions` is where every live prediction is written.
+    pub fn open(
+        rt: &Runtime,
+        plan: &'a Plan,
+        console: &'a dyn Console,
+        predictions: Option<&Path>,
+    ) -> Result<SessionWatch<'a>, LaunchError> {
+        let writer = match predictions {
+            Some(p) => Some(BufWriter::new(
+                File::create(p)
+                    .map_err(LaunchError::io(format!("cannot create {}", p.display())))?,
+            )),
+            None => None,
+        };
+        Ok(SessionWatch {
+            plan,
+            console,
+            graphs: rt.subscriber(TASK_GRAPH)?,
+            events: rt.subscriber(TASK_EVENTS)?,
+            predictions: rt.subscriber(BELIEF_PREDICTION)?,
+            assessments: rt.subscriber(SA_ASSESSMENT)?,
+            has_filter: has_belief(plan),
+            state: RefCell::new((Session::default(), writer)),
+        })
+    }
+
+    /// Closes the ports and returns what was collected.
+    pub fn finish(self) -> Result<Session, LaunchError> {
+        let (mut session, writer) = self.state.into_inner();
+        session.close_episode();
+        if let Some(mut w) = writer {
+            w.flush()
+                .map_err(LaunchError::io("cannot write the predictions"))?;
+        }
+        Ok(session)
+    }
+}
+
+impl Observer for SessionWatch<'_> {
+    fn listeners(&self) -> Vec<&PortListener> {
+        vec![
+            self.graphs.listener(),
+            self.events.listener(),
+            self.predictions.listener(),
+            self.assessments.listener(),
+        ]
+    }
+
+    fn step(&self) -> Result<(), RuntimeError> {
+        let mut state = self.state.borrow_mut();
+        let (s, writer) = &mut *state;
+        // Events first, then graphs: the task server sends each graph before its events, so
+        // every event read now has its graph among those read after it.
+        let mut arrived: Vec<TaskEventMsg> = Vec::new();
+        self.events.drain(|e| arrived.push(*e))?;
+        self.graphs.drain(|g| {
+            if let Ok(t) = g.to_task() {
+                s.tasks.insert((g.participant, g.episode), t);
+            }
+        })?;
+        for e in &arrived {
+            if let Some(line) = s.on_event(self.plan, e) {
+                self.console.progress(&line);
+            }
+        }
+        self.predictions.drain(|p| {
+            if let Some(seen) = s.event_seen.get(&p.seq) {
+                s.prediction_lag_us
+                    .push(seen.elapsed().as_secs_f64() * 1e6);
+            }
+            s.predictions.insert(p.seq, p.p_action);
+            if let Some(w) = writer.as_mut() {
+                let _ = writeln!(
+                    w,
+                    "{}",
+                    serde_json::json!({"seq": p.seq, "t_ns": p.t_ns, "p_action": p.p_action.to_vec()})
+                );
+            }
+        })?;
+        self.assessments.drain(|a| {
+            if let Some(seen) = s.event_seen.get(&a.seq) {
+                s.assessment_lag_us.push(seen.elapsed().as_secs_f64() * 1e6);
+            }
+            s.assessments += 1;
+            s.last_assessment = Some(*a);
+        })?;
+        Ok(())
+    }
+
+    /// Once the filter has answered every event (when there is one).
+    fn caught_up(&self, events: u64) -> bool {
+        let state = self.state.borrow();
+        let s = &state.0;
+        let answered = s.predictions.len() as u64 >= events || !self.has_filter;
+        answered && s.events >= events
+    }
+}
+
+impl Session {
+    /// The running episode is over (or the stream ended).
+    fn close_episode(&mut self) {
+        if let Some(done) = self.current.take() {
+            self.episodes.push(done);
+            self.episode_seqs
+                .push(std::mem::take(&mut self.current_seqs));
+        }
+    }
+
+    /// One event of the stream; returns the episode's line when it ends.
+    fn on_event(&mut self, plan: &Plan, e: &TaskEventMsg) -> Option<String> {
+        self.event_seen.insert(e.seq, Instant::now());
+        self.events += 1;
+        self.event_seqs.push(e.seq);
+        let event = e.to_event().ok()?;
+        let experiment = plan.experiment();
+        if matches!(event, Event::PreviewStart) {
+            self.close_episode();
+            match self.tasks.get(&(e.participant, e.episode)) {
+                Some(task) => {
+                    let at = (e.participant, e.episode);
+                    self.current = Some(EpisodeRecord::begin(experiment, at, task.clone(), e.t_ns));
+                }
+                None => tracing::warn!("event {} came before its task", e.seq),
+            }
+            self.episode_hits = 0;
+            self.episode_actions = 0;
+        }
+        if let Some(actual) = action_of(&event) {
+            self.episode_actions += 1;
+            let predicted = e.seq.checked_sub(1).and_then(|s| self.predictions.get(&s));
+            if predicted.is_some_and(|p| aware_core::stats::argmax(p) == actual.index()) {
+                self.episode_hits += 1;
+            }
+        }
+        let ep = self.current.as_mut()?;
+        ep.events.push(LoggedEvent {
+            t_ns: e.t_ns,
+            event,
+            decision: None,
+        });
+        self.current_seqs.push(e.seq);
+        let Event::EpisodeEnd {
+            mistakes,
+            duration_ns,
+            score,
+        } = event
+        else {
+            return None;
+        };
+        let total = experiment.participants as usize
+            * (experiment.session.episodes + experiment.session.habituation_episodes);
+        let prediction = if self.episode_actions > 0 {
+            format!(
+                "; filter predicted {}/{} actions",
+                self.episode_hits, self.episode_actions
+            )
+        } else {
+            String::new()
+        };
+        let sa = self.last_assessment.map_or(String::new(), |a| {
+            format!(
+                "; SA {} (regret {:.2})",
+                if a.aware == 1 { "aware" } else { "not aware" },
+                a.regret
+            )
+        });
+        Some(format!(
+            "episode {}/{total}: participant {} #{}{}: {:.1} s, {mistakes} mistakes, score {score:.2}{prediction}{sa}",
+            self.episodes.len() + 1,
+            e.participant,
+            e.episode,
+            if ep.habituation { " (habituation)" } else { "" },
+            duration_ns as f64 * 1e-9
+        ))
+    }
+
+    /// Writes the session log of the stream to `path`.
+    pub fn write_log(&self, plan: &Plan, path: &Path) -> Result<(), LaunchError> {
+        let header = HeaderLine {
+            format: LOG_FORMAT.into(),
+            version: LOG_VERSION,
+            created_by: format!(
+                "aware {} launch {}",
+                env!("CARGO_PKG_VERSION"),
+                plan.source()
+            ),
+            seed: Some(plan.experiment().seed),
+            config: serde_json::to_value(plan.experiment()).ok(),
+        };
+        let f = File::create(path)
+            .map_err(LaunchError::io(format!("cannot create {}", path.display())))?;
+        let mut w = BufWriter::new(f);
+        write_log(&mut w, &header, &[], &self.episodes)
+            .and_then(|()| w.flush())
+            .map_err(LaunchError::io(format!("cannot write {}", path.display())))
+    }
+
+    /// The session in a few lines: episodes, per-episode figures, the filter's answers and
+    /// their latency, and the live filter against the offline one.
+    pub fn summary(&self, plan: &Plan, elapsed: Duration) -> Vec<String> {
+        let mut out = Vec::new();
+        let (per, all) = summarise(&self.episodes, |e| !e.habituation);
+        out.push(format!(
+            "\nsession: {} episodes ({} recorded) of {} participants in {:.1} s wall time, {} events",
+            self.episodes.len(),
+            all.episodes,
+            per.len(),
+            elapsed.as_secs_f64(),
+            self.events
+        ));
+        if all.episodes > 0 {
+            out.push(format!(
+                "  per recorded episode: {:.2} task actions, {:.2} gatherings, {:.1}% of task presses wrong, {:.1} s, score {:.2}",
+                all.task_actions_per_episode(),
+                all.gatherings_per_episode(),
+                100.0 * all.mistake_rate(),
+                all.mean_episode_s(),
+                all.mean_score()
+            ));
+        }
+        let missing = self
+            .event_seqs
+            .iter()
+            .filter(|s| !self.predictions.contains_key(s))
+            .count();
+        out.push(format!(
+            "  the filter answered {} of {} events ({missing} missing)",
+            self.event_seqs.len() - missing,
+            self.events
+        ));
+        for (what, lags) in [
+            ("prediction", &self.prediction_lag_us),
+            ("assessment", &self.assessment_lag_us),
+        ] {
+            let v = sorted(lags);
+            if let Some(max) = v.last() {
+                out.push(format!(
+                    "  {what} after its event (both as the launcher saw them): p50 {:.0} µs, p99 {:.0} µs, max {max:.0} µs over {} events",
+                    quantile(&v, 0.5),
+                    quantile(&v, 0.99),
+                    v.len()
+                ));
+            }
+        }
+        out.extend(self.filter_check(plan));
+        out
+    }
+
+    /// The live predictions at each human action, and the same computed offline from the
+    /// logged stream: they must be equal bit for bit.
+    fn filter_check(&self, plan: &Plan) -> Vec<String> {
+        let mut live = Vec::new();
+        let mut offline_eps = Vec::new();
+        let mut complete = true;
+        for (ep, seqs) in self.episodes.iter().zip(&self.episode_seqs) {
+            if ep.habituation {
+                continue;
+            }
+            for (i, e) in ep.events.iter().enumerate() {
+                if action_of(&e.event).is_some() {
+                    match i
+                        .checked_sub(1)
+                        .and_then(|k| self.predictions.get(&seqs[k]))
+                    {
+                        Some(p) => live.push(*p),
+                        None => complete = false,
+                    }
+                }
+            }
+            offline_eps.push(ep.clone());
+        }
+        let ms = moments(&offline_eps);
+        if ms.is_empty() {
+            return Vec::new();
+        }
+        let offline = filter_predictions(&offline_eps, &filter_config_of(plan));
+        let s = score(&ms, &offline, |_| true, 0, 1);
+        let mut out = vec![format!(
+            "  action prediction over {} human actions: hit rate {:.1}%, likelihood {:.1}% (paper, real people: 56%, 51%)",
+            s.n,
+            100.0 * s.hit_rate,
+            100.0 * s.likelihood
+        )];
+        if complete && live.len() == offline.len() {
+            let same = live.iter().zip(&offline).all(|(a, b)| {
+                a.iter()
+                    .zip(b.iter())
+                    .all(|(x, y)| x.to_bits() == y.to_bits())
+            });
+            out.push(format!(
+                "  live filter outputs {} the offline filter's on the same stream ({} predictions)",
+                if same { "equal" } else { "DIFFER FROM" },
+                live.len()
+            ));
+        } else if has_belief(plan) {
+            out.push(format!(
+                "  live predictions incomplete: {} of {}",
+                live.len(),
+                offline.len()
+            ));
+        }
+        out
+    }
+}
