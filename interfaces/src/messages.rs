@@ -798,28 +798,6 @@ pub struct ReadyMsg {
     pub name: iceoryx2_bb_container::string::StaticString<64>,
 }
 
-/// A ping or pong of the latency benchmark's floor measurement.
-#[derive(
-    Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize, JsonSchema, ZeroCopySend,
-)]
-#[type_name("aware.BenchPing.v1")]
-#[repr(C)]
-pub struct BenchPingMsg {
-    pub seq: u64,
-    pub sent_ns: u64,
-}
-
-/// The answer to a [`BenchPingMsg`].
-#[derive(
-    Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize, JsonSchema, ZeroCopySend,
-)]
-#[type_name("aware.BenchPong.v1")]
-#[repr(C)]
-pub struct BenchPongMsg {
-    pub seq: u64,
-    pub sent_ns: u64,
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -970,8 +948,6 @@ mod tests {
         iv.colours.push(5).unwrap();
         round_trip(&iv);
         round_trip(&ControlMsg::session_end(1234));
-        round_trip(&BenchPingMsg { seq: 3, sent_ns: 4 });
-        round_trip(&BenchPongMsg { seq: 3, sent_ns: 4 });
         round_trip(&ReadyMsg {
             pid: 77,
             name: "belief".try_into().unwrap(),
@@ -1153,8 +1129,6 @@ mod tests {
                 <InterventionMsg as iceoryx2::prelude::ZeroCopySend>::type_name(),
                 <ControlMsg as iceoryx2::prelude::ZeroCopySend>::type_name(),
                 <ReadyMsg as iceoryx2::prelude::ZeroCopySend>::type_name(),
-                <BenchPingMsg as iceoryx2::prelude::ZeroCopySend>::type_name(),
-                <BenchPongMsg as iceoryx2::prelude::ZeroCopySend>::type_name(),
             ]
         };
         let mut sorted = names.to_vec();

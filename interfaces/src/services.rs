@@ -155,8 +155,6 @@ stamped! {
     BeliefEstimateMsg: seq, t_ns;
     ActionPredictionMsg: seq, t_ns;
     SaAssessmentMsg: seq, t_ns;
-    BenchPingMsg: seq, sent_ns;
-    BenchPongMsg: seq, sent_ns;
 }
 // A screen's `seq` is the event it follows: several events may share one screen.
 // So is an intervention's: the event it followed.
@@ -178,8 +176,6 @@ services! {
     SA_INTERVENTION = "aware/sa/intervention", InterventionMsg, "SA arbiter";
     LAUNCH_CONTROL = "aware/launch/control", ControlMsg, "launcher and task server";
     LAUNCH_READY = "aware/launch/ready", ReadyMsg, "every process";
-    BENCH_PING = "aware/bench/ping", BenchPingMsg, "latency benchmark";
-    BENCH_PONG = "aware/bench/pong", BenchPongMsg, "latency benchmark's echo";
 }
 
 /// The service with `name`, if the graph has one.

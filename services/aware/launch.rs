@@ -74,7 +74,7 @@ pub struct RecordOptions {
     /// Record only these topics (exact names, or prefixes ending in '*'); repeatable
     #[arg(long, value_name = "PATTERN", requires = "record")]
     record_include: Vec<String>,
-    /// Do not record these topics; repeatable (default: aware/bench/*)
+    /// Do not record these topics; repeatable
     #[arg(long, value_name = "PATTERN", requires = "record")]
     record_exclude: Vec<String>,
     /// Start players of a recording in place of these processes (comma-separated names)

@@ -12,4 +12,5 @@ pub const PROCESSES: &[&ProcessDef] = &[
     &aware_arbiter::PROCESS,
     &aware_recorder::record::PROCESS,
     &aware_recorder::play::PROCESS,
+    &aware_bench::board::PROCESS,
 ];

@@ -59,7 +59,7 @@ pub struct RecordArgs {
     /// Record only these topics (exact names, or prefixes ending in '*'); repeatable
     #[arg(long, value_name = "PATTERN")]
     include: Vec<String>,
-    /// Do not record these topics; repeatable (default: aware/bench/*)
+    /// Do not record these topics; repeatable
     #[arg(long, value_name = "PATTERN")]
     exclude: Vec<String>,
     /// Close a chunk at least this often (what a crash of the recorder can lose)

@@ -7,14 +7,14 @@ use std::os::unix::net::UnixDatagram;
 use std::path::Path;
 use std::time::{Duration, Instant};
 
-use aware_interfaces::messages::{BenchPingMsg, BenchPongMsg};
-use aware_interfaces::services::{BENCH_PING, BENCH_PONG, LAUNCH_READY};
+use aware_interfaces::services::LAUNCH_READY;
 use aware_launcher::plan::{Plan, ProcessPlan, Scheduling};
 use aware_launcher::spawn::{set_affinity, set_realtime};
 use aware_launcher::{Silent, supervise};
 use aware_runtime::{Exit, Next, Runtime, run_loop};
 
 use crate::latency::OrdinaryAgain;
+use crate::messages::{BENCH_PING, BENCH_PONG, BenchPingMsg, BenchPongMsg};
 use crate::{BenchError, io, me};
 
 fn now_ns() -> u64 {

@@ -327,15 +327,14 @@ fn plan(
         task_file: Some(task.to_string_lossy().into_owned()),
         ..Default::default()
     };
-    let board = aware_board::Settings {
-        backend: aware_board::Backend::Bench,
+    let board = crate::board::Settings {
         events: presses,
         rate_hz: args.rate,
         colour: "brown".into(),
     };
     let plan = Plan::new(experiment)
         .with(&aware_task_server::PROCESS, &task_server)?
-        .with(&aware_board::PROCESS, &board)?;
+        .with_as(&crate::board::PROCESS, "board", &board)?;
     let plan = if variant.fused {
         let arbiter = aware_arbiter::Settings {
             publish_filter: true,

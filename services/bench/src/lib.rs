@@ -2,10 +2,13 @@
 //! the machine's one-hop floor, [`floor`]), [`record`] (the recorder's throughput) and
 //! [`ports`] (what each port operation costs in one process), with their reports
 //! ([`report`]). Graphs are planned with the launcher's typed `Plan` and run with its
-//! `supervise` functions, like any other.
+//! `supervise` functions, like any other. What only the benchmarks use lives here too: the
+//! load-generating [`board`] (a process of the table) and the ping and pong [`messages`].
 
+pub mod board;
 pub mod floor;
 pub mod latency;
+pub mod messages;
 pub mod ports;
 pub mod record;
 pub mod report;

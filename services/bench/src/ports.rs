@@ -3,11 +3,10 @@
 
 use std::time::Instant;
 
-use aware_interfaces::messages::BenchPingMsg;
-use aware_interfaces::services::BENCH_PING;
 use aware_runtime::Runtime;
 
 use crate::BenchError;
+use crate::messages::{BENCH_PING, BenchPingMsg};
 
 /// Runs every operation `n` times; returns each one's mean cost, in µs.
 pub fn ports(n: u64) -> Result<Vec<(&'static str, f64)>, BenchError> {

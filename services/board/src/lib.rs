@@ -5,6 +5,8 @@
 //! - `lines`: a line protocol on stdin/stdout that a lab's hardware bridge or a script speaks
 //!   (see the README): one line per press, hold or release in, one line per screen update,
 //!   sound and buzz out.
+//!
+//! (The benchmarks' load, presses at a fixed rate, is a process of its own: `aware_bench`'s.)
 
 use std::io::{BufRead, Write};
 
@@ -14,7 +16,7 @@ use aware_core::participant::Participant;
 use aware_core::rules::{Event, GatherKind, Screen, ScreenContent};
 use aware_core::task::{Actor, Colour};
 use aware_interfaces::messages::*;
-use aware_interfaces::services::{BOARD_BUTTONS, LAUNCH_CONTROL, SCREEN, TASK_EVENTS, TASK_GRAPH};
+use aware_interfaces::services::{BOARD_BUTTONS, SCREEN, TASK_EVENTS, TASK_GRAPH};
 use aware_runtime::{
     Audience, Cast, EpisodeStream, Exit, Next, Ports, Process, ProcessDef, ProcessError, Rejects,
     RuntimeError, ServiceArgs, ServiceFile, StreamItem, announce_ready, fire_due, run_loop,
@@ -24,26 +26,10 @@ use aware_runtime::{
 pub const PROCESS: ProcessDef = ProcessDef::new::<Board>("board", "the human's board");
 
 /// The board's own settings.
-#[derive(Debug, Clone, PartialEq, serde::Deserialize, serde::Serialize)]
+#[derive(Debug, Clone, Default, PartialEq, serde::Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Settings {
     pub backend: Backend,
-    /// `bench`: how many presses, how many per second, and of which colour (one that is no
-    /// transition anywhere, so that every press is a mistake and the episode never ends).
-    pub events: u64,
-    pub rate_hz: f64,
-    pub colour: String,
-}
-
-impl Default for Settings {
-    fn default() -> Self {
-        Settings {
-            backend: Backend::Sim,
-            events: 10_000,
-            rate_hz: 200.0,
-            colour: "brown".into(),
-        }
-    }
 }
 
 /// Who presses the buttons.
@@ -55,8 +41,6 @@ pub enum Backend {
     Sim,
     /// A person, through the line protocol on stdin/stdout.
     Lines,
-    /// The latency benchmark's load: presses at a fixed rate.
-    Bench,
 }
 
 /// The process: one of the backends behind its ports.
@@ -71,7 +55,7 @@ impl Process for Board {
         match config.process.backend {
             // A person reads the screen; the simulated participants read the stream.
             Backend::Lines => ports.needs(SCREEN).needs(TASK_EVENTS),
-            Backend::Sim | Backend::Bench => ports.needs(TASK_GRAPH).needs(TASK_EVENTS),
+            Backend::Sim => ports.needs(TASK_GRAPH).needs(TASK_EVENTS),
         }
     }
 
@@ -79,7 +63,6 @@ impl Process for Board {
         Ok(match config.process.backend {
             Backend::Sim => run_sim(args, &config.experiment),
             Backend::Lines => run_lines(args),
-            Backend::Bench => run_bench(args, &config.process),
         }?)
     }
 }
@@ -145,52 +128,6 @@ fn run_sim(args: &ServiceArgs, config: &ExperimentConfig) -> Result<Exit, Runtim
             SimBoard::on_deadline,
             |msg, _| buttons.send(msg),
         )
-    })
-}
-
-fn run_bench(args: &ServiceArgs, settings: &Settings) -> Result<Exit, RuntimeError> {
-    let colour = Colour::from_name(&settings.colour).ok_or_else(|| RuntimeError::Config {
-        process: args.name.clone(),
-        what: format!("unknown colour {:?}", settings.colour),
-    })?;
-    let clock = args.clock();
-    let rt = args.runtime()?;
-    let events = rt.subscriber(TASK_EVENTS)?;
-    let buttons = rt.publisher(BOARD_BUTTONS)?;
-    let _ready = announce_ready(&rt)?;
-    let period = std::time::Duration::from_secs_f64(1.0 / settings.rate_hz.max(0.001));
-    // Wait for the episode to run, then stop listening: the load generator must not add a
-    // process to wake for every event it causes.
-    let mut running = false;
-    let exit = run_loop(&[events.listener()], || {
-        events.drain(|e| running |= e.event_kind() == Ok(EventKind::PreviewEnd))?;
-        Ok(if running {
-            Next::Stop
-        } else {
-            Next::Wait(None)
-        })
-    })?;
-    if exit == Exit::Signal {
-        return Ok(exit);
-    }
-    drop(events);
-    // The presses, paced by the clock (this is the human, not the graph under test).
-    let mut next = std::time::Instant::now();
-    for sent in 0..settings.events {
-        let wait = next.saturating_duration_since(std::time::Instant::now());
-        std::thread::sleep(wait);
-        buttons.send(ButtonMsg::new(
-            sent,
-            clock.now_ns(),
-            ButtonInput::Press(colour),
-        ))?;
-        next += period;
-    }
-    // Then sleep until stopped (the control service carries nothing for the board).
-    let control = rt.subscriber(LAUNCH_CONTROL)?;
-    run_loop(&[control.listener()], || {
-        control.drain(|_| {})?;
-        Ok(Next::Wait(None))
     })
 }
 

@@ -343,13 +343,23 @@ impl Plan {
 
     /// Adds the built-in `def` under its own name with typed `settings`.
     pub fn with(
-        mut self,
+        self,
         def: &'static ProcessDef,
         settings: &impl serde::Serialize,
     ) -> Result<Plan, LaunchError> {
+        self.with_as(def, def.name, settings)
+    }
+
+    /// Adds the built-in `def` as the process `name` with typed `settings`.
+    pub fn with_as(
+        mut self,
+        def: &'static ProcessDef,
+        name: &str,
+        settings: &impl serde::Serialize,
+    ) -> Result<Plan, LaunchError> {
         let p = self
-            .builtin(def, def.name, settings_table(settings)?)
-            .map_err(|e| plan_error(format!("config of {}: {e}", def.name)))?;
+            .builtin(def, name, settings_table(settings)?)
+            .map_err(|e| plan_error(format!("config of {name}: {e}")))?;
         self.add(p)?;
         Ok(self)
     }

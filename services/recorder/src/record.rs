@@ -45,8 +45,7 @@ impl Default for RecorderConfig {
         RecorderConfig {
             output: String::new(),
             include: Vec::new(),
-            // The benchmark's traffic is not part of a session.
-            exclude: vec!["aware/bench/*".into()],
+            exclude: Vec::new(),
             flush_ms: 500,
             created_by: String::new(),
             launch_file: None,
