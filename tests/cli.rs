@@ -4,29 +4,8 @@
 mod common;
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
 
-use common::{python, repo};
-
-fn aware(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_aware"))
-        .args(args)
-        .env_remove("RUST_LOG")
-        .output()
-        .expect("the aware binary runs")
-}
-
-fn text(bytes: &[u8]) -> String {
-    String::from_utf8_lossy(bytes).into_owned()
-}
-
-fn tmp() -> tempfile::TempDir {
-    tempfile::tempdir().expect("a temporary directory")
-}
-
-fn p(path: &Path) -> &str {
-    path.to_str().expect("utf-8 path")
-}
+use common::{aware, p, python, repo, text, tmp};
 
 #[test]
 fn simulate_prints_a_summary_and_writes_a_log_that_checks_clean() {
@@ -547,12 +526,7 @@ fn ab_compares_the_conditions_scores_the_arbiter_and_draws_the_sweep() {
         p(&plot),
         "--json",
     ];
-    let out = Command::new(env!("CARGO_BIN_EXE_aware"))
-        .args(args)
-        .current_dir(repo())
-        .env_remove("RUST_LOG")
-        .output()
-        .unwrap();
+    let out = aware(&args);
     assert!(out.status.success(), "{}", text(&out.stderr));
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let conditions = v["conditions"].as_array().unwrap();
@@ -575,11 +549,7 @@ fn ab_compares_the_conditions_scores_the_arbiter_and_draws_the_sweep() {
     }
     assert!(plot.exists() && plot.with_extension("png").exists());
     // The same seeds give the same figures.
-    let again = Command::new(env!("CARGO_BIN_EXE_aware"))
-        .args(args)
-        .current_dir(repo())
-        .output()
-        .unwrap();
+    let again = aware(&args);
     let w: serde_json::Value = serde_json::from_slice(&again.stdout).unwrap();
     assert_eq!(v["conditions"], w["conditions"]);
 }

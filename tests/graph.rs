@@ -1,145 +1,15 @@
 //! The process graph end to end: real processes on iceoryx2, each test in its own domain.
 #![allow(clippy::expect_used, clippy::unwrap_used)] // a failing test may panic
 
+mod common;
+
 use std::io::{BufRead, BufReader};
-use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::{Command, Stdio};
 use std::sync::mpsc;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use aware_core::belief::{BeliefFilter, FilterConfig};
-
-fn repo() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
-
-fn domain(test: &str) -> String {
-    format!("t{}-{}", std::process::id(), test.replace('_', "-"))
-}
-
-/// A running launcher whose stderr lines arrive on a channel.
-struct Launch {
-    child: Child,
-    lines: mpsc::Receiver<String>,
-    seen: Vec<String>,
-}
-
-impl Launch {
-    fn start(args: &[&str]) -> Launch {
-        let mut child = Command::new(env!("CARGO_BIN_EXE_aware"))
-            .arg("launch")
-            .args(args)
-            .env_remove("RUST_LOG")
-            .stdin(Stdio::null())
-            .stdout(Stdio::null())
-            .stderr(Stdio::piped())
-            .spawn()
-            .expect("the launcher starts");
-        let stderr = child.stderr.take().unwrap();
-        let (tx, rx) = mpsc::channel();
-        std::thread::spawn(move || {
-            for line in BufReader::new(stderr).lines().map_while(Result::ok) {
-                if tx.send(line).is_err() {
-                    break;
-                }
-            }
-        });
-        Launch {
-            child,
-            lines: rx,
-            seen: Vec::new(),
-        }
-    }
-
-    /// Waits for a line containing `needle`, and returns it.
-    fn wait_for(&mut self, needle: &str, timeout: Duration) -> String {
-        let deadline = Instant::now() + timeout;
-        loop {
-            let left = deadline.saturating_duration_since(Instant::now());
-            match self.lines.recv_timeout(left) {
-                Ok(line) => {
-                    self.seen.push(line.clone());
-                    if line.contains(needle) {
-                        return line;
-                    }
-                }
-                Err(_) => panic!(
-                    "no line with {needle:?} within {timeout:?}; saw:\n{}",
-                    self.seen.join("\n")
-                ),
-            }
-        }
-    }
-
-    /// Waits for the launcher to exit; returns its code and all its stderr.
-    fn finish(mut self, timeout: Duration) -> (Option<i32>, String) {
-        let deadline = Instant::now() + timeout;
-        loop {
-            if let Some(status) = self.child.try_wait().unwrap() {
-                while let Ok(line) = self.lines.recv_timeout(Duration::from_millis(200)) {
-                    self.seen.push(line);
-                }
-                return (status.code(), self.seen.join("\n"));
-            }
-            if Instant::now() > deadline {
-                let _ = self.child.kill();
-                panic!(
-                    "the launcher did not finish within {timeout:?}; saw:\n{}",
-                    self.seen.join("\n")
-                );
-            }
-            while let Ok(line) = self.lines.try_recv() {
-                self.seen.push(line);
-            }
-            std::thread::sleep(Duration::from_millis(20));
-        }
-    }
-
-    /// The pids of the started processes (from "started NAME pid N" lines seen so far).
-    fn pids(&self) -> Vec<(String, u32)> {
-        self.seen
-            .iter()
-            .filter_map(|l| {
-                let l = l.trim();
-                let rest = l
-                    .strip_prefix("started ")
-                    .or_else(|| l.strip_prefix("restarted "))?;
-                let mut words = rest.split_whitespace();
-                let name = words.next()?.to_string();
-                let pid = rest
-                    .rsplit(|c: char| !c.is_ascii_digit())
-                    .find(|w| !w.is_empty())?;
-                Some((name, pid.parse().ok()?))
-            })
-            .collect()
-    }
-}
-
-fn alive(pid: u32) -> bool {
-    match std::fs::read_to_string(format!("/proc/{pid}/stat")) {
-        Ok(stat) => !stat
-            .rsplit(')')
-            .next()
-            .is_some_and(|rest| rest.trim_start().starts_with('Z')),
-        Err(_) => false,
-    }
-}
-
-fn wait_all_gone(pids: &[(String, u32)], timeout: Duration) {
-    let deadline = Instant::now() + timeout;
-    while pids.iter().any(|(_, p)| alive(*p)) {
-        assert!(
-            Instant::now() < deadline,
-            "processes left behind: {:?}",
-            pids.iter().filter(|(_, p)| alive(*p)).collect::<Vec<_>>()
-        );
-        std::thread::sleep(Duration::from_millis(20));
-    }
-}
-
-fn p(path: &Path) -> &str {
-    path.to_str().unwrap()
-}
+use common::{Launch, aware, both, domain, kill, p, pids_in, repo, text, wait_all_gone};
 
 #[test]
 fn a_simulated_session_runs_and_the_live_filter_equals_the_offline_one() {
@@ -249,18 +119,7 @@ fn a_simulated_session_runs_and_the_live_filter_equals_the_offline_one() {
         .unwrap();
     assert!(p50 < 20_000.0, "median hop latency {p50} µs: {line}");
     // The graph is gone.
-    wait_all_gone(&Launch::pids_of(&stderr), Duration::from_secs(5));
-}
-
-impl Launch {
-    fn pids_of(stderr: &str) -> Vec<(String, u32)> {
-        let l = Launch {
-            child: Command::new("true").spawn().unwrap(),
-            lines: mpsc::channel().1,
-            seen: stderr.lines().map(String::from).collect(),
-        };
-        l.pids()
-    }
+    wait_all_gone(&pids_in(&stderr), Duration::from_secs(5));
 }
 
 #[test]
@@ -281,13 +140,13 @@ fn a_killed_process_comes_back_and_ctrl_c_stops_the_graph_in_order() {
     let pids = launch.pids();
     assert_eq!(pids.len(), 5, "{pids:?}");
     let (_, board) = pids.iter().find(|(n, _)| n == "board").cloned().unwrap();
-    unsafe_kill(board, 9);
+    kill(board, 9);
     let restarted = launch.wait_for("restarted board", Duration::from_secs(10));
     assert!(restarted.contains("pid"), "{restarted}");
     let all = launch.pids();
     assert_eq!(all.len(), 6, "{all:?}");
     // Ctrl-C.
-    unsafe_kill(launch.child.id(), 2);
+    kill(launch.child.id(), 2);
     let (code, stderr) = launch.finish(Duration::from_secs(30));
     assert_eq!(code, Some(130), "{stderr}");
     assert!(
@@ -336,15 +195,8 @@ fn killing_the_launcher_leaves_no_process_behind() {
             .unwrap_or(0)
     };
     assert!(shm() > 0, "a killed graph leaves shared memory behind");
-    let out = Command::new(env!("CARGO_BIN_EXE_aware"))
-        .args(["clean", "--domain", &d])
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let out = aware(&["clean", "--domain", &d]);
+    assert!(out.status.success(), "{}", both(&out));
     assert_eq!(shm(), 0);
 }
 
@@ -368,7 +220,7 @@ fn a_required_process_that_cannot_be_kept_alive_stops_the_graph() {
         stderr.contains("required process flaky died (exit code 1) and cannot be kept alive"),
         "{stderr}"
     );
-    wait_all_gone(&Launch::pids_of(&stderr), Duration::from_secs(5));
+    wait_all_gone(&pids_in(&stderr), Duration::from_secs(5));
 }
 
 #[test]
@@ -444,11 +296,8 @@ fn bad_launch_files_are_refused_with_file_line_and_key_before_anything_starts() 
     for (text, expected) in cases {
         let file = dir.path().join("bad.toml");
         std::fs::write(&file, text).unwrap();
-        let out = Command::new(env!("CARGO_BIN_EXE_aware"))
-            .args(["launch", p(&file)])
-            .output()
-            .unwrap();
-        let err = String::from_utf8_lossy(&out.stderr);
+        let out = aware(&["launch", p(&file)]);
+        let err = both(&out);
         assert_eq!(out.status.code(), Some(2), "{text}: {err}");
         assert!(
             err.contains(expected),
@@ -463,35 +312,26 @@ fn bad_launch_files_are_refused_with_file_line_and_key_before_anything_starts() 
         "[experiment]\nseed = 1\nspeeed = 2\n",
     )
     .unwrap();
-    let out = Command::new(env!("CARGO_BIN_EXE_aware"))
-        .args(["launch", p(&dir.path().join("bad.toml"))])
-        .output()
-        .unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
+    let out = aware(&["launch", p(&dir.path().join("bad.toml"))]);
+    let err = both(&out);
     assert!(err.contains("line 3"), "{err}");
 }
 
 #[test]
 fn dry_run_and_graph_show_who_publishes_and_subscribes_what() {
-    let out = Command::new(env!("CARGO_BIN_EXE_aware"))
-        .args(["launch", p(&repo().join("launch/sim.toml")), "--dry-run"])
-        .output()
-        .unwrap();
+    let out = aware(&["launch", p(&repo().join("launch/sim.toml")), "--dry-run"]);
     assert!(out.status.success());
-    let text = String::from_utf8_lossy(&out.stdout);
+    let shown = text(&out.stdout);
     assert!(
-        text.contains("aware/task/events") && text.contains("aware.TaskEvent.v1"),
-        "{text}"
+        shown.contains("aware/task/events") && shown.contains("aware.TaskEvent.v1"),
+        "{shown}"
     );
     assert!(
-        text.contains("subscribed by board, arm, belief, arbiter, launcher"),
-        "{text}"
+        shown.contains("subscribed by board, arm, belief, arbiter, launcher"),
+        "{shown}"
     );
-    let dot = Command::new(env!("CARGO_BIN_EXE_aware"))
-        .args(["graph", p(&repo().join("launch/lab.toml"))])
-        .output()
-        .unwrap();
-    let dot = String::from_utf8_lossy(&dot.stdout);
+    let dot = aware(&["graph", p(&repo().join("launch/lab.toml"))]);
+    let dot = text(&dot.stdout);
     assert!(dot.starts_with("digraph aware"), "{dot}");
     assert!(
         dot.contains("\"task-server\" -> \"aware/task/events\""),
@@ -499,54 +339,35 @@ fn dry_run_and_graph_show_who_publishes_and_subscribes_what() {
     );
     assert!(dot.contains("\"aware/task/screen\" -> \"board\""), "{dot}");
     // Where each process runs, when the launch file says.
-    let out = Command::new(env!("CARGO_BIN_EXE_aware"))
-        .args([
-            "launch",
-            p(&repo().join("launch/low-latency.toml")),
-            "--dry-run",
-        ])
-        .output()
-        .unwrap();
+    let out = aware(&[
+        "launch",
+        p(&repo().join("launch/low-latency.toml")),
+        "--dry-run",
+    ]);
     assert!(out.status.success());
-    let text = String::from_utf8_lossy(&out.stdout);
+    let shown = text(&out.stdout);
     assert!(
-        text.contains("runs on:    CPUs [0], SCHED_FIFO 12"),
-        "{text}"
+        shown.contains("runs on:    CPUs [0], SCHED_FIFO 12"),
+        "{shown}"
     );
-    assert_eq!(text.matches("runs on:").count(), 4, "{text}");
+    assert_eq!(shown.matches("runs on:").count(), 4, "{shown}");
     // A recorder added to that graph runs on the cores it leaves free.
     let cpus = std::thread::available_parallelism().map_or(1, |n| n.get());
-    let out = Command::new(env!("CARGO_BIN_EXE_aware"))
-        .args([
-            "launch",
-            p(&repo().join("launch/low-latency.toml")),
-            "--record",
-            "unused.mcap",
-            "--dry-run",
-        ])
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let text = String::from_utf8_lossy(&out.stdout);
+    let out = aware(&[
+        "launch",
+        p(&repo().join("launch/low-latency.toml")),
+        "--record",
+        "unused.mcap",
+        "--dry-run",
+    ]);
+    assert!(out.status.success(), "{}", both(&out));
+    let shown = text(&out.stdout);
     // The recorder starts last: its block runs to the list of services.
-    let recorder = text.split("  recorder ").nth(1).unwrap_or_default();
+    let recorder = shown.split("  recorder ").nth(1).unwrap_or_default();
     let recorder = recorder.split("\nservices:").next().unwrap_or_default();
     if cpus >= 2 {
-        assert!(recorder.contains("runs on:    CPUs [1"), "{text}");
+        assert!(recorder.contains("runs on:    CPUs [1"), "{shown}");
     }
-}
-
-fn unsafe_kill(pid: u32, sig: i32) {
-    let status = Command::new("kill")
-        .arg(format!("-{sig}"))
-        .arg(pid.to_string())
-        .status()
-        .unwrap();
-    assert!(status.success());
 }
 
 /// A lab's bridge, scripted: it speaks the line protocol on the launcher's stdin/stdout and
@@ -628,7 +449,7 @@ fn the_line_protocol_board_plays_an_episode() {
     assert!(presses >= 1);
     drop(stdin);
     let out = child.wait_with_output().unwrap();
-    let stderr = String::from_utf8_lossy(&out.stderr);
+    let stderr = both(&out);
     assert_eq!(out.status.code(), Some(0), "{stderr}");
     assert!(
         stderr.contains("board: stdin line 1: unknown button \"white\""),
@@ -644,10 +465,7 @@ fn a_bad_message_is_dropped_with_its_source_and_a_task_file_is_played() {
     use aware_interfaces::messages::{ButtonInput, ButtonMsg};
     let dir = tempfile::tempdir().unwrap();
     let task = dir.path().join("task.json");
-    let out = Command::new(env!("CARGO_BIN_EXE_aware"))
-        .args(["task", "generate", "--seed", "11", "-o", p(&task)])
-        .output()
-        .unwrap();
+    let out = aware(&["task", "generate", "--seed", "11", "-o", p(&task)]);
     assert!(out.status.success());
     let file = dir.path().join("fixed.toml");
     let sim = std::fs::read_to_string(repo().join("launch/sim.toml")).unwrap();
@@ -711,31 +529,24 @@ fn the_latency_harness_loses_nothing_and_has_no_sleep_on_the_hot_path() {
     let dir = tempfile::tempdir().unwrap();
     let chart = dir.path().join("latency.svg");
     let bench = |extra: &[&str]| {
-        Command::new(env!("CARGO_BIN_EXE_aware"))
-            .args([
-                "bench", "latency", "--events", "300", "--rate", "500", "--pings", "100",
-                "--rounds", "2", "--fused", "--record", "--json", "--plot",
-            ])
-            .arg(&chart)
-            .args(extra)
-            .env_remove("RUST_LOG")
-            .output()
-            .unwrap()
+        let mut args = vec![
+            "bench", "latency", "--events", "300", "--rate", "500", "--pings", "100", "--rounds",
+            "2", "--fused", "--record", "--json", "--plot",
+        ];
+        args.push(p(&chart));
+        args.extend_from_slice(extra);
+        aware(&args)
     };
     // Real-time priorities where this machine allows them; where not, the refusal says why.
     let mut out = bench(&["--realtime"]);
     let mut realtime = true;
     if !out.status.success() {
-        let err = String::from_utf8_lossy(&out.stderr);
+        let err = both(&out);
         assert!(err.contains("CAP_SYS_NICE"), "{err}");
         out = bench(&[]);
         realtime = false;
     }
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert!(out.status.success(), "{}", both(&out));
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let runs = v["runs"].as_array().unwrap();
     // Plain, fused, recorded, fused and recorded; and each again at real-time priorities.
@@ -786,24 +597,21 @@ fn the_latency_harness_loses_nothing_and_has_no_sleep_on_the_hot_path() {
 #[test]
 fn the_low_latency_launch_file_runs_a_session_or_says_why_not() {
     let d = domain("low-latency");
-    let out = Command::new(env!("CARGO_BIN_EXE_aware"))
-        .args([
-            "launch",
-            p(&repo().join("launch/low-latency.toml")),
-            "--domain",
-            &d,
-            "--participants",
-            "1",
-            "--habituation",
-            "0",
-            "--episodes",
-            "2",
-            "--speed",
-            "100",
-        ])
-        .output()
-        .unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
+    let out = aware(&[
+        "launch",
+        p(&repo().join("launch/low-latency.toml")),
+        "--domain",
+        &d,
+        "--participants",
+        "1",
+        "--habituation",
+        "0",
+        "--episodes",
+        "2",
+        "--speed",
+        "100",
+    ]);
+    let err = both(&out);
     if out.status.success() {
         assert!(err.contains("session: 2 episodes"), "{err}");
     } else {
@@ -833,7 +641,7 @@ fn a_task_server_killed_mid_session_stops_the_graph_with_an_error() {
         .find(|(n, _)| n == "task-server")
         .cloned()
         .unwrap();
-    unsafe_kill(server, 15);
+    kill(server, 15);
     let (code, stderr) = launch.finish(Duration::from_secs(30));
     assert_eq!(code, Some(1), "{stderr}");
     assert!(

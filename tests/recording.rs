@@ -5,38 +5,12 @@
 mod common;
 
 use std::path::Path;
-use std::process::{Command, Output, Stdio};
+use std::process::Output;
 use std::time::{Duration, Instant};
 
-use common::{python, repo};
+use common::{aware, both, domain, kill, p, python, repo, spawn_aware};
 
 use aware_interfaces::services;
-
-fn domain(test: &str) -> String {
-    format!("r{}-{}", std::process::id(), test)
-}
-
-fn aware(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_aware"))
-        .args(args)
-        .current_dir(repo())
-        .env_remove("RUST_LOG")
-        .stdin(Stdio::null())
-        .output()
-        .expect("aware runs")
-}
-
-fn text(o: &Output) -> String {
-    format!(
-        "{}{}",
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    )
-}
-
-fn p(path: &Path) -> &str {
-    path.to_str().unwrap()
-}
 
 /// A short simulated session (1 participant, 1 + 2 episodes) with `extra` arguments.
 fn launch(test: &str, extra: &[&str]) -> Output {
@@ -62,13 +36,13 @@ fn launch_with(file: &str, counts: [&str; 3], test: &str, extra: &[&str]) -> Out
     ];
     args.extend_from_slice(extra);
     let out = aware(&args);
-    assert_eq!(out.status.code(), Some(0), "{}", text(&out));
+    assert_eq!(out.status.code(), Some(0), "{}", both(&out));
     out
 }
 
 fn info(file: &Path) -> serde_json::Value {
     let out = aware(&["info", p(file), "--json"]);
-    assert!(out.status.success(), "{}", text(&out));
+    assert!(out.status.success(), "{}", both(&out));
     serde_json::from_slice(&out.stdout).unwrap()
 }
 
@@ -129,8 +103,8 @@ fn a_recorded_session_replays_into_the_filter_and_arbiter_byte_for_byte() {
         args.extend(pace);
         launch(&format!("replay-{name}"), &args);
         let cmp = aware(&["compare", p(&a), p(&b)]);
-        assert!(cmp.status.success(), "{name}: {}", text(&cmp));
-        assert!(text(&cmp).contains("identical"), "{}", text(&cmp));
+        assert!(cmp.status.success(), "{name}: {}", both(&cmp));
+        assert!(both(&cmp).contains("identical"), "{}", both(&cmp));
         // And the replayed inputs are the recorded ones.
         let cmp = aware(&[
             "compare",
@@ -139,15 +113,15 @@ fn a_recorded_session_replays_into_the_filter_and_arbiter_byte_for_byte() {
             "--topics",
             "aware/task/events,aware/task/graph",
         ]);
-        assert!(cmp.status.success(), "{name}: {}", text(&cmp));
+        assert!(cmp.status.success(), "{name}: {}", both(&cmp));
     }
 
     // A difference is found and named.
     let other = dir.path().join("other.mcap");
     launch("replay-other", &["--seed", "2", "--record", p(&other)]);
     let cmp = aware(&["compare", p(&a), p(&other)]);
-    assert_eq!(cmp.status.code(), Some(1), "{}", text(&cmp));
-    assert!(text(&cmp).contains("DIFFERENT"), "{}", text(&cmp));
+    assert_eq!(cmp.status.code(), Some(1), "{}", both(&cmp));
+    assert!(both(&cmp).contains("DIFFERENT"), "{}", both(&cmp));
 }
 
 #[test]
@@ -168,7 +142,7 @@ fn players_replace_the_board_and_the_arm_of_a_live_graph() {
     );
     let i = info(&out);
     // The live task server sequenced the recorded presses into whole episodes.
-    assert_eq!(i["episodes"], 3, "{}\n{i}", text(&o));
+    assert_eq!(i["episodes"], 3, "{}\n{i}", both(&o));
     assert_eq!(i["unfinished_episodes"], 0, "{i}");
     let recorded = info(&sample);
     assert_eq!(
@@ -186,9 +160,9 @@ fn players_replace_the_board_and_the_arm_of_a_live_graph() {
     ]);
     assert_eq!(bad.status.code(), Some(2));
     assert!(
-        text(&bad).contains("no process \"camera\"") && text(&bad).contains("board"),
+        both(&bad).contains("no process \"camera\"") && both(&bad).contains("board"),
         "{}",
-        text(&bad)
+        both(&bad)
     );
 }
 
@@ -234,7 +208,7 @@ fn the_shipped_recording_is_current_readable_by_python_and_exports() {
         .arg(&sample)
         .output()
         .expect("python3 runs");
-    assert!(py.status.success(), "{}", text(&py));
+    assert!(py.status.success(), "{}", both(&py));
     let py: serde_json::Value = serde_json::from_slice(&py.stdout).unwrap();
     let i = info(&sample);
     assert_eq!(py["profile"], "aware");
@@ -257,10 +231,10 @@ fn the_shipped_recording_is_current_readable_by_python_and_exports() {
         "--mcap-json",
         p(&json_mcap),
     ]);
-    assert!(o.status.success(), "{}", text(&o));
+    assert!(o.status.success(), "{}", both(&o));
     let from_log = aware(&["eval", p(&jsonl), "--json"]);
     let from_mcap = aware(&["eval", p(&sample), "--json"]);
-    assert!(from_mcap.status.success(), "{}", text(&from_mcap));
+    assert!(from_mcap.status.success(), "{}", both(&from_mcap));
     let strip = |o: &Output| {
         let mut v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
         v.as_object_mut().unwrap().remove("elapsed_s");
@@ -272,7 +246,7 @@ fn the_shipped_recording_is_current_readable_by_python_and_exports() {
         .arg(&jsonl)
         .output()
         .unwrap();
-    assert!(check.status.success(), "{}", text(&check));
+    assert!(check.status.success(), "{}", both(&check));
 
     // The JSON-encoded copy: every message parses and validates against its channel's schema.
     let py = python()
@@ -281,7 +255,7 @@ fn the_shipped_recording_is_current_readable_by_python_and_exports() {
         .arg("--json")
         .output()
         .unwrap();
-    assert!(py.status.success(), "{}", text(&py));
+    assert!(py.status.success(), "{}", both(&py));
     let py: serde_json::Value = serde_json::from_slice(&py.stdout).unwrap();
     assert_eq!(
         py["channels"]["aware/task/events"]["message_encoding"],
@@ -333,15 +307,15 @@ fn truncated_recordings_keep_what_came_before_the_damage_and_junk_is_refused() {
     );
     // Evaluation goes on with what was recovered, and says so.
     let e = aware(&["eval", p(&cut)]);
-    assert!(e.status.success(), "{}", text(&e));
-    assert!(text(&e).contains("recovered"), "{}", text(&e));
+    assert!(e.status.success(), "{}", both(&e));
+    assert!(both(&e).contains("recovered"), "{}", both(&e));
 
     // Not MCAP at all: a clear error.
     let junk = dir.path().join("junk.mcap");
     std::fs::write(&junk, b"hello, world").unwrap();
     let o = aware(&["info", p(&junk)]);
     assert_eq!(o.status.code(), Some(2));
-    assert!(text(&o).contains("not an MCAP file"), "{}", text(&o));
+    assert!(both(&o).contains("not an MCAP file"), "{}", both(&o));
 }
 
 #[test]
@@ -350,35 +324,22 @@ fn a_killed_recorder_leaves_every_complete_chunk_readable() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("killed.mcap");
     // A slower session, so that the recorder is killed in the middle of it.
-    let mut graph = Command::new(env!("CARGO_BIN_EXE_aware"))
-        .args([
-            "launch",
-            "launch/sim.toml",
-            "--participants",
-            "1",
-            "--habituation",
-            "0",
-            "--episodes",
-            "3",
-            "--speed",
-            "10",
-            "--quiet",
-            "--domain",
-            &d,
-        ])
-        .current_dir(repo())
-        .stdin(Stdio::null())
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
-    let mut recorder = Command::new(env!("CARGO_BIN_EXE_aware"))
-        .args(["record", "--domain", &d, "--flush-ms", "50", "-o", p(&out)])
-        .stdin(Stdio::null())
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
+    let mut graph = spawn_aware(&[
+        "launch",
+        "launch/sim.toml",
+        "--participants",
+        "1",
+        "--habituation",
+        "0",
+        "--episodes",
+        "3",
+        "--speed",
+        "10",
+        "--quiet",
+        "--domain",
+        &d,
+    ]);
+    let mut recorder = spawn_aware(&["record", "--domain", &d, "--flush-ms", "50", "-o", p(&out)]);
     // Wait until the session's chunks follow the first one (the channels), then SIGKILL.
     let size = || std::fs::metadata(&out).map_or(0, |m| m.len());
     let deadline = Instant::now() + Duration::from_secs(30);
@@ -437,8 +398,8 @@ fn a_recording_of_other_message_versions_is_refused_naming_topic_and_versions() 
         "--from",
         p(&old),
     ]);
-    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
-    let t = text(&o);
+    assert_eq!(o.status.code(), Some(2), "{}", both(&o));
+    let t = both(&o);
     assert!(
         t.contains("aware/board/buttons")
             && t.contains("aware.Button.v0")
@@ -446,8 +407,8 @@ fn a_recording_of_other_message_versions_is_refused_naming_topic_and_versions() 
         "{t}"
     );
     let o = aware(&["play", p(&old), "--domain", &domain("old")]);
-    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
-    assert!(text(&o).contains("aware.Button.v0"), "{}", text(&o));
+    assert_eq!(o.status.code(), Some(2), "{}", both(&o));
+    assert!(both(&o).contains("aware.Button.v0"), "{}", both(&o));
 }
 
 #[test]
@@ -456,27 +417,17 @@ fn play_publishes_a_recording_that_record_captures_and_ctrl_c_finishes() {
     let d = domain("playrec");
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("copy.mcap");
-    let mut recorder = Command::new(env!("CARGO_BIN_EXE_aware"))
-        .args(["record", "--domain", &d, "-o", p(&out)])
-        .stdin(Stdio::null())
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
+    let mut recorder = spawn_aware(&["record", "--domain", &d, "-o", p(&out)]);
     // The file is created once the recorder's subscribers are up.
     let deadline = Instant::now() + Duration::from_secs(20);
     while !out.exists() && Instant::now() < deadline {
         std::thread::sleep(Duration::from_millis(20));
     }
     let played = aware(&["play", p(&sample), "--domain", &d, "--max"]);
-    assert!(played.status.success(), "{}", text(&played));
-    assert!(text(&played).contains("played"), "{}", text(&played));
+    assert!(played.status.success(), "{}", both(&played));
+    assert!(both(&played).contains("played"), "{}", both(&played));
     std::thread::sleep(Duration::from_millis(300));
-    let sent = Command::new("kill")
-        .args(["-INT", &recorder.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(sent.success());
+    kill(recorder.id(), 2);
     let status = recorder.wait().unwrap();
     assert!(
         status.success(),
@@ -498,7 +449,7 @@ fn play_publishes_a_recording_that_record_captures_and_ctrl_c_finishes() {
     ]
     .join(",");
     let cmp = aware(&["compare", p(&sample), p(&out), "--topics", &topics]);
-    assert!(cmp.status.success(), "{}", text(&cmp));
+    assert!(cmp.status.success(), "{}", both(&cmp));
 }
 
 #[test]
@@ -522,7 +473,7 @@ fn interventions_flow_to_the_board_and_come_back_as_sequenced_events() {
     // They came back through the task server as `shown` events of the one stream.
     let log = dir.path().join("a.jsonl");
     let o = aware(&["export", p(&a), "--jsonl", p(&log)]);
-    assert!(o.status.success(), "{}", text(&o));
+    assert!(o.status.success(), "{}", both(&o));
     let shown = std::fs::read_to_string(&log)
         .unwrap()
         .lines()
@@ -552,7 +503,7 @@ fn interventions_flow_to_the_board_and_come_back_as_sequenced_events() {
         "--topics",
         "aware/sa/assessment,aware/sa/intervention,aware/belief/prediction",
     ]);
-    assert!(cmp.status.success(), "{}", text(&cmp));
+    assert!(cmp.status.success(), "{}", both(&cmp));
 }
 
 #[test]

@@ -1,8 +1,12 @@
-//! Helpers shared by the integration tests (each test binary includes this module).
+//! Helpers shared by the integration tests (each test binary includes this module): running
+//! the binary, a launcher with its output, processes, domains, and a Python of our own.
 #![allow(dead_code, clippy::expect_used, clippy::unwrap_used)] // not every binary uses all
 
+use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
-use std::process::Command;
+use std::process::{Child, Command, Output, Stdio};
+use std::sync::mpsc;
+use std::time::{Duration, Instant};
 
 /// The repository root.
 pub fn repo() -> PathBuf {
@@ -66,23 +70,199 @@ fn run(cmd: &mut Command) -> Result<(), String> {
     }
 }
 
-/// An exclusive lock on a file, held until dropped (flock: released if the holder dies).
+/// An exclusive lock on a file, held until dropped (released if the holder dies).
 struct Lock(std::fs::File);
 
 impl Lock {
     fn take(path: &Path) -> Result<Lock, String> {
-        use std::os::fd::AsRawFd;
         let f = std::fs::File::create(path).map_err(|e| format!("{}: {e}", path.display()))?;
-        // SAFETY: flock on a descriptor this function owns; no memory is involved.
-        #[allow(unsafe_code)]
-        let rc = unsafe { libc::flock(f.as_raw_fd(), libc::LOCK_EX) };
-        if rc != 0 {
-            return Err(format!(
-                "{}: {}",
-                path.display(),
-                std::io::Error::last_os_error()
-            ));
-        }
+        f.lock().map_err(|e| format!("{}: {e}", path.display()))?;
         Ok(Lock(f))
     }
+}
+
+/// `aware ARGS` in the repository, with no stdin and no RUST_LOG; waits for it.
+pub fn aware(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_aware"))
+        .args(args)
+        .current_dir(repo())
+        .env_remove("RUST_LOG")
+        .stdin(Stdio::null())
+        .output()
+        .expect("the aware binary runs")
+}
+
+/// `aware ARGS` in the repository in the background, silent.
+pub fn spawn_aware(args: &[&str]) -> Child {
+    Command::new(env!("CARGO_BIN_EXE_aware"))
+        .args(args)
+        .current_dir(repo())
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("the aware binary starts")
+}
+
+/// Bytes as text.
+pub fn text(bytes: &[u8]) -> String {
+    String::from_utf8_lossy(bytes).into_owned()
+}
+
+/// What a command wrote, standard output then standard error.
+pub fn both(o: &Output) -> String {
+    format!("{}{}", text(&o.stdout), text(&o.stderr))
+}
+
+/// A temporary directory, removed when dropped.
+pub fn tmp() -> tempfile::TempDir {
+    tempfile::tempdir().expect("a temporary directory")
+}
+
+/// A path as a command-line argument.
+pub fn p(path: &Path) -> &str {
+    path.to_str().expect("utf-8 path")
+}
+
+/// An iceoryx2 domain of this test alone (test binaries run at once, each its own process).
+pub fn domain(test: &str) -> String {
+    format!("t{}-{}", std::process::id(), test.replace('_', "-"))
+}
+
+/// A running launcher whose stderr lines arrive on a channel.
+pub struct Launch {
+    pub child: Child,
+    lines: mpsc::Receiver<String>,
+    pub seen: Vec<String>,
+}
+
+impl Launch {
+    /// `aware launch ARGS`.
+    pub fn start(args: &[&str]) -> Launch {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_aware"))
+            .arg("launch")
+            .args(args)
+            .env_remove("RUST_LOG")
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .expect("the launcher starts");
+        let stderr = child.stderr.take().unwrap();
+        let (tx, rx) = mpsc::channel();
+        std::thread::spawn(move || {
+            for line in BufReader::new(stderr).lines().map_while(Result::ok) {
+                if tx.send(line).is_err() {
+                    break;
+                }
+            }
+        });
+        Launch {
+            child,
+            lines: rx,
+            seen: Vec::new(),
+        }
+    }
+
+    /// Waits for a line containing `needle`, and returns it.
+    pub fn wait_for(&mut self, needle: &str, timeout: Duration) -> String {
+        let deadline = Instant::now() + timeout;
+        loop {
+            let left = deadline.saturating_duration_since(Instant::now());
+            match self.lines.recv_timeout(left) {
+                Ok(line) => {
+                    self.seen.push(line.clone());
+                    if line.contains(needle) {
+                        return line;
+                    }
+                }
+                Err(_) => panic!(
+                    "no line with {needle:?} within {timeout:?}; saw:\n{}",
+                    self.seen.join("\n")
+                ),
+            }
+        }
+    }
+
+    /// Waits for the launcher to exit; returns its code and all its stderr.
+    pub fn finish(mut self, timeout: Duration) -> (Option<i32>, String) {
+        let deadline = Instant::now() + timeout;
+        loop {
+            if let Some(status) = self.child.try_wait().unwrap() {
+                while let Ok(line) = self.lines.recv_timeout(Duration::from_millis(200)) {
+                    self.seen.push(line);
+                }
+                return (status.code(), self.seen.join("\n"));
+            }
+            if Instant::now() > deadline {
+                let _ = self.child.kill();
+                panic!(
+                    "the launcher did not finish within {timeout:?}; saw:\n{}",
+                    self.seen.join("\n")
+                );
+            }
+            while let Ok(line) = self.lines.try_recv() {
+                self.seen.push(line);
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+
+    /// The pids of the started processes seen so far.
+    pub fn pids(&self) -> Vec<(String, u32)> {
+        pids_in(&self.seen.join("\n"))
+    }
+}
+
+/// The pids of the processes a launcher's output says it started ("started NAME pid N" and
+/// "restarted NAME (pid N)" lines).
+pub fn pids_in(stderr: &str) -> Vec<(String, u32)> {
+    stderr
+        .lines()
+        .filter_map(|l| {
+            let l = l.trim();
+            let rest = l
+                .strip_prefix("started ")
+                .or_else(|| l.strip_prefix("restarted "))?;
+            let name = rest.split_whitespace().next()?.to_string();
+            let pid = rest
+                .rsplit(|c: char| !c.is_ascii_digit())
+                .find(|w| !w.is_empty())?;
+            Some((name, pid.parse().ok()?))
+        })
+        .collect()
+}
+
+/// Whether `pid` lives (a zombie does not).
+pub fn alive(pid: u32) -> bool {
+    match std::fs::read_to_string(format!("/proc/{pid}/stat")) {
+        Ok(stat) => !stat
+            .rsplit(')')
+            .next()
+            .is_some_and(|rest| rest.trim_start().starts_with('Z')),
+        Err(_) => false,
+    }
+}
+
+/// Waits until none of `pids` lives.
+pub fn wait_all_gone(pids: &[(String, u32)], timeout: Duration) {
+    let deadline = Instant::now() + timeout;
+    while pids.iter().any(|(_, p)| alive(*p)) {
+        assert!(
+            Instant::now() < deadline,
+            "processes left behind: {:?}",
+            pids.iter().filter(|(_, p)| alive(*p)).collect::<Vec<_>>()
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+/// Sends signal `sig` to `pid` (with kill(1)).
+pub fn kill(pid: u32, sig: i32) {
+    let status = Command::new("kill")
+        .arg(format!("-{sig}"))
+        .arg(pid.to_string())
+        .status()
+        .unwrap();
+    assert!(status.success());
 }
