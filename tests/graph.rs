@@ -122,11 +122,12 @@ fn a_simulated_session_runs_and_the_live_filter_equals_the_offline_one() {
     wait_all_gone(&pids_in(&stderr), Duration::from_secs(5));
 }
 
-#[test]
-fn a_killed_process_comes_back_and_ctrl_c_stops_the_graph_in_order() {
-    let d = domain("restart");
-    let mut launch = Launch::start(&[
-        p(&repo().join("launch/sim.toml")),
+/// A launched simulated session that outlasts its test (one participant, 50 episodes in real
+/// time) in its own domain, once its graph is ready.
+fn long_session(test: &str) -> (String, Launch) {
+    let d = domain(test);
+    let sim = repo().join("launch/sim.toml");
+    let args = [
         "--domain",
         &d,
         "--participants",
@@ -135,8 +136,15 @@ fn a_killed_process_comes_back_and_ctrl_c_stops_the_graph_in_order() {
         "50",
         "--speed",
         "1",
-    ]);
+    ];
+    let mut launch = Launch::start(&[&[p(&sim)], &args[..]].concat());
     launch.wait_for("graph ready", Duration::from_secs(30));
+    (d, launch)
+}
+
+#[test]
+fn a_killed_process_comes_back_and_ctrl_c_stops_the_graph_in_order() {
+    let (_, mut launch) = long_session("restart");
     let pids = launch.pids();
     assert_eq!(pids.len(), 5, "{pids:?}");
     let (_, board) = pids.iter().find(|(n, _)| n == "board").cloned().unwrap();
@@ -162,19 +170,7 @@ fn a_killed_process_comes_back_and_ctrl_c_stops_the_graph_in_order() {
 
 #[test]
 fn killing_the_launcher_leaves_no_process_behind() {
-    let d = domain("orphans");
-    let mut launch = Launch::start(&[
-        p(&repo().join("launch/sim.toml")),
-        "--domain",
-        &d,
-        "--participants",
-        "1",
-        "--episodes",
-        "50",
-        "--speed",
-        "1",
-    ]);
-    launch.wait_for("graph ready", Duration::from_secs(30));
+    let (d, mut launch) = long_session("orphans");
     let pids = launch.pids();
     assert_eq!(pids.len(), 5);
     launch.child.kill().unwrap();
@@ -622,19 +618,7 @@ fn the_low_latency_launch_file_runs_a_session_or_says_why_not() {
 /// A task server stopped from outside before the session ended is a failure, not an end.
 #[test]
 fn a_task_server_killed_mid_session_stops_the_graph_with_an_error() {
-    let d = domain("ts-killed");
-    let mut launch = Launch::start(&[
-        p(&repo().join("launch/sim.toml")),
-        "--domain",
-        &d,
-        "--participants",
-        "1",
-        "--episodes",
-        "50",
-        "--speed",
-        "1",
-    ]);
-    launch.wait_for("graph ready", Duration::from_secs(30));
+    let (_, launch) = long_session("ts-killed");
     let pids = launch.pids();
     let (_, server) = pids
         .iter()

@@ -2,8 +2,6 @@
 //! recordings of a graph, made, played back and looked at. The file format and the recorder
 //! and player processes are `aware_recorder`'s; this module is their command line.
 
-use std::borrow::Cow;
-use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
@@ -14,9 +12,8 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use anyhow::{Context, Result, bail};
 use aware_interfaces::log::{HeaderLine, LOG_FORMAT, LOG_VERSION, write_log};
 use aware_interfaces::services;
-use aware_recorder::file::{self, About, Recording, unix_ns};
+use aware_recorder::file::{self, About, Recording};
 use aware_recorder::play::PlayerConfig;
-use aware_recorder::ports::inspect;
 use aware_recorder::record::RecorderConfig;
 use aware_runtime::{Exit, Runtime};
 
@@ -243,103 +240,9 @@ pub struct InfoArgs {
     json: bool,
 }
 
-#[derive(Debug, Default, serde::Serialize)]
-struct TopicInfo {
-    topic: String,
-    schema: String,
-    messages: u64,
-    bytes: u64,
-    /// Sequence numbers missing in the file.
-    missing: u64,
-    restarts: u64,
-    undecodable: u64,
-}
-
-#[derive(Debug, serde::Serialize)]
-struct Info {
-    file: String,
-    size_bytes: u64,
-    complete: bool,
-    damage: Vec<String>,
-    recovered_messages: usize,
-    chunks: usize,
-    library: String,
-    how_made: BTreeMap<String, String>,
-    duration_s: f64,
-    episodes: usize,
-    unfinished_episodes: usize,
-    participants: usize,
-    gaps_seen_while_recording: usize,
-    topics: Vec<TopicInfo>,
-    attachments: Vec<String>,
-}
-
-fn info_of(r: &Recording) -> Info {
-    let mut topics = Vec::new();
-    for (id, ch) in r.topics() {
-        let mut t = TopicInfo {
-            topic: ch.topic.clone(),
-            schema: ch.schema_name.clone(),
-            ..Default::default()
-        };
-        let mut check = file::SeqCheck::default();
-        let mut counts = file::TopicStats::default();
-        for m in r.messages.iter().filter(|m| m.channel == id) {
-            t.messages += 1;
-            t.bytes += m.data.len() as u64;
-            match inspect(&ch.topic, &m.data) {
-                Ok((stamp, _)) => {
-                    if let Some(seq) = stamp.seq {
-                        counts.count(check.see(seq));
-                    }
-                }
-                Err(_) => t.undecodable += 1,
-            }
-        }
-        t.missing = counts.missing;
-        t.restarts = counts.restarts;
-        topics.push(t);
-    }
-    let session = aware_recorder::episodes::session(r);
-    let participants: std::collections::BTreeSet<u32> =
-        session.episodes.iter().map(|e| e.participant).collect();
-    let (first, last) = (
-        r.messages.iter().map(|m| m.log_time).min().unwrap_or(0),
-        r.messages.iter().map(|m| m.log_time).max().unwrap_or(0),
-    );
-    Info {
-        file: r.path.display().to_string(),
-        size_bytes: r.size,
-        complete: r.complete,
-        damage: r.damage.iter().map(|d| d.to_string()).collect(),
-        recovered_messages: r.messages.len(),
-        chunks: r.chunks,
-        library: r.library.clone(),
-        how_made: r
-            .metadata_named(file::META_RECORDING)
-            .cloned()
-            .unwrap_or_default(),
-        duration_s: last.saturating_sub(first) as f64 * 1e-9,
-        episodes: session.episodes.len(),
-        unfinished_episodes: session.unfinished,
-        participants: participants.len(),
-        gaps_seen_while_recording: r
-            .metadata
-            .iter()
-            .filter(|(n, _)| n == file::META_GAP)
-            .count(),
-        topics,
-        attachments: r
-            .attachments
-            .iter()
-            .map(|(n, m, d)| format!("{n} ({m}, {} bytes)", d.len()))
-            .collect(),
-    }
-}
-
 pub fn info(args: InfoArgs) -> Result<ExitCode> {
     let r = file::read(&args.file)?;
-    let info = info_of(&r);
+    let info = aware_recorder::report::info(&r);
     if args.json {
         println!("{}", serde_json::to_string_pretty(&info)?);
         return Ok(ExitCode::SUCCESS);
@@ -469,70 +372,20 @@ pub fn export(args: ExportArgs) -> Result<ExitCode> {
         );
     }
     if let Some(out) = &args.mcap_json {
-        let n = export_json_mcap(&r, out)?;
-        eprintln!("wrote {}: {n} messages, JSON-encoded", out.display());
+        let done = aware_recorder::report::export_json(&r, out)?;
+        if done.undecodable > 0 {
+            eprintln!(
+                "warning: {} messages do not decode and were left out",
+                done.undecodable
+            );
+        }
+        eprintln!(
+            "wrote {}: {} messages, JSON-encoded",
+            out.display(),
+            done.messages
+        );
     }
     Ok(ExitCode::SUCCESS)
-}
-
-fn export_json_mcap(r: &Recording, out: &Path) -> Result<usize> {
-    let f = File::create(out).with_context(|| format!("cannot create {}", out.display()))?;
-    let mut w = mcap::WriteOptions::new()
-        .profile(file::PROFILE)
-        .library(format!("aware {} export", env!("CARGO_PKG_VERSION")))
-        .compression(Some(mcap::Compression::Zstd))
-        .compression_threads(0)
-        .create(BufWriter::new(f))
-        .with_context(|| format!("cannot write {}", out.display()))?;
-    for (name, metadata) in &r.metadata {
-        w.write_metadata(&mcap::records::Metadata {
-            name: name.clone(),
-            metadata: metadata.clone(),
-        })?;
-    }
-    for (name, media_type, data) in &r.attachments {
-        w.attach(&mcap::Attachment {
-            log_time: unix_ns(),
-            create_time: unix_ns(),
-            name: name.clone(),
-            media_type: media_type.clone(),
-            data: Cow::Borrowed(data),
-        })?;
-    }
-    let mut ids: BTreeMap<u16, u16> = BTreeMap::new();
-    for (id, ch) in r.topics() {
-        let schema = w.add_schema(&ch.schema_name, "jsonschema", &ch.schema)?;
-        let mut metadata = ch.metadata.clone();
-        metadata.remove("encoding");
-        ids.insert(id, w.add_channel(schema, &ch.topic, "json", &metadata)?);
-    }
-    let mut n = 0;
-    let mut undecodable = 0usize;
-    for (seq, m) in r.messages.iter().enumerate() {
-        let (Some(ch), Some(&id)) = (r.channels.get(&m.channel), ids.get(&m.channel)) else {
-            continue;
-        };
-        let Ok((_, json)) = inspect(&ch.topic, &m.data) else {
-            undecodable += 1;
-            continue;
-        };
-        let bytes = serde_json::to_vec(&json)?;
-        w.write_to_known_channel(
-            &mcap::records::MessageHeader {
-                channel_id: id,
-                sequence: seq as u32,
-                log_time: m.log_time,
-                publish_time: m.publish_time,
-            },
-            &bytes,
-        )?;
-        n += 1;
-    }
-    w.finish()?;
-    if undecodable > 0 {
-        eprintln!("warning: {undecodable} messages do not decode and were left out");
-    }
-    Ok(n)
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -547,29 +400,6 @@ pub struct CompareArgs {
     /// Topics to compare (default: the filter's and the arbiter's outputs)
     #[arg(long, value_delimiter = ',')]
     topics: Vec<String>,
-}
-
-/// Per topic: the number of messages in each, and the first index where they differ.
-pub fn compare_topics(a: &Recording, b: &Recording, topics: &[String]) -> Vec<String> {
-    let mut differences = Vec::new();
-    for t in topics {
-        let xs: Vec<&[u8]> = a.messages_of(t).map(|m| m.data.as_slice()).collect();
-        let ys: Vec<&[u8]> = b.messages_of(t).map(|m| m.data.as_slice()).collect();
-        if let Some(i) = xs.iter().zip(&ys).position(|(x, y)| x != y) {
-            differences.push(format!(
-                "{t}: message {i} differs ({} vs {} messages)",
-                xs.len(),
-                ys.len()
-            ));
-        } else if xs.len() != ys.len() {
-            differences.push(format!(
-                "{t}: {} vs {} messages (the shorter is a prefix of the longer)",
-                xs.len(),
-                ys.len()
-            ));
-        }
-    }
-    differences
 }
 
 pub fn compare(args: CompareArgs) -> Result<ExitCode> {
@@ -589,7 +419,7 @@ pub fn compare(args: CompareArgs) -> Result<ExitCode> {
             bail!("neither recording has the topic {t}");
         }
     }
-    let differences = compare_topics(&a, &b, &topics);
+    let differences = aware_recorder::report::compare(&a, &b, &topics);
     for t in &topics {
         let n = a.messages_of(t).count();
         let same = !differences.iter().any(|d| d.starts_with(&format!("{t}:")));

@@ -16,3 +16,4 @@ pub mod file;
 pub mod play;
 pub mod ports;
 pub mod record;
+pub mod report;

@@ -1,0 +1,216 @@
+//! What a recording holds, for people and tools: [`info`] (`aware info`), [`compare`] (two
+//! recordings topic by topic, byte for byte: `aware compare`) and [`export_json`] (the same
+//! channels JSON-encoded: `aware export --mcap-json`).
+
+use std::borrow::Cow;
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::Path;
+
+use crate::file::{self, Recording, RecordingError, unix_ns};
+use crate::ports::inspect;
+
+/// One topic of a recording.
+#[derive(Debug, Default, serde::Serialize)]
+pub struct TopicInfo {
+    pub topic: String,
+    pub schema: String,
+    pub messages: u64,
+    pub bytes: u64,
+    /// Sequence numbers missing in the file.
+    pub missing: u64,
+    pub restarts: u64,
+    pub undecodable: u64,
+}
+
+/// A recording in figures (`aware info`).
+#[derive(Debug, serde::Serialize)]
+pub struct Info {
+    pub file: String,
+    pub size_bytes: u64,
+    pub complete: bool,
+    pub damage: Vec<String>,
+    pub recovered_messages: usize,
+    pub chunks: usize,
+    pub library: String,
+    pub how_made: BTreeMap<String, String>,
+    pub duration_s: f64,
+    pub episodes: usize,
+    pub unfinished_episodes: usize,
+    pub participants: usize,
+    pub gaps_seen_while_recording: usize,
+    pub topics: Vec<TopicInfo>,
+    pub attachments: Vec<String>,
+}
+
+/// What `r` holds: its state, topics with their counts and losses, episodes and attachments.
+pub fn info(r: &Recording) -> Info {
+    let mut topics = Vec::new();
+    for (id, ch) in r.topics() {
+        let mut t = TopicInfo {
+            topic: ch.topic.clone(),
+            schema: ch.schema_name.clone(),
+            ..Default::default()
+        };
+        let mut check = file::SeqCheck::default();
+        let mut counts = file::TopicStats::default();
+        for m in r.messages.iter().filter(|m| m.channel == id) {
+            t.messages += 1;
+            t.bytes += m.data.len() as u64;
+            match inspect(&ch.topic, &m.data) {
+                Ok((stamp, _)) => {
+                    if let Some(seq) = stamp.seq {
+                        counts.count(check.see(seq));
+                    }
+                }
+                Err(_) => t.undecodable += 1,
+            }
+        }
+        t.missing = counts.missing;
+        t.restarts = counts.restarts;
+        topics.push(t);
+    }
+    let session = crate::episodes::session(r);
+    let participants: std::collections::BTreeSet<u32> =
+        session.episodes.iter().map(|e| e.participant).collect();
+    let (first, last) = (
+        r.messages.iter().map(|m| m.log_time).min().unwrap_or(0),
+        r.messages.iter().map(|m| m.log_time).max().unwrap_or(0),
+    );
+    Info {
+        file: r.path.display().to_string(),
+        size_bytes: r.size,
+        complete: r.complete,
+        damage: r.damage.iter().map(|d| d.to_string()).collect(),
+        recovered_messages: r.messages.len(),
+        chunks: r.chunks,
+        library: r.library.clone(),
+        how_made: r
+            .metadata_named(file::META_RECORDING)
+            .cloned()
+            .unwrap_or_default(),
+        duration_s: last.saturating_sub(first) as f64 * 1e-9,
+        episodes: session.episodes.len(),
+        unfinished_episodes: session.unfinished,
+        participants: participants.len(),
+        gaps_seen_while_recording: r
+            .metadata
+            .iter()
+            .filter(|(n, _)| n == file::META_GAP)
+            .count(),
+        topics,
+        attachments: r
+            .attachments
+            .iter()
+            .map(|(n, m, d)| format!("{n} ({m}, {} bytes)", d.len()))
+            .collect(),
+    }
+}
+
+/// Per topic: the number of messages in each, and the first index where they differ.
+pub fn compare(a: &Recording, b: &Recording, topics: &[String]) -> Vec<String> {
+    let mut differences = Vec::new();
+    for t in topics {
+        let xs: Vec<&[u8]> = a.messages_of(t).map(|m| m.data.as_slice()).collect();
+        let ys: Vec<&[u8]> = b.messages_of(t).map(|m| m.data.as_slice()).collect();
+        if let Some(i) = xs.iter().zip(&ys).position(|(x, y)| x != y) {
+            differences.push(format!(
+                "{t}: message {i} differs ({} vs {} messages)",
+                xs.len(),
+                ys.len()
+            ));
+        } else if xs.len() != ys.len() {
+            differences.push(format!(
+                "{t}: {} vs {} messages (the shorter is a prefix of the longer)",
+                xs.len(),
+                ys.len()
+            ));
+        }
+    }
+    differences
+}
+
+/// How many messages an export wrote, and how many it left out (they do not decode).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Exported {
+    pub messages: usize,
+    pub undecodable: usize,
+}
+
+/// Writes the channels of `r` to `out` JSON-encoded, with their JSON Schemas (for Foxglove and
+/// other viewers), metadata and attachments as they are.
+pub fn export_json(r: &Recording, out: &Path) -> Result<Exported, RecordingError> {
+    let fail = |e: &dyn std::fmt::Display| RecordingError::Mcap {
+        path: out.to_path_buf(),
+        what: e.to_string(),
+    };
+    let f = File::create(out).map_err(|e| RecordingError::Io {
+        path: out.to_path_buf(),
+        what: format!("cannot create: {e}"),
+    })?;
+    let mut w = mcap::WriteOptions::new()
+        .profile(file::PROFILE)
+        .library(format!("aware {} export", env!("CARGO_PKG_VERSION")))
+        .compression(Some(mcap::Compression::Zstd))
+        .compression_threads(0)
+        .create(BufWriter::new(f))
+        .map_err(|e| fail(&e))?;
+    for (name, metadata) in &r.metadata {
+        w.write_metadata(&mcap::records::Metadata {
+            name: name.clone(),
+            metadata: metadata.clone(),
+        })
+        .map_err(|e| fail(&e))?;
+    }
+    for (name, media_type, data) in &r.attachments {
+        w.attach(&mcap::Attachment {
+            log_time: unix_ns(),
+            create_time: unix_ns(),
+            name: name.clone(),
+            media_type: media_type.clone(),
+            data: Cow::Borrowed(data),
+        })
+        .map_err(|e| fail(&e))?;
+    }
+    let mut ids: BTreeMap<u16, u16> = BTreeMap::new();
+    for (id, ch) in r.topics() {
+        let schema = w
+            .add_schema(&ch.schema_name, "jsonschema", &ch.schema)
+            .map_err(|e| fail(&e))?;
+        let mut metadata = ch.metadata.clone();
+        metadata.remove("encoding");
+        let channel = w
+            .add_channel(schema, &ch.topic, "json", &metadata)
+            .map_err(|e| fail(&e))?;
+        ids.insert(id, channel);
+    }
+    let mut n = 0;
+    let mut undecodable = 0usize;
+    for (seq, m) in r.messages.iter().enumerate() {
+        let (Some(ch), Some(&id)) = (r.channels.get(&m.channel), ids.get(&m.channel)) else {
+            continue;
+        };
+        let Ok((_, json)) = inspect(&ch.topic, &m.data) else {
+            undecodable += 1;
+            continue;
+        };
+        let bytes = serde_json::to_vec(&json).map_err(|e| fail(&e))?;
+        w.write_to_known_channel(
+            &mcap::records::MessageHeader {
+                channel_id: id,
+                sequence: seq as u32,
+                log_time: m.log_time,
+                publish_time: m.publish_time,
+            },
+            &bytes,
+        )
+        .map_err(|e| fail(&e))?;
+        n += 1;
+    }
+    w.finish().map_err(|e| fail(&e))?;
+    Ok(Exported {
+        messages: n,
+        undecodable,
+    })
+}
