@@ -329,18 +329,42 @@ fn eval_on_the_default_population_beats_every_baseline() {
             .unwrap();
         assert!(lo > hi, "{baseline}: {lo} <= {hi}");
     }
-    // Each part of the model earns something: gathering everywhere, state inference where the
-    // participant was unsure of its state.
-    assert!(hit("filter") > hit("lesion_no_gathering") + 0.05);
+    // The adaptive filter beats the hand-written rules and the paper's filter by a margin,
+    // and comes near the ideal observer (a particle filter that knows the true model).
+    assert!(hit("filter") > hit("rules") + 0.05, "{}", v["predictors"]);
+    assert!(hit("filter") > hit("paper") + 0.15);
+    assert!(lik("filter") > lik("paper") + 0.15);
+    let vs_ideal = |what: &str| {
+        v["predictors"]["filter"]["vs_ideal"][what]
+            .as_f64()
+            .unwrap()
+    };
+    assert!(
+        vs_ideal("hit_rate") > 0.85,
+        "{}",
+        v["predictors"]["filter"]["vs_ideal"]
+    );
+    assert!(vs_ideal("likelihood") > 0.8);
+    assert!(vs_ideal("log_loss") < 1.4);
+    // The learning curve: later episodes are predicted better than the first ones.
+    let curve = v["predictors"]["filter"]["learning_curve"]
+        .as_array()
+        .unwrap();
+    let block = |i: usize| curve[i]["likelihood"].as_f64().unwrap();
+    assert!(block(4) > block(0), "{curve:?}");
+    // Each part of the paper's model earns something: gathering everywhere, state inference
+    // where the participant was unsure of its state.
+    assert!(hit("paper") > hit("lesion_no_gathering") + 0.05);
     let unsure = |name: &str| {
         v["predictors"][name]["participant_unsure_of_state"]["hit_rate"]
             .as_f64()
             .unwrap()
     };
-    assert!(unsure("filter") > unsure("lesion_knows_state") + 0.1);
-    // The participant's own policy bounds every predictor.
-    assert!(hit("oracle") > hit("filter") && lik("oracle") > lik("filter"));
-    assert!(v["predictors"]["filter_q_cost_to_go"]["overall"]["n"].as_u64() == Some(n));
+    assert!(unsure("paper") > unsure("lesion_knows_state") + 0.1);
+    // The ideal observer and the participant's own policy bound every predictor.
+    assert!(hit("oracle") > hit("ideal") && hit("ideal") > hit("filter"));
+    assert!(lik("oracle") > lik("ideal") && lik("ideal") > lik("filter"));
+    assert!(v["predictors"]["paper_q_cost_to_go"]["overall"]["n"].as_u64() == Some(n));
     let confusion: u64 = v["confusion"]["rows_actual_columns_predicted"]
         .as_array()
         .unwrap()
@@ -354,6 +378,36 @@ fn eval_on_the_default_population_beats_every_baseline() {
     let table = text(&table.stdout);
     assert!(table.contains("measured on 9 real people"), "{table}");
     assert!(table.contains("lesion_knows_state"), "{table}");
+    assert!(table.contains("learning curve"), "{table}");
+}
+
+#[test]
+fn eval_without_a_file_scores_both_simulated_populations_and_draws_the_learning_curve() {
+    let dir = tmp();
+    let curve = dir.path().join("curve.svg");
+    let out = aware(&[
+        "eval",
+        "--json",
+        "--bootstrap",
+        "0",
+        "--particles",
+        "64",
+        "--curve",
+        p(&curve),
+    ]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let pops = v["populations"].as_object().unwrap();
+    assert_eq!(pops.len(), 2, "{:?}", pops.keys());
+    for (name, p) in pops {
+        let hit = |n: &str| p["predictors"][n]["overall"]["hit_rate"].as_f64().unwrap();
+        assert!(hit("filter") > hit("rules"), "{name}");
+        assert!(hit("ideal") >= hit("filter") - 0.02, "{name}");
+    }
+    assert!(pops.keys().any(|k| k.contains("habitual")));
+    let svg = std::fs::read_to_string(&curve).unwrap();
+    assert!(svg.contains("episode of the session"));
+    assert!(curve.with_extension("png").exists());
 }
 
 #[test]

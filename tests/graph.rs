@@ -83,7 +83,7 @@ fn a_simulated_session_runs_and_the_live_filter_equals_the_offline_one() {
     let mut filter = BeliefFilter::new(FilterConfig::default());
     let mut k = 0;
     for ep in &loaded.episodes {
-        filter.start_episode(&ep.task);
+        filter.start_episode_of(ep.participant, &ep.task);
         for e in &ep.events {
             filter.update(e.t_ns, &e.event);
             let offline = filter.predict();

@@ -237,7 +237,9 @@ fn the_shipped_recording_is_current_readable_by_python_and_exports() {
     assert!(from_mcap.status.success(), "{}", both(&from_mcap));
     let strip = |o: &Output| {
         let mut v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
-        v.as_object_mut().unwrap().remove("elapsed_s");
+        let o = v.as_object_mut().unwrap();
+        o.remove("elapsed_s");
+        o.remove("session");
         v
     };
     assert_eq!(strip(&from_log), strip(&from_mcap));

@@ -716,6 +716,7 @@ impl<'a> Report<'a> {
                     c.iter()
                         .zip(BLOCKS)
                         .map(|(&(h, l, n), (lo, hi))| {
+                            let (h, l) = if n > 0 { (Some(h), Some(l)) } else { (None, None) };
                             json!({"episodes": [lo, hi - 1], "n": n, "hit_rate": h, "likelihood": l})
                         })
                         .collect::<Vec<_>>()

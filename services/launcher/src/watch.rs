@@ -341,38 +341,36 @@ impl Session {
     /// The live predictions at each human action, and the same computed offline from the
     /// logged stream: they must be equal bit for bit.
     fn filter_check(&self, plan: &Plan) -> Vec<String> {
+        // The filter follows the whole stream (it learns each person from the habituation
+        // episodes on); the recorded episodes' actions are scored and compared.
         let mut live = Vec::new();
-        let mut offline_eps = Vec::new();
         let mut complete = true;
         for (ep, seqs) in self.episodes.iter().zip(&self.episode_seqs) {
-            if ep.habituation {
-                continue;
-            }
             for (i, e) in ep.events.iter().enumerate() {
                 if action_of(&e.event).is_some() {
                     match i
                         .checked_sub(1)
                         .and_then(|k| self.predictions.get(&seqs[k]))
                     {
-                        Some(p) => live.push(*p),
+                        Some(p) => live.push((ep.habituation, *p)),
                         None => complete = false,
                     }
                 }
             }
-            offline_eps.push(ep.clone());
         }
-        let ms = moments(&offline_eps);
-        if ms.is_empty() {
+        let ms = moments(&self.episodes);
+        if ms.iter().all(|m| m.habituation) {
             return Vec::new();
         }
-        let offline = filter_predictions(&offline_eps, &filter_config_of(plan));
-        let s = score(&ms, &offline, |_| true, 0, 1);
+        let offline = filter_predictions(&self.episodes, &filter_config_of(plan));
+        let s = score(&ms, &offline, |m| !m.habituation, 0, 1);
         let mut out = vec![format!(
-            "  action prediction over {} human actions: hit rate {:.1}%, likelihood {:.1}% (paper, real people: 56%, 51%)",
+            "  action prediction over {} human actions of the recorded episodes: hit rate {:.1}%, likelihood {:.1}% (paper, real people: 56%, 51%)",
             s.n,
             100.0 * s.hit_rate,
             100.0 * s.likelihood
         )];
+        let live: Vec<[f64; HumanAction::COUNT]> = live.into_iter().map(|(_, p)| p).collect();
         if complete && live.len() == offline.len() {
             let same = live.iter().zip(&offline).all(|(a, b)| {
                 a.iter()
