@@ -28,7 +28,7 @@ use aware_core::rules::HumanAction;
 use aware_interfaces::log::{ParticipantLine, read_log};
 use serde_json::json;
 
-use crate::plot::{PALETTE, Panel, Series, line_panels, write_svg_and_png};
+use crate::plot::{PALETTE, Panel, Series, line_grid, write_svg_and_png};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -803,12 +803,13 @@ fn draw_curve(evaluated: &[Evaluated], path: &Path) -> Result<()> {
             });
         }
     }
-    let width = 700 * panels.len().min(4) as u32;
-    let svg = line_panels(
-        "does the filter learn the person? (by episode)",
+    let rows = panels.len().div_ceil(2).max(1) as u32;
+    let svg = line_grid(
+        "does the filter learn the person? hit rate and likelihood by episode of the session",
         &panels,
-        width.max(700),
-        460,
+        2,
+        1400,
+        40 + 420 * rows,
     )?;
     write_svg_and_png(&svg, path)
 }

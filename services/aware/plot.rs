@@ -41,13 +41,25 @@ fn err<E: std::fmt::Debug>(e: E) -> anyhow::Error {
 
 /// Panels side by side, y from 0 to 1 (rates).
 pub fn line_panels(title: &str, panels: &[Panel], width: u32, height: u32) -> Result<String> {
+    line_grid(title, panels, panels.len().max(1), width, height)
+}
+
+/// Panels in rows of `cols`, y from 0 to 1 (rates).
+pub fn line_grid(
+    title: &str,
+    panels: &[Panel],
+    cols: usize,
+    width: u32,
+    height: u32,
+) -> Result<String> {
     let mut svg = String::new();
     {
         let root = SVGBackend::with_string(&mut svg, (width, height)).into_drawing_area();
         root.fill(&WHITE).map_err(err)?;
         let root = root.titled(title, ("sans-serif", 20)).map_err(err)?;
-        let cols = panels.len().max(1);
-        let areas = root.split_evenly((1, cols));
+        let cols = cols.max(1);
+        let rows = panels.len().div_ceil(cols).max(1);
+        let areas = root.split_evenly((rows, cols));
         for (panel, area) in panels.iter().zip(areas.iter()) {
             draw_panel(panel, area)?;
         }
