@@ -71,14 +71,15 @@ pub struct SessionWatch<'a> {
     assessments: Sub<SaAssessmentMsg>,
     /// Whether the graph has a filter whose answers the end of the session waits for.
     has_filter: bool,
+    has_arbiter: bool,
     state: RefCell<(Session, Option<BufWriter<File>>)>,
 }
 
 /// Whether `plan` runs the belief process.
-fn has_belief(plan: &Plan) -> bool {
+fn has_builtin(plan: &Plan, name: &str) -> bool {
     plan.processes
         .iter()
-        .any(|p| p.builtin_name() == Some("belief"))
+        .any(|p| p.builtin_name() == Some(name))
 }
 
 /// The filter config the belief process of `plan` runs with.
@@ -111,7 +112,8 @@ impl<'a> SessionWatch<'a> {
             events: rt.subscriber(TASK_EVENTS)?,
             predictions: rt.subscriber(BELIEF_PREDICTION)?,
             assessments: rt.subscriber(SA_ASSESSMENT)?,
-            has_filter: has_belief(plan),
+            has_filter: has_builtin(plan, "belief"),
+            has_arbiter: has_builtin(plan, "arbiter"),
             state: RefCell::new((Session::default(), writer)),
         })
     }
@@ -179,12 +181,15 @@ impl Observer for SessionWatch<'_> {
         Ok(())
     }
 
-    /// Once the filter has answered every event (when there is one).
+    /// Once the filter and the arbiter (those of them in the graph) have answered every event:
+    /// the arbiter answers after the filter, so stopping at the filter's last answer would cut
+    /// the arbiter's last ones from a recording.
     fn caught_up(&self, events: u64) -> bool {
         let state = self.state.borrow();
         let s = &state.0;
-        let answered = s.predictions.len() as u64 >= events || !self.has_filter;
-        answered && s.events >= events
+        let predicted = s.predictions.len() as u64 >= events || !self.has_filter;
+        let assessed = s.assessments >= events || !self.has_arbiter;
+        predicted && assessed && s.events >= events
     }
 }
 
@@ -384,7 +389,7 @@ impl Session {
                 if same { "equal" } else { "DIFFER FROM" },
                 live.len()
             ));
-        } else if has_belief(plan) {
+        } else if has_builtin(plan, "belief") {
             out.push(format!(
                 "  live predictions incomplete: {} of {}",
                 live.len(),
