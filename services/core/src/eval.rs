@@ -244,7 +244,7 @@ pub fn rule_predictions(episodes: &[EpisodeRecord]) -> Vec<[f64; HumanAction::CO
     let mut out = Vec::new();
     for ep in episodes {
         let task = &ep.task;
-        let presses = crate::belief::own_presses(task);
+        let presses = task.own_presses();
         let mut state = task.start();
         let mut looked = false;
         let mut moving = false;

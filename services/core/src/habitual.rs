@@ -912,19 +912,7 @@ impl Habitual {
     /// A path from `from` to the goal: the fewest own presses for a sequencer, else the
     /// branch listed first on the display (the lowest colour) — a habit, not a plan.
     fn choose_path(&mut self, task: &TaskGraph, from: StateId) -> Vec<EdgeId> {
-        let n = task.n_states();
-        let mut presses = vec![usize::MAX; n];
-        presses[task.goal().index()] = 0;
-        for &s in task.topological_order().iter().rev() {
-            for &e in task.outgoing(s) {
-                let edge = task.edge(e);
-                let rest = presses[edge.to.index()];
-                if rest != usize::MAX {
-                    let own = usize::from(edge.actor == Actor::Human);
-                    presses[s.index()] = presses[s.index()].min(rest + own);
-                }
-            }
-        }
+        let presses = task.own_presses();
         let shortest = self.params.style == Style::Sequencer;
         let mut path = Vec::new();
         let mut at = from;

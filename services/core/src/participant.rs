@@ -617,19 +617,7 @@ impl Participant {
     /// A path from `from` to the goal: the one with the fewest own presses (ties at random)
     /// for a participant who prefers short paths, else a random one.
     fn choose_path(&mut self, task: &TaskGraph, from: StateId) -> Vec<EdgeId> {
-        let n = task.n_states();
-        let mut presses = vec![usize::MAX; n];
-        presses[task.goal().index()] = 0;
-        for &s in task.topological_order().iter().rev() {
-            for &e in task.outgoing(s) {
-                let edge = task.edge(e);
-                let rest = presses[edge.to.index()];
-                if rest != usize::MAX {
-                    let own = usize::from(edge.actor == Actor::Human);
-                    presses[s.index()] = presses[s.index()].min(rest + own);
-                }
-            }
-        }
+        let presses = task.own_presses();
         let mut path = Vec::new();
         let mut at = from;
         while at != task.goal() {

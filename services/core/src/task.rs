@@ -477,6 +477,24 @@ impl TaskGraph {
     pub fn incoming(&self, state: StateId) -> &[EdgeId] {
         &self.incoming[state.index()]
     }
+    /// The fewest own (human) presses from each state to the goal (`usize::MAX` where the
+    /// goal cannot be reached, which a valid task never has).
+    pub fn own_presses(&self) -> Vec<usize> {
+        let mut presses = vec![usize::MAX; self.n_states()];
+        presses[self.goal().index()] = 0;
+        for &s in self.topological_order().iter().rev() {
+            for &e in self.outgoing(s) {
+                let edge = self.edge(e);
+                let rest = presses[edge.to.index()];
+                if rest != usize::MAX {
+                    let own = usize::from(edge.actor == Actor::Human);
+                    presses[s.index()] = presses[s.index()].min(rest + own);
+                }
+            }
+        }
+        presses
+    }
+
     /// States in a topological order, start first and goal last.
     pub fn topological_order(&self) -> &[StateId] {
         &self.topo

@@ -812,7 +812,7 @@ impl AdaptiveFilter {
         self.structure.start_episode(task);
         self.reach = reachability(task);
         self.edge_features = choice_features(task);
-        self.presses = super::tables::own_presses(task);
+        self.presses = task.own_presses();
         self.topo = vec![0; task.n_states()];
         for (i, s) in task.topological_order().iter().enumerate() {
             self.topo[s.index()] = i;
@@ -1182,7 +1182,7 @@ impl Choice {
 
 /// The choice features of every edge of `task` (see [`CHOICE_FEATURES`]).
 fn choice_features(task: &TaskGraph) -> Vec<[f64; CHOICE_FEATURES]> {
-    let presses = super::tables::own_presses(task);
+    let presses = task.own_presses();
     task.edges()
         .iter()
         .map(|e| {

@@ -37,7 +37,6 @@ pub use config::{CostUnit, FilterConfig, FilterModel, MAX_MEM, TaskTerm};
 pub use filter::BeliefFilter;
 pub(crate) use hypothesis::{Hypothesis, Known, source};
 pub(crate) use tables::TaskTables;
-pub use tables::own_presses;
 
 use crate::rules::{Event, GatherKind, HumanAction};
 use crate::task::{Actor, Colour, EdgeId, StateId, TaskGraph};

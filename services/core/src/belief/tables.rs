@@ -101,23 +101,6 @@ impl Prefix {
     }
 }
 
-/// The fewest own (human) presses from each state to the goal.
-pub fn own_presses(task: &TaskGraph) -> Vec<usize> {
-    let mut presses = vec![usize::MAX; task.n_states()];
-    presses[task.goal().index()] = 0;
-    for &s in task.topological_order().iter().rev() {
-        for &e in task.outgoing(s) {
-            let edge = task.edge(e);
-            let rest = presses[edge.to.index()];
-            if rest != usize::MAX {
-                let own = usize::from(edge.actor == Actor::Human);
-                presses[s.index()] = presses[s.index()].min(rest + own);
-            }
-        }
-    }
-    presses
-}
-
 /// The first `n_mem` human edges along every path from `from`, merged when equal, at most
 /// `max` of them (the most probable when each branch is alike).
 fn prefixes(task: &TaskGraph, from: StateId, n_mem: usize, max: usize) -> Vec<Prefix> {
