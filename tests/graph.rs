@@ -527,7 +527,7 @@ fn the_latency_harness_loses_nothing_and_has_no_sleep_on_the_hot_path() {
     let bench = |extra: &[&str]| {
         let mut args = vec![
             "bench", "latency", "--events", "300", "--rate", "500", "--pings", "100", "--rounds",
-            "2", "--fused", "--record", "--json", "--plot",
+            "2", "--fused", "--record", "--paper", "--json", "--plot",
         ];
         args.push(p(&chart));
         args.extend_from_slice(extra);
@@ -545,8 +545,10 @@ fn the_latency_harness_loses_nothing_and_has_no_sleep_on_the_hot_path() {
     assert!(out.status.success(), "{}", both(&out));
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let runs = v["runs"].as_array().unwrap();
-    // Plain, fused, recorded, fused and recorded; and each again at real-time priorities.
-    assert_eq!(runs.len(), if realtime { 8 } else { 4 });
+    // Plain, the paper's filter, fused, recorded, fused and recorded; and each again at
+    // real-time priorities.
+    assert_eq!(runs.len(), if realtime { 10 } else { 5 });
+    assert_eq!(runs.iter().filter(|r| r["paper"] == true).count(), runs.len() / 5);
     assert!(
         runs.iter()
             .any(|r| r["recorded"] == true && r["fused"] == true)

@@ -60,6 +60,10 @@ pub struct LatencyArgs {
     /// shared machine touches every variant alike
     #[arg(long, default_value_t = 5, value_parser = clap::value_parser!(u64).range(1..))]
     pub rounds: u64,
+    /// Also run every placement with the paper's filter (`model = "paper"`, the default before
+    /// the adaptive filter) in the belief process and the arbiter, to compare the two in one run
+    #[arg(long)]
+    pub paper: bool,
     /// Also run every placement with the recorder recording every topic (when the placement
     /// pins the graph to one core, on the cores it leaves free, as `aware launch --record`)
     #[arg(long)]
@@ -109,6 +113,8 @@ pub struct Variant {
     pub fused: bool,
     pub realtime: bool,
     pub record: bool,
+    /// The paper's filter instead of the default (adaptive) one.
+    pub paper: bool,
 }
 
 impl Variant {
@@ -116,6 +122,9 @@ impl Variant {
         let mut s = format!("placement {}", self.placement.name());
         if self.realtime {
             s.push_str(", real-time priorities");
+        }
+        if self.paper {
+            s.push_str(", the paper's filter");
         }
         if self.fused {
             s.push_str(", fused belief + arbiter");
@@ -148,8 +157,15 @@ fn variants(args: &LatencyArgs) -> Vec<Variant> {
                 fused: false,
                 realtime,
                 record: false,
+                paper: false,
             };
             variants.push(base);
+            if args.paper {
+                variants.push(Variant {
+                    paper: true,
+                    ..base
+                });
+            }
             if args.fused {
                 variants.push(Variant {
                     fused: true,
@@ -335,15 +351,21 @@ fn plan(
     let plan = Plan::new(experiment)
         .with(&aware_task_server::PROCESS, &task_server)?
         .with_as(&crate::board::PROCESS, "board", &board)?;
+    let filter = if variant.paper {
+        aware_core::FilterConfig::default().paper()
+    } else {
+        aware_core::FilterConfig::default()
+    };
+    let arbiter = aware_arbiter::Settings {
+        filter: filter.clone(),
+        publish_filter: variant.fused,
+        ..Default::default()
+    };
     let plan = if variant.fused {
-        let arbiter = aware_arbiter::Settings {
-            publish_filter: true,
-            ..Default::default()
-        };
         plan.with(&aware_arbiter::PROCESS, &arbiter)?
     } else {
-        plan.with(&aware_belief::PROCESS, &aware_core::FilterConfig::default())?
-            .with(&aware_arbiter::PROCESS, &aware_arbiter::Settings::default())?
+        plan.with(&aware_belief::PROCESS, &filter)?
+            .with(&aware_arbiter::PROCESS, &arbiter)?
     };
     let mut plan = plan.ordered()?;
     for (i, p) in plan.processes.iter_mut().enumerate() {

@@ -160,7 +160,7 @@ impl RunReport {
         let v = &self.variant;
         json!({
             "placement": v.placement.name(), "realtime": v.realtime, "recorded": v.record,
-            "hog": v.hog, "fused": v.fused, "spin_us": v.spin_us,
+            "hog": v.hog, "fused": v.fused, "paper": v.paper, "spin_us": v.spin_us,
             "presses": self.sent, "seconds": self.seconds,
             "lost": {"events": self.lost_events, "predictions": self.lost_predictions, "assessments": self.lost_assessments},
             "stages": stages,
