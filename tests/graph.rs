@@ -548,7 +548,10 @@ fn the_latency_harness_loses_nothing_and_has_no_sleep_on_the_hot_path() {
     // Plain, the paper's filter, fused, recorded, fused and recorded; and each again at
     // real-time priorities.
     assert_eq!(runs.len(), if realtime { 10 } else { 5 });
-    assert_eq!(runs.iter().filter(|r| r["paper"] == true).count(), runs.len() / 5);
+    assert_eq!(
+        runs.iter().filter(|r| r["paper"] == true).count(),
+        runs.len() / 5
+    );
     assert!(
         runs.iter()
             .any(|r| r["recorded"] == true && r["fused"] == true)

@@ -18,7 +18,7 @@ use aware_core::{FilterConfig, RobotPolicy};
 use serde_json::json;
 
 use crate::launch::{Overrides, load_plan};
-use crate::plot::{PALETTE, Panel, Series, line_panels, write_svg_and_png};
+use crate::plot::{PALETTE, Panel, Series, YAxis, line_panels, write_svg_and_png};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -301,7 +301,11 @@ pub fn run(args: Args) -> Result<ExitCode> {
             robot: RobotPolicy::UniformRandom,
         };
         let eps = run_condition(&format!("cost {cost}"), &lc)?;
-        sweep.push((cost, figures(&format!("cost {cost}"), &eps, 0)));
+        // Intervals for the chart's error bars (fewer resamples than the table's: a point each).
+        sweep.push((
+            cost,
+            figures(&format!("cost {cost}"), &eps, args.bootstrap.min(200)),
+        ));
     }
     bar.finish_and_clear();
     let elapsed = started.elapsed().as_secs_f64();
@@ -313,28 +317,36 @@ pub fn run(args: Args) -> Result<ExitCode> {
             .chain(sweep.iter().rev().map(|(_, s)| (s.interventions.0, f(s))))
             .collect()
     };
+    let mistake_bands: Vec<(f64, f64)> = std::iter::once(off.mistakes.1)
+        .chain(sweep.iter().rev().map(|(_, s)| s.mistakes.1))
+        .collect();
     let panels = [
         Panel {
             title: "mistakes per episode".into(),
-            x_label: "interventions per episode (cost falling →)".into(),
+            x_label: "interventions per episode (0 = off; cost falling →)".into(),
+            y_label: "mistakes per episode".into(),
+            y: YAxis::Fit,
             log_x: false,
-            series: vec![Series {
-                label: "interventions on (0 = off)".into(),
-                points: points(&|f| f.mistakes.0),
-                colour: PALETTE[0],
-                dashed: false,
-            }],
+            series: vec![
+                Series::line(
+                    "with the arbiter's interventions (95% interval)",
+                    points(&|f| f.mistakes.0),
+                    PALETTE[0],
+                )
+                .with_bands(mistake_bands),
+            ],
         },
         Panel {
             title: "share of probes truly unaware".into(),
-            x_label: "interventions per episode".into(),
+            x_label: "interventions per episode (0 = off; cost falling →)".into(),
+            y_label: "share of probes".into(),
+            y: YAxis::Rate,
             log_x: false,
-            series: vec![Series {
-                label: "interventions on (0 = off)".into(),
-                points: points(&|f| f.unaware_share),
-                colour: PALETTE[1],
-                dashed: false,
-            }],
+            series: vec![Series::line(
+                "share of SAGAT probes at which the participant was unaware",
+                points(&|f| f.unaware_share),
+                PALETTE[1],
+            )],
         },
     ];
     let svg = line_panels(

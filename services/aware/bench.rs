@@ -101,13 +101,15 @@ pub fn run(cmd: BenchCommand) -> Result<ExitCode> {
 /// The distribution of each run's latency from the board, as cumulative shares of the presses
 /// (log x): to the assessment, and to the task server's sequenced event.
 fn plot_runs(runs: &[RunReport], path: &Path) -> Result<()> {
-    use crate::plot::{PALETTE, Panel, Series, line_panels, write_svg_and_png};
+    use crate::plot::{PALETTE, Panel, Series, YAxis, line_panels, write_svg_and_png};
     const SHARES: [f64; 15] = [
         0.01, 0.05, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 0.95, 0.99, 0.995, 0.999,
     ];
     let panel = |stage: &str, title: &str| Panel {
         title: title.into(),
         x_label: "µs after the board's publish (log)".into(),
+        y_label: "share of presses".into(),
+        y: YAxis::Rate,
         log_x: true,
         series: runs
             .iter()
@@ -118,15 +120,18 @@ fn plot_runs(runs: &[RunReport], path: &Path) -> Result<()> {
                 if v.is_empty() {
                     return None;
                 }
-                Some(Series {
-                    label: r.variant.describe().replacen("placement ", "", 1),
-                    points: SHARES
-                        .iter()
-                        .map(|&q| (quantile(&v, q).max(0.1), q))
-                        .collect(),
-                    colour: PALETTE[i % PALETTE.len()],
-                    dashed: r.variant.realtime,
-                })
+                let points = SHARES
+                    .iter()
+                    .map(|&q| (quantile(&v, q).max(0.1), q))
+                    .collect();
+                Some(
+                    Series::line(
+                        r.variant.describe().replacen("placement ", "", 1),
+                        points,
+                        PALETTE[i % PALETTE.len()],
+                    )
+                    .dashed(r.variant.realtime),
+                )
             })
             .collect(),
     };

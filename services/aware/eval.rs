@@ -28,7 +28,7 @@ use aware_core::rules::HumanAction;
 use aware_interfaces::log::{ParticipantLine, read_log};
 use serde_json::json;
 
-use crate::plot::{PALETTE, Panel, Series, line_grid, write_svg_and_png};
+use crate::plot::{PALETTE, Panel, Series, YAxis, line_grid, write_svg_and_png};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -459,6 +459,21 @@ const BLOCKS: [(u32, u32); 5] = [(0, 5), (5, 10), (10, 15), (15, 20), (20, 25)];
 /// Which predictors the learning curve shows.
 const CURVE: [&str; 5] = ["filter", "paper", "rules", "ideal", "oracle"];
 
+/// A predictor's name as a chart's legend says it.
+pub fn label_of(name: &str) -> &str {
+    match name {
+        "filter" => "adaptive filter (default)",
+        "filter_lopo" => "adaptive filter, prior from the other people",
+        "paper" => "the paper's filter",
+        "rules" => "rule predictor",
+        "frequency" => "relative frequencies",
+        "frequency_by_turn" => "frequencies by whose turn",
+        "ideal" => "ideal observer (knows the true model)",
+        "oracle" => "the participant's own policy (unreachable)",
+        other => other,
+    }
+}
+
 struct Report<'a> {
     e: &'a Evaluated,
     overall: Vec<Score>,
@@ -775,29 +790,37 @@ fn draw_curve(evaluated: &[Evaluated], path: &Path) -> Result<()> {
                 .enumerate()
                 .filter_map(|(k, name)| {
                     let p = e.all.iter().find(|p| p.name == *name)?;
-                    let points = (0..=episodes)
+                    let (points, bands) = (0..=episodes)
                         .filter_map(|ep| {
-                            let s =
-                                score(&e.all_ms, &p.predictions, |m| m.session_episode == ep, 0, 1);
-                            (s.n > 0).then(|| {
-                                (
-                                    f64::from(ep),
-                                    if metric { s.hit_rate } else { s.likelihood },
-                                )
-                            })
+                            let s = score(
+                                &e.all_ms,
+                                &p.predictions,
+                                |m| m.session_episode == ep,
+                                200,
+                                1,
+                            );
+                            let (value, ci) = if metric {
+                                (s.hit_rate, s.hit_rate_ci)
+                            } else {
+                                (s.likelihood, s.likelihood_ci)
+                            };
+                            (s.n > 0).then_some(((f64::from(ep), value), ci))
                         })
-                        .collect();
-                    Some(Series {
-                        label: name.to_string(),
-                        points,
-                        colour: PALETTE[k],
-                        dashed: *name == "oracle" || *name == "ideal",
-                    })
+                        .unzip();
+                    // Intervals on the filter only: five sets of bars would hide the lines.
+                    let bands = if *name == "filter" { bands } else { Vec::new() };
+                    Some(
+                        Series::line(label_of(name), points, PALETTE[k])
+                            .dashed(*name == "oracle" || *name == "ideal")
+                            .with_bands(bands),
+                    )
                 })
                 .collect();
             panels.push(Panel {
                 title: format!("{label}: {}", e.name),
                 x_label: "episode of the session (0-4 habituation)".into(),
+                y_label: label.into(),
+                y: YAxis::Rate,
                 log_x: false,
                 series,
             });
@@ -805,7 +828,7 @@ fn draw_curve(evaluated: &[Evaluated], path: &Path) -> Result<()> {
     }
     let rows = panels.len().div_ceil(2).max(1) as u32;
     let svg = line_grid(
-        "does the filter learn the person? hit rate and likelihood by episode of the session",
+        "does the filter learn the person? by episode of the session (bars: the adaptive filter's 95% interval)",
         &panels,
         2,
         1400,

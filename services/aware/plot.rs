@@ -12,14 +12,48 @@ use plotters::prelude::*;
 pub struct Series {
     pub label: String,
     pub points: Vec<(f64, f64)>,
+    /// An interval (low, high) at each point, drawn as an error bar; empty for none.
+    pub bands: Vec<(f64, f64)>,
     pub colour: RGBColor,
     pub dashed: bool,
+}
+
+impl Series {
+    /// A solid line without intervals.
+    pub fn line(label: impl Into<String>, points: Vec<(f64, f64)>, colour: RGBColor) -> Series {
+        Series {
+            label: label.into(),
+            points,
+            bands: Vec::new(),
+            colour,
+            dashed: false,
+        }
+    }
+
+    pub fn dashed(self, dashed: bool) -> Series {
+        Series { dashed, ..self }
+    }
+
+    pub fn with_bands(self, bands: Vec<(f64, f64)>) -> Series {
+        Series { bands, ..self }
+    }
+}
+
+/// What the y axis of a panel shows.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum YAxis {
+    /// A rate or a share: 0 to 1.
+    Rate,
+    /// A quantity: 0 to a little above the largest value (or interval) drawn.
+    Fit,
 }
 
 /// One panel of a line chart.
 pub struct Panel {
     pub title: String,
     pub x_label: String,
+    pub y_label: String,
+    pub y: YAxis,
     pub log_x: bool,
     pub series: Vec<Series>,
 }
@@ -39,12 +73,118 @@ fn err<E: std::fmt::Debug>(e: E) -> anyhow::Error {
     anyhow!("drawing failed: {e:?}")
 }
 
-/// Panels side by side, y from 0 to 1 (rates).
+/// The font size of legends and reference labels (plotters draws a size-`n` font at about
+/// 0.8 n pixels).
+const SMALL: u32 = 13;
+/// A generous estimate of a character's width at `SMALL`, in pixels: the layout leaves this
+/// much room, so that labels never run into each other.
+const SMALL_CHAR_PX: f64 = 6.6;
+
+/// One entry of a legend: a sample of the line (or a box for a bar) and its label.
+#[derive(Clone, PartialEq)]
+struct Entry {
+    label: String,
+    colour: RGBColor,
+    dashed: bool,
+    bar: bool,
+}
+
+/// How many rows a legend strip of `entries` takes at `width` pixels.
+fn legend_rows(entries: &[Entry], width: u32) -> usize {
+    legend_layout(entries, width).last().map_or(0, |l| l.0 + 1)
+}
+
+/// Row and x offset of each entry, rows filled left to right.
+fn legend_layout(entries: &[Entry], width: u32) -> Vec<(usize, f64)> {
+    let mut out = Vec::new();
+    let (mut row, mut x) = (0usize, 0.0);
+    for e in entries {
+        let w = entry_width(e);
+        if x > 0.0 && x + w > f64::from(width) - 40.0 {
+            row += 1;
+            x = 0.0;
+        }
+        out.push((row, x));
+        x += w;
+    }
+    out
+}
+
+fn entry_width(e: &Entry) -> f64 {
+    36.0 + SMALL_CHAR_PX * e.label.chars().count() as f64 + 24.0
+}
+
+const LEGEND_ROW_PX: i32 = 22;
+
+/// Draws `entries` as a strip of rows, each row centred, on `area` (which it fills).
+fn draw_legend<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, entries: &[Entry]) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let (width, _) = area.dim_in_pixel();
+    let layout = legend_layout(entries, width);
+    let rows = legend_rows(entries, width);
+    for row in 0..rows {
+        let members: Vec<usize> = (0..entries.len()).filter(|&i| layout[i].0 == row).collect();
+        let total: f64 = members.iter().map(|&i| entry_width(&entries[i])).sum();
+        let left = (f64::from(width) - total) / 2.0;
+        for &i in &members {
+            let e = &entries[i];
+            let x = (left + layout[i].1) as i32;
+            let y = 8 + LEGEND_ROW_PX * row as i32;
+            let style = ShapeStyle::from(&e.colour).stroke_width(2);
+            if e.bar {
+                area.draw(&Rectangle::new(
+                    [(x, y - 6), (x + 24, y + 6)],
+                    e.colour.filled(),
+                ))
+                .map_err(err)?;
+            } else if e.dashed {
+                for k in 0..3 {
+                    area.draw(&PathElement::new(
+                        vec![(x + 10 * k, y), (x + 10 * k + 5, y)],
+                        style,
+                    ))
+                    .map_err(err)?;
+                }
+            } else {
+                area.draw(&PathElement::new(vec![(x, y), (x + 26, y)], style))
+                    .map_err(err)?;
+            }
+            area.draw(&Text::new(
+                e.label.clone(),
+                (x + 36, y - 6),
+                ("sans-serif", SMALL),
+            ))
+            .map_err(err)?;
+        }
+    }
+    Ok(())
+}
+
+/// The distinct entries of `panels`' series, in order.
+fn line_entries(panels: &[Panel]) -> Vec<Entry> {
+    let mut out: Vec<Entry> = Vec::new();
+    for s in panels.iter().flat_map(|p| &p.series) {
+        let e = Entry {
+            label: s.label.clone(),
+            colour: s.colour,
+            dashed: s.dashed,
+            bar: false,
+        };
+        if !out.contains(&e) {
+            out.push(e);
+        }
+    }
+    out
+}
+
+/// Panels side by side.
 pub fn line_panels(title: &str, panels: &[Panel], width: u32, height: u32) -> Result<String> {
     line_grid(title, panels, panels.len().max(1), width, height)
 }
 
-/// Panels in rows of `cols`, y from 0 to 1 (rates).
+/// Panels in rows of `cols`, one legend for all of them below (covering no data).
 pub fn line_grid(
     title: &str,
     panels: &[Panel],
@@ -52,20 +192,46 @@ pub fn line_grid(
     width: u32,
     height: u32,
 ) -> Result<String> {
+    let entries = line_entries(panels);
+    let legend_h = LEGEND_ROW_PX as u32 * legend_rows(&entries, width) as u32 + 8;
     let mut svg = String::new();
     {
-        let root = SVGBackend::with_string(&mut svg, (width, height)).into_drawing_area();
+        let root =
+            SVGBackend::with_string(&mut svg, (width, height + legend_h)).into_drawing_area();
         root.fill(&WHITE).map_err(err)?;
-        let root = root.titled(title, ("sans-serif", 20)).map_err(err)?;
+        let (charts, legend) = root.split_vertically(height);
+        let charts = charts.titled(title, ("sans-serif", 20)).map_err(err)?;
         let cols = cols.max(1);
         let rows = panels.len().div_ceil(cols).max(1);
-        let areas = root.split_evenly((rows, cols));
+        let areas = charts.split_evenly((rows, cols));
         for (panel, area) in panels.iter().zip(areas.iter()) {
             draw_panel(panel, area)?;
         }
+        draw_legend(&legend, &entries)?;
         root.present().map_err(err)?;
     }
     Ok(svg)
+}
+
+/// The y range of `panel`.
+fn y_range(panel: &Panel) -> (f64, f64) {
+    match panel.y {
+        YAxis::Rate => (0.0, 1.0),
+        YAxis::Fit => {
+            let top = panel
+                .series
+                .iter()
+                .flat_map(|s| {
+                    s.points
+                        .iter()
+                        .map(|p| p.1)
+                        .chain(s.bands.iter().map(|b| b.1))
+                })
+                .filter(|v| v.is_finite())
+                .fold(0.0, f64::max);
+            (0.0, if top > 0.0 { top * 1.12 } else { 1.0 })
+        }
+    }
 }
 
 fn draw_panel<'a>(panel: &'a Panel, area: &DrawingArea<SVGBackend<'a>, Shift>) -> Result<()> {
@@ -76,29 +242,44 @@ fn draw_panel<'a>(panel: &'a Panel, area: &DrawingArea<SVGBackend<'a>, Shift>) -
     let (lo, hi) = xs.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
         (a.min(x), b.max(x))
     });
-    let (lo, hi) = if lo.is_finite() && hi > lo {
-        (lo, hi)
-    } else {
-        (0.0, 1.0)
-    };
+    let (y_lo, y_hi) = y_range(panel);
     let mut builder = ChartBuilder::on(area);
     builder
         .caption(&panel.title, ("sans-serif", 16))
         .margin(12)
-        .x_label_area_size(36)
-        .y_label_area_size(44);
+        .x_label_area_size(40)
+        .y_label_area_size(52);
     if panel.log_x {
+        let (lo, hi) = if lo > 0.0 && hi > lo {
+            // A little room on either side, so that the end points are whole.
+            (lo / 1.15, hi * 1.15)
+        } else {
+            (0.1, 10.0)
+        };
+        // Ticks at 1, 2 and 5 of each decade only, so that labels never crowd.
+        let ticks: Vec<f64> = (-6..=9)
+            .flat_map(|k| [1.0, 2.0, 5.0].map(|m| m * 10f64.powi(k)))
+            .filter(|t| (lo..=hi).contains(t))
+            .collect();
         let chart = builder
-            .build_cartesian_2d((lo..hi).log_scale(), 0.0..1.0)
+            .build_cartesian_2d((lo..hi).log_scale().with_key_points(ticks), y_lo..y_hi)
             .map_err(err)?;
         draw_lines(chart, panel)
     } else {
-        let chart = builder.build_cartesian_2d(lo..hi, 0.0..1.0).map_err(err)?;
+        let (lo, hi) = if lo.is_finite() && hi > lo {
+            let pad = 0.03 * (hi - lo);
+            (lo - pad, hi + pad)
+        } else {
+            (0.0, 1.0)
+        };
+        let chart = builder
+            .build_cartesian_2d(lo..hi, y_lo..y_hi)
+            .map_err(err)?;
         draw_lines(chart, panel)
     }
 }
 
-/// The mesh, the lines, their points and the legend of one panel, on either x axis.
+/// The mesh, the lines, their points and intervals of one panel, on either x axis.
 fn draw_lines<'a, X>(
     mut chart: ChartContext<
         'a,
@@ -111,21 +292,20 @@ where
     X: Ranged<ValueType = f64> + ValueFormatter<f64>,
 {
     let style = |s: &Series| ShapeStyle::from(&s.colour).stroke_width(2);
-    // A log axis labels every step of a decade: whole numbers keep them apart.
-    let log_label = |x: &f64| {
-        if *x >= 10.0 {
+    // Whole numbers without a decimal point ("5", not "5.0"); others as short as they are.
+    let x_label = |x: &f64| {
+        if (x - x.round()).abs() < 1e-6 {
             format!("{x:.0}")
         } else {
-            format!("{x}")
+            let s = format!("{x:.3}");
+            s.trim_end_matches('0').trim_end_matches('.').to_string()
         }
     };
     let mut mesh = chart.configure_mesh();
     mesh.x_desc(&panel.x_label)
-        .y_desc("rate")
+        .y_desc(&panel.y_label)
         .max_light_lines(1);
-    if panel.log_x {
-        mesh.x_label_formatter(&log_label);
-    }
+    mesh.x_label_formatter(&x_label);
     mesh.draw().map_err(err)?;
     for s in &panel.series {
         chart
@@ -134,9 +314,7 @@ where
                     .into_iter()
                     .map(|seg| PathElement::new(seg, style(s))),
             )
-            .map_err(err)?
-            .label(&s.label)
-            .legend(legend(s));
+            .map_err(err)?;
         chart
             .draw_series(
                 s.points
@@ -144,22 +322,29 @@ where
                     .map(|&p| Circle::new(p, 3, style(s).filled())),
             )
             .map_err(err)?;
+        chart
+            .draw_series(
+                s.points
+                    .iter()
+                    .zip(&s.bands)
+                    .filter(|(_, b)| b.1 > b.0)
+                    .map(|(&(x, y), &(lo, hi))| {
+                        ErrorBar::new_vertical(x, lo, y, hi, style(s).stroke_width(1), 6)
+                    }),
+            )
+            .map_err(err)?;
     }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 11))
-        .position(SeriesLabelPosition::LowerRight)
-        .draw()
-        .map_err(err)?;
     Ok(())
 }
 
-/// The segments of a solid line, or short dashes for a dashed one.
+/// The segments of a solid line, or short dashes for a dashed one; nothing of zero length
+/// (which the rasteriser cannot stroke).
 fn segments(s: &Series) -> Vec<Vec<(f64, f64)>> {
     let mut out = Vec::new();
     for w in s.points.windows(2) {
+        if w[0] == w[1] {
+            continue;
+        }
         if s.dashed {
             for k in 0..3 {
                 let f0 = k as f64 / 3.0;
@@ -179,39 +364,50 @@ fn segments(s: &Series) -> Vec<Vec<(f64, f64)>> {
     out
 }
 
-fn legend(s: &Series) -> impl Fn((i32, i32)) -> PathElement<(i32, i32)> {
-    let colour = s.colour;
-    let dashed = s.dashed;
-    move |(x, y)| {
-        let end = if dashed { x + 8 } else { x + 18 };
-        PathElement::new(
-            vec![(x, y), (end, y)],
-            ShapeStyle::from(&colour).stroke_width(2),
-        )
-    }
-}
+/// One series of a bar chart: its label, per category a value with its interval, its colour.
+pub type BarSeries = (String, Vec<(f64, (f64, f64))>, RGBColor);
 
-/// Grouped bars: one group per category, one bar per series, values in [0, 1].
+/// Grouped bars of rates (0 to 1): one group per category, one bar per series with its
+/// interval as an error bar; reference lines labelled in a margin on the right, the legend in
+/// a strip below: no label is drawn over a bar.
 pub fn grouped_bars(
     title: &str,
     y_label: &str,
     categories: &[String],
-    series: &[(String, Vec<f64>, RGBColor)],
+    series: &[BarSeries],
     references: &[(String, f64)],
     width: u32,
     height: u32,
 ) -> Result<String> {
+    let entries: Vec<Entry> = series
+        .iter()
+        .map(|(label, _, colour)| Entry {
+            label: label.clone(),
+            colour: *colour,
+            dashed: false,
+            bar: true,
+        })
+        .collect();
+    let legend_h = LEGEND_ROW_PX as u32 * legend_rows(&entries, width) as u32 + 8;
+    let margin_w = references
+        .iter()
+        .map(|(name, _)| 24.0 + SMALL_CHAR_PX * name.chars().count() as f64)
+        .fold(0.0, f64::max)
+        .ceil() as u32;
     let mut svg = String::new();
     {
-        let root = SVGBackend::with_string(&mut svg, (width, height)).into_drawing_area();
+        let root =
+            SVGBackend::with_string(&mut svg, (width, height + legend_h)).into_drawing_area();
         root.fill(&WHITE).map_err(err)?;
+        let (top, legend) = root.split_vertically(height);
+        let top = top.titled(title, ("sans-serif", 18)).map_err(err)?;
+        let (plot, _margin) = top.split_horizontally(width.saturating_sub(margin_w));
         let n = categories.len().max(1) as f64;
-        let mut chart = ChartBuilder::on(&root)
-            .caption(title, ("sans-serif", 18))
+        let mut chart = ChartBuilder::on(&plot)
             .margin(14)
             .x_label_area_size(36)
-            .y_label_area_size(48)
-            .build_cartesian_2d(0.0..n, 0.0..1.25)
+            .y_label_area_size(52)
+            .build_cartesian_2d(0.0..n, 0.0..1.0)
             .map_err(err)?;
         let labels = categories.to_vec();
         chart
@@ -231,26 +427,42 @@ pub fn grouped_bars(
             .map_err(err)?;
         let k = series.len().max(1) as f64;
         let bar = 0.8 / k;
-        for (j, (name, values, colour)) in series.iter().enumerate() {
-            let rects = values
-                .iter()
-                .enumerate()
-                .filter(|(_, v)| **v > 0.0)
-                .map(|(i, &v)| {
-                    let x0 = i as f64 + 0.1 + j as f64 * bar;
-                    Rectangle::new(
-                        [(x0, 0.0), (x0 + bar * 0.9, v.clamp(0.0, 1.0))],
-                        colour.filled(),
-                    )
-                });
-            let c = *colour;
+        for (j, (_, values, colour)) in series.iter().enumerate() {
+            let x_of = |i: usize| i as f64 + 0.1 + j as f64 * bar;
             chart
-                .draw_series(rects)
-                .map_err(err)?
-                .label(name)
-                .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 12, y + 5)], c.filled()));
+                .draw_series(values.iter().enumerate().filter(|(_, v)| v.0 > 0.0).map(
+                    |(i, &(v, _))| {
+                        Rectangle::new(
+                            [(x_of(i), 0.0), (x_of(i) + bar * 0.9, v.clamp(0.0, 1.0))],
+                            colour.filled(),
+                        )
+                    },
+                ))
+                .map_err(err)?;
+            chart
+                .draw_series(
+                    values
+                        .iter()
+                        .enumerate()
+                        .filter(|(_, v)| v.1.1 > v.1.0)
+                        .map(|(i, &(v, (lo, hi)))| {
+                            let x = x_of(i) + bar * 0.45;
+                            ErrorBar::new_vertical(
+                                x,
+                                lo.clamp(0.0, 1.0),
+                                v,
+                                hi.clamp(0.0, 1.0),
+                                BLACK.mix(0.75).stroke_width(1),
+                                4,
+                            )
+                        }),
+                )
+                .map_err(err)?;
         }
-        for (k, (name, v)) in references.iter().enumerate() {
+        // Reference lines across the plot, their labels in the margin at their height, pushed
+        // apart where two would touch.
+        let mut label_ys: Vec<(i32, &String)> = Vec::new();
+        for (name, v) in references {
             let style = ShapeStyle::from(&BLACK.mix(0.7)).stroke_width(1);
             let dashes = (0..(n * 8.0) as usize).step_by(2).map(move |d| {
                 PathElement::new(
@@ -259,22 +471,18 @@ pub fn grouped_bars(
                 )
             });
             chart.draw_series(dashes).map_err(err)?;
-            chart
-                .draw_series(std::iter::once(Text::new(
-                    name.clone(),
-                    (0.05 + 0.0 * k as f64, *v + 0.015),
-                    ("sans-serif", 11),
-                )))
+            label_ys.push((chart.backend_coord(&(n, *v)).1, name));
+        }
+        label_ys.sort_by_key(|l| l.0);
+        let mut last = i32::MIN / 2;
+        let x = width.saturating_sub(margin_w) as i32 + 8;
+        for (y, name) in label_ys {
+            let y = y.max(last + 16);
+            last = y;
+            root.draw(&Text::new(name.clone(), (x, y - 7), ("sans-serif", SMALL)))
                 .map_err(err)?;
         }
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font(("sans-serif", 11))
-            .position(SeriesLabelPosition::UpperRight)
-            .draw()
-            .map_err(err)?;
+        draw_legend(&legend, &entries)?;
         root.present().map_err(err)?;
     }
     Ok(svg)
@@ -449,4 +657,302 @@ pub fn belief_snapshot(snap: &Snapshot, width: u32, height: u32) -> Result<Strin
         root.present().map_err(err)?;
     }
     Ok(svg)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A text of an SVG the charts write, with its box estimated from its position, anchor,
+    /// baseline shift and font size (a character taken as 0.55 em wide: DejaVu Sans averages
+    /// a little more, so a real overlap is never missed by much).
+    #[derive(Debug)]
+    struct TextBox {
+        text: String,
+        x0: f64,
+        y0: f64,
+        x1: f64,
+        y1: f64,
+    }
+
+    fn attr(tag: &str, name: &str) -> Option<String> {
+        let at = tag.find(&format!(" {name}=\""))? + name.len() + 3;
+        let end = tag[at..].find('"')? + at;
+        Some(tag[at..end].to_string())
+    }
+
+    /// Every non-empty, unrotated text of `svg` with its box.
+    fn text_boxes(svg: &str) -> Vec<TextBox> {
+        let mut out = Vec::new();
+        let mut rest = svg;
+        while let Some(start) = rest.find("<text ") {
+            let tag_end = start + rest[start..].find('>').unwrap();
+            let tag = &rest[start..tag_end];
+            let body_end = tag_end + rest[tag_end..].find("</text>").unwrap();
+            let text = rest[tag_end + 1..body_end]
+                .trim()
+                .replace("&apos;", "'")
+                .replace("&quot;", "\"")
+                .replace("&lt;", "<")
+                .replace("&gt;", ">")
+                .replace("&amp;", "&");
+            rest = &rest[body_end..];
+            if text.is_empty() || tag.contains("transform=") {
+                continue;
+            }
+            let num = |n: &str| attr(tag, n).and_then(|v| v.parse::<f64>().ok());
+            let (x, y, size) = (
+                num("x").unwrap(),
+                num("y").unwrap(),
+                num("font-size").unwrap(),
+            );
+            let top = match attr(tag, "dy").as_deref() {
+                Some("0.76em") => y,
+                Some("0.5ex") => y - 0.5 * size,
+                Some("-0.5ex") => y - 1.0 * size,
+                _ => y - 0.75 * size,
+            };
+            let w = 0.55 * size * text.chars().count() as f64;
+            let left = match attr(tag, "text-anchor").as_deref() {
+                Some("middle") => x - w / 2.0,
+                Some("end") => x - w,
+                _ => x,
+            };
+            out.push(TextBox {
+                text,
+                x0: left,
+                y0: top,
+                x1: left + w,
+                y1: top + size,
+            });
+        }
+        out
+    }
+
+    /// Pairs of texts whose boxes overlap (by more than a pixel either way), and texts out of
+    /// the picture.
+    fn layout_problems(svg: &str) -> Vec<String> {
+        let width = attr(svg, "width")
+            .and_then(|v| v.parse::<f64>().ok())
+            .unwrap();
+        let height = attr(svg, "height")
+            .and_then(|v| v.parse::<f64>().ok())
+            .unwrap();
+        let boxes = text_boxes(svg);
+        let mut out = Vec::new();
+        for (i, a) in boxes.iter().enumerate() {
+            if a.x0 < -1.0 || a.y0 < -1.0 || a.x1 > width + 1.0 || a.y1 > height + 1.0 {
+                out.push(format!("{a:?} leaves the {width}x{height} picture"));
+            }
+            for b in &boxes[i + 1..] {
+                let dx = a.x1.min(b.x1) - a.x0.max(b.x0);
+                let dy = a.y1.min(b.y1) - a.y0.max(b.y0);
+                if dx > 1.0 && dy > 1.0 {
+                    out.push(format!("{:?} overlaps {:?}", a.text, b.text));
+                }
+            }
+        }
+        out
+    }
+
+    fn assert_clean(svg: &str, labels: &[&str]) {
+        let problems = layout_problems(svg);
+        assert!(problems.is_empty(), "{problems:#?}");
+        let texts: Vec<String> = text_boxes(svg).into_iter().map(|t| t.text).collect();
+        for l in labels {
+            assert!(texts.iter().any(|t| t == l), "{l:?} not drawn: {texts:?}");
+        }
+    }
+
+    #[test]
+    fn the_layout_check_finds_texts_on_top_of_each_other() {
+        let svg = r#"<svg width="200" height="100"><text x="10" y="10" dy="0.76em" font-size="12">
+first label
+</text><text x="20" y="12" dy="0.76em" font-size="12">
+second label
+</text><text x="190" y="50" dy="0.76em" font-size="12">
+off the edge
+</text></svg>"#;
+        let problems = layout_problems(svg);
+        assert_eq!(problems.len(), 2, "{problems:#?}");
+        assert!(
+            problems.iter().any(|p| p.contains("overlaps")),
+            "{problems:#?}"
+        );
+        assert!(
+            problems.iter().any(|p| p.contains("leaves")),
+            "{problems:#?}"
+        );
+    }
+
+    /// The sweep's shape: four panels, two of them log, four series in each, values spread.
+    #[test]
+    fn a_grid_of_line_panels_has_one_legend_below_and_no_crowded_labels() {
+        let series = |k: usize, xs: &[f64]| -> Vec<Series> {
+            (0..4)
+                .map(|j| {
+                    let pts = xs
+                        .iter()
+                        .enumerate()
+                        .map(|(i, &x)| (x, 0.1 + 0.05 * (i + j + k) as f64))
+                        .collect();
+                    Series::line(
+                        format!("model {}: metric {}", j / 2, j % 2),
+                        pts,
+                        PALETTE[j / 2],
+                    )
+                    .dashed(j % 2 == 1)
+                })
+                .collect()
+        };
+        let taus = [0.5, 1.0, 2.0, 3.0, 5.0, 8.0, 12.0, 20.0];
+        let ws = [0.1, 0.3, 1.0, 3.0, 10.0, 30.0, 100.0];
+        let panels = vec![
+            Panel {
+                title: "n_mem: buttons the human can remember".into(),
+                x_label: "n_mem".into(),
+                y_label: "hit rate, likelihood".into(),
+                y: YAxis::Rate,
+                log_x: false,
+                series: series(0, &[2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0]),
+            },
+            Panel {
+                title: "τ: rationality (log)".into(),
+                x_label: "tau".into(),
+                y_label: "hit rate, likelihood".into(),
+                y: YAxis::Rate,
+                log_x: true,
+                series: series(1, &taus),
+            },
+            Panel {
+                title: "w (log)".into(),
+                x_label: "w".into(),
+                y_label: "hit rate, likelihood".into(),
+                y: YAxis::Rate,
+                log_x: true,
+                series: series(2, &ws),
+            },
+        ];
+        let svg = line_panels("a sweep", &panels, 1400, 420).unwrap();
+        assert_clean(
+            &svg,
+            &[
+                "a sweep",
+                "model 0: metric 0",
+                "model 1: metric 1",
+                "τ: rationality (log)",
+                "20",
+                "100",
+            ],
+        );
+        // One legend: each label once, though every panel has the series.
+        let n = text_boxes(&svg)
+            .iter()
+            .filter(|t| t.text == "model 0: metric 0")
+            .count();
+        assert_eq!(n, 1);
+    }
+
+    /// A quantity's axis fits it, with its intervals: mistakes per episode near 0.2 do not sit
+    /// at the bottom of a 0-1 axis, and the top of the highest interval is inside the chart.
+    #[test]
+    fn a_fitted_axis_holds_the_values_and_their_intervals() {
+        let panel = Panel {
+            title: "mistakes per episode".into(),
+            x_label: "interventions per episode".into(),
+            y_label: "mistakes per episode".into(),
+            y: YAxis::Fit,
+            log_x: false,
+            series: vec![
+                Series::line(
+                    "with interventions",
+                    vec![(0.0, 0.2), (0.5, 0.14), (0.95, 0.1)],
+                    PALETTE[0],
+                )
+                .with_bands(vec![(0.15, 0.26), (0.1, 0.19), (0.07, 0.13)]),
+            ],
+        };
+        assert_eq!(y_range(&panel).0, 0.0);
+        let top = y_range(&panel).1;
+        assert!(top > 0.26 && top < 0.35, "{top}");
+        let svg = line_panels("ab", &[panel], 1000, 420).unwrap();
+        assert_clean(&svg, &["mistakes per episode", "with interventions"]);
+    }
+
+    #[test]
+    fn grouped_bars_keep_their_labels_off_the_bars_and_out_of_each_others_way() {
+        let categories: Vec<String> = (1..=9)
+            .map(|i| format!("P{i}"))
+            .chain(["all".into()])
+            .collect();
+        let names = [
+            "adaptive filter (default)",
+            "the paper's filter",
+            "rule predictor",
+            "relative frequencies",
+            "ideal observer (knows the true model)",
+            "the participant's own policy (unreachable)",
+        ];
+        let series: Vec<BarSeries> = names
+            .iter()
+            .enumerate()
+            .map(|(k, n)| {
+                let v = (0..10)
+                    .map(|i| {
+                        let v = 0.2 + 0.07 * k as f64 + 0.01 * i as f64;
+                        (v, (v - 0.05, (v + 0.05).min(1.0)))
+                    })
+                    .collect();
+                (n.to_string(), v, PALETTE[k])
+            })
+            .collect();
+        // Two references close together: their labels must be pushed apart.
+        let refs = vec![
+            ("paper, real people: filter 56%".to_string(), 0.56),
+            ("paper, real people: human expert 59%".to_string(), 0.59),
+            (
+                "paper, real people: most-frequent baseline 26%".to_string(),
+                0.26,
+            ),
+        ];
+        let svg = grouped_bars(
+            "hit rate per participant",
+            "hit rate",
+            &categories,
+            &series,
+            &refs,
+            1100,
+            480,
+        )
+        .unwrap();
+        let mut labels: Vec<&str> = names.to_vec();
+        labels.extend([
+            "P1",
+            "all",
+            "paper, real people: filter 56%",
+            "paper, real people: human expert 59%",
+        ]);
+        assert_clean(&svg, &labels);
+        // The reference labels are right of every bar.
+        let bars_end = svg
+            .match_indices("<rect ")
+            .filter_map(|(i, _)| {
+                let tag = &svg[i..i + svg[i..].find('>').unwrap()];
+                let x = attr(tag, "x")?.parse::<f64>().ok()?;
+                let y = attr(tag, "y")?.parse::<f64>().ok()?;
+                let w = attr(tag, "width")?.parse::<f64>().ok()?;
+                // The bars, not the legend's boxes below the chart.
+                (w < 60.0 && y < 480.0).then_some(x + w)
+            })
+            .fold(0.0, f64::max);
+        for t in text_boxes(&svg)
+            .iter()
+            .filter(|t| t.text.starts_with("paper, real people"))
+        {
+            assert!(
+                t.x0 > bars_end,
+                "{t:?} starts before the last bar ends at {bars_end}"
+            );
+        }
+    }
 }

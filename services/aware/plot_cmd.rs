@@ -5,18 +5,19 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use anyhow::{Context, Result, bail};
+use aware_core::EpisodeRecord;
 use aware_core::belief::BeliefFilter;
 use aware_core::eval::{moments, score};
-use aware_core::rules::HumanAction;
+use aware_core::rules::{Event, HumanAction};
 
-use crate::eval::{all_predictors, load_filter_config, load_session};
-use crate::plot::{PALETTE, Snapshot, belief_snapshot, grouped_bars, write_svg_and_png};
+use crate::eval::{all_predictors, label_of, load_filter_config, load_session};
+use crate::plot::{BarSeries, PALETTE, Snapshot, belief_snapshot, grouped_bars, write_svg_and_png};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// The JSON Lines session log
+    /// The session: a JSON Lines log, or an MCAP recording (`aware launch --record`)
     file: PathBuf,
-    /// Filter hyperparameters (TOML); defaults are the paper's
+    /// Filter settings (TOML; see launch/filter.toml); default: the adaptive filter
     #[arg(long, value_name = "FILE")]
     config: Option<PathBuf>,
     /// Where to write the pictures
@@ -28,8 +29,9 @@ pub struct Args {
     /// Episode of the belief snapshot [default: the participant's first evaluated one]
     #[arg(long)]
     episode: Option<u32>,
-    /// Show the belief after this event of the episode (0-based) [default: where the state
-    /// belief is most split]
+    /// Show the belief after this event of the episode (0-based) [default: the most
+    /// informative moment: where the believed state is most in doubt, else just after the
+    /// robot's first press at a branch; the chart's title says which]
     #[arg(long)]
     after_event: Option<usize>,
 }
@@ -86,25 +88,29 @@ pub fn run(args: Args) -> Result<ExitCode> {
             &paper_lik,
         ),
     ] {
-        let series: Vec<(String, Vec<f64>, plotters::style::RGBColor)> = shown
+        let series: Vec<BarSeries> = shown
             .iter()
             .enumerate()
             .map(|(k, &i)| {
                 let p = &predictors[i];
-                let mut values: Vec<f64> = ids
+                let value = |include: &dyn Fn(&aware_core::eval::Moment) -> bool| {
+                    let s = score(&ms, &p.predictions, include, 1000, 1);
+                    if metric {
+                        (s.hit_rate, s.hit_rate_ci)
+                    } else {
+                        (s.likelihood, s.likelihood_ci)
+                    }
+                };
+                let mut values: Vec<(f64, (f64, f64))> = ids
                     .iter()
-                    .map(|&id| {
-                        let s = score(&ms, &p.predictions, |m| m.participant == id, 0, 1);
-                        if metric { s.hit_rate } else { s.likelihood }
-                    })
+                    .map(|&id| value(&|m| m.participant == id))
                     .collect();
-                let all = score(&ms, &p.predictions, |_| true, 0, 1);
-                values.push(if metric { all.hit_rate } else { all.likelihood });
-                (p.name.to_string(), values, PALETTE[k])
+                values.push(value(&|_| true));
+                (label_of(p.name).to_string(), values, PALETTE[k])
             })
             .collect();
         let title = format!(
-            "{label} per participant ({} predictions; simulated participants)",
+            "{label} per participant ({} predictions; bars: 95% bootstrap intervals over episodes)",
             ms.len()
         );
         let svg = grouped_bars(&title, label, &categories, &series, refs, 1100, 480)?;
@@ -132,6 +138,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
         );
     }
     let mut filter = BeliefFilter::new(config.clone());
+    let mut reason = "asked for".to_string();
     let (ep, at) = match args.after_event {
         Some(i) => {
             let ep = candidates[0];
@@ -145,29 +152,9 @@ pub fn run(args: Args) -> Result<ExitCode> {
             (ep, i)
         }
         None => {
-            let mut best = (candidates[0], 0usize, f64::INFINITY);
-            for &ep in &candidates {
-                filter.start_episode(&ep.task);
-                for (i, e) in ep.events.iter().enumerate() {
-                    filter.update(e.t_ns, &e.event);
-                    let top = filter
-                        .estimate()
-                        .p_state
-                        .iter()
-                        .copied()
-                        .fold(0.0, f64::max);
-                    // A press is followed at once by its transition: show the belief after it.
-                    let settled = !matches!(
-                        e.event,
-                        aware_core::rules::Event::RobotPress { .. }
-                            | aware_core::rules::Event::HumanPress { .. }
-                    );
-                    if settled && top < best.2 - 1e-9 {
-                        best = (ep, i, top);
-                    }
-                }
-            }
-            (best.0, best.1)
+            let (ep, at, why) = informative_moment(&mut filter, &candidates);
+            reason = why;
+            (ep, at)
         }
     };
     filter.start_episode(&ep.task);
@@ -191,7 +178,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
         p_edge_known: &est.p_edge_known,
         true_state: filter.true_state(),
         title: format!(
-            "participant {participant}, episode {}: belief after event {at} ({})",
+            "participant {participant}, episode {}: belief after event {at} ({}; {reason})",
             ep.index,
             event.kind_name()
         ),
@@ -212,4 +199,92 @@ pub fn run(args: Args) -> Result<ExitCode> {
         path.with_extension("png").display()
     );
     Ok(ExitCode::SUCCESS)
+}
+
+/// The moment of `candidates` a reader learns most from: after the event where the believed
+/// state is most in doubt (more than 5 % off the top state); else where the human most
+/// probably lacks buttons of the task (forgotten or never learnt); else just after the
+/// robot's first press at a branch; else the first episode's first event. Returns the
+/// episode, the event and the reason, for the title.
+fn informative_moment<'a>(
+    filter: &mut BeliefFilter,
+    candidates: &[&'a EpisodeRecord],
+) -> (&'a EpisodeRecord, usize, String) {
+    let mut doubt: Option<(&EpisodeRecord, usize, f64)> = None;
+    let mut branch: Option<(&EpisodeRecord, usize)> = None;
+    let mut lacking: Option<(&EpisodeRecord, usize, f64)> = None;
+    for &ep in candidates {
+        filter.start_episode(&ep.task);
+        let mut acting = false;
+        for (i, e) in ep.events.iter().enumerate() {
+            filter.update(e.t_ns, &e.event);
+            // Before the preview ends nothing is known yet: no moment to show.
+            acting |= matches!(e.event, Event::PreviewEnd);
+            // Nor at the goal, where the episode is over.
+            if !acting || filter.true_state() == ep.task.goal() {
+                continue;
+            }
+            // A press is followed at once by its transition: show the belief after that.
+            if let Event::Transition { from, actor, .. } = e.event {
+                let robot_branches = ep
+                    .task
+                    .outgoing(from)
+                    .iter()
+                    .filter(|&&x| ep.task.edge(x).actor == actor)
+                    .count();
+                if actor == aware_core::task::Actor::Robot && robot_branches > 1 && branch.is_none()
+                {
+                    branch = Some((ep, i));
+                }
+            }
+            if matches!(e.event, Event::RobotPress { .. } | Event::HumanPress { .. }) {
+                continue;
+            }
+            let est = filter.estimate();
+            let off = 1.0 - est.p_state.iter().copied().fold(0.0, f64::max);
+            let unknown: f64 = ep
+                .task
+                .edges()
+                .iter()
+                .zip(&est.p_edge_known)
+                .filter(|(x, _)| x.actor == aware_core::task::Actor::Human)
+                .map(|(_, p)| 1.0 - p)
+                .sum();
+            if unknown > 0.5 && lacking.is_none_or(|l| unknown > l.2 + 1e-9) {
+                lacking = Some((ep, i, unknown));
+            }
+            if off > 0.05 && doubt.is_none_or(|d| off > d.2 + 1e-9) {
+                doubt = Some((ep, i, off));
+            }
+        }
+    }
+    if let Some((ep, i, off)) = doubt {
+        return (
+            ep,
+            i,
+            format!(
+                "chosen: the believed state most in doubt, {:.0}% off the top state",
+                100.0 * off
+            ),
+        );
+    }
+    if let Some((ep, i, unknown)) = lacking {
+        return (
+            ep,
+            i,
+            format!("chosen: where the human most probably lacks buttons, {unknown:.1} of them"),
+        );
+    }
+    if let Some((ep, i)) = branch {
+        return (
+            ep,
+            i,
+            "chosen: just after the robot's first press at a branch".into(),
+        );
+    }
+    (
+        candidates[0],
+        0,
+        "chosen: the first event; no moment of doubt or branch in these episodes".into(),
+    )
 }

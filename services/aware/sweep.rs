@@ -11,7 +11,7 @@ use aware_core::belief::FilterConfig;
 use aware_core::eval::{filter_predictions, moments, score};
 
 use crate::eval::{load_episodes, load_filter_config};
-use crate::plot::{PALETTE, Panel, Series, line_panels, write_svg_and_png};
+use crate::plot::{PALETTE, Panel, Series, YAxis, line_panels, write_svg_and_png};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -33,6 +33,8 @@ pub struct Args {
 
 /// One hyperparameter and the values it takes.
 struct Axis {
+    /// What the panel's title says the parameter is.
+    what: &'static str,
     name: &'static str,
     log: bool,
     values: Vec<f64>,
@@ -43,24 +45,28 @@ fn axes() -> Vec<Axis> {
     vec![
         Axis {
             name: "n_mem",
+            what: "n_mem: buttons the human can remember",
             log: false,
             values: (2..=8).map(f64::from).collect(),
             set: |c, v| c.n_mem = v as usize,
         },
         Axis {
             name: "tau",
+            what: "τ: rationality of the choice (log)",
             log: true,
             values: vec![0.5, 1.0, 2.0, 3.0, 5.0, 8.0, 12.0, 20.0],
             set: |c, v| c.tau = v,
         },
         Axis {
             name: "gamma",
+            what: "γ: discount of task gathering",
             log: false,
             values: vec![0.0, 0.25, 0.5, 0.75, 1.0],
             set: |c, v| c.gamma = v,
         },
         Axis {
             name: "w",
+            what: "w: weight of a mistake against time (log)",
             log: true,
             values: vec![0.1, 0.3, 1.0, 3.0, 10.0, 30.0, 100.0],
             set: |c, v| c.w = v,
@@ -130,29 +136,28 @@ pub fn run(args: Args) -> Result<ExitCode> {
                     QModel::Paper => "paper Q",
                     QModel::CostToGo => "cost-to-go Q",
                 };
-                series.push(Series {
-                    label: format!("{name}: hit rate"),
-                    points: pick(true),
-                    colour: PALETTE[k],
-                    dashed: false,
-                });
-                series.push(Series {
-                    label: format!("{name}: likelihood"),
-                    points: pick(false),
-                    colour: PALETTE[k],
-                    dashed: true,
-                });
+                series.push(Series::line(
+                    format!("{name}: hit rate"),
+                    pick(true),
+                    PALETTE[k],
+                ));
+                series.push(
+                    Series::line(format!("{name}: likelihood"), pick(false), PALETTE[k])
+                        .dashed(true),
+                );
             }
             Panel {
-                title: axis.name.to_string(),
+                title: axis.what.to_string(),
                 x_label: axis.name.to_string(),
+                y_label: "hit rate, likelihood".into(),
+                y: YAxis::Rate,
                 log_x: axis.log,
                 series,
             }
         })
         .collect();
     let title = format!(
-        "hyperparameter sweep on {} ({} predictions)",
+        "the paper's filter: its hyperparameters varied one at a time, on {} ({} predictions)",
         args.file.display(),
         ms.len()
     );
