@@ -5,7 +5,7 @@ mod common;
 
 use std::path::{Path, PathBuf};
 
-use common::{aware, p, python, repo, text, tmp};
+use common::{aware, both, domain, p, python, repo, text, tmp};
 
 #[test]
 fn simulate_prints_a_summary_and_writes_a_log_that_checks_clean() {
@@ -192,7 +192,7 @@ fn a_broken_task_file_says_what_is_wrong_and_where() {
     v["edges"].as_array_mut().unwrap().push(edge);
     std::fs::write(&task, v.to_string()).unwrap();
     let out = aware(&["task", "check", p(&task)]);
-    assert_eq!(out.status.code(), Some(2));
+    assert_eq!(out.status.code(), Some(1));
     let err = text(&out.stderr);
     assert!(
         err.contains("is not a valid task") && err.contains("cycle through states 0 -> 1 -> 0"),
@@ -213,7 +213,7 @@ fn a_simulation_config_with_an_unknown_key_is_refused_with_file_and_key() {
     let cfg = dir.path().join("pop.toml");
     std::fs::write(&cfg, "[session]\nepisodes = 2\nepisdoes = 3\n").unwrap();
     let out = aware(&["simulate", "--config", p(&cfg)]);
-    assert_eq!(out.status.code(), Some(2));
+    assert_eq!(out.status.code(), Some(1));
     let err = text(&out.stderr);
     assert!(
         err.contains("pop.toml") && err.contains("episdoes"),
@@ -553,7 +553,7 @@ fn plot_draws_fig5_and_a_belief_snapshot() {
         "--participant",
         "77",
     ]);
-    assert_eq!(bad.status.code(), Some(2));
+    assert_eq!(bad.status.code(), Some(1));
     assert!(text(&bad.stderr).contains("participant 77"));
 }
 
@@ -618,4 +618,69 @@ fn bench_latency_refuses_a_cpu_it_may_not_use() {
         err.contains("--cpus: CPU 4095 is not one this process may use"),
         "{err}"
     );
+}
+
+/// The command-line conventions, for every subcommand that reads a file: a missing file and a
+/// junk one fail the work (exit 1) with a message that names the file; an option the command
+/// does not have is a usage error (exit 2).
+#[test]
+fn every_command_names_the_bad_file_and_exits_1_and_a_bad_option_exits_2() {
+    let dir = tmp();
+    let out = dir.path().join("out");
+    let play_domain = domain("conventions");
+    let junk_bytes: &[u8] = b"garbage \xff\x00 and more\n{not json\n";
+    let cases: &[(&[&str], &str)] = &[
+        (&["simulate", "--config", "F"], "toml"),
+        (&["check", "F"], "jsonl"),
+        (&["eval", "F"], "jsonl"),
+        (&["eval", "F"], "mcap"),
+        (&["sweep", "F"], "jsonl"),
+        (&["plot", "F", "--out-dir", "OUT"], "jsonl"),
+        (&["ab", "F"], "toml"),
+        (&["launch", "F"], "toml"),
+        (&["graph", "F"], "toml"),
+        (&["info", "F"], "mcap"),
+        (&["export", "F", "--jsonl", "OUT/x.jsonl"], "mcap"),
+        (&["compare", "F", "F"], "mcap"),
+        (&["play", "F", "--domain", "DOMAIN"], "mcap"),
+        (&["task", "check", "F"], "json"),
+    ];
+    let mut failures = Vec::new();
+    for (args, ext) in cases {
+        let junk = dir.path().join(format!("junk.{ext}"));
+        std::fs::write(&junk, junk_bytes).unwrap();
+        let missing = dir.path().join(format!("missing.{ext}"));
+        for (what, file) in [("missing", &missing), ("junk", &junk)] {
+            let argv: Vec<String> = args
+                .iter()
+                .map(|a| {
+                    a.replace("OUT", p(&out))
+                        .replace("DOMAIN", &play_domain)
+                        .replace('F', p(file))
+                })
+                .collect();
+            let argv: Vec<&str> = argv.iter().map(String::as_str).collect();
+            let o = aware(&argv);
+            let msg = both(&o);
+            let named = msg.contains(&*file.file_name().unwrap().to_string_lossy());
+            if o.status.code() != Some(1) || !named || msg.contains("panicked") {
+                failures.push(format!(
+                    "{what}: aware {}: exit {:?}, {msg}",
+                    argv.join(" "),
+                    o.status.code()
+                ));
+            }
+        }
+        let mut argv: Vec<&str> = args.iter().take_while(|a| **a != "F").copied().collect();
+        argv.push("--no-such-option");
+        let o = aware(&argv);
+        if o.status.code() != Some(2) {
+            failures.push(format!(
+                "bad option: aware {}: exit {:?}",
+                argv.join(" "),
+                o.status.code()
+            ));
+        }
+    }
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
 }

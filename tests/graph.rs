@@ -294,7 +294,7 @@ fn bad_launch_files_are_refused_with_file_line_and_key_before_anything_starts() 
         std::fs::write(&file, text).unwrap();
         let out = aware(&["launch", p(&file)]);
         let err = both(&out);
-        assert_eq!(out.status.code(), Some(2), "{text}: {err}");
+        assert_eq!(out.status.code(), Some(1), "{text}: {err}");
         assert!(
             err.contains(expected),
             "{err:?} should contain {expected:?}"

@@ -158,7 +158,7 @@ fn players_replace_the_board_and_the_arm_of_a_live_graph() {
         "--from",
         p(&sample),
     ]);
-    assert_eq!(bad.status.code(), Some(2));
+    assert_eq!(bad.status.code(), Some(1));
     assert!(
         both(&bad).contains("no process \"camera\"") && both(&bad).contains("board"),
         "{}",
@@ -316,7 +316,7 @@ fn truncated_recordings_keep_what_came_before_the_damage_and_junk_is_refused() {
     let junk = dir.path().join("junk.mcap");
     std::fs::write(&junk, b"hello, world").unwrap();
     let o = aware(&["info", p(&junk)]);
-    assert_eq!(o.status.code(), Some(2));
+    assert_eq!(o.status.code(), Some(1));
     assert!(both(&o).contains("not an MCAP file"), "{}", both(&o));
 }
 
@@ -400,7 +400,7 @@ fn a_recording_of_other_message_versions_is_refused_naming_topic_and_versions() 
         "--from",
         p(&old),
     ]);
-    assert_eq!(o.status.code(), Some(2), "{}", both(&o));
+    assert_eq!(o.status.code(), Some(1), "{}", both(&o));
     let t = both(&o);
     assert!(
         t.contains("aware/board/buttons")
@@ -409,7 +409,7 @@ fn a_recording_of_other_message_versions_is_refused_naming_topic_and_versions() 
         "{t}"
     );
     let o = aware(&["play", p(&old), "--domain", &domain("old")]);
-    assert_eq!(o.status.code(), Some(2), "{}", both(&o));
+    assert_eq!(o.status.code(), Some(1), "{}", both(&o));
     assert!(both(&o).contains("aware.Button.v0"), "{}", both(&o));
 }
 

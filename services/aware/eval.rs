@@ -108,7 +108,9 @@ fn person_params(line: &ParticipantLine) -> Option<PersonParams> {
 /// Loads the session of a log or recording, reporting problems on stderr (the bad episodes
 /// are skipped).
 pub fn load_session(file: &Path) -> Result<Session> {
-    let (episodes, skipped, params) = if crate::recording::is_mcap(file) {
+    // A file named .mcap is read as one, so that a damaged one is called what it is.
+    let named_mcap = file.extension().is_some_and(|e| e == "mcap");
+    let (episodes, skipped, params) = if named_mcap || crate::recording::is_mcap(file) {
         let recording = crate::recording::open(file)?;
         let session = aware_recorder::episodes::session(&recording);
         for p in &session.problems {
