@@ -6,6 +6,7 @@
 //! episode-bootstrap 95 % intervals; the arbiter's estimates scored SAGAT-style against the
 //! participant's true knowledge; and a sweep of the interruption cost.
 
+use aware_launcher::counted;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -373,10 +374,10 @@ pub fn run(args: Args) -> Result<ExitCode> {
         return Ok(ExitCode::SUCCESS);
     }
     println!(
-        "{} participants x {} recorded episodes x {} seeds per condition (threshold {}, interruption cost {}, spacing {} s); 95 % episode-bootstrap intervals\n",
-        experiment.participants,
-        experiment.session.episodes,
-        args.seeds,
+        "{} x {} x {} per condition (threshold {}, interruption cost {}, spacing {} s); 95 % episode-bootstrap intervals\n",
+        counted(experiment.participants, "participant"),
+        counted(experiment.session.episodes as u64, "recorded episode"),
+        counted(args.seeds, "seed"),
         arbiter.threshold,
         arbiter.interruption_cost,
         arbiter.min_spacing_s

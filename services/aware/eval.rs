@@ -4,6 +4,7 @@
 //! memory-limited one and the habitual one, written apart from the first) are simulated and
 //! evaluated side by side.
 
+use aware_launcher::counted;
 use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::BufReader;
@@ -552,10 +553,10 @@ impl<'a> Report<'a> {
     fn print(&self) {
         let e = self.e;
         println!(
-            "{} predictions over {} episodes of {} participants{}",
-            e.ms.len(),
-            e.episodes,
-            e.participants.len(),
+            "{} over {} of {}{}",
+            counted(e.ms.len() as u64, "prediction"),
+            counted(e.episodes as u64, "episode"),
+            counted(e.participants.len() as u64, "participant"),
             if e.skipped > 0 {
                 format!(" ({} episodes skipped)", e.skipped)
             } else {

@@ -1,5 +1,6 @@
 //! `aware simulate` and `aware check`: the offline experiment and the log checker.
 
+use aware_launcher::counted;
 use std::fs::File;
 use std::io::{BufReader, BufWriter, Write};
 use std::path::{Path, PathBuf};
@@ -239,10 +240,10 @@ pub fn run(args: Args) -> Result<ExitCode> {
     } else {
         print_table(&per, &all, strategy);
         println!(
-            "\n{} episodes ({} habituation, not counted above) of {} participants simulated in {:.3} s{}",
-            episodes.len(),
+            "\n{} ({} habituation, not counted above) of {} simulated in {:.3} s{}",
+            counted(episodes.len() as u64, "episode"),
             episodes.iter().filter(|e| e.habituation).count(),
-            people.len(),
+            counted(people.len() as u64, "participant"),
             elapsed.as_secs_f64(),
             args.output
                 .as_ref()

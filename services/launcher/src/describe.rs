@@ -27,14 +27,14 @@ pub fn describe(plan: &Plan) -> String {
     let e = plan.experiment();
     let _ = write!(
         s,
-        "{}\ndomain {} (iceoryx2 prefix aware_{}_)\nexperiment: {} participants x ({} habituation + {} recorded) episodes, seed {}, speed x{}\n\nprocesses in start order:\n",
+        "{}\ndomain {} (iceoryx2 prefix aware_{}_)\nexperiment: {} x ({} habituation + {} recorded) episodes, seed {}, speed x{}\n\nprocesses in start order:\n",
         match &plan.file {
             Some(f) => format!("launch file {}", f.display()),
             None => "a plan built in code".to_string(),
         },
         plan.domain,
         plan.domain,
-        e.participants,
+        crate::counted(e.participants, "participant"),
         e.session.habituation_episodes,
         e.session.episodes,
         e.seed,

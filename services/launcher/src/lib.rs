@@ -21,6 +21,14 @@ pub mod watch;
 
 use aware_runtime::RuntimeError;
 
+/// `n` and `noun`, the noun in the plural unless there is one: "1 participant", "9 participants".
+pub fn counted(n: impl Into<u64>, noun: &str) -> String {
+    match n.into() {
+        1 => format!("1 {noun}"),
+        n => format!("{n} {noun}s"),
+    }
+}
+
 /// What can go wrong in planning or running a graph.
 #[derive(Debug, thiserror::Error)]
 pub enum LaunchError {

@@ -298,10 +298,10 @@ impl Session {
         let mut out = Vec::new();
         let (per, all) = summarise(&self.episodes, |e| !e.habituation);
         out.push(format!(
-            "\nsession: {} episodes ({} recorded) of {} participants in {:.1} s wall time, {} events",
-            self.episodes.len(),
+            "\nsession: {} ({} recorded) of {} in {:.1} s wall time, {} events",
+            crate::counted(self.episodes.len() as u64, "episode"),
             all.episodes,
-            per.len(),
+            crate::counted(per.len() as u64, "participant"),
             elapsed.as_secs_f64(),
             self.events
         ));
