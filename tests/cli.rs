@@ -133,6 +133,20 @@ fn a_log_with_a_bad_line_is_reported_by_line_and_the_rest_is_kept() {
     );
     // The damaged episodes are skipped, the others kept.
     assert!(stdout.contains("episodes valid"), "{stdout}");
+    // The same as one JSON object.
+    let json = aware(&["check", p(&log), "--json"]);
+    assert_eq!(json.status.code(), Some(1));
+    let v: serde_json::Value = serde_json::from_slice(&json.stdout).unwrap();
+    let problems = v["problems"].as_array().unwrap();
+    assert_eq!(problems.len(), 2, "{v}");
+    assert!(
+        problems[0]
+            .as_str()
+            .unwrap()
+            .starts_with(&format!("line {}:", victim + 1)),
+        "{v}"
+    );
+    assert!(v["episodes"].as_u64().unwrap() > 0 && v["skipped"].as_u64().unwrap() >= 1);
     assert!(!stdout.contains(" 0 episodes valid"), "{stdout}");
 }
 
@@ -392,7 +406,7 @@ fn eval_without_a_file_scores_both_simulated_populations_and_draws_the_learning_
         "0",
         "--particles",
         "64",
-        "--curve",
+        "--plot",
         p(&curve),
     ]);
     assert!(out.status.success(), "{}", text(&out.stderr));
@@ -515,6 +529,11 @@ fn sweep_writes_a_table_and_a_chart() {
     assert!(std::fs::read_to_string(&svg).unwrap().contains("<svg"));
     let png = std::fs::read(svg.with_extension("png")).unwrap();
     assert_eq!(&png[1..4], b"PNG");
+    // The table as JSON: the CSV's rows.
+    let json = aware(&["sweep", p(&log), "-o", p(&csv), "--plot", p(&svg), "--json"]);
+    assert!(json.status.success(), "{}", text(&json.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&json.stdout).unwrap();
+    assert_eq!(v["rows"].as_array().unwrap().len(), rows.len() - 1);
 }
 
 #[test]
@@ -532,7 +551,7 @@ fn plot_draws_fig5_and_a_belief_snapshot() {
         ],
     );
     let plots = dir.path().join("plots");
-    let out = aware(&["plot", p(&log), "--out-dir", p(&plots)]);
+    let out = aware(&["plot", p(&log), "--out", p(&plots)]);
     assert!(out.status.success(), "{}", text(&out.stderr));
     for name in ["fig5a_hit_rate", "fig5b_likelihood", "fig4_belief"] {
         let svg = std::fs::read_to_string(plots.join(format!("{name}.svg"))).unwrap();
@@ -545,14 +564,7 @@ fn plot_draws_fig5_and_a_belief_snapshot() {
         fig4.contains("predicted next action"),
         "the snapshot names the prediction"
     );
-    let bad = aware(&[
-        "plot",
-        p(&log),
-        "--out-dir",
-        p(&plots),
-        "--participant",
-        "77",
-    ]);
+    let bad = aware(&["plot", p(&log), "--out", p(&plots), "--participant", "77"]);
     assert_eq!(bad.status.code(), Some(1));
     assert!(text(&bad.stderr).contains("participant 77"));
 }
@@ -635,7 +647,7 @@ fn every_command_names_the_bad_file_and_exits_1_and_a_bad_option_exits_2() {
         (&["eval", "F"], "jsonl"),
         (&["eval", "F"], "mcap"),
         (&["sweep", "F"], "jsonl"),
-        (&["plot", "F", "--out-dir", "OUT"], "jsonl"),
+        (&["plot", "F", "--out", "OUT"], "jsonl"),
         (&["ab", "F"], "toml"),
         (&["launch", "F"], "toml"),
         (&["graph", "F"], "toml"),

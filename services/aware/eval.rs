@@ -61,7 +61,7 @@ pub struct Args {
     lopo: bool,
     /// Also draw the learning curve (hit rate and likelihood by episode of the session) as
     /// SVG, with a PNG beside it
-    #[arg(long, value_name = "FILE.svg")]
+    #[arg(long = "plot", alias = "curve", value_name = "FILE.svg")]
     curve: Option<PathBuf>,
 }
 

@@ -21,7 +21,13 @@ pub struct Args {
     #[arg(long, value_name = "FILE")]
     config: Option<PathBuf>,
     /// Where to write the pictures
-    #[arg(long, value_name = "DIR", default_value = "plots")]
+    #[arg(
+        short,
+        long = "out",
+        alias = "out-dir",
+        value_name = "DIR",
+        default_value = "plots"
+    )]
     out_dir: PathBuf,
     /// Participant of the belief snapshot [default: the first]
     #[arg(long)]

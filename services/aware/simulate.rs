@@ -44,7 +44,7 @@ pub struct Args {
     #[arg(long, value_name = "FILE")]
     config: Option<PathBuf>,
     /// Write the JSON Lines session log here
-    #[arg(short, long, value_name = "FILE")]
+    #[arg(short, long = "out", alias = "output", value_name = "FILE")]
     output: Option<PathBuf>,
     /// Print the summary as one JSON object instead of a table
     #[arg(long)]
@@ -56,6 +56,9 @@ pub struct Args {
 pub struct CheckArgs {
     /// The JSON Lines session log
     file: PathBuf,
+    /// Print one JSON object (the counts and every problem with its line) instead of lines
+    #[arg(long)]
+    json: bool,
 }
 
 /// The simulator's config file: everything optional, unknown keys refused.
@@ -336,10 +339,33 @@ pub fn check(args: CheckArgs) -> Result<ExitCode> {
         File::open(&args.file).with_context(|| format!("cannot open {}", args.file.display()))?;
     let log = read_log(BufReader::new(f))
         .with_context(|| format!("cannot read {}", args.file.display()))?;
-    for p in &log.problems {
-        println!("{}:{p}", args.file.display());
-    }
     let events: usize = log.episodes.iter().map(|e| e.events.len()).sum();
+    if args.json {
+        println!(
+            "{}",
+            serde_json::json!({
+                "file": args.file.display().to_string(),
+                "lines": log.lines,
+                "episodes": log.episodes.len(),
+                "events": events,
+                "skipped": log.skipped.len(),
+                "problems": log.problems.iter().map(|p| p.to_string()).collect::<Vec<_>>(),
+            })
+        );
+    } else {
+        for p in &log.problems {
+            println!("{}:{p}", args.file.display());
+        }
+        print_check_summary(&args, &log, events);
+    }
+    Ok(if log.problems.is_empty() {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(1)
+    })
+}
+
+fn print_check_summary(args: &CheckArgs, log: &aware_interfaces::log::LoadedLog, events: usize) {
     println!(
         "{}: {} lines, {} episodes valid ({} events), {} skipped, {} problems",
         args.file.display(),
@@ -349,9 +375,4 @@ pub fn check(args: CheckArgs) -> Result<ExitCode> {
         log.skipped.len(),
         log.problems.len()
     );
-    Ok(if log.problems.is_empty() {
-        ExitCode::SUCCESS
-    } else {
-        ExitCode::from(1)
-    })
 }

@@ -15,13 +15,20 @@ use crate::plot::{PALETTE, Panel, Series, YAxis, line_panels, write_svg_and_png}
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// The JSON Lines session log
+    /// The session: a JSON Lines log, or an MCAP recording (`aware launch --record`)
     file: PathBuf,
-    /// The config the sweep varies around (TOML); defaults are the paper's
+    /// The config the sweep varies around (TOML); defaults are the paper's (the sweep is of the
+    /// paper's filter)
     #[arg(long, value_name = "FILE")]
     config: Option<PathBuf>,
     /// Where to write the table
-    #[arg(short, long, value_name = "FILE", default_value = "sweep.csv")]
+    #[arg(
+        short,
+        long = "out",
+        alias = "output",
+        value_name = "FILE",
+        default_value = "sweep.csv"
+    )]
     output: PathBuf,
     /// Where to write the chart (SVG, and PNG beside it)
     #[arg(long, value_name = "FILE", default_value = "sweep.svg")]
@@ -29,6 +36,9 @@ pub struct Args {
     /// Include the habituation episodes
     #[arg(long)]
     with_habituation: bool,
+    /// Print one JSON object (every row) instead of the table
+    #[arg(long)]
+    json: bool,
 }
 
 /// One hyperparameter and the values it takes.
@@ -164,6 +174,20 @@ pub fn run(args: Args) -> Result<ExitCode> {
     let svg = line_panels(&title, &panels, 1400, 420)?;
     write_svg_and_png(&svg, &args.plot)?;
 
+    if args.json {
+        let rows: Vec<serde_json::Value> = rows
+            .iter()
+            .map(|(name, v, model, s)| {
+                serde_json::json!({"param": name, "value": v, "q_model": format!("{model:?}"),
+                    "hit_rate": s.hit_rate, "likelihood": s.likelihood, "log_loss": s.log_loss})
+            })
+            .collect();
+        println!(
+            "{}",
+            serde_json::json!({"rows": rows, "csv": args.output, "plot": args.plot})
+        );
+        return Ok(ExitCode::SUCCESS);
+    }
     println!(
         "{:<6} {:>7} {:>11} {:>9} {:>11}",
         "param", "value", "q_model", "hit rate", "likelihood"

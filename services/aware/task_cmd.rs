@@ -22,7 +22,7 @@ pub enum TaskCommand {
         #[arg(long)]
         dot: bool,
         /// Write to this file instead of standard output
-        #[arg(short, long, value_name = "FILE")]
+        #[arg(short, long = "out", alias = "output", value_name = "FILE")]
         output: Option<PathBuf>,
     },
     /// Validate a task file (JSON, as in the session log's `task` field)
