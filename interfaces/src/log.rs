@@ -208,6 +208,11 @@ pub enum EventKind {
         duration_ns: u64,
         score: f64,
     },
+    /// The session ended before this episode's goal (the person left).
+    Aborted {
+        mistakes: u32,
+        duration_ns: u64,
+    },
 }
 
 impl From<Event> for EventKind {
@@ -263,6 +268,13 @@ impl From<Event> for EventKind {
                 mistakes,
                 duration_ns,
                 score,
+            },
+            Event::Aborted {
+                mistakes,
+                duration_ns,
+            } => EventKind::Aborted {
+                mistakes,
+                duration_ns,
             },
         }
     }
@@ -350,6 +362,13 @@ impl EventKind {
                 mistakes,
                 duration_ns,
                 score,
+            },
+            EventKind::Aborted {
+                mistakes,
+                duration_ns,
+            } => Event::Aborted {
+                mistakes,
+                duration_ns,
             },
         })
     }
@@ -1055,6 +1074,10 @@ mod tests {
             },
             Event::Shown {
                 kind: GatherKind::State,
+            },
+            Event::Aborted {
+                mistakes: 0,
+                duration_ns: 0,
             },
         ];
         let expected: Vec<String> = all_kinds

@@ -92,6 +92,7 @@ pub enum EventKind {
     Transition,
     EpisodeEnd,
     Shown,
+    Aborted,
 }
 
 impl EventKind {
@@ -109,6 +110,7 @@ impl EventKind {
             Event::Transition { .. } => EventKind::Transition,
             Event::EpisodeEnd { .. } => EventKind::EpisodeEnd,
             Event::Shown { .. } => EventKind::Shown,
+            Event::Aborted { .. } => EventKind::Aborted,
         }
     }
 }
@@ -122,6 +124,9 @@ pub enum ButtonKind {
     Hold,
     /// A gathering button was released.
     Release,
+    /// The person left the board (its input ended): the session ends, the running episode
+    /// is aborted.
+    Leave,
 }
 
 /// What a [`RobotMotionMsg`] reports.
@@ -157,9 +162,9 @@ codes! {
         EventKind::PreviewStart, EventKind::PreviewEnd, EventKind::HumanPress,
         EventKind::Mistake, EventKind::GatherStart, EventKind::GatherDisplay,
         EventKind::GatherEnd, EventKind::RobotMotionStart, EventKind::RobotPress,
-        EventKind::Transition, EventKind::EpisodeEnd, EventKind::Shown,
+        EventKind::Transition, EventKind::EpisodeEnd, EventKind::Shown, EventKind::Aborted,
     ];
-    ButtonKind = [ButtonKind::Press, ButtonKind::Hold, ButtonKind::Release];
+    ButtonKind = [ButtonKind::Press, ButtonKind::Hold, ButtonKind::Release, ButtonKind::Leave];
     MotionKind = [MotionKind::MotionStart, MotionKind::Press];
     ControlKind = [ControlKind::Start, ControlKind::SessionEnd];
 }
@@ -361,6 +366,13 @@ impl TaskEventMsg {
                 m.duration_ns = duration_ns;
                 m.score = score;
             }
+            Event::Aborted {
+                mistakes,
+                duration_ns,
+            } => {
+                m.mistakes = mistakes;
+                m.duration_ns = duration_ns;
+            }
         }
         m
     }
@@ -402,6 +414,10 @@ impl TaskEventMsg {
                 duration_ns: self.duration_ns,
                 score: self.score,
             },
+            EventKind::Aborted => Event::Aborted {
+                mistakes: self.mistakes,
+                duration_ns: self.duration_ns,
+            },
         })
     }
 }
@@ -429,6 +445,8 @@ pub enum ButtonInput {
     Press(Colour),
     Hold(GatherKind),
     Release(GatherKind),
+    /// The person left: the session ends.
+    Leave,
 }
 
 impl From<&HumanOutput> for ButtonInput {
@@ -462,6 +480,7 @@ impl ButtonMsg {
                 m.kind = ButtonKind::Release.code();
                 m.gather = k.code();
             }
+            ButtonInput::Leave => m.kind = ButtonKind::Leave.code(),
         }
         m
     }
@@ -472,6 +491,7 @@ impl ButtonMsg {
             ButtonKind::Press => ButtonInput::Press(Colour::from_code("colour", self.colour)?),
             ButtonKind::Hold => ButtonInput::Hold(gather()?),
             ButtonKind::Release => ButtonInput::Release(gather()?),
+            ButtonKind::Leave => ButtonInput::Leave,
         })
     }
 }
@@ -860,6 +880,10 @@ mod tests {
             Event::Shown {
                 kind: GatherKind::Robot,
             },
+            Event::Aborted {
+                mistakes: 1,
+                duration_ns: 9_000_000_000,
+            },
         ];
         for (i, e) in events.iter().enumerate() {
             // The interventions' message as well.
@@ -879,6 +903,7 @@ mod tests {
             ButtonInput::Press(Colour::LightBlue),
             ButtonInput::Hold(GatherKind::Robot),
             ButtonInput::Release(GatherKind::Robot),
+            ButtonInput::Leave,
         ] {
             let m = ButtonMsg::new(5, 6, input);
             round_trip(&m);
@@ -1013,6 +1038,7 @@ mod tests {
                 (ButtonKind::Press, 0),
                 (ButtonKind::Hold, 1),
                 (ButtonKind::Release, 2),
+                (ButtonKind::Leave, 3),
             ],
         );
         check(
@@ -1030,6 +1056,7 @@ mod tests {
             .collect();
         check("kind", &kinds);
         assert_eq!(EventKind::Shown.code(), 11);
+        assert_eq!(EventKind::Aborted.code(), 12);
     }
 
     #[test]

@@ -143,7 +143,7 @@ impl Assessor {
             Event::PreviewEnd => self.running = true,
             Event::GatherStart { kind } => self.holding = Some(kind),
             Event::GatherEnd { .. } => self.holding = None,
-            Event::EpisodeEnd { .. } => self.running = false,
+            Event::EpisodeEnd { .. } | Event::Aborted { .. } => self.running = false,
             _ => {}
         }
         self.filter.update(item.t_ns, &item.event);

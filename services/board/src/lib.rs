@@ -3,9 +3,13 @@
 //! - `sim`: the simulated participants, reacting to the live event stream (what the screen
 //!   shows, the robot's sound, the buzz of a mistake) in real or scaled time;
 //! - `lines`: a line protocol on stdin/stdout that a lab's hardware bridge or a script speaks
-//!   (see the README): one line per press, hold or release in, one line per screen update,
-//!   sound and buzz out.
+//!   (see the README): one line per press, hold or release in; out, a `hello` with the
+//!   protocol's version, each episode's task and boards, one line per screen update, sound
+//!   and buzz; the end of its input is the person leaving (the session ends);
+//! - `web`: a page in a browser on this machine (see [`web`]), for a person at a desk or a
+//!   touch screen.
 //!
+//! [`view`] is what a person is told, whatever the front end.
 //! (The benchmarks' load, presses at a fixed rate, is a process of its own: `aware_bench`'s.)
 
 use std::io::{BufRead, Write};
@@ -13,8 +17,8 @@ use std::io::{BufRead, Write};
 use aware_core::agent::HumanAgent;
 use aware_core::experiment::{ExperimentConfig, participant_seed};
 use aware_core::participant::Participant;
-use aware_core::rules::{Event, GatherKind, Screen, ScreenContent};
-use aware_core::task::{Actor, Colour};
+use aware_core::rules::{GatherKind, RulesConfig, Screen, ScreenContent};
+use aware_core::task::{Actor, BoardLayout, Colour, EdgeId, TaskGraph};
 use aware_interfaces::messages::*;
 use aware_interfaces::services::{BOARD_BUTTONS, SCREEN, TASK_EVENTS, TASK_GRAPH};
 use aware_runtime::{
@@ -22,14 +26,33 @@ use aware_runtime::{
     RuntimeError, ServiceArgs, ServiceFile, StreamItem, announce_ready, fire_due, run_loop,
 };
 
+pub mod view;
+pub mod web;
+
+use view::{Update, View};
+
 /// The board in the process table.
 pub const PROCESS: ProcessDef = ProcessDef::new::<Board>("board", "the human's board");
 
 /// The board's own settings.
-#[derive(Debug, Clone, Default, PartialEq, serde::Deserialize, serde::Serialize)]
+#[derive(Debug, Clone, PartialEq, serde::Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Settings {
     pub backend: Backend,
+    /// The web board's port on 127.0.0.1 (0: any free port; the board prints its address).
+    pub port: u16,
+    /// The web board opens its page in this machine's browser (`xdg-open`), if there is one.
+    pub open: bool,
+}
+
+impl Default for Settings {
+    fn default() -> Self {
+        Settings {
+            backend: Backend::Sim,
+            port: web::DEFAULT_PORT,
+            open: false,
+        }
+    }
 }
 
 /// Who presses the buttons.
@@ -41,6 +64,8 @@ pub enum Backend {
     Sim,
     /// A person, through the line protocol on stdin/stdout.
     Lines,
+    /// A person, at a page in a browser.
+    Web,
 }
 
 /// The process: one of the backends behind its ports.
@@ -53,8 +78,11 @@ impl Process for Board {
     fn ports(config: &ServiceFile<Settings>) -> Ports {
         let ports = Ports::default().publishes(BOARD_BUTTONS);
         match config.process.backend {
-            // A person reads the screen; the simulated participants read the stream.
-            Backend::Lines => ports.needs(SCREEN).needs(TASK_EVENTS),
+            // A person reads the screen (and is shown each task); the simulated participants
+            // read the stream.
+            Backend::Lines | Backend::Web => {
+                ports.needs(TASK_GRAPH).needs(SCREEN).needs(TASK_EVENTS)
+            }
             Backend::Sim => ports.needs(TASK_GRAPH).needs(TASK_EVENTS),
         }
     }
@@ -62,7 +90,8 @@ impl Process for Board {
     fn run(args: &ServiceArgs, config: ServiceFile<Settings>) -> Result<Exit, ProcessError> {
         Ok(match config.process.backend {
             Backend::Sim => run_sim(args, &config.experiment),
-            Backend::Lines => run_lines(args),
+            Backend::Lines => run_lines(args, &config.experiment.session.rules),
+            Backend::Web => web::run(args, &config),
         }?)
     }
 }
@@ -132,7 +161,9 @@ fn run_sim(args: &ServiceArgs, config: &ExperimentConfig) -> Result<Exit, Runtim
 }
 
 /// Parses one line of the board protocol: `press <colour>`, `hold <task|state|robot>`,
-/// `release <task|state|robot>`; blank lines and `#` comments are `None`.
+/// `release <task|state|robot>`; since version 2 also `hello <version>` (checked, then
+/// `None`) and `leave` (the person is done: the session ends, as at the end of the input);
+/// blank lines and `#` comments are `None`.
 pub fn parse_line(line: &str) -> Result<Option<ButtonInput>, String> {
     let line = line.split('#').next().unwrap_or("").trim();
     if line.is_empty() {
@@ -140,6 +171,9 @@ pub fn parse_line(line: &str) -> Result<Option<ButtonInput>, String> {
     }
     let mut words = line.split_whitespace();
     let verb = words.next().unwrap_or("");
+    if verb == "leave" && words.next().is_none() {
+        return Ok(Some(ButtonInput::Leave));
+    }
     let arg = words
         .next()
         .ok_or_else(|| format!("{verb:?} needs an argument"))?;
@@ -159,52 +193,121 @@ pub fn parse_line(line: &str) -> Result<Option<ButtonInput>, String> {
             }),
         "hold" => Ok(Some(ButtonInput::Hold(gather(arg)?))),
         "release" => Ok(Some(ButtonInput::Release(gather(arg)?))),
+        "hello" => match arg.parse::<u32>() {
+            Ok(v) if (1..=LINES_VERSION).contains(&v) => Ok(None),
+            _ => Err(format!(
+                "protocol version {arg:?} is not spoken here (this board speaks 1 to {LINES_VERSION})"
+            )),
+        },
         other => Err(format!(
-            "unknown command {other:?} (press, hold or release)"
+            "unknown command {other:?} (press, hold, release, leave or hello)"
         )),
     }
 }
 
-/// The line of the protocol for an event of the stream, if it has one: an episode's start and
-/// end, the robot's sound, the buzz of a mistake, and what an intervention shows.
-pub fn event_line(e: &TaskEventMsg) -> Option<String> {
-    Some(match e.to_event().ok()? {
-        Event::PreviewStart => format!("episode {} {} start", e.participant, e.episode),
-        Event::RobotPress { .. } => "sound".to_string(),
-        Event::Mistake { .. } => "buzz".to_string(),
+/// The version of the line protocol this board speaks: 2 adds the `hello` and `rules` lines,
+/// each episode's `task` and `board` lines, the state display's `edge=` and the `aborted`
+/// end; version 1's lines are all still written and read as they were.
+pub const LINES_VERSION: u32 = 2;
+
+/// The first lines the board writes: the protocol's version, then the rules' times.
+pub fn hello_lines(rules: &RulesConfig) -> [String; 2] {
+    [
+        format!("hello aware-board {LINES_VERSION}"),
+        format!(
+            "rules preview_ms={} hold_ms=task:{},state:{},robot:{}",
+            rules.preview_ms,
+            rules.gather_delay_ns(GatherKind::Task) / 1_000_000,
+            rules.gather_delay_ns(GatherKind::State) / 1_000_000,
+            rules.gather_delay_ns(GatherKind::Robot) / 1_000_000,
+        ),
+    ]
+}
+
+fn board_line(name: &str, board: &BoardLayout) -> String {
+    let names: Vec<&str> = board.buttons.iter().map(|c| c.name()).collect();
+    format!("board {name} {}", names.join(","))
+}
+
+/// A task as one line: its states, start and goal, and its edges in order (an edge's index
+/// there is its `edge=` on the state display), each `from>to:actor:colour`.
+pub fn task_line(task: &TaskGraph) -> String {
+    let edges: Vec<String> = task
+        .edges()
+        .iter()
+        .map(|e| format!("{}>{}:{}:{}", e.from, e.to, e.actor.name(), e.colour.name()))
+        .collect();
+    format!(
+        "task states={} start={} goal={} edges={}",
+        task.n_states(),
+        task.start(),
+        task.goal(),
+        edges.join(",")
+    )
+}
+
+/// The lines of the protocol for one update: an episode's start (with its task and both
+/// boards, row by row), the screen, the robot's sound, the buzz of a mistake, what an
+/// intervention shows, an episode's end or abort. A press the rules saw has none.
+pub fn update_lines(u: &Update) -> Vec<String> {
+    match u {
+        Update::EpisodeStart {
+            participant,
+            episode,
+            task,
+        } => vec![
+            format!("episode {participant} {episode} start"),
+            task_line(task),
+            board_line("human", task.human_board()),
+            board_line("robot", task.robot_board()),
+        ],
+        Update::Screen { screen, edge } => vec![screen_line(screen, *edge)],
+        Update::Pressed { .. } => vec![],
+        Update::Sound => vec!["sound".to_string()],
+        Update::Buzz => vec!["buzz".to_string()],
         // An intervention: the robot shows the task, the state or its choice (the screen line
         // that follows says what).
-        Event::Shown { kind } => format!("shown {}", kind.name()),
-        Event::EpisodeEnd {
+        Update::Shown(kind) => vec![format!("shown {}", kind.name())],
+        Update::EpisodeEnd {
+            participant,
+            episode,
             mistakes,
             duration_ns,
             score,
-        } => format!(
-            "episode {} {} end mistakes={mistakes} time={:.3} score={score:.3}",
-            e.participant,
-            e.episode,
-            duration_ns as f64 * 1e-9
-        ),
-        _ => return None,
-    })
+        } => vec![format!(
+            "episode {participant} {episode} end mistakes={mistakes} time={:.3} score={score:.3}",
+            *duration_ns as f64 * 1e-9
+        )],
+        Update::Aborted {
+            participant,
+            episode,
+            mistakes,
+            duration_ns,
+        } => vec![format!(
+            "episode {participant} {episode} aborted mistakes={mistakes} time={:.3}",
+            *duration_ns as f64 * 1e-9
+        )],
+    }
 }
 
 fn colour_name(c: Option<Colour>) -> &'static str {
     c.map_or("-", Colour::name)
 }
 
-/// One line describing a screen update.
-pub fn screen_line(s: &Screen) -> String {
+/// One line describing a screen update; the state display names the edge taken into its
+/// state by its index in the episode's `task` line (`edge=-` before the first).
+pub fn screen_line(s: &Screen, edge: Option<EdgeId>) -> String {
     match s.content {
         ScreenContent::Task => "screen task".to_string(),
         ScreenContent::State => {
             let next: Vec<&str> = s.next_colours.iter().map(|c| c.name()).collect();
             format!(
-                "screen state {} turn={} last={} next={}",
+                "screen state {} turn={} last={} next={} edge={}",
                 s.state,
                 s.turn.map_or("none", Actor::name),
                 colour_name(s.last_colour),
-                next.join(",")
+                next.join(","),
+                edge.map_or("-".to_string(), |e| e.0.to_string())
             )
         }
         ScreenContent::Robot => format!("screen robot {}", colour_name(s.robot_target)),
@@ -212,12 +315,14 @@ pub fn screen_line(s: &Screen) -> String {
     }
 }
 
-fn run_lines(args: &ServiceArgs) -> Result<Exit, RuntimeError> {
+/// Runs `read` on a thread of its own with a node of its own (its input blocks). `read` gets
+/// a function that publishes one input, stamped with the experiment clock, and says whether
+/// it could (`false`: the graph is gone). Returns once the thread's port is up.
+fn spawn_input<F>(args: &ServiceArgs, read: F) -> Result<(), RuntimeError>
+where
+    F: FnOnce(&mut dyn FnMut(ButtonInput) -> bool) + Send + 'static,
+{
     let clock = args.clock();
-    let rt = args.runtime()?;
-    let screen = rt.subscriber(SCREEN)?;
-    let events = rt.subscriber(TASK_EVENTS)?;
-    // The input side runs on its own thread with its own node: stdin blocks.
     let input_args = ServiceArgs {
         name: format!("{}-input", args.name),
         ..args.clone()
@@ -240,54 +345,102 @@ fn run_lines(args: &ServiceArgs) -> Result<Exit, RuntimeError> {
         };
         let _ = ready_tx.send(Ok(()));
         let mut seq = 0u64;
+        read(&mut |input| {
+            let sent = buttons
+                .send(ButtonMsg::new(seq, clock.now_ns(), input))
+                .is_ok();
+            seq += 1;
+            sent
+        });
+    });
+    match ready_rx.recv() {
+        Ok(Ok(())) => Ok(()),
+        Ok(Err(e)) => Err(RuntimeError::Wait(e)),
+        Err(_) => Err(RuntimeError::Wait("the input thread died".into())),
+    }
+}
+
+/// The graph's side of a person's board: each step, the task graphs, the events and the
+/// screens into `view`, and what it says to `tell` (see [`view`] for the order).
+fn run_view(
+    rt: &aware_runtime::Runtime,
+    mut tell: impl FnMut(&View, Update),
+    mut after: impl FnMut(),
+) -> Result<Exit, RuntimeError> {
+    let graphs = rt.subscriber(TASK_GRAPH)?;
+    let screen = rt.subscriber(SCREEN)?;
+    let events = rt.subscriber(TASK_EVENTS)?;
+    let _ready = announce_ready(rt)?;
+    let listeners = [graphs.listener(), screen.listener(), events.listener()];
+    let mut view = View::default();
+    let mut rejects = Rejects::default();
+    run_loop(&listeners, || {
+        graphs.drain(|g| {
+            if let Err(e) = view.on_graph(g) {
+                rejects.reject("task server", &e);
+            }
+        })?;
+        events.drain(|e| match view.on_event(e) {
+            Ok(Some(u)) => tell(&view, u),
+            Ok(None) => {}
+            Err(e) => rejects.reject("task server", &e),
+        })?;
+        screen.drain(|s| match view.on_screen(s) {
+            Ok(u) => tell(&view, u),
+            Err(e) => rejects.reject("task server", &e),
+        })?;
+        after();
+        Ok(Next::Wait(None))
+    })
+}
+
+fn run_lines(args: &ServiceArgs, rules: &RulesConfig) -> Result<Exit, RuntimeError> {
+    let rt = args.runtime()?;
+    spawn_input(args, |send| {
         for (i, line) in std::io::stdin().lock().lines().enumerate() {
             let Ok(line) = line else { break };
             match parse_line(&line) {
                 Ok(Some(input)) => {
-                    if buttons
-                        .send(ButtonMsg::new(seq, clock.now_ns(), input))
-                        .is_err()
-                    {
-                        break;
+                    if !send(input) {
+                        return;
                     }
-                    seq += 1;
                 }
                 Ok(None) => {}
                 Err(e) => eprintln!("board: stdin line {}: {e}", i + 1),
             }
         }
-    });
-    match ready_rx.recv() {
-        Ok(Ok(())) => {}
-        Ok(Err(e)) => return Err(RuntimeError::Wait(e)),
-        Err(_) => return Err(RuntimeError::Wait("the input thread died".into())),
-    }
-    let _ready = announce_ready(&rt)?;
-    let listeners = [screen.listener(), events.listener()];
+        // The end of the input is the person leaving: the session ends, the running
+        // episode is marked aborted.
+        eprintln!("board: end of input: the session ends");
+        send(ButtonInput::Leave);
+    })?;
     let stdout = std::io::stdout();
-    let mut rejects = Rejects::default();
-    run_loop(&listeners, || {
+    {
         let mut out = stdout.lock();
-        events.drain(|e| {
-            if let Some(line) = event_line(e) {
+        for line in hello_lines(rules) {
+            let _ = writeln!(out, "{line}");
+        }
+        let _ = out.flush();
+    }
+    run_view(
+        &rt,
+        |_, u| {
+            let mut out = stdout.lock();
+            for line in update_lines(&u) {
                 let _ = writeln!(out, "{line}");
             }
-        })?;
-        screen.drain(|s| match Screen::try_from(s) {
-            Ok(s) => {
-                let _ = writeln!(out, "{}", screen_line(&s));
-            }
-            Err(e) => rejects.reject("task server", &e),
-        })?;
-        let _ = out.flush();
-        Ok(Next::Wait(None))
-    })
+        },
+        || {
+            let _ = stdout.lock().flush();
+        },
+    )
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use aware_core::generate::{TaskGenConfig, generate_task};
+    use aware_core::rules::Event;
     use aware_core::task::StateId;
 
     #[test]
@@ -325,54 +478,95 @@ mod tests {
     }
 
     #[test]
-    fn the_line_protocol_writes_events_and_screens() {
-        let end = TaskEventMsg::from_event(
-            9,
-            0,
-            2,
-            3,
-            &Event::EpisodeEnd {
-                mistakes: 1,
-                duration_ns: 1_500_000_000,
-                score: -1.5,
-            },
+    fn the_line_protocol_writes_events_screens_and_each_episodes_task() {
+        let lines = |events: &[Event]| -> Vec<String> {
+            let mut view = View::default();
+            let task = TaskGraph::single_press();
+            view.on_graph(&TaskGraphMsg::from_task(2, 3, &task).unwrap())
+                .unwrap();
+            events
+                .iter()
+                .enumerate()
+                .filter_map(|(i, e)| {
+                    view.on_event(&TaskEventMsg::from_event(i as u64, 0, 2, 3, e))
+                        .unwrap()
+                })
+                .flat_map(|u| update_lines(&u))
+                .collect()
+        };
+        assert_eq!(
+            lines(&[Event::PreviewStart, Event::PreviewEnd]),
+            [
+                "episode 2 3 start",
+                "task states=2 start=0 goal=1 edges=0>1:human:red",
+                "board human red,orange,yellow,green,light_blue,dark_blue,purple,rose,brown",
+                "board robot red,orange,yellow,green,light_blue,dark_blue,purple,rose,brown",
+            ]
         );
         assert_eq!(
-            event_line(&end).unwrap(),
-            "episode 2 3 end mistakes=1 time=1.500 score=-1.500"
-        );
-        let sound = TaskEventMsg::from_event(
-            1,
-            0,
-            2,
-            3,
-            &Event::RobotPress {
-                colour: Colour::Red,
-            },
-        );
-        assert_eq!(event_line(&sound).unwrap(), "sound");
-        assert_eq!(
-            event_line(&TaskEventMsg::from_event(0, 0, 2, 3, &Event::PreviewEnd)),
-            None
+            lines(&[
+                Event::RobotPress {
+                    colour: Colour::Red
+                },
+                Event::Mistake {
+                    state: StateId(0),
+                    colour: Colour::Green
+                },
+                Event::Shown {
+                    kind: GatherKind::Robot
+                },
+                Event::EpisodeEnd {
+                    mistakes: 1,
+                    duration_ns: 1_500_000_000,
+                    score: -1.5,
+                },
+                Event::Aborted {
+                    mistakes: 2,
+                    duration_ns: 2_000_000_000,
+                },
+            ]),
+            [
+                "sound",
+                "buzz",
+                "shown robot",
+                "episode 2 3 end mistakes=1 time=1.500 score=-1.500",
+                "episode 2 3 aborted mistakes=2 time=2.000",
+            ]
         );
         let screen = Screen {
             content: ScreenContent::State,
             state: StateId(4),
             turn: Some(Actor::Human),
-            last_colour: None,
+            last_colour: Some(Colour::Yellow),
             next_colours: vec![Colour::Rose, Colour::Green],
             robot_target: None,
         };
         assert_eq!(
-            screen_line(&screen),
-            "screen state 4 turn=human last=- next=rose,green"
+            screen_line(&screen, Some(EdgeId(2))),
+            "screen state 4 turn=human last=yellow next=rose,green edge=2"
+        );
+        let start = Screen {
+            last_colour: None,
+            ..screen.clone()
+        };
+        assert_eq!(
+            screen_line(&start, None),
+            "screen state 4 turn=human last=- next=rose,green edge=-"
         );
         let robot = Screen {
             content: ScreenContent::Robot,
             robot_target: Some(Colour::Brown),
             ..screen
         };
-        assert_eq!(screen_line(&robot), "screen robot brown");
+        assert_eq!(screen_line(&robot, None), "screen robot brown");
+        let rules = RulesConfig::default();
+        assert_eq!(
+            hello_lines(&rules),
+            [
+                "hello aware-board 2".to_string(),
+                "rules preview_ms=3000 hold_ms=task:500,state:1000,robot:0".to_string()
+            ]
+        );
     }
 
     #[test]
@@ -415,5 +609,9 @@ mod tests {
                 .unwrap_err()
                 .contains("unexpected")
         );
+        assert_eq!(parse_line("leave"), Ok(Some(ButtonInput::Leave)));
+        assert_eq!(parse_line("hello 2"), Ok(None));
+        assert_eq!(parse_line("hello 1"), Ok(None));
+        assert!(parse_line("hello 3").unwrap_err().contains("speaks 1 to 2"));
     }
 }

@@ -54,7 +54,7 @@ impl WorldView {
                 self.state = to;
                 self.robot_target = None;
             }
-            Event::EpisodeEnd { .. } => {
+            Event::EpisodeEnd { .. } | Event::Aborted { .. } => {
                 self.running = false;
                 self.held = None;
             }
@@ -191,7 +191,7 @@ impl HumanAgent {
                     self.think_at(t_ns + d);
                 }
             },
-            Event::EpisodeEnd { .. } => {
+            Event::EpisodeEnd { .. } | Event::Aborted { .. } => {
                 self.due = None;
                 self.holding = None;
             }
@@ -309,7 +309,7 @@ impl RobotAgent {
                     self.due = None;
                 }
             }
-            Event::EpisodeEnd { .. } => self.due = None,
+            Event::EpisodeEnd { .. } | Event::Aborted { .. } => self.due = None,
             _ => {}
         }
     }

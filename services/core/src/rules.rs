@@ -221,6 +221,9 @@ pub enum Event {
     /// The robot showed the human the information of `kind` on the screen, unasked (an
     /// intervention of the SA arbiter).
     Shown { kind: GatherKind },
+    /// The episode ended before its goal because the session did (the person left the
+    /// board): what it had, with its time so far; it has no score.
+    Aborted { mistakes: u32, duration_ns: u64 },
 }
 
 impl Event {
@@ -239,6 +242,7 @@ impl Event {
             Event::Transition { .. } => "transition",
             Event::EpisodeEnd { .. } => "episode_end",
             Event::Shown { .. } => "shown",
+            Event::Aborted { .. } => "aborted",
         }
     }
 }
@@ -618,6 +622,28 @@ impl Episode {
         Ok(())
     }
 
+    /// The session ends at `t_ns` before this episode's goal: the episode is over, marked
+    /// [`Event::Aborted`] (a held button goes with it). An episode that is over already stays so.
+    pub fn abort(&mut self, t_ns: u64, out: &mut Vec<TimedEvent>) {
+        if self.phase == Phase::Done {
+            return;
+        }
+        // What was due before it happened first.
+        self.advance(t_ns, out);
+        let t_ns = t_ns.max(self.last_ns);
+        self.last_ns = t_ns;
+        self.phase = Phase::Done;
+        self.held = None;
+        self.robot_target = None;
+        out.push(TimedEvent {
+            t_ns,
+            event: Event::Aborted {
+                mistakes: self.mistakes,
+                duration_ns: t_ns.saturating_sub(self.running_since_ns),
+            },
+        });
+    }
+
     fn check_robot(&self, colour: Colour) -> Result<EdgeId, Rejected> {
         if self.phase == Phase::Done {
             return Err(Rejected::Finished);
@@ -691,6 +717,38 @@ mod tests {
         ep.advance(3 * S, &mut out);
         assert!(ep.is_running());
         assert_eq!(kinds(&out), ["preview_start", "preview_end"]);
+    }
+
+    #[test]
+    fn an_aborted_episode_is_over_with_its_mistakes_and_time_and_takes_no_more_input() {
+        let mut out = Vec::new();
+        let mut ep = Episode::start(diamond(), RulesConfig::default(), 0, &mut out);
+        ep.advance(3 * S, &mut out);
+        ep.robot_press(4 * S, Colour::Yellow, &mut out).unwrap();
+        ep.human_press(5 * S, Colour::Red, &mut out).unwrap();
+        ep.gather_start(6 * S, GatherKind::State, &mut out).unwrap();
+        out.clear();
+        // Before the state display is due.
+        ep.abort(6 * S + S / 2, &mut out);
+        assert_eq!(
+            out,
+            [TimedEvent {
+                t_ns: 6 * S + S / 2,
+                event: Event::Aborted {
+                    mistakes: 1,
+                    duration_ns: 3 * S + S / 2
+                }
+            }]
+        );
+        assert!(ep.is_done());
+        assert_eq!(ep.held(), None);
+        assert_eq!(ep.next_deadline(), None);
+        assert_eq!(
+            ep.human_press(8 * S, Colour::Purple, &mut out),
+            Err(Rejected::Finished)
+        );
+        ep.abort(9 * S, &mut out);
+        assert_eq!(out.len(), 1, "an episode is aborted once");
     }
 
     #[test]

@@ -279,7 +279,7 @@ fn run_episode(
                 l.filter.update(t_ns, &event);
                 match event {
                     Event::PreviewEnd => l.running = true,
-                    Event::EpisodeEnd { .. } => l.running = false,
+                    Event::EpisodeEnd { .. } | Event::Aborted { .. } => l.running = false,
                     _ => {}
                 }
             }

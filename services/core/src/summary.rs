@@ -17,6 +17,8 @@ pub struct Counts {
     pub mistakes: usize,
     /// Episodes that were cut off before the goal.
     pub timed_out: usize,
+    /// Episodes that the session's end cut off before the goal (the person left).
+    pub aborted: usize,
     /// Sum of episode durations (preview end to goal) over completed episodes.
     pub total_duration_ns: u64,
     pub total_score: f64,
@@ -31,6 +33,7 @@ impl Counts {
                 Event::HumanPress { .. } => self.task_actions += 1,
                 Event::Mistake { .. } => self.mistakes += 1,
                 Event::GatherStart { kind } => self.gatherings[gather_slot(kind)] += 1,
+                Event::Aborted { .. } => self.aborted += 1,
                 Event::EpisodeEnd {
                     duration_ns, score, ..
                 } => {
@@ -50,6 +53,7 @@ impl Counts {
         }
         self.mistakes += other.mistakes;
         self.timed_out += other.timed_out;
+        self.aborted += other.aborted;
         self.total_duration_ns += other.total_duration_ns;
         self.total_score += other.total_score;
     }
@@ -75,14 +79,18 @@ impl Counts {
         self.mistakes as f64 / self.task_actions.max(1) as f64
     }
 
+    /// Episodes that reached their goal.
+    pub fn completed(&self) -> usize {
+        self.episodes.saturating_sub(self.timed_out + self.aborted)
+    }
+
     /// Mean duration of completed episodes, in seconds.
     pub fn mean_episode_s(&self) -> f64 {
-        let done = self.episodes - self.timed_out;
-        self.total_duration_ns as f64 * 1e-9 / done.max(1) as f64
+        self.total_duration_ns as f64 * 1e-9 / self.completed().max(1) as f64
     }
 
     pub fn mean_score(&self) -> f64 {
-        self.total_score / (self.episodes - self.timed_out).max(1) as f64
+        self.total_score / self.completed().max(1) as f64
     }
 }
 

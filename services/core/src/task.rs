@@ -439,6 +439,36 @@ impl TaskGraph {
         }
     }
 
+    /// The paper's Fig. 3 in spirit, small: the robot branches at the start (yellow -> 1,
+    /// red -> 2), the human presses purple (1) or light blue (2) into 3 — a state with two
+    /// incoming edges — and the robot green into the goal 4. For tests and examples.
+    pub fn diamond() -> TaskGraph {
+        let edge = |from, to, actor, colour| Edge {
+            from: StateId(from),
+            to: StateId(to),
+            actor,
+            colour,
+        };
+        let spec = TaskSpec {
+            n_states: 5,
+            start: StateId(0),
+            goal: StateId(4),
+            edges: vec![
+                edge(0, 1, Actor::Robot, Colour::Yellow),
+                edge(0, 2, Actor::Robot, Colour::Red),
+                edge(1, 3, Actor::Human, Colour::Purple),
+                edge(2, 3, Actor::Human, Colour::LightBlue),
+                edge(3, 4, Actor::Robot, Colour::Green),
+            ],
+            human_board: BoardLayout::CANONICAL,
+            robot_board: BoardLayout::CANONICAL,
+        };
+        match TaskGraph::new(spec) {
+            Ok(t) => t,
+            Err(_) => unreachable!("the diamond task is valid"),
+        }
+    }
+
     pub fn spec(&self) -> &TaskSpec {
         &self.spec
     }
@@ -667,7 +697,7 @@ pub(crate) mod fixtures {
     /// The paper's Fig. 3 in spirit: the robot branches at the start (yellow -> 1, red -> 2),
     /// the human presses purple (1) or light blue (2) into 3, the robot green into the goal 4.
     pub(crate) fn diamond() -> TaskGraph {
-        TaskGraph::new(tests::diamond()).unwrap()
+        TaskGraph::diamond()
     }
 }
 
@@ -686,20 +716,7 @@ mod tests {
 
     /// The paper's Fig. 3 in spirit: the robot branches at the start, the paths merge.
     pub(crate) fn diamond() -> TaskSpec {
-        TaskSpec {
-            n_states: 5,
-            start: StateId(0),
-            goal: StateId(4),
-            edges: vec![
-                edge(0, 1, Actor::Robot, Colour::Yellow),
-                edge(0, 2, Actor::Robot, Colour::Red),
-                edge(1, 3, Actor::Human, Colour::Purple),
-                edge(2, 3, Actor::Human, Colour::LightBlue),
-                edge(3, 4, Actor::Robot, Colour::Green),
-            ],
-            human_board: BoardLayout::CANONICAL,
-            robot_board: BoardLayout::CANONICAL,
-        }
+        TaskGraph::diamond().spec().clone()
     }
 
     #[test]

@@ -1,5 +1,5 @@
 //! Starting and signalling processes: fork and exec with the process's environment, its own
-//! process group, death with the launcher (`PR_SET_PDEATHSIG`), its CPUs and its scheduling;
+//! process group (but a process on the launcher's terminal), death with the launcher (`PR_SET_PDEATHSIG`), its CPUs and its scheduling;
 //! a thread per child that waits for it and reports its end. Every `unsafe` of aware outside
 //! the runtime is in this module (and allocates nothing between fork and exec).
 
@@ -62,15 +62,19 @@ pub fn spawn(
         cmd.envs(&p.env)
             .env("AWARE_CONFIG", &p.config)
             .env("AWARE_DOMAIN", &place.domain)
-            .env("AWARE_PROCESS", &p.name)
-            // Its own process group: a terminal's Ctrl-C reaches the launcher only, which
-            // then stops the graph in order.
-            .process_group(0);
+            .env("AWARE_PROCESS", &p.name);
         match p.stdio {
             StdioMode::Null => {
-                cmd.stdin(Stdio::null()).stdout(Stdio::null());
+                // Its own process group: a terminal's Ctrl-C reaches the launcher only, which
+                // then stops the graph in order.
+                cmd.stdin(Stdio::null())
+                    .stdout(Stdio::null())
+                    .process_group(0);
             }
             StdioMode::Inherit => {
+                // The launcher's group: a process that reads the launcher's terminal must be
+                // in its foreground group, or the terminal stops it (SIGTTIN) at its first
+                // read. Ctrl-C reaches it too, and it ends as it would on the launcher's.
                 cmd.stdin(Stdio::inherit()).stdout(Stdio::inherit());
             }
         }
@@ -206,14 +210,17 @@ pub const STOP_SIGNALS: [(i32, &str); 3] = [
     (libc::SIGKILL, "SIGKILL"),
 ];
 
-/// Signals the process group of `pid` (each child leads its own), so that whatever a driver
-/// script started goes with it.
+/// Signals the process group of `pid` (a child leads its own), so that whatever a driver
+/// script started goes with it; or `pid` alone, when it leads no group (a child on the
+/// launcher's terminal, in the launcher's group).
 pub fn signal_group(pid: u32, sig: i32) {
-    // SAFETY: kill has no memory effects; a group that has gone is reported as ESRCH and
+    // SAFETY: kill has no memory effects; a process that has gone is reported as ESRCH and
     // ignored.
     #[allow(unsafe_code)]
     unsafe {
-        libc::kill(-(pid as i32), sig);
+        if libc::kill(-(pid as i32), sig) != 0 {
+            libc::kill(pid as i32, sig);
+        }
     }
 }
 

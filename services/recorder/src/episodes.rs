@@ -21,6 +21,8 @@ pub struct Session {
     pub episodes: Vec<EpisodeRecord>,
     /// Episodes that were cut off by the end of the recording (kept, flagged here).
     pub unfinished: usize,
+    /// Episodes that the session's end cut off (an `aborted` event): closed, not unfinished.
+    pub aborted: usize,
     /// What could not be used, in words.
     pub problems: Vec<String>,
 }
@@ -101,8 +103,13 @@ pub fn session(recording: &Recording) -> Session {
             ));
             continue;
         }
-        if let Event::EpisodeEnd { .. } = event {
-            finished = true;
+        match event {
+            Event::EpisodeEnd { .. } => finished = true,
+            Event::Aborted { .. } => {
+                finished = true;
+                out.aborted += 1;
+            }
+            _ => {}
         }
         ep.events.push(LoggedEvent {
             t_ns: e.t_ns,

@@ -182,6 +182,8 @@ pub struct TaskServer {
     /// caused each (0 for timers).
     pending: Vec<TimedEvent>,
     sources: Vec<u64>,
+    /// The person left the board: the session ends after the running episode's abort.
+    leaving: bool,
     pub rejects: Rejects,
 }
 
@@ -208,6 +210,7 @@ impl TaskServer {
             screen: ScreenMsg::default(),
             pending: Vec::new(),
             sources: Vec::new(),
+            leaving: false,
             rejects: Rejects::default(),
         }
     }
@@ -243,8 +246,24 @@ impl TaskServer {
         }
     }
 
-    /// A press, hold or release of the human board.
+    /// A press, hold or release of the human board; or that the person left, which ends the
+    /// session: the running episode is aborted, no other begins.
     pub fn on_button(&mut self, now: u64, b: &ButtonMsg) {
+        if let Ok(ButtonInput::Leave) = b.input() {
+            self.leaving = true;
+            match &mut self.phase {
+                Phase::Running { episode, .. } => episode.abort(now, &mut self.pending),
+                Phase::Done => {}
+                _ => {
+                    self.phase = Phase::Gap {
+                        slot: self.slots(),
+                        until_ns: now,
+                    }
+                }
+            }
+            self.sources.resize(self.pending.len(), b.t_ns);
+            return;
+        }
         let Phase::Running { episode, .. } = &mut self.phase else {
             // Inputs between episodes belong to no episode.
             return self.rejects.reject("board", &"input between episodes");
@@ -253,6 +272,7 @@ impl TaskServer {
             Ok(ButtonInput::Press(c)) => episode.human_press(now, c, &mut self.pending),
             Ok(ButtonInput::Hold(k)) => episode.gather_start(now, k, &mut self.pending),
             Ok(ButtonInput::Release(k)) => episode.gather_end(now, k, &mut self.pending),
+            Ok(ButtonInput::Leave) => return,
             Err(e) => return self.rejects.reject("board", &e),
         };
         if let Err(e) = applied {
@@ -313,9 +333,16 @@ impl TaskServer {
         loop {
             match &mut self.phase {
                 Phase::Running { slot, episode } if episode.is_done() => {
-                    self.phase = Phase::Gap {
-                        slot: *slot + 1,
-                        until_ns: now + self.gap_ns,
+                    self.phase = if self.leaving {
+                        Phase::Gap {
+                            slot: self.people.len() * self.tasks.len(),
+                            until_ns: now,
+                        }
+                    } else {
+                        Phase::Gap {
+                            slot: *slot + 1,
+                            until_ns: now + self.gap_ns,
+                        }
                     };
                 }
                 Phase::Gap { slot, until_ns } if *until_ns <= now => {
@@ -430,9 +457,8 @@ fn screen_after(episode: &Episode, event: &Event) -> Screen {
             _ => ScreenContent::Blank,
         },
     };
-    // Issue 14: the state display names the first edge into the state, not the edge taken
-    // (that is `episode.last_edge()`); kept so until that fix.
-    let last = task.incoming(episode.state()).first().copied();
+    // The edge actually taken into the state (a state may have several incoming edges).
+    let last = episode.last_edge();
     Screen {
         content,
         state: episode.state(),
@@ -578,6 +604,91 @@ mod tests {
                 .all(|e| !matches!(e, Event::Shown { .. }))
         );
         assert_eq!(s.rejects.count, 1);
+    }
+
+    #[test]
+    fn the_state_display_shows_the_edge_taken_into_a_state_with_two_incoming_edges() {
+        let experiment = ExperimentConfig {
+            participants: 1,
+            ..Default::default()
+        };
+        // State 3 has two incoming edges: purple from 1, light blue from 2.
+        let mut s = TaskServer::new(&experiment, vec![TaskGraph::diamond()], true);
+        step(&mut s, 0);
+        let t = 4 * S;
+        step(&mut s, t);
+        let robot = |c| RobotMotionMsg::from(&RobotOutput::Press(c));
+        let button = |input| ButtonMsg::new(0, t, input);
+        let state_screen = |s: &mut TaskServer, at| {
+            s.on_button(at, &button(ButtonInput::Hold(GatherKind::State)));
+            step(s, at);
+            let out = step(s, at + S);
+            let screen = Screen::try_from(out.screens.last().unwrap()).unwrap();
+            s.on_button(at + S, &button(ButtonInput::Release(GatherKind::State)));
+            step(s, at + S);
+            screen
+        };
+        // Into 2 by the robot's red, then into 3 by the human's light blue: the state display
+        // names those, not the first edge into each state (yellow's 1 has one; 3's first is
+        // purple).
+        s.on_motion(t, &robot(Colour::Red));
+        step(&mut s, t);
+        let screen = state_screen(&mut s, t);
+        assert_eq!(screen.content, ScreenContent::State);
+        assert_eq!(screen.state, StateId(2));
+        assert_eq!(screen.last_colour, Some(Colour::Red));
+        assert_eq!(screen.next_colours, vec![Colour::LightBlue]);
+        s.on_button(t + 2 * S, &button(ButtonInput::Press(Colour::LightBlue)));
+        step(&mut s, t + 2 * S);
+        let screen = state_screen(&mut s, t + 2 * S);
+        assert_eq!(screen.state, StateId(3));
+        assert_eq!(screen.last_colour, Some(Colour::LightBlue));
+        assert_eq!(screen.turn, Some(Actor::Robot));
+        assert_eq!(screen.next_colours, vec![Colour::Green]);
+        assert_eq!(s.rejects.count, 0);
+    }
+
+    #[test]
+    fn leaving_the_board_aborts_the_running_episode_and_ends_the_session() {
+        let mut s = server(3);
+        s.on_control(0, &ControlMsg::start());
+        step(&mut s, 0);
+        step(&mut s, S);
+        s.on_button(S, &ButtonMsg::new(0, S, ButtonInput::Press(Colour::Green)));
+        s.on_button(
+            S,
+            &ButtonMsg::new(1, S, ButtonInput::Hold(GatherKind::Task)),
+        );
+        step(&mut s, S);
+        s.on_button(3 * S, &ButtonMsg::new(2, 3 * S, ButtonInput::Leave));
+        let out = step(&mut s, 3 * S);
+        assert_eq!(
+            kinds(&out),
+            vec![
+                Event::GatherDisplay {
+                    kind: GatherKind::Task
+                },
+                Event::Aborted {
+                    mistakes: 1,
+                    duration_ns: 2 * S
+                }
+            ],
+            "what was due before, then the abort"
+        );
+        assert_eq!(out.events[1].input_ns, 3 * S);
+        assert_eq!(out.control, vec![ControlMsg::session_end(s.events())]);
+        assert_eq!(s.due(), Due::Stop, "no other episode begins");
+        // Between episodes, the session ends at once.
+        let mut s = server(3);
+        s.on_control(0, &ControlMsg::start());
+        step(&mut s, 0);
+        s.on_button(S, &ButtonMsg::new(0, S, ButtonInput::Press(Colour::Red)));
+        step(&mut s, S);
+        s.on_button(S, &ButtonMsg::new(1, S, ButtonInput::Leave));
+        let out = step(&mut s, S);
+        assert!(out.events.is_empty());
+        assert_eq!(out.control.len(), 1);
+        assert_eq!(s.due(), Due::Stop);
     }
 
     #[test]

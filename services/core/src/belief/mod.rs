@@ -206,7 +206,7 @@ impl BeliefFilter {
                     }
                 }
             }
-            Event::EpisodeEnd { .. } => {}
+            Event::EpisodeEnd { .. } | Event::Aborted { .. } => {}
         }
         if self.config.knows_true_state {
             for h in self.hyps.iter_mut() {
