@@ -53,6 +53,8 @@ struct GraphSection {
 struct ExperimentSection {
     seed: u64,
     participants: u32,
+    /// Which simulated participant model the people follow (`memory_limited`, `habitual`).
+    model: aware_core::experiment::PopulationModel,
     episodes: usize,
     habituation: usize,
     /// Experiment time runs this many times faster than real time.
@@ -66,6 +68,7 @@ impl Default for ExperimentSection {
         ExperimentSection {
             seed: 1,
             participants: 9,
+            model: aware_core::experiment::PopulationModel::MemoryLimited,
             episodes: 20,
             habituation: 5,
             speed: 1.0,
@@ -556,6 +559,7 @@ pub fn parse(
     let experiment = ExperimentConfig {
         seed: over.seed.unwrap_or(file.experiment.seed),
         participants: over.participants.unwrap_or(file.experiment.participants),
+        model: file.experiment.model,
         session,
     };
     let speed = over.speed.unwrap_or(file.experiment.speed);
