@@ -284,10 +284,11 @@ pub fn info(args: InfoArgs) -> Result<ExitCode> {
         info.duration_s,
         info.episodes,
         info.participants,
-        if info.unfinished_episodes > 0 {
-            format!(" ({} unfinished)", info.unfinished_episodes)
-        } else {
-            String::new()
+        match (info.unfinished_episodes, info.aborted_episodes) {
+            (0, 0) => String::new(),
+            (u, 0) => format!(" ({u} unfinished)"),
+            (0, a) => format!(" ({a} aborted)"),
+            (u, a) => format!(" ({u} unfinished, {a} aborted)"),
         }
     );
     let missing: u64 = info.topics.iter().map(|t| t.missing).sum();

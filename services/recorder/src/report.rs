@@ -38,6 +38,8 @@ pub struct Info {
     pub duration_s: f64,
     pub episodes: usize,
     pub unfinished_episodes: usize,
+    /// Episodes that the session's end cut off (the person left): marked so in the stream.
+    pub aborted_episodes: usize,
     pub participants: usize,
     pub gaps_seen_while_recording: usize,
     pub topics: Vec<TopicInfo>,
@@ -93,6 +95,7 @@ pub fn info(r: &Recording) -> Info {
         duration_s: last.saturating_sub(first) as f64 * 1e-9,
         episodes: session.episodes.len(),
         unfinished_episodes: session.unfinished,
+        aborted_episodes: session.aborted,
         participants: participants.len(),
         gaps_seen_while_recording: r
             .metadata
