@@ -5,7 +5,7 @@ mod common;
 
 use std::path::{Path, PathBuf};
 
-use common::{aware, p, python, repo, text, tmp};
+use common::{COLOURS, aware, p, python, repo, text, tmp};
 
 #[test]
 fn simulate_prints_a_summary_and_writes_a_log_that_checks_clean() {
@@ -173,20 +173,10 @@ fn a_broken_task_file_says_what_is_wrong_and_where() {
         .filter(|e| e["from"] == 1)
         .cloned()
         .collect();
-    let colour = [
-        "red",
-        "orange",
-        "yellow",
-        "green",
-        "light_blue",
-        "dark_blue",
-        "purple",
-        "rose",
-        "brown",
-    ]
-    .into_iter()
-    .find(|c| from_1.iter().all(|e| e["colour"] != *c))
-    .unwrap();
+    let colour = COLOURS
+        .into_iter()
+        .find(|c| from_1.iter().all(|e| e["colour"] != *c))
+        .unwrap();
     let edge =
         serde_json::json!({"from": 1, "to": 0, "actor": from_1[0]["actor"], "colour": colour});
     v["edges"].as_array_mut().unwrap().push(edge);

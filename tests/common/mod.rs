@@ -81,6 +81,55 @@ impl Lock {
     }
 }
 
+/// The path of `program` (a Debian machine's `/usr/bin/<program>`), installed with apt from
+/// `package` when it is missing, so `cargo test` brings what its tests drive (Chromium, tmux).
+/// The install holds a lock in the system's temporary directory: parallel test binaries, of
+/// this tree or another, install once. A test that cannot get its program fails saying why.
+pub fn system_program(program: &str, package: &str) -> PathBuf {
+    let found = || {
+        std::env::var_os("PATH")
+            .into_iter()
+            .flat_map(|path| std::env::split_paths(&path).collect::<Vec<_>>())
+            .map(|dir| dir.join(program))
+            .find(|p| p.is_file())
+    };
+    if let Some(path) = found() {
+        return path;
+    }
+    let lock = std::env::temp_dir().join("aware-apt.lock");
+    let _lock = Lock::take(&lock).unwrap_or_else(|e| panic!("cannot lock the install: {e}"));
+    if let Some(path) = found() {
+        return path; // another test installed it while this one waited
+    }
+    eprintln!("{program} is missing: installing Debian's {package} with apt-get (once)");
+    let install = || {
+        run(Command::new("apt-get")
+            .args([
+                "install",
+                "-y",
+                "-qq",
+                "-o",
+                "DPkg::Lock::Timeout=600",
+                package,
+            ])
+            .env("DEBIAN_FRONTEND", "noninteractive"))
+    };
+    // A fresh machine's package lists may be missing or stale: update once, then retry.
+    let result = install().or_else(|first| {
+        run(Command::new("apt-get").args(["update", "-qq"]))
+            .and_then(|()| install())
+            .map_err(|e| format!("{first}\nafter apt-get update: {e}"))
+    });
+    if let Err(e) = result {
+        panic!(
+            "this test needs {program} (Debian's {package}), which is not installed, and \
+             installing it failed (the tests install it as root with apt-get; install it by \
+             hand otherwise):\n{e}"
+        );
+    }
+    found().unwrap_or_else(|| panic!("apt-get installed {package}, but no {program} is on PATH"))
+}
+
 /// `aware ARGS` in the repository, with no stdin and no RUST_LOG; waits for it.
 pub fn aware(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_aware"))
@@ -127,6 +176,33 @@ pub fn p(path: &Path) -> &str {
 /// An iceoryx2 domain of this test alone (test binaries run at once, each its own process).
 pub fn domain(test: &str) -> String {
     format!("t{}-{}", std::process::id(), test.replace('_', "-"))
+}
+
+/// The nine colours in the core's order (the canonical board, row by row).
+pub const COLOURS: [&str; 9] = [
+    "red",
+    "orange",
+    "yellow",
+    "green",
+    "light_blue",
+    "dark_blue",
+    "purple",
+    "rose",
+    "brown",
+];
+
+/// A launch's options for one participant's `episodes` (no habituation) in `domain`.
+pub fn one_person<'a>(domain: &'a str, episodes: &'a str) -> [&'a str; 8] {
+    [
+        "--domain",
+        domain,
+        "--participants",
+        "1",
+        "--episodes",
+        episodes,
+        "--habituation",
+        "0",
+    ]
 }
 
 /// A running launcher whose stderr lines arrive on a channel.
@@ -211,6 +287,28 @@ impl Launch {
     /// The pids of the started processes seen so far.
     pub fn pids(&self) -> Vec<(String, u32)> {
         pids_in(&self.seen.join("\n"))
+    }
+}
+
+/// A test that fails while its graph runs leaves nothing behind: the launcher is stopped as
+/// Ctrl-C would (it stops its processes and removes its domain), killed if it does not end.
+impl Drop for Launch {
+    fn drop(&mut self) {
+        if !matches!(self.child.try_wait(), Ok(None)) {
+            return;
+        }
+        let _ = Command::new("kill")
+            .args(["-INT", &self.child.id().to_string()])
+            .status();
+        let deadline = Instant::now() + Duration::from_secs(15);
+        while matches!(self.child.try_wait(), Ok(None)) {
+            if Instant::now() > deadline {
+                let _ = self.child.kill();
+                let _ = self.child.wait();
+                return;
+            }
+            std::thread::sleep(Duration::from_millis(50));
+        }
     }
 }
 
