@@ -13,6 +13,7 @@
 //! (The benchmarks' load, presses at a fixed rate, is a process of its own: `aware_bench`'s.)
 
 use std::io::{BufRead, Write};
+use std::sync::atomic::{AtomicU32, Ordering};
 
 use aware_core::agent::HumanAgent;
 use aware_core::experiment::{ExperimentConfig, participant_seed};
@@ -205,9 +206,20 @@ pub fn parse_line(line: &str) -> Result<Option<ButtonInput>, String> {
 }
 
 /// The version of the line protocol this board speaks: 2 adds the `hello` and `rules` lines,
-/// each episode's `task` and `board` lines, the state display's `edge=` and the `aborted`
-/// end; version 1's lines are all still written and read as they were.
+/// each episode's `task` and `board` lines, `shown` and the `aborted` end (new lines, which a
+/// version 1 driver skips), and the state display's `edge=` — a change to a line of version
+/// 1, so written only to a driver that said `hello 2`. Version 1's input is read as it was.
 pub const LINES_VERSION: u32 = 2;
+
+/// The version a driver's `hello <version>` line asks for, if the line is one.
+pub fn hello_version(line: &str) -> Option<u32> {
+    let mut words = line.split('#').next()?.split_whitespace();
+    let (Some("hello"), Some(v), None) = (words.next(), words.next(), words.next()) else {
+        return None;
+    };
+    let v = v.parse().ok()?;
+    (1..=LINES_VERSION).contains(&v).then_some(v)
+}
 
 /// The first lines the board writes: the protocol's version, then the rules' times.
 pub fn hello_lines(rules: &RulesConfig) -> [String; 2] {
@@ -247,8 +259,9 @@ pub fn task_line(task: &TaskGraph) -> String {
 
 /// The lines of the protocol for one update: an episode's start (with its task and both
 /// boards, row by row), the screen, the robot's sound, the buzz of a mistake, what an
-/// intervention shows, an episode's end or abort. A press the rules saw has none.
-pub fn update_lines(u: &Update) -> Vec<String> {
+/// intervention shows, an episode's end or abort. A press the rules saw has none. `version`
+/// is the one the driver said it speaks (1 if it said nothing).
+pub fn update_lines(u: &Update, version: u32) -> Vec<String> {
     match u {
         Update::EpisodeStart {
             participant,
@@ -260,7 +273,7 @@ pub fn update_lines(u: &Update) -> Vec<String> {
             board_line("human", task.human_board()),
             board_line("robot", task.robot_board()),
         ],
-        Update::Screen { screen, edge } => vec![screen_line(screen, *edge)],
+        Update::Screen { screen, edge } => vec![screen_line(screen, *edge, version)],
         Update::Pressed { .. } => vec![],
         Update::Sound => vec!["sound".to_string()],
         Update::Buzz => vec!["buzz".to_string()],
@@ -293,19 +306,25 @@ fn colour_name(c: Option<Colour>) -> &'static str {
     c.map_or("-", Colour::name)
 }
 
-/// One line describing a screen update; the state display names the edge taken into its
-/// state by its index in the episode's `task` line (`edge=-` before the first).
-pub fn screen_line(s: &Screen, edge: Option<EdgeId>) -> String {
+/// One line describing a screen update; from version 2 the state display names the edge
+/// taken into its state by its index in the episode's `task` line (`edge=-` before the first).
+pub fn screen_line(s: &Screen, edge: Option<EdgeId>, version: u32) -> String {
     match s.content {
         ScreenContent::Task => "screen task".to_string(),
         ScreenContent::State => {
             let next: Vec<&str> = s.next_colours.iter().map(|c| c.name()).collect();
-            format!(
-                "screen state {} turn={} last={} next={} edge={}",
+            let v1 = format!(
+                "screen state {} turn={} last={} next={}",
                 s.state,
                 s.turn.map_or("none", Actor::name),
                 colour_name(s.last_colour),
                 next.join(","),
+            );
+            if version < 2 {
+                return v1;
+            }
+            format!(
+                "{v1} edge={}",
                 edge.map_or("-".to_string(), |e| e.0.to_string())
             )
         }
@@ -395,9 +414,15 @@ fn run_view(
 
 fn run_lines(args: &ServiceArgs, rules: &RulesConfig) -> Result<Exit, RuntimeError> {
     let rt = args.runtime()?;
-    spawn_input(args, |send| {
+    // The version the driver speaks: what it said in its `hello`, else 1.
+    let version = std::sync::Arc::new(AtomicU32::new(1));
+    let said = std::sync::Arc::clone(&version);
+    spawn_input(args, move |send| {
         for (i, line) in std::io::stdin().lock().lines().enumerate() {
             let Ok(line) = line else { break };
+            if let Some(v) = hello_version(&line) {
+                said.store(v, Ordering::Release);
+            }
             match parse_line(&line) {
                 Ok(Some(input)) => {
                     if !send(input) {
@@ -425,7 +450,7 @@ fn run_lines(args: &ServiceArgs, rules: &RulesConfig) -> Result<Exit, RuntimeErr
         &rt,
         |_, u| {
             let mut out = stdout.lock();
-            for line in update_lines(&u) {
+            for line in update_lines(&u, version.load(Ordering::Acquire)) {
                 let _ = writeln!(out, "{line}");
             }
         },
@@ -490,7 +515,7 @@ mod tests {
                     view.on_event(&TaskEventMsg::from_event(i as u64, 0, 2, 3, e))
                         .unwrap()
                 })
-                .flat_map(|u| update_lines(&u))
+                .flat_map(|u| update_lines(&u, 2))
                 .collect()
         };
         assert_eq!(
@@ -541,15 +566,20 @@ mod tests {
             robot_target: None,
         };
         assert_eq!(
-            screen_line(&screen, Some(EdgeId(2))),
+            screen_line(&screen, Some(EdgeId(2)), 2),
             "screen state 4 turn=human last=yellow next=rose,green edge=2"
+        );
+        // A driver that did not say `hello 2` gets version 1's line, unchanged.
+        assert_eq!(
+            screen_line(&screen, Some(EdgeId(2)), 1),
+            "screen state 4 turn=human last=yellow next=rose,green"
         );
         let start = Screen {
             last_colour: None,
             ..screen.clone()
         };
         assert_eq!(
-            screen_line(&start, None),
+            screen_line(&start, None, 2),
             "screen state 4 turn=human last=- next=rose,green edge=-"
         );
         let robot = Screen {
@@ -557,7 +587,7 @@ mod tests {
             robot_target: Some(Colour::Brown),
             ..screen
         };
-        assert_eq!(screen_line(&robot, None), "screen robot brown");
+        assert_eq!(screen_line(&robot, None, 2), "screen robot brown");
         let rules = RulesConfig::default();
         assert_eq!(
             hello_lines(&rules),
@@ -583,6 +613,10 @@ mod tests {
             Ok(Some(ButtonInput::Release(GatherKind::Robot)))
         );
         assert_eq!(parse_line("# nothing"), Ok(None));
+        assert_eq!(parse_line("hello 2"), Ok(None));
+        assert_eq!(hello_version("hello 2  # v2, please"), Some(2));
+        assert_eq!(hello_version("hello 3"), None);
+        assert_eq!(hello_version("press red"), None);
         assert!(
             parse_line("press white")
                 .unwrap_err()
