@@ -422,3 +422,18 @@ fn the_reference_driver_plays_an_episode_through_line_protocol_v2() {
     assert!(said.contains("episode 1 1 aborted"), "{said}");
     assert!(said.contains("the launcher exited with 0"), "{said}");
 }
+
+/// `aware launch --open` opens the web board's page; a launch file without a web board is
+/// refused, not silently ignored.
+#[test]
+fn open_needs_a_web_board() {
+    let out = aware(&["launch", "launch/sim.toml", "--open", "--dry-run"]);
+    assert!(!out.status.success());
+    assert!(
+        both(&out).contains("--open: launch/sim.toml has no web board"),
+        "{}",
+        both(&out)
+    );
+    let out = aware(&["launch", "launch/web.toml", "--open", "--dry-run"]);
+    assert!(out.status.success(), "{}", both(&out));
+}

@@ -208,11 +208,49 @@ pub struct LaunchArgs {
     /// Give up if the graph is not ready after this many seconds
     #[arg(long, default_value_t = 30)]
     ready_timeout_s: u64,
+    /// Open the web board's page in this machine's browser (as `open = true` in its config)
+    #[arg(long)]
+    open: bool,
+}
+
+/// `--open`: every web board of the plan opens its page (its settings, then its configuration,
+/// made again from them). A plan without a web board is refused: the flag would do nothing.
+fn open_web_boards(plan: &mut Plan) -> Result<()> {
+    let web = |p: &plan::ProcessPlan| {
+        p.builtin_name() == Some("board")
+            && p.settings.get("backend").and_then(|b| b.as_str()) == Some("web")
+    };
+    let boards: Vec<usize> = (0..plan.processes.len())
+        .filter(|&i| web(&plan.processes[i]))
+        .collect();
+    if boards.is_empty() {
+        bail!(
+            "--open: {} has no web board (a board with backend = \"web\", as in launch/web.toml)",
+            plan.source()
+        );
+    }
+    for i in boards {
+        let p = &plan.processes[i];
+        let (Some(def), mut settings) = (p.builtin, p.settings.clone()) else {
+            continue;
+        };
+        settings.insert("open".to_string(), toml::Value::Boolean(true));
+        let made = plan
+            .builtin(def, &p.name, settings)
+            .map_err(|e| anyhow!("--open: {e}"))?;
+        let p = &mut plan.processes[i];
+        p.config = made.config;
+        p.settings = made.settings;
+    }
+    Ok(())
 }
 
 pub fn launch(args: LaunchArgs) -> Result<ExitCode> {
     let mut plan = load_plan(&args.file, &args.over)?;
     apply_record_options(&mut plan, &args.rec)?;
+    if args.open {
+        open_web_boards(&mut plan)?;
+    }
     if args.dry_run {
         print!("{}", describe::describe(&plan));
         return Ok(ExitCode::SUCCESS);
