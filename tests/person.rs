@@ -166,6 +166,7 @@ fn a_person_plays_an_episode_at_the_web_board_in_a_real_browser() {
     assert_eq!(result["end"]["t"], "end", "{result}");
     assert_eq!(result["end"]["mistakes"], 1, "{result}");
     assert_eq!(result["round_trip_ms"]["n"], 200, "{result}");
+    assert_eq!(result["socket_round_trip_ms"]["n"], 200, "{result}");
     // A sanity bound, not a measurement: a round trip on loopback takes milliseconds.
     assert!(result["round_trip_ms"]["p50"].as_f64().unwrap() < 1000.0);
     assert!(idle.unwrap() < 25.0, "an idle graph must sleep: {idle:?} %");

@@ -143,6 +143,15 @@ def main():
         log(f"press -> screen over {len(holds)} holds: p50 {q(holds, 0.5):.2f} ms, "
             f"p99 {q(holds, 0.99):.2f} ms")
 
+        # The socket alone (the board answers a ping without the graph), for comparison.
+        pings = sorted(page.evaluate("async () => { const xs = []; "
+                                     "for (let i = 0; i < 200; i++) xs.push(await window.aware.ping()); "
+                                     "return xs; }"))
+        result["socket_round_trip_ms"] = {"n": len(pings), "p50": q(pings, 0.5),
+                                          "p99": q(pings, 0.99), "max": pings[-1]}
+        log(f"page -> board -> page without the graph over {len(pings)} pings: "
+            f"p50 {q(pings, 0.5):.2f} ms, p99 {q(pings, 0.99):.2f} ms")
+
         # The right press, on the desk's keypad.
         colour = screen["next"][0]
         key = {0: "7", 1: "8", 2: "9", 3: "4", 4: "5", 5: "6", 6: "1", 7: "2", 8: "3"}[board.index(colour)]

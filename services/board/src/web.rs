@@ -243,6 +243,14 @@ impl Hub {
     /// a view's are refused.
     fn on_message(&self, id: u64, text: &str) {
         let Some(input) = parse_input(text) else {
+            // A page's `ping` is answered at once, without the graph: what the socket and the
+            // browser alone take of a press's round trip.
+            if let Some(pong) = pong(text) {
+                let mut st = self.lock();
+                if let Some(c) = st.clients.iter_mut().find(|c| c.id == id) {
+                    let _ = c.ws.send(Message::text(pong.to_string()));
+                }
+            }
             return;
         };
         let mut st = self.lock();
@@ -285,6 +293,12 @@ fn parse_input(text: &str) -> Option<ButtonInput> {
         "release" => ButtonInput::Release(kind()?),
         _ => return None,
     })
+}
+
+/// The answer to a page's `{"t":"ping","n":N}`.
+fn pong(text: &str) -> Option<Value> {
+    let v: Value = serde_json::from_str(text).ok()?;
+    (v["t"] == "ping").then(|| json!({"t": "pong", "n": v["n"]}))
 }
 
 fn colours(cs: &[Colour]) -> Vec<&'static str> {
@@ -553,6 +567,11 @@ mod tests {
         assert_eq!(parse_input(r#"{"t":"leave"}"#), None);
         assert_eq!(parse_input(r#"{"t":"press","colour":"white"}"#), None);
         assert_eq!(parse_input("not json"), None);
+        assert_eq!(
+            pong(r#"{"t":"ping","n":7}"#),
+            Some(json!({"t":"pong","n":7}))
+        );
+        assert_eq!(pong(r#"{"t":"press","colour":"red"}"#), None);
     }
 
     #[test]
