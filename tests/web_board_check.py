@@ -57,8 +57,13 @@ def hold_with_mouse(page, selector):
 
 def main():
     os.makedirs(OUT, exist_ok=True)
+    # A fresh --user-data-dir, removed afterwards.
+    with tempfile.TemporaryDirectory(prefix="aware-chromium-", ignore_cleanup_errors=True) as profile:
+        play(profile)
+
+
+def play(profile):
     with sync_playwright() as p:
-        profile = tempfile.mkdtemp(prefix="aware-chromium-")  # a fresh --user-data-dir
         context = p.chromium.launch_persistent_context(
             profile, executable_path=CHROMIUM, headless=True, args=FLAGS,
             viewport={"width": 1180, "height": 720}, has_touch=True)
