@@ -329,7 +329,11 @@ fn the_lab_terminal_plays_an_episode_and_ctrl_d_ends_the_session() {
     pane.wait_for("episode 1 0 start", 0, Duration::from_secs(60));
     std::thread::sleep(Duration::from_millis(1000)); // the preview: 3 s at x4
     let mut presses = 0;
-    let count = |lines: &[String], what: &str| lines.iter().filter(|l| l.starts_with(what)).count();
+    // The terminal shows the board's stdout and the launcher's stderr as they come, so a
+    // protocol line may share a terminal line with the launcher's: look for it anywhere.
+    let count = |lines: &[String], what: &str| -> usize {
+        lines.iter().map(|l| l.matches(what).count()).sum()
+    };
     loop {
         let seen = lines.len();
         let sounds = count(&lines, "sound");
@@ -338,9 +342,8 @@ fn the_lab_terminal_plays_an_episode_and_ctrl_d_ends_the_session() {
         let screen = lines
             .iter()
             .skip(seen)
-            .find(|l| l.starts_with("screen state"))
-            .unwrap()
-            .clone();
+            .find_map(|l| l.find("screen state").map(|i| l[i..].to_string()))
+            .unwrap();
         pane.type_line("release state");
         if screen.contains("turn=none") {
             break;
