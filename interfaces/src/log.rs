@@ -212,6 +212,11 @@ pub enum EventKind {
         duration_ns: u64,
         score: f64,
     },
+    /// The session ended before this episode's goal (the person left).
+    Aborted {
+        mistakes: u32,
+        duration_ns: u64,
+    },
 }
 
 impl From<Event> for EventKind {
@@ -267,6 +272,13 @@ impl From<Event> for EventKind {
                 mistakes,
                 duration_ns,
                 score,
+            },
+            Event::Aborted {
+                mistakes,
+                duration_ns,
+            } => EventKind::Aborted {
+                mistakes,
+                duration_ns,
             },
         }
     }
@@ -354,6 +366,13 @@ impl EventKind {
                 mistakes,
                 duration_ns,
                 score,
+            },
+            EventKind::Aborted {
+                mistakes,
+                duration_ns,
+            } => Event::Aborted {
+                mistakes,
+                duration_ns,
             },
         })
     }
@@ -1059,6 +1078,10 @@ mod tests {
             },
             Event::Shown {
                 kind: GatherKind::State,
+            },
+            Event::Aborted {
+                mistakes: 0,
+                duration_ns: 0,
             },
         ];
         let expected: Vec<String> = all_kinds

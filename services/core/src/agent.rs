@@ -112,6 +112,11 @@ impl HumanAgent {
                 self.due = None;
                 self.holding = None;
             }
+            // The session ended under it (the person left): nothing more to do or learn.
+            Event::Aborted { .. } => {
+                self.due = None;
+                self.holding = None;
+            }
             _ => {}
         }
     }
@@ -226,7 +231,7 @@ impl RobotAgent {
                     self.due = None;
                 }
             }
-            Event::EpisodeEnd { .. } => self.due = None,
+            Event::EpisodeEnd { .. } | Event::Aborted { .. } => self.due = None,
             _ => {}
         }
     }

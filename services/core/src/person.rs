@@ -52,7 +52,7 @@ impl WorldView {
                 self.state = to;
                 self.robot_target = None;
             }
-            Event::EpisodeEnd { .. } => {
+            Event::EpisodeEnd { .. } | Event::Aborted { .. } => {
                 self.running = false;
                 self.held = None;
             }

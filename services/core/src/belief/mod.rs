@@ -254,7 +254,7 @@ impl PaperFilter {
                     }
                 }
             }
-            Event::EpisodeEnd { .. } => {}
+            Event::EpisodeEnd { .. } | Event::Aborted { .. } => {}
         }
         if self.config.knows_true_state {
             for h in self.hyps.iter_mut() {
