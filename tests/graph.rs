@@ -451,7 +451,10 @@ fn the_line_protocol_board_plays_an_episode() {
         stderr.contains("board: stdin line 1: unknown button \"white\""),
         "{stderr}"
     );
-    assert!(stderr.contains("session: 1 episodes"), "{stderr}");
+    assert!(
+        stderr.contains("session: 1 episode (1 recorded) of 1 participant"),
+        "{stderr}"
+    );
 }
 
 /// A message with an out-of-range field is counted, logged with its source, and dropped; the
@@ -526,7 +529,7 @@ fn the_latency_harness_loses_nothing_and_has_no_sleep_on_the_hot_path() {
     let chart = dir.path().join("latency.svg");
     let bench = |extra: &[&str]| {
         let mut args = vec![
-            "bench", "latency", "--events", "300", "--rate", "500", "--pings", "100", "--rounds",
+            "bench", "latency", "--events", "160", "--rate", "100", "--pings", "100", "--rounds",
             "2", "--fused", "--record", "--paper", "--json", "--plot",
         ];
         args.push(p(&chart));
@@ -558,8 +561,10 @@ fn the_latency_harness_loses_nothing_and_has_no_sleep_on_the_hot_path() {
     );
     for run in runs {
         assert_eq!(run["placement"], "together");
-        // Two rounds of 150 presses each, pooled.
-        assert_eq!(run["presses"], 300, "{run}");
+        // Two rounds of 80 presses each, pooled. (100 presses a second: in a debug build the
+        // adaptive filter, in the belief process and again in the arbiter, all on one core,
+        // would fall behind 500 and the queue, not the hot path, would be measured.)
+        assert_eq!(run["presses"], 160, "{run}");
         assert_eq!(run["lost"]["events"], 0);
         assert_eq!(run["lost"]["predictions"], 0);
         assert_eq!(run["lost"]["assessments"], 0);
@@ -569,7 +574,7 @@ fn the_latency_harness_loses_nothing_and_has_no_sleep_on_the_hot_path() {
             .iter()
             .find(|s| s["stage"].as_str().unwrap().starts_with("arbiter"))
             .unwrap();
-        assert_eq!(assessment["n"], 300);
+        assert_eq!(assessment["n"], 160);
         let p50 = assessment["p50_us"].as_f64().unwrap();
         assert!(
             p50 > 0.0 && p50 < 20_000.0,
