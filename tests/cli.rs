@@ -684,5 +684,13 @@ fn every_command_names_the_bad_file_and_exits_1_and_a_bad_option_exits_2() {
             ));
         }
     }
+    // Options a command does not use are not offered: ab runs offline, without a domain or a
+    // speed.
+    for opt in ["--speed", "--domain"] {
+        let o = aware(&["ab", opt, "2"]);
+        if o.status.code() != Some(2) {
+            failures.push(format!("aware ab {opt} 2: exit {:?}", o.status.code()));
+        }
+    }
     assert!(failures.is_empty(), "{}", failures.join("\n"));
 }

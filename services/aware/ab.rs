@@ -18,7 +18,7 @@ use aware_core::stats::{binary_scores, mean_ci};
 use aware_core::{FilterConfig, RobotPolicy};
 use serde_json::json;
 
-use crate::launch::{Overrides, load_plan};
+use crate::launch::{ExperimentOverrides, Overrides, load_plan};
 use crate::plot::{PALETTE, Panel, Series, YAxis, line_panels, write_svg_and_png};
 
 #[derive(Debug, clap::Args)]
@@ -47,7 +47,7 @@ pub struct Args {
     #[arg(long)]
     json: bool,
     #[command(flatten)]
-    over: Overrides,
+    over: ExperimentOverrides,
 }
 
 /// The arbiter's settings in the launch file (its `[process]` table).
@@ -200,7 +200,11 @@ fn ci(x: &(f64, (f64, f64)), digits: usize) -> String {
 }
 
 pub fn run(args: Args) -> Result<ExitCode> {
-    let plan = load_plan(&args.file, &args.over)?;
+    let over = Overrides {
+        experiment: args.over.clone(),
+        ..Default::default()
+    };
+    let plan = load_plan(&args.file, &over)?;
     let experiment = plan.experiment().clone();
     let section: ArbiterSection = match plan.builtin_config("arbiter") {
         Some(table) => toml::Value::Table(table)

@@ -34,10 +34,18 @@ impl Console for Stderr {
 pub struct Overrides {
     /// The iceoryx2 domain (default: the launch file's, else a new one per run)
     #[arg(long)]
-    domain: Option<String>,
+    pub domain: Option<String>,
     /// Experiment time runs this many times faster than real time
     #[arg(long)]
-    speed: Option<f64>,
+    pub speed: Option<f64>,
+    #[command(flatten)]
+    pub experiment: ExperimentOverrides,
+}
+
+/// Overrides of the experiment a launch file defines (for the commands that run it offline
+/// too: they have no domain and no speed).
+#[derive(Debug, Default, Clone, clap::Args)]
+pub struct ExperimentOverrides {
     /// Participants of the experiment
     #[arg(long)]
     participants: Option<u32>,
@@ -57,10 +65,10 @@ pub(crate) fn load_plan(path: &std::path::Path, over: &Overrides) -> Result<Plan
     let over = plan::Overrides {
         domain: over.domain.clone(),
         speed: over.speed,
-        participants: over.participants,
-        episodes: over.episodes,
-        habituation: over.habituation,
-        seed: over.seed,
+        participants: over.experiment.participants,
+        episodes: over.experiment.episodes,
+        habituation: over.experiment.habituation,
+        seed: over.experiment.seed,
     };
     Ok(plan::load(path, &over, PROCESSES)?)
 }
