@@ -235,13 +235,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
         ("both", true, RobotPolicy::BeliefAware),
     ];
     let total = (conditions.len() + args.costs.len()) as u64 * args.seeds;
-    let bar = indicatif::ProgressBar::new(total);
-    bar.set_style(
-        indicatif::ProgressStyle::with_template("{prefix:>8} [{bar:40}] {pos}/{len} {msg}")
-            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
-            .progress_chars("=> "),
-    );
-    bar.set_prefix("ab");
+    let bar = crate::progress::bar("ab", total);
     let started = std::time::Instant::now();
     let run_condition = |name: &str, lc: &LoopConfig| -> Result<Vec<LoopEpisode>> {
         let mut all = Vec::new();

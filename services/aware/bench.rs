@@ -8,8 +8,6 @@ use aware_bench::latency::LatencyArgs;
 use aware_bench::report::RunReport;
 use aware_core::stats::{quantile, sorted};
 
-use crate::launch::Stderr;
-
 #[derive(Debug, clap::Subcommand)]
 pub enum BenchCommand {
     /// Latency of the process graph, and the machine's floor
@@ -20,7 +18,7 @@ pub enum BenchCommand {
         #[arg(long, default_value_t = 200_000)]
         messages: u64,
         /// Keep the recording here (default: a temporary file)
-        #[arg(short, long)]
+        #[arg(short, long = "out", alias = "output")]
         output: Option<PathBuf>,
         /// Print JSON instead of text
         #[arg(long)]
@@ -53,8 +51,10 @@ pub enum BenchCommand {
 pub fn run(cmd: BenchCommand) -> Result<ExitCode> {
     match cmd {
         BenchCommand::Latency(args) => {
-            let console = Stderr { quiet: args.json };
-            let report = aware_bench::latency::latency(&args, &console)?;
+            let console = crate::progress::Spinner::new("bench latency", args.json);
+            let report = aware_bench::latency::latency(&args, &console);
+            console.finish();
+            let report = report?;
             if let Some(path) = &args.plot {
                 plot_runs(&report.runs, path)?;
             }

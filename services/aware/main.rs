@@ -8,6 +8,7 @@ mod launch;
 mod plot;
 mod plot_cmd;
 mod processes;
+mod progress;
 mod recording;
 mod simulate;
 mod sweep;

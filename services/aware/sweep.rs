@@ -92,13 +92,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
     let axes = axes();
     let models = [QModel::Paper, QModel::CostToGo];
     let total: usize = axes.iter().map(|a| a.values.len()).sum::<usize>() * models.len();
-    let bar = indicatif::ProgressBar::new(total as u64);
-    bar.set_style(
-        indicatif::ProgressStyle::with_template("{prefix:>8} [{bar:40}] {pos}/{len} {msg}")
-            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
-            .progress_chars("=> "),
-    );
-    bar.set_prefix("sweep");
+    let bar = crate::progress::bar("sweep", total as u64);
     let mut rows = Vec::new();
     for axis in &axes {
         for &model in &models {
