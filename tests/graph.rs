@@ -39,16 +39,8 @@ fn a_simulated_session_runs_and_the_live_filter_equals_the_offline_one() {
     assert!(stderr.contains("graph ready"), "{stderr}");
     assert!(stderr.contains("episode 6/6"), "{stderr}");
     // A finished graph leaves nothing in shared memory.
-    let left = std::fs::read_dir("/dev/shm")
-        .unwrap()
-        .flatten()
-        .filter(|e| {
-            e.file_name()
-                .to_string_lossy()
-                .starts_with(&format!("aware_{d}_"))
-        })
-        .count();
-    assert_eq!(left, 0, "files of domain {d} left in /dev/shm");
+    let left = common::domain_files(&d);
+    assert_eq!(left, 0, "files of domain {d} left behind");
 
     // Every episode completed.
     let loaded =
@@ -176,24 +168,18 @@ fn killing_the_launcher_leaves_no_process_behind() {
     launch.child.kill().unwrap();
     let _ = launch.child.wait();
     wait_all_gone(&pids, Duration::from_secs(5));
-    // What the killed graph left in shared memory is cleaned (the next launcher does it too).
-    let shm = || {
-        std::fs::read_dir("/dev/shm")
-            .map(|r| {
-                r.flatten()
-                    .filter(|e| {
-                        e.file_name()
-                            .to_string_lossy()
-                            .starts_with(&format!("aware_{d}_"))
-                    })
-                    .count()
-            })
-            .unwrap_or(0)
-    };
-    assert!(shm() > 0, "a killed graph leaves shared memory behind");
+    // What the killed graph left in shared memory is cleaned (the next launcher does it too),
+    // and `aware clean` counts every file that went.
+    let left = common::domain_files(&d);
+    assert!(left > 0, "a killed graph leaves shared memory behind");
     let out = aware(&["clean", "--domain", &d]);
     assert!(out.status.success(), "{}", both(&out));
-    assert_eq!(shm(), 0);
+    assert_eq!(common::domain_files(&d), 0);
+    assert!(
+        text(&out.stdout).contains(&format!("domain {d}: removed {left} files")),
+        "{left} files: {}",
+        both(&out)
+    );
 }
 
 #[test]
@@ -420,6 +406,7 @@ fn the_line_protocol_board_plays_an_episode() {
     next_line(&["episode 1 0 start"]);
     std::thread::sleep(Duration::from_millis(400)); // the preview (3 s at x10)
     writeln!(stdin, "press white").unwrap(); // a bad line is reported on stderr and skipped
+    stdin.write_all(b"press \xffred\n").unwrap(); // so is one that is not UTF-8
     let mut presses = 0;
     let end = loop {
         writeln!(stdin, "hold state").unwrap();
@@ -449,6 +436,10 @@ fn the_line_protocol_board_plays_an_episode() {
     assert_eq!(out.status.code(), Some(0), "{stderr}");
     assert!(
         stderr.contains("board: stdin line 1: unknown button \"white\""),
+        "{stderr}"
+    );
+    assert!(
+        stderr.contains("board: stdin line 2: not valid UTF-8; skipped"),
         "{stderr}"
     );
     assert!(stderr.contains("session: 1 episodes"), "{stderr}");

@@ -588,34 +588,34 @@ pub fn read_log<R: BufRead>(reader: R) -> std::io::Result<LoadedLog> {
     let mut open: BTreeMap<(u32, u32), Building> = BTreeMap::new();
     let mut order: Vec<(u32, u32)> = Vec::new();
     let mut last_seq: BTreeMap<u32, u64> = BTreeMap::new();
-    for (i, line) in reader.lines().enumerate() {
+    // Lines as bytes: a line that is not UTF-8 is a problem of that line, not of the log.
+    for (i, line) in reader.split(b'\n').enumerate() {
         let line_no = i + 1;
-        let text = line?;
+        let bytes = line?;
         log.lines = line_no;
+        let bytes = bytes.strip_suffix(b"\r").unwrap_or(&bytes);
+        let text = match std::str::from_utf8(bytes) {
+            Ok(text) => text,
+            Err(e) => {
+                let whose = mark_bad(&mut open, &String::from_utf8_lossy(bytes));
+                push(
+                    &mut log.problems,
+                    line_no,
+                    format!(
+                        "not valid UTF-8 (at byte {} of the line){whose}",
+                        e.valid_up_to() + 1
+                    ),
+                );
+                continue;
+            }
+        };
         if text.trim().is_empty() {
             continue;
         }
-        let parsed: LogLine = match serde_json::from_str(&text) {
+        let parsed: LogLine = match serde_json::from_str(text) {
             Ok(l) => l,
             Err(e) => {
-                // Attribute the bad line to its episode if its ids can still be read.
-                let ids = serde_json::from_str::<serde_json::Value>(&text)
-                    .ok()
-                    .and_then(|v| {
-                        Some((
-                            v.get("participant")?.as_u64()? as u32,
-                            v.get("episode")?.as_u64()? as u32,
-                        ))
-                    });
-                let whose = match ids {
-                    Some((p, k)) => {
-                        if let Some(b) = open.get_mut(&(p, k)) {
-                            b.bad = true;
-                        }
-                        format!(" (participant {p}, episode {k})")
-                    }
-                    None => String::new(),
-                };
+                let whose = mark_bad(&mut open, text);
                 push(
                     &mut log.problems,
                     line_no,
@@ -759,6 +759,28 @@ pub fn read_log<R: BufRead>(reader: R) -> std::io::Result<LoadedLog> {
     Ok(log)
 }
 
+/// Attributes a bad line to its episode, if its ids can still be read, and marks that episode
+/// bad; returns the attribution for the message.
+fn mark_bad(open: &mut BTreeMap<(u32, u32), Building>, text: &str) -> String {
+    let ids = serde_json::from_str::<serde_json::Value>(text)
+        .ok()
+        .and_then(|v| {
+            Some((
+                v.get("participant")?.as_u64()? as u32,
+                v.get("episode")?.as_u64()? as u32,
+            ))
+        });
+    match ids {
+        Some((p, k)) => {
+            if let Some(b) = open.get_mut(&(p, k)) {
+                b.bad = true;
+            }
+            format!(" (participant {p}, episode {k})")
+        }
+        None => String::new(),
+    }
+}
+
 fn push(problems: &mut Vec<LogProblem>, line: usize, message: String) {
     problems.push(LogProblem { line, message });
 }
@@ -900,17 +922,48 @@ mod tests {
         lines[victim] = lines[victim].replacen("\"colour\":\"", "\"colour\":\"ultra", 1);
         let broken = lines.join("\n");
         let log = read_log(broken.as_bytes()).unwrap();
+        only_episode_1_1_is_skipped(&log, victim + 1, "unknown variant", episodes.len());
+    }
+
+    /// `log` has one problem, at `line`, saying `what` of participant 1's episode 1, which
+    /// alone of `episodes` is skipped.
+    fn only_episode_1_1_is_skipped(log: &LoadedLog, line: usize, what: &str, episodes: usize) {
         assert_eq!(log.problems.len(), 1, "{:?}", log.problems);
         let p = &log.problems[0];
-        assert_eq!(p.line, victim + 1);
-        assert!(p.message.contains("unknown variant"), "{}", p.message);
+        assert_eq!(p.line, line);
+        assert!(p.message.contains(what), "{}", p.message);
         assert!(
             p.message.contains("participant 1, episode 1"),
             "{}",
             p.message
         );
         assert_eq!(log.skipped, vec![(1, 1)]);
-        assert_eq!(log.episodes.len(), episodes.len() - 1);
+        assert_eq!(log.episodes.len(), episodes - 1);
+    }
+
+    #[test]
+    fn a_line_that_is_not_utf8_is_a_problem_of_its_line_and_its_episode_alone() {
+        let (header, episodes) = sample();
+        let written = text(&header, &episodes);
+        let mut lines: Vec<Vec<u8>> = written.lines().map(|l| l.as_bytes().to_vec()).collect();
+        let first_ep2 = lines
+            .iter()
+            .position(|l| {
+                let l = String::from_utf8_lossy(l);
+                l.contains("\"type\":\"episode\"") && l.contains("\"episode\":1")
+            })
+            .unwrap();
+        let victim = first_ep2 + 2;
+        // One byte that is not UTF-8 inside the event's kind.
+        let at = lines[victim]
+            .windows(6)
+            .position(|w| w == b"\"kind\"")
+            .unwrap()
+            + 2;
+        lines[victim][at] = 0xff;
+        let broken = lines.join(&b'\n');
+        let log = read_log(&broken[..]).unwrap();
+        only_episode_1_1_is_skipped(&log, victim + 1, "not valid UTF-8", episodes.len());
     }
 
     #[test]

@@ -290,8 +290,7 @@ pub struct CleanArgs {
 pub fn clean(args: CleanArgs) -> Result<ExitCode> {
     let domains = match args.domain {
         Some(d) => {
-            let config = aware_runtime::domain_config(&d)?;
-            aware_runtime::clean_stale(&config);
+            aware_runtime::domain_config(&d)?;
             let alive = aware_runtime::live_nodes(&d);
             if alive > 0 {
                 bail!("domain {d} has {alive} live processes; stop its graph first");
@@ -301,10 +300,11 @@ pub fn clean(args: CleanArgs) -> Result<ExitCode> {
         None => aware_runtime::abandoned_domains(Duration::ZERO),
     };
     for d in &domains {
-        let config = aware_runtime::domain_config(d)?;
-        aware_runtime::clean_stale(&config);
         let removed = aware_runtime::remove_domain(d);
-        println!("domain {d}: removed {removed} files");
+        println!(
+            "domain {d}: removed {removed} file{}",
+            if removed == 1 { "" } else { "s" }
+        );
     }
     if domains.is_empty() {
         println!("nothing to clean");

@@ -60,8 +60,7 @@ pub fn run(cmd: TaskCommand) -> Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
         TaskCommand::Check { file, dot } => {
-            let text = std::fs::read_to_string(&file)
-                .with_context(|| format!("cannot read {}", file.display()))?;
+            let text = aware_interfaces::text::read_text(&file)?;
             let record: TaskRecord = serde_json::from_str(&text)
                 .with_context(|| format!("{} is not a task record", file.display()))?;
             let task = record

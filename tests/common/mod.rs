@@ -266,3 +266,29 @@ pub fn kill(pid: u32, sig: i32) {
         .unwrap();
     assert!(status.success());
 }
+
+/// How many files of iceoryx2 domain `d` exist (shared memory, and the records and sockets
+/// under iceoryx2's root directory).
+pub fn domain_files(d: &str) -> usize {
+    fn count(dir: &Path, prefix: &str, depth: usize) -> usize {
+        let Ok(entries) = std::fs::read_dir(dir) else {
+            return 0;
+        };
+        entries
+            .flatten()
+            .map(|e| {
+                if e.file_type().is_ok_and(|t| t.is_dir()) {
+                    if depth > 0 {
+                        count(&e.path(), prefix, depth - 1)
+                    } else {
+                        0
+                    }
+                } else {
+                    usize::from(e.file_name().to_string_lossy().starts_with(prefix))
+                }
+            })
+            .sum()
+    }
+    let prefix = format!("aware_{d}_");
+    count(Path::new("/dev/shm"), &prefix, 0) + count(Path::new("/tmp/iceoryx2"), &prefix, 3)
+}

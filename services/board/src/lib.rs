@@ -240,9 +240,14 @@ fn run_lines(args: &ServiceArgs) -> Result<Exit, RuntimeError> {
         };
         let _ = ready_tx.send(Ok(()));
         let mut seq = 0u64;
-        for (i, line) in std::io::stdin().lock().lines().enumerate() {
-            let Ok(line) = line else { break };
-            match parse_line(&line) {
+        // Lines as bytes: a line that is not UTF-8 is reported and skipped, not the end.
+        for (i, line) in std::io::stdin().lock().split(b'\n').enumerate() {
+            let Ok(bytes) = line else { break };
+            let Ok(line) = std::str::from_utf8(&bytes) else {
+                eprintln!("board: stdin line {}: not valid UTF-8; skipped", i + 1);
+                continue;
+            };
+            match parse_line(line) {
                 Ok(Some(input)) => {
                     if buttons
                         .send(ButtonMsg::new(seq, clock.now_ns(), input))

@@ -48,31 +48,28 @@ struct GraphSection {
     stop_timeout_ms: Option<u64>,
 }
 
-#[derive(Debug, serde::Deserialize)]
-#[serde(deny_unknown_fields, default)]
+#[derive(Debug, Default, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 struct ExperimentSection {
-    seed: u64,
-    participants: u32,
-    episodes: usize,
-    habituation: usize,
+    seed: Option<toml::Spanned<u64>>,
+    participants: Option<toml::Spanned<u32>>,
+    episodes: Option<toml::Spanned<usize>>,
+    habituation: Option<toml::Spanned<usize>>,
     /// Experiment time runs this many times faster than real time.
-    speed: f64,
+    speed: Option<toml::Spanned<f64>>,
     /// Anything else of the session (rules, motion, task generator).
     session: Option<toml::Table>,
 }
 
-impl Default for ExperimentSection {
-    fn default() -> Self {
-        ExperimentSection {
-            seed: 1,
-            participants: 9,
-            episodes: 20,
-            habituation: 5,
-            speed: 1.0,
-            session: None,
-        }
-    }
-}
+/// The ranges a launch file's values must lie in (the README lists them). A seed travels to
+/// the processes inside TOML, whose integers are signed 64-bit.
+pub const SPEED_MAX: f64 = 1000.0;
+pub const SEED_MAX: u64 = i64::MAX as u64;
+pub const PARTICIPANTS_MAX: u32 = 1000;
+pub const EPISODES_MAX: usize = 10_000;
+pub const STOP_TIMEOUT_MS_MAX: u64 = 600_000;
+pub const RESTARTS_MAX: u32 = 1000;
+pub const BACKOFF_MS_MAX: u64 = 60_000;
 
 #[derive(Debug, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -527,8 +524,7 @@ fn find_in_path(program: &str, base: &Path) -> Option<PathBuf> {
 /// Reads and validates the launch file at `path` (with `over` applied); `registry` is every
 /// built-in a process may name.
 pub fn load(path: &Path, over: &Overrides, registry: &Registry) -> Result<Plan, LaunchError> {
-    let text = std::fs::read_to_string(path)
-        .map_err(LaunchError::io(format!("cannot read {}", path.display())))?;
+    let text = aware_interfaces::text::read_text(path).map_err(|e| plan_error(e.to_string()))?;
     parse(&text, path, over, registry)
 }
 
@@ -551,26 +547,92 @@ pub fn parse(
             .map_err(|e| plan_error(format!("{}: [experiment.session]: {e}", path.display())))?,
         None => SessionConfig::default(),
     };
-    session.episodes = over.episodes.unwrap_or(file.experiment.episodes);
-    session.habituation_episodes = over.habituation.unwrap_or(file.experiment.habituation);
+    // Each value from the command line or the file, checked against its range; an error says
+    // where the value came from (the flag, or the file and line).
+    let x = &file.experiment;
+    let setting =
+        |flag: &str, over: bool, value: String, span: Option<std::ops::Range<usize>>| match (
+            over, span,
+        ) {
+            (true, _) => format!("--{flag} {value}"),
+            (false, Some(span)) => format!("{}: experiment.{flag} = {value}", at(span)),
+            (false, None) => format!("{}: experiment.{flag} = {value}", path.display()),
+        };
+    fn pick<T: Copy>(over: Option<T>, file: &Option<toml::Spanned<T>>, default: T) -> T {
+        over.or(file.as_ref().map(|s| *s.get_ref()))
+            .unwrap_or(default)
+    }
+    fn span<T>(file: &Option<toml::Spanned<T>>) -> Option<std::ops::Range<usize>> {
+        file.as_ref().map(|s| s.span())
+    }
+    let out_of_range = |flag: &str, over: bool, span, value: String, range: &str| {
+        plan_error(format!(
+            "{} is out of range: {range}",
+            setting(flag, over, value, span)
+        ))
+    };
+    let seed = pick(over.seed, &x.seed, 1);
+    if seed > SEED_MAX {
+        return Err(out_of_range(
+            "seed",
+            over.seed.is_some(),
+            span(&x.seed),
+            seed.to_string(),
+            &format!("a seed is 0 to {SEED_MAX}"),
+        ));
+    }
+    for (flag, o, v, default, slot) in [
+        (
+            "episodes",
+            over.episodes,
+            &x.episodes,
+            20,
+            &mut session.episodes,
+        ),
+        (
+            "habituation",
+            over.habituation,
+            &x.habituation,
+            5,
+            &mut session.habituation_episodes,
+        ),
+    ] {
+        *slot = pick(o, v, default);
+        if *slot > EPISODES_MAX {
+            return Err(out_of_range(
+                flag,
+                o.is_some(),
+                span(v),
+                slot.to_string(),
+                &format!("0 to {EPISODES_MAX} per participant"),
+            ));
+        }
+    }
+    let participants = pick(over.participants, &x.participants, 9);
+    if !(1..=PARTICIPANTS_MAX).contains(&participants) {
+        return Err(out_of_range(
+            "participants",
+            over.participants.is_some(),
+            span(&x.participants),
+            participants.to_string(),
+            &format!("1 to {PARTICIPANTS_MAX} participants"),
+        ));
+    }
+    let speed = pick(over.speed, &x.speed, 1.0);
+    if !(speed.is_finite() && speed > 0.0 && speed <= SPEED_MAX) {
+        return Err(out_of_range(
+            "speed",
+            over.speed.is_some(),
+            span(&x.speed),
+            format!("{speed:?}"),
+            &format!("experiment time runs 0 < speed <= {SPEED_MAX} times as fast as real time"),
+        ));
+    }
     let experiment = ExperimentConfig {
-        seed: over.seed.unwrap_or(file.experiment.seed),
-        participants: over.participants.unwrap_or(file.experiment.participants),
+        seed,
+        participants,
         session,
     };
-    let speed = over.speed.unwrap_or(file.experiment.speed);
-    if !(speed.is_finite() && speed > 0.0) {
-        return Err(plan_error(format!(
-            "{}: experiment.speed = {speed} must be > 0",
-            path.display()
-        )));
-    }
-    if experiment.participants == 0 {
-        return Err(plan_error(format!(
-            "{}: experiment.participants must be at least 1",
-            path.display()
-        )));
-    }
     let mut plan = Plan::new(experiment);
     if let Some(d) = over.domain.clone().or(file.graph.domain.clone()) {
         plan.domain = d;
@@ -579,7 +641,14 @@ pub fn parse(
         .map_err(|e| plan_error(format!("{}: graph.domain: {e}", path.display())))?;
     plan.file = Some(path.to_path_buf());
     plan.speed = speed;
-    plan.stop_timeout = Duration::from_millis(file.graph.stop_timeout_ms.unwrap_or(2_000));
+    let stop_timeout_ms = file.graph.stop_timeout_ms.unwrap_or(2_000);
+    if !(1..=STOP_TIMEOUT_MS_MAX).contains(&stop_timeout_ms) {
+        return Err(plan_error(format!(
+            "{}: graph.stop_timeout_ms = {stop_timeout_ms} is out of range: 1 to {STOP_TIMEOUT_MS_MAX}",
+            path.display()
+        )));
+    }
+    plan.stop_timeout = Duration::from_millis(stop_timeout_ms);
 
     let mut lines: BTreeMap<String, usize> = BTreeMap::new();
     for p in &file.processes {
@@ -673,6 +742,17 @@ pub fn parse(
                 )));
             }
         };
+        if let Restart::OnFailure {
+            max_restarts,
+            backoff_ms,
+        } = p.restart
+            && (max_restarts > RESTARTS_MAX || backoff_ms > BACKOFF_MS_MAX)
+        {
+            return Err(plan_error(format!(
+                "{}: restart of {name}: max_restarts is 0 to {RESTARTS_MAX}, backoff_ms 0 to {BACKOFF_MS_MAX} (got {max_restarts}, {backoff_ms})",
+                at(p.name.span())
+            )));
+        }
         process.env = p.env.clone();
         process.restart = p.restart;
         process.required = p.required;

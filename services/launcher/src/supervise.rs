@@ -141,10 +141,7 @@ impl std::fmt::Debug for Graph<'_> {
 /// `keep`'s.
 pub fn clean_abandoned(keep: &str) {
     for d in aware_runtime::abandoned_domains(Duration::from_secs(30)) {
-        if d != keep
-            && let Ok(config) = aware_runtime::domain_config(&d)
-        {
-            aware_runtime::clean_stale(&config);
+        if d != keep {
             let removed = aware_runtime::remove_domain(&d);
             tracing::info!(domain = d, removed, "cleaned an abandoned domain");
         }
@@ -582,9 +579,7 @@ impl Graph<'_> {
             control_out,
         } = self.ports;
         drop((ready, control_in, control_out));
-        let config = rt.config().clone();
         drop(rt);
-        aware_runtime::clean_stale(&config);
         let removed = aware_runtime::remove_domain(&domain);
         tracing::debug!(removed, domain, "removed the domain's files");
         removed

@@ -124,6 +124,39 @@ fn bad_launch_files_say_what_and_where() {
             "t.toml:4: needs = \"lab/nothing\": no process publishes it",
         ),
         ("[graph]\n", "t.toml: no [[process]]"),
+        // Values out of their range, with their line.
+        (
+            "[experiment]\nseed = 1\nspeed = inf\n",
+            "t.toml:3: experiment.speed = inf is out of range: experiment time runs 0 < speed <= 1000",
+        ),
+        (
+            "[experiment]\nspeed = 1e308\n",
+            "t.toml:2: experiment.speed = 1e308 is out of range",
+        ),
+        (
+            "[experiment]\nspeed = 0.0\n",
+            "t.toml:2: experiment.speed = 0.0 is out of range",
+        ),
+        (
+            "[experiment]\nseed = 18446744073709551615\n",
+            "t.toml:2: experiment.seed = 18446744073709551615 is out of range: a seed is 0 to 9223372036854775807",
+        ),
+        (
+            "[experiment]\n\nparticipants = 0\n",
+            "t.toml:3: experiment.participants = 0 is out of range: 1 to 1000",
+        ),
+        (
+            "[experiment]\nepisodes = 4000000000\n",
+            "t.toml:2: experiment.episodes = 4000000000 is out of range: 0 to 10000",
+        ),
+        (
+            "[graph]\nstop_timeout_ms = 0\n[[process]]\nname = \"s\"\nservice = \"source\"\n",
+            "graph.stop_timeout_ms = 0 is out of range",
+        ),
+        (
+            "[[process]]\nname = \"s\"\nservice = \"sink\"\nrestart = { on_failure = { backoff_ms = 18446744073709551615 } }\n",
+            "t.toml:2: restart of s: max_restarts is 0 to 1000, backoff_ms 0 to 60000",
+        ),
     ];
     for (text, expected) in cases {
         let err = load(text).unwrap_err();
@@ -132,6 +165,30 @@ fn bad_launch_files_say_what_and_where() {
             "{err:?} should contain {expected:?}"
         );
     }
+}
+
+#[test]
+fn command_line_values_are_checked_and_named_by_their_flag() {
+    let over = Overrides {
+        speed: Some(1e308),
+        ..Default::default()
+    };
+    let text = "[[process]]\nname = \"s\"\nservice = \"source\"\n";
+    let err = parse(text, Path::new("t.toml"), &over, REGISTRY)
+        .unwrap_err()
+        .to_string();
+    assert!(err.starts_with("--speed 1e308 is out of range"), "{err}");
+    let over = Overrides {
+        seed: Some(u64::MAX),
+        ..Default::default()
+    };
+    let err = parse(text, Path::new("t.toml"), &over, REGISTRY)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.starts_with("--seed 18446744073709551615 is out of range"),
+        "{err}"
+    );
 }
 
 #[test]

@@ -119,21 +119,31 @@ fn collect_files(
     }
 }
 
-/// Removes every file of `domain`. Only call it when no process of the domain lives: the
-/// launcher does so after it has stopped its graph, and for domains whose nodes are all dead.
-pub fn remove_domain(domain: &str) -> usize {
-    let Ok(config) = domain_config(domain) else {
-        return 0;
-    };
-    let prefix = format!("aware_{domain}_");
+/// The files of `domain` (shared memory, sockets, service and node records).
+fn domain_files(domain: &str) -> Vec<std::path::PathBuf> {
     let mut files = Vec::new();
-    for root in domain_roots(&config) {
-        collect_files(&root, &prefix, &mut files, 3);
+    if let Ok(config) = domain_config(domain) {
+        let prefix = format!("aware_{domain}_");
+        for root in domain_roots(&config) {
+            collect_files(&root, &prefix, &mut files, 3);
+        }
     }
     files
-        .iter()
-        .filter(|f| std::fs::remove_file(f).is_ok())
-        .count()
+}
+
+/// Removes every file of `domain`, the stale resources of its dead nodes first; returns how
+/// many files are gone (whoever removed them: iceoryx2's cleanup or this). Only call it when
+/// no process of the domain lives: the launcher does so after it has stopped its graph, and
+/// for domains whose nodes are all dead.
+pub fn remove_domain(domain: &str) -> usize {
+    let before = domain_files(domain).len();
+    if let Ok(config) = domain_config(domain) {
+        clean_stale(&config);
+    }
+    for f in domain_files(domain) {
+        let _ = std::fs::remove_file(f);
+    }
+    before.saturating_sub(domain_files(domain).len())
 }
 
 /// How many nodes of `domain` are alive.

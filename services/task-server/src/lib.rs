@@ -64,7 +64,8 @@ impl Process for TaskServerProcess {
 
 /// The task of every episode from `path`.
 fn load_task(path: &str) -> Result<TaskGraph, String> {
-    let text = std::fs::read_to_string(path).map_err(|e| format!("cannot read {path}: {e}"))?;
+    let text =
+        aware_interfaces::text::read_text(std::path::Path::new(path)).map_err(|e| e.to_string())?;
     let record: aware_interfaces::log::TaskRecord =
         serde_json::from_str(&text).map_err(|e| format!("{path} is not a task record: {e}"))?;
     record
