@@ -10,7 +10,9 @@ use std::path::{Path, PathBuf};
 
 use aware_interfaces::codec;
 use aware_interfaces::services::{self, Message, ServiceSpec, Stamp, Topic};
-use mcap::records::{MessageHeader, Metadata, Record, op};
+use mcap::records::{MessageHeader, Metadata, op};
+
+use crate::lenient::{self, Rec};
 
 /// The MCAP profile of aware's recordings.
 pub const PROFILE: &str = "aware";
@@ -402,7 +404,8 @@ pub fn read(path: &Path) -> Result<Recording, RecordingError> {
 
 /// Reads a recording from its bytes, record by record. A damaged record inside the file is
 /// skipped (its length is known) and reported; a truncated file is read up to its last whole
-/// record. Only a file that does not start as MCAP is an error.
+/// record. Only a file that does not start as MCAP is an error. No length in the file is
+/// trusted ([`crate::lenient`]): what is held stays proportional to the file's size.
 pub fn parse(bytes: &[u8]) -> Result<Recording, String> {
     if bytes.len() < mcap::MAGIC.len() || &bytes[..mcap::MAGIC.len()] != mcap::MAGIC {
         return Err("it does not start with the MCAP magic bytes".into());
@@ -413,41 +416,25 @@ pub fn parse(bytes: &[u8]) -> Result<Recording, String> {
     };
     let mut pos = mcap::MAGIC.len();
     loop {
-        let rest = &bytes[pos..];
-        if rest.is_empty() {
+        if pos == bytes.len() {
             r.damage.push(Damage {
                 offset: pos as u64,
                 what: "the file ends here without its footer (the writer did not finish: killed or still writing)".into(),
             });
             break;
         }
-        if rest.len() < 9 {
-            r.damage.push(Damage {
-                offset: pos as u64,
-                what: format!(
-                    "truncated: {} bytes left, a record header needs 9",
-                    rest.len()
-                ),
-            });
-            break;
-        }
-        let opcode = rest[0];
-        let mut len_bytes = [0u8; 8];
-        len_bytes.copy_from_slice(&rest[1..9]);
-        let len = u64::from_le_bytes(len_bytes);
-        if len > (rest.len() - 9) as u64 {
-            r.damage.push(Damage {
-                offset: pos as u64,
-                what: format!(
-                    "truncated: a record (opcode 0x{opcode:02x}) of {len} bytes, but the file ends {} bytes later",
-                    rest.len() - 9
-                ),
-            });
-            break;
-        }
-        let body = &rest[9..9 + len as usize];
+        let (opcode, body, next) = match lenient::next(bytes, pos) {
+            Ok(record) => record,
+            Err(what) => {
+                r.damage.push(Damage {
+                    offset: pos as u64,
+                    what,
+                });
+                break;
+            }
+        };
         let at = pos as u64;
-        pos += 9 + len as usize;
+        pos = next;
         if opcode == op::FOOTER {
             if bytes[pos..].starts_with(mcap::MAGIC) {
                 r.complete = true;
@@ -459,8 +446,8 @@ pub fn parse(bytes: &[u8]) -> Result<Recording, String> {
             }
             break;
         }
-        match mcap::parse_record(opcode, body) {
-            Ok(record) => take(&mut r, record, at),
+        match lenient::record(opcode, body) {
+            Ok(record) => take(&mut r, record, at, true),
             Err(e) => r.damage.push(Damage {
                 offset: at,
                 what: format!("a record (opcode 0x{opcode:02x}) does not parse: {e}; skipped"),
@@ -472,16 +459,35 @@ pub fn parse(bytes: &[u8]) -> Result<Recording, String> {
     Ok(r)
 }
 
-fn take(r: &mut Recording, record: Record<'_>, at: u64) {
+/// Keeps what `record` (at byte `at`) holds; a chunk's records only at the top level
+/// (`top`), as MCAP has no chunks in chunks.
+fn take(r: &mut Recording, record: Rec<'_>, at: u64, top: bool) {
     match record {
-        Record::Header(h) => {
-            r.profile = h.profile;
-            r.library = h.library;
+        Rec::Header { profile, library } => {
+            r.profile = profile;
+            r.library = library;
         }
-        Record::Chunk { header, data } => {
+        Rec::Chunk {
+            uncompressed_size,
+            uncompressed_crc,
+            compression,
+            data,
+        } => {
+            if !top {
+                r.damage.push(Damage {
+                    offset: at,
+                    what: "a chunk inside a chunk; skipped".into(),
+                });
+                return;
+            }
             r.chunks += 1;
-            let reader = match mcap::read::ChunkReader::new(header, &data) {
-                Ok(reader) => reader,
+            let records = match lenient::chunk_records(
+                &compression,
+                data,
+                uncompressed_size,
+                uncompressed_crc,
+            ) {
+                Ok(records) => records,
                 Err(e) => {
                     r.damage.push(Damage {
                         offset: at,
@@ -490,9 +496,14 @@ fn take(r: &mut Recording, record: Record<'_>, at: u64) {
                     return;
                 }
             };
-            for inner in reader {
-                match inner {
-                    Ok(rec) => take(r, rec, at),
+            let mut pos = 0;
+            while pos < records.len() {
+                let parsed = lenient::next(&records, pos).and_then(|(opcode, body, next)| {
+                    pos = next;
+                    lenient::record(opcode, body)
+                });
+                match parsed {
+                    Ok(rec) => take(r, rec, at, false),
                     Err(e) => {
                         r.damage.push(Damage {
                             offset: at,
@@ -505,37 +516,53 @@ fn take(r: &mut Recording, record: Record<'_>, at: u64) {
                 }
             }
         }
-        Record::Schema { header, data } => {
-            r.schemas
-                .insert(header.id, (header.name, header.encoding, data.into_owned()));
+        Rec::Schema {
+            id,
+            name,
+            encoding,
+            data,
+        } => {
+            r.schemas.insert(id, (name, encoding, data.to_vec()));
         }
-        Record::Channel(c) => {
+        Rec::Channel {
+            id,
+            schema_id,
+            topic,
+            message_encoding,
+            metadata,
+        } => {
             let (schema_name, schema_encoding, schema) =
-                r.schemas.get(&c.schema_id).cloned().unwrap_or_default();
+                r.schemas.get(&schema_id).cloned().unwrap_or_default();
             r.channels.insert(
-                c.id,
+                id,
                 ChannelInfo {
-                    topic: c.topic,
+                    topic,
                     schema_name,
                     schema_encoding,
                     schema,
-                    message_encoding: c.message_encoding,
-                    metadata: c.metadata,
+                    message_encoding,
+                    metadata,
                 },
             );
         }
-        Record::Message { header, data } => r.messages.push(RecordedMessage {
-            channel: header.channel_id,
-            log_time: header.log_time,
-            publish_time: header.publish_time,
-            data: data.into_owned(),
+        Rec::Message {
+            channel,
+            log_time,
+            publish_time,
+            data,
+        } => r.messages.push(RecordedMessage {
+            channel,
+            log_time,
+            publish_time,
+            data: data.to_vec(),
         }),
-        Record::Metadata(m) => r.metadata.push((m.name, m.metadata)),
-        Record::Attachment { header, data, .. } => {
-            r.attachments
-                .push((header.name, header.media_type, data.into_owned()))
-        }
-        _ => {}
+        Rec::Metadata { name, metadata } => r.metadata.push((name, metadata)),
+        Rec::Attachment {
+            name,
+            media_type,
+            data,
+        } => r.attachments.push((name, media_type, data.to_vec())),
+        Rec::Other => {}
     }
 }
 

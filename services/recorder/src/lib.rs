@@ -13,6 +13,7 @@
 
 pub mod episodes;
 pub mod file;
+pub mod lenient;
 pub mod play;
 pub mod ports;
 pub mod record;
