@@ -12,7 +12,6 @@ use std::io::{BufRead, Write};
 
 use aware_core::agent::HumanAgent;
 use aware_core::experiment::{ExperimentConfig, participant_seed};
-use aware_core::participant::Participant;
 use aware_core::rules::{Event, GatherKind, Screen, ScreenContent};
 use aware_core::task::{Actor, Colour};
 use aware_interfaces::messages::*;
@@ -80,7 +79,7 @@ impl SimBoard {
     pub fn new(experiment: &ExperimentConfig) -> SimBoard {
         let people = experiment.population().into_iter().map(|p| {
             let seed = participant_seed(experiment.seed, p.id);
-            (p.id, HumanAgent::new(Participant::new(p.params, seed)))
+            (p.id, HumanAgent::new(p.params.person(seed)))
         });
         SimBoard {
             people: Cast::new(people, Audience::Running),

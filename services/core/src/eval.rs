@@ -56,6 +56,10 @@ pub struct Moment {
     pub participant: u32,
     /// Index of the episode in the evaluated set (for the bootstrap).
     pub episode: usize,
+    /// The episode's number in the participant's session (habituation included, from 0).
+    pub session_episode: u32,
+    /// A habituation episode's action (predicted, to learn from, but usually not scored).
+    pub habituation: bool,
     pub t_ns: u64,
     pub actual: HumanAction,
     /// Whose turn it truly was.
@@ -75,12 +79,230 @@ pub fn filter_predictions(
     let mut filter = BeliefFilter::new(config.clone());
     let mut out = Vec::new();
     for ep in episodes {
-        filter.start_episode(&ep.task);
+        filter.start_episode_of(ep.participant, &ep.task);
         for e in &ep.events {
             if action_of(&e.event).is_some() {
                 out.push(filter.predict());
             }
             filter.update(e.t_ns, &e.event);
+        }
+    }
+    out
+}
+
+/// A predictor that follows the stream as the filter does: one participant's session at a
+/// time, each episode's events in order, predicting the next human action after each.
+pub trait OnlinePredictor {
+    /// A new participant's session begins (what was learnt of the previous one is kept only
+    /// as far as the predictor learns across people).
+    fn start_participant(&mut self, participant: u32);
+    fn start_episode(&mut self, task: &crate::task::TaskGraph);
+    fn update(&mut self, t_ns: u64, event: &Event);
+    fn predict(&self) -> [f64; HumanAction::COUNT];
+}
+
+/// Runs `predictor` over `episodes` (in order; a change of participant starts a new session)
+/// and returns its prediction just before every human action, aligned with [`moments`].
+pub fn online_predictions(
+    episodes: &[EpisodeRecord],
+    predictor: &mut dyn OnlinePredictor,
+) -> Vec<[f64; HumanAction::COUNT]> {
+    let mut out = Vec::new();
+    let mut current = None;
+    for ep in episodes {
+        if current != Some(ep.participant) {
+            predictor.start_participant(ep.participant);
+            current = Some(ep.participant);
+        }
+        predictor.start_episode(&ep.task);
+        for e in &ep.events {
+            if action_of(&e.event).is_some() {
+                out.push(predictor.predict());
+            }
+            predictor.update(e.t_ns, &e.event);
+        }
+    }
+    out
+}
+
+/// The ideal observer of each participant whose true model and parameters are known
+/// (`params`), over `episodes`; `None` if a participant's are not.
+pub fn ideal_predictions(
+    episodes: &[EpisodeRecord],
+    params: &std::collections::BTreeMap<u32, crate::people::PersonParams>,
+    config: crate::ideal::IdealConfig,
+) -> Option<Vec<[f64; HumanAction::COUNT]>> {
+    struct Ideal<'a> {
+        params: &'a std::collections::BTreeMap<u32, crate::people::PersonParams>,
+        config: crate::ideal::IdealConfig,
+        observer: Option<crate::ideal::IdealObserver>,
+    }
+    impl OnlinePredictor for Ideal<'_> {
+        fn start_participant(&mut self, participant: u32) {
+            self.observer = self
+                .params
+                .get(&participant)
+                .map(|p| crate::ideal::IdealObserver::new(p, participant, self.config));
+        }
+        fn start_episode(&mut self, task: &crate::task::TaskGraph) {
+            if let Some(o) = self.observer.as_mut() {
+                o.start_episode(task);
+            }
+        }
+        fn update(&mut self, t_ns: u64, event: &Event) {
+            if let Some(o) = self.observer.as_mut() {
+                o.update(t_ns, event);
+            }
+        }
+        fn predict(&self) -> [f64; HumanAction::COUNT] {
+            self.observer
+                .as_ref()
+                .map_or([0.0; HumanAction::COUNT], |o| o.predict())
+        }
+    }
+    if episodes
+        .iter()
+        .any(|e| !params.contains_key(&e.participant))
+    {
+        return None;
+    }
+    let mut ideal = Ideal {
+        params,
+        config,
+        observer: None,
+    };
+    Some(online_predictions(episodes, &mut ideal))
+}
+
+impl OnlinePredictor for crate::belief::adaptive::AdaptiveFilter {
+    fn start_participant(&mut self, _participant: u32) {
+        crate::belief::adaptive::AdaptiveFilter::start_participant(self);
+    }
+    fn start_episode(&mut self, task: &crate::task::TaskGraph) {
+        crate::belief::adaptive::AdaptiveFilter::start_episode(self, task);
+    }
+    fn update(&mut self, t_ns: u64, event: &Event) {
+        crate::belief::adaptive::AdaptiveFilter::update(self, t_ns, event);
+    }
+    fn predict(&self) -> [f64; HumanAction::COUNT] {
+        crate::belief::adaptive::AdaptiveFilter::predict(self)
+    }
+}
+
+/// The adaptive filter's predictions over `episodes`, each participant starting from a
+/// population prior fitted to the *other* participants (leave-one-participant-out: their
+/// posteriors at the end of their sessions, each run from the design prior first).
+pub fn adaptive_predictions_lopo(
+    episodes: &[EpisodeRecord],
+    config: &crate::belief::adaptive::AdaptiveConfig,
+) -> Vec<[f64; HumanAction::COUNT]> {
+    use crate::belief::adaptive::AdaptiveFilter;
+    let mut ids: Vec<u32> = episodes.iter().map(|e| e.participant).collect();
+    ids.dedup();
+    let sessions: Vec<(u32, Vec<EpisodeRecord>)> = ids
+        .iter()
+        .map(|&id| {
+            let eps = episodes
+                .iter()
+                .filter(|e| e.participant == id)
+                .cloned()
+                .collect();
+            (id, eps)
+        })
+        .collect();
+    // Pass 1: everybody from the design prior; keep where each ended.
+    let ends: Vec<_> = sessions
+        .iter()
+        .map(|(_, eps)| {
+            let mut f = AdaptiveFilter::new(config.clone());
+            let _ = online_predictions(eps, &mut f);
+            f.posterior_points()
+        })
+        .collect();
+    // Pass 2: each from the others.
+    let mut out = Vec::new();
+    for (i, (_, eps)) in sessions.iter().enumerate() {
+        let others: Vec<_> = ends
+            .iter()
+            .enumerate()
+            .filter(|(j, _)| *j != i)
+            .map(|(_, e)| e.clone())
+            .collect();
+        let mut f = AdaptiveFilter::new(config.clone());
+        f.set_population(&others);
+        out.extend(online_predictions(eps, &mut f));
+    }
+    out
+}
+
+/// A hand-written rule predictor, the non-filter baseline a careful person would write down:
+/// at the human's turn, after it looked at the task or the state (or at an episode's start
+/// with few buttons to go) it presses the next button of a shortest way on, else it looks
+/// at the state (or, early in the episode, at the task); while the robot moves at a branch it
+/// looks at the robot, otherwise at the state.
+pub fn rule_predictions(episodes: &[EpisodeRecord]) -> Vec<[f64; HumanAction::COUNT]> {
+    let mut out = Vec::new();
+    for ep in episodes {
+        let task = &ep.task;
+        let presses = task.own_presses();
+        let mut state = task.start();
+        let mut looked = false;
+        let mut moving = false;
+        let mut steps = 0usize;
+        for e in &ep.events {
+            if action_of(&e.event).is_some() {
+                let mut p = [0.01; HumanAction::COUNT];
+                match task.actor_at(state) {
+                    Some(Actor::Human) => {
+                        let short = task.outgoing(state).iter().copied().find(|&x| {
+                            let edge = task.edge(x);
+                            presses[edge.to.index()] + 1 == presses[state.index()]
+                        });
+                        let next = short.or_else(|| task.outgoing(state).first().copied());
+                        let early = steps == 0 && presses[state.index()] <= 2;
+                        if looked || early {
+                            if let Some(x) = next {
+                                p[task.edge(x).colour.index()] = 0.7;
+                            }
+                            p[10] = 0.15;
+                            p[9] = 0.1;
+                        } else if steps == 0 {
+                            p[9] = 0.5;
+                            p[10] = 0.3;
+                        } else {
+                            p[10] = 0.5;
+                            p[9] = 0.3;
+                        }
+                    }
+                    Some(Actor::Robot) => {
+                        if moving && task.outgoing(state).len() > 1 {
+                            p[11] = 0.6;
+                            p[10] = 0.2;
+                        } else {
+                            p[10] = 0.5;
+                            p[9] = 0.3;
+                        }
+                    }
+                    None => p[10] = 0.8,
+                }
+                let total: f64 = p.iter().sum();
+                out.push(p.map(|x| x / total));
+            }
+            match e.event {
+                Event::GatherDisplay { kind } | Event::Shown { kind }
+                    if kind != GatherKind::Robot =>
+                {
+                    looked = true
+                }
+                Event::RobotMotionStart { .. } => moving = true,
+                Event::Transition { to, actor, .. } => {
+                    state = to;
+                    moving = false;
+                    steps += 1;
+                    looked = looked && actor == Actor::Human;
+                }
+                _ => {}
+            }
         }
     }
     out
@@ -105,6 +327,8 @@ pub fn moments(episodes: &[EpisodeRecord]) -> Vec<Moment> {
                 out.push(Moment {
                     participant: ep.participant,
                     episode: i,
+                    session_episode: ep.index,
+                    habituation: ep.habituation,
                     t_ns: e.t_ns,
                     actual,
                     turn: ep.task.actor_at(state),

@@ -9,7 +9,7 @@ use crate::belief::{BeliefFilter, FilterConfig};
 use crate::experiment::{
     ParticipantSpec, SessionConfig, SessionTaskError, participant_seed, robot_seed, session_tasks,
 };
-use crate::participant::{Decision, Participant};
+use crate::person::Decision;
 use crate::record::{EpisodeRecord, LoggedEvent};
 use crate::robot::RobotPolicy;
 use crate::rules::{Episode, Event, Rejected, TimedEvent};
@@ -53,10 +53,7 @@ pub fn simulate_participant(
     seed: u64,
     tasks: &[(u64, TaskGraph)],
 ) -> Result<Vec<EpisodeRecord>, SimError> {
-    let mut human = HumanAgent::new(Participant::new(
-        spec.params.clone(),
-        participant_seed(seed, spec.id),
-    ));
+    let mut human = HumanAgent::new(spec.params.person(participant_seed(seed, spec.id)));
     let mut robot = RobotAgent::new(
         config.robot,
         config.motion.clone(),
@@ -122,6 +119,9 @@ pub struct Probe {
     /// The arbiter's assessment: aware, and the probability that the choice has no regret.
     pub assessed_aware: bool,
     pub p_aware: f64,
+    /// The filter's probability that the participant knows all three at once (SAGAT's
+    /// "aware").
+    pub p_all: f64,
 }
 
 impl Probe {
@@ -184,6 +184,7 @@ impl SaLoop {
             p_knows: [p[0].1, p[1].1, p[2].1],
             assessed_aware: a.aware,
             p_aware: a.p_aware,
+            p_all: self.filter.p_aware(),
         });
         if robot.policy() == RobotPolicy::BeliefAware {
             robot.observe_belief(&self.filter.estimate().p_edge_known);
@@ -202,10 +203,7 @@ pub fn simulate_closed_loop(
     let tasks = session_tasks(config, seed)?;
     let mut all = Vec::new();
     for spec in population {
-        let mut human = HumanAgent::new(Participant::new(
-            spec.params.clone(),
-            participant_seed(seed, spec.id),
-        ));
+        let mut human = HumanAgent::new(spec.params.person(participant_seed(seed, spec.id)));
         let mut robot = RobotAgent::new(lc.robot, config.motion.clone(), robot_seed(seed, spec.id));
         let mut sa = SaLoop {
             filter: BeliefFilter::new(lc.filter.clone()),
@@ -216,7 +214,7 @@ pub fn simulate_closed_loop(
         };
         let mut t_ns = 0u64;
         for (k, (task_seed, task)) in tasks.iter().enumerate() {
-            sa.filter.start_episode(task);
+            sa.filter.start_episode_of(spec.id, task);
             sa.arbiter.start_episode();
             sa.interventions = 0;
             sa.probes.clear();

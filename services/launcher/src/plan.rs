@@ -53,6 +53,9 @@ struct GraphSection {
 struct ExperimentSection {
     seed: Option<toml::Spanned<u64>>,
     participants: Option<toml::Spanned<u32>>,
+    /// Which simulated participant model the people follow (`memory_limited`, `habitual`).
+    #[serde(default)]
+    model: aware_core::experiment::PopulationModel,
     episodes: Option<toml::Spanned<usize>>,
     habituation: Option<toml::Spanned<usize>>,
     /// Experiment time runs this many times faster than real time.
@@ -631,6 +634,7 @@ pub fn parse(
     let experiment = ExperimentConfig {
         seed,
         participants,
+        model: x.model,
         session,
     };
     let mut plan = Plan::new(experiment);

@@ -71,14 +71,15 @@ pub struct SessionWatch<'a> {
     assessments: Sub<SaAssessmentMsg>,
     /// Whether the graph has a filter whose answers the end of the session waits for.
     has_filter: bool,
+    has_arbiter: bool,
     state: RefCell<(Session, Option<BufWriter<File>>)>,
 }
 
 /// Whether `plan` runs the belief process.
-fn has_belief(plan: &Plan) -> bool {
+fn has_builtin(plan: &Plan, name: &str) -> bool {
     plan.processes
         .iter()
-        .any(|p| p.builtin_name() == Some("belief"))
+        .any(|p| p.builtin_name() == Some(name))
 }
 
 /// The filter config the belief process of `plan` runs with.
@@ -111,7 +112,8 @@ impl<'a> SessionWatch<'a> {
             events: rt.subscriber(TASK_EVENTS)?,
             predictions: rt.subscriber(BELIEF_PREDICTION)?,
             assessments: rt.subscriber(SA_ASSESSMENT)?,
-            has_filter: has_belief(plan),
+            has_filter: has_builtin(plan, "belief"),
+            has_arbiter: has_builtin(plan, "arbiter"),
             state: RefCell::new((Session::default(), writer)),
         })
     }
@@ -179,12 +181,15 @@ impl Observer for SessionWatch<'_> {
         Ok(())
     }
 
-    /// Once the filter has answered every event (when there is one).
+    /// Once the filter and the arbiter (those of them in the graph) have answered every event:
+    /// the arbiter answers after the filter, so stopping at the filter's last answer would cut
+    /// the arbiter's last ones from a recording.
     fn caught_up(&self, events: u64) -> bool {
         let state = self.state.borrow();
         let s = &state.0;
-        let answered = s.predictions.len() as u64 >= events || !self.has_filter;
-        answered && s.events >= events
+        let predicted = s.predictions.len() as u64 >= events || !self.has_filter;
+        let assessed = s.assessments >= events || !self.has_arbiter;
+        predicted && assessed && s.events >= events
     }
 }
 
@@ -341,38 +346,36 @@ impl Session {
     /// The live predictions at each human action, and the same computed offline from the
     /// logged stream: they must be equal bit for bit.
     fn filter_check(&self, plan: &Plan) -> Vec<String> {
+        // The filter follows the whole stream (it learns each person from the habituation
+        // episodes on); the recorded episodes' actions are scored and compared.
         let mut live = Vec::new();
-        let mut offline_eps = Vec::new();
         let mut complete = true;
         for (ep, seqs) in self.episodes.iter().zip(&self.episode_seqs) {
-            if ep.habituation {
-                continue;
-            }
             for (i, e) in ep.events.iter().enumerate() {
                 if action_of(&e.event).is_some() {
                     match i
                         .checked_sub(1)
                         .and_then(|k| self.predictions.get(&seqs[k]))
                     {
-                        Some(p) => live.push(*p),
+                        Some(p) => live.push((ep.habituation, *p)),
                         None => complete = false,
                     }
                 }
             }
-            offline_eps.push(ep.clone());
         }
-        let ms = moments(&offline_eps);
-        if ms.is_empty() {
+        let ms = moments(&self.episodes);
+        if ms.iter().all(|m| m.habituation) {
             return Vec::new();
         }
-        let offline = filter_predictions(&offline_eps, &filter_config_of(plan));
-        let s = score(&ms, &offline, |_| true, 0, 1);
+        let offline = filter_predictions(&self.episodes, &filter_config_of(plan));
+        let s = score(&ms, &offline, |m| !m.habituation, 0, 1);
         let mut out = vec![format!(
-            "  action prediction over {} human actions: hit rate {:.1}%, likelihood {:.1}% (paper, real people: 56%, 51%)",
+            "  action prediction over {} human actions of the recorded episodes: hit rate {:.1}%, likelihood {:.1}% (paper, real people: 56%, 51%)",
             s.n,
             100.0 * s.hit_rate,
             100.0 * s.likelihood
         )];
+        let live: Vec<[f64; HumanAction::COUNT]> = live.into_iter().map(|(_, p)| p).collect();
         if complete && live.len() == offline.len() {
             let same = live.iter().zip(&offline).all(|(a, b)| {
                 a.iter()
@@ -384,7 +387,7 @@ impl Session {
                 if same { "equal" } else { "DIFFER FROM" },
                 live.len()
             ));
-        } else if has_belief(plan) {
+        } else if has_builtin(plan, "belief") {
             out.push(format!(
                 "  live predictions incomplete: {} of {}",
                 live.len(),
