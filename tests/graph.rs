@@ -37,7 +37,7 @@ fn a_simulated_session_runs_and_the_live_filter_equals_the_offline_one() {
     let (code, stderr) = launch.finish(Duration::from_secs(120));
     assert_eq!(code, Some(0), "{stderr}");
     assert!(stderr.contains("graph ready"), "{stderr}");
-    assert!(stderr.contains("episode 6/6"), "{stderr}");
+    assert!(stderr.contains("episode 7/7"), "{stderr}");
     // A finished graph leaves nothing in shared memory.
     let left = common::domain_files(&d);
     assert_eq!(left, 0, "files of domain {d} left behind");
@@ -622,6 +622,120 @@ fn a_task_server_killed_mid_session_stops_the_graph_with_an_error() {
     assert!(
         stderr.contains("required process task-server died (")
             && stderr.contains("cannot be kept alive"),
+        "{stderr}"
+    );
+    wait_all_gone(&pids, Duration::from_secs(5));
+}
+
+#[test]
+fn a_second_launch_into_a_domain_in_use_is_refused_naming_the_running_launcher() {
+    let (d, launch) = long_session("in-use");
+    let out = aware(&["launch", p(&repo().join("launch/sim.toml")), "--domain", &d]);
+    assert!(!out.status.success(), "{}", both(&out));
+    let expected = format!(
+        "domain {d} is in use: its launcher runs as pid {}",
+        launch.child.id()
+    );
+    assert!(text(&out.stderr).contains(&expected), "{}", both(&out));
+    // The running graph goes on, its files untouched by the refused one.
+    assert!(common::alive(launch.child.id()));
+    let pids = launch.pids();
+    kill(launch.child.id(), 2);
+    let (code, stderr) = launch.finish(Duration::from_secs(30));
+    assert_eq!(code, Some(130), "{stderr}");
+    wait_all_gone(&pids, Duration::from_secs(5));
+}
+
+/// `launch/sim.toml` with a restart policy for the filter too, in `dir`.
+fn sim_restarting_the_filter(dir: &std::path::Path) -> std::path::PathBuf {
+    let sim = std::fs::read_to_string(repo().join("launch/sim.toml")).unwrap();
+    let policy = "restart = { on_failure = { max_restarts = 3, backoff_ms = 200 } }";
+    let with = sim.replacen(
+        "service = \"belief\"\n",
+        &format!("service = \"belief\"\n{policy}\n"),
+        1,
+    );
+    assert_ne!(with, sim);
+    let path = dir.join("restarting.toml");
+    std::fs::write(&path, with).unwrap();
+    path
+}
+
+/// Starts a session of seven episodes (one of habituation) at speed 20 from `file` in its own domain, kills `victim`
+/// with SIGKILL once the first episode is over, and waits for the launcher to restart it.
+fn kill_during_the_second_episode(test: &str, file: &std::path::Path, victim: &str) -> Launch {
+    let d = domain(test);
+    let args = [
+        p(file),
+        "--domain",
+        &d,
+        "--participants",
+        "1",
+        "--episodes",
+        "6",
+        "--habituation",
+        "1",
+        "--speed",
+        "20",
+    ];
+    let mut launch = Launch::start(&args);
+    launch.wait_for("graph ready", Duration::from_secs(60));
+    // The line of episode 1 comes with the second episode's first event.
+    launch.wait_for("episode 1/7", Duration::from_secs(120));
+    let (_, pid) = launch
+        .pids()
+        .into_iter()
+        .find(|(n, _)| n == victim)
+        .unwrap();
+    kill(pid, 9);
+    launch.wait_for(&format!("restarted {victim}"), Duration::from_secs(30));
+    launch
+}
+
+#[test]
+fn a_filter_restarted_mid_session_answers_again_from_the_next_episode_and_the_loss_fails_the_session()
+ {
+    let dir = tempfile::tempdir().unwrap();
+    let file = sim_restarting_the_filter(dir.path());
+    let launch = kill_during_the_second_episode("belief-restart", &file, "belief");
+    let pids = launch.pids();
+    let (code, stderr) = launch.finish(Duration::from_secs(300));
+    // The session ran to its end, and says what the restart cost.
+    assert!(stderr.contains("episode 7/7"), "{stderr}");
+    assert_eq!(code, Some(1), "{stderr}");
+    let lost = stderr
+        .lines()
+        .find(|l| l.contains("outputs lost: the filter answered"))
+        .unwrap_or_else(|| panic!("{stderr}"));
+    // "... the filter answered N of M events": the restarted filter answered again after the
+    // episode it joined, so it lost far less than the rest of the session.
+    let numbers: Vec<u64> = lost
+        .split("answered ")
+        .nth(1)
+        .unwrap()
+        .split(|c: char| !c.is_ascii_digit())
+        .filter(|s| !s.is_empty())
+        .take(2)
+        .map(|s| s.parse().unwrap())
+        .collect();
+    let (answered, events) = (numbers[0], numbers[1]);
+    assert!(
+        answered < events && answered * 2 > events,
+        "{answered} of {events}: {stderr}"
+    );
+    wait_all_gone(&pids, Duration::from_secs(5));
+}
+
+#[test]
+fn a_board_restarted_mid_episode_stalls_the_session_and_the_watchdog_ends_it_with_why() {
+    let launch =
+        kill_during_the_second_episode("board-stall", &repo().join("launch/sim.toml"), "board");
+    let pids = launch.pids();
+    let (code, stderr) = launch.finish(Duration::from_secs(300));
+    assert_eq!(code, Some(1), "{stderr}");
+    assert!(
+        stderr.contains("error: the session stalled: no new event for")
+            && stderr.contains("restarted during it: board (1x)"),
         "{stderr}"
     );
     wait_all_gone(&pids, Duration::from_secs(5));

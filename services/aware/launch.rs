@@ -268,7 +268,9 @@ pub fn launch(args: LaunchArgs) -> Result<ExitCode> {
             Err(e) => eprintln!("warning: the recording is not readable: {e}"),
         }
     }
-    if let Some(f) = failure {
+    // A session that ran to its end but lost answers on the way is no success either.
+    let lost = (exit == Exit::Done).then(|| session.lost(&plan)).flatten();
+    if let Some(f) = failure.or(lost) {
         eprintln!("error: {f}");
         return Ok(ExitCode::from(1));
     }

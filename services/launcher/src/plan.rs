@@ -46,6 +46,8 @@ struct GraphSection {
     domain: Option<String>,
     /// How long a stopping process gets after SIGINT, then after SIGTERM, before SIGKILL.
     stop_timeout_ms: Option<u64>,
+    /// Experiment seconds without a new event after which a running session has stalled.
+    stall_timeout_s: Option<f64>,
 }
 
 #[derive(Debug, Default, serde::Deserialize)]
@@ -73,6 +75,11 @@ pub const EPISODES_MAX: usize = 10_000;
 pub const STOP_TIMEOUT_MS_MAX: u64 = 600_000;
 pub const RESTARTS_MAX: u32 = 1000;
 pub const BACKOFF_MS_MAX: u64 = 60_000;
+/// The longest `graph.stall_timeout_s` (a day), its default, and the least wall time the
+/// watchdog waits whatever the speed (a loaded machine may pause a fast session for seconds).
+pub const STALL_TIMEOUT_S_MAX: f64 = 86_400.0;
+pub const STALL_TIMEOUT_S: f64 = 120.0;
+pub const STALL_WALL_MIN: Duration = Duration::from_secs(15);
 
 #[derive(Debug, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -237,6 +244,9 @@ pub struct Plan {
     pub processes: Vec<ProcessPlan>,
     /// How long a stopping process gets after SIGINT, then after SIGTERM, before SIGKILL.
     pub stop_timeout: Duration,
+    /// Experiment seconds without a new event after which a running session has stalled and
+    /// ends with an error; 0: never (a person at a board may pause as long as they like).
+    pub stall_timeout_s: f64,
     /// The recording the recorder writes.
     pub recording: Option<PathBuf>,
 }
@@ -280,8 +290,15 @@ impl Plan {
             speed: 1.0,
             processes: Vec::new(),
             stop_timeout: Duration::from_millis(2_000),
+            stall_timeout_s: STALL_TIMEOUT_S,
             recording: None,
         }
+    }
+
+    /// The wall time without a new event after which the session has stalled, if ever.
+    pub fn stall_timeout(&self) -> Option<Duration> {
+        (self.stall_timeout_s > 0.0)
+            .then(|| Duration::from_secs_f64(self.stall_timeout_s / self.speed).max(STALL_WALL_MIN))
     }
 
     /// The experiment every process gets.
@@ -653,6 +670,14 @@ pub fn parse(
         )));
     }
     plan.stop_timeout = Duration::from_millis(stop_timeout_ms);
+    let stall = file.graph.stall_timeout_s.unwrap_or(STALL_TIMEOUT_S);
+    if !(0.0..=STALL_TIMEOUT_S_MAX).contains(&stall) {
+        return Err(plan_error(format!(
+            "{}: graph.stall_timeout_s = {stall:?} is out of range: 0 (never) to {STALL_TIMEOUT_S_MAX:?} seconds of experiment time",
+            path.display()
+        )));
+    }
+    plan.stall_timeout_s = stall;
 
     let mut lines: BTreeMap<String, usize> = BTreeMap::new();
     for p in &file.processes {

@@ -21,6 +21,23 @@ use crate::plan::{Plan, ProcessPlan, Restart};
 use crate::spawn::{Notice, Place, STOP_SIGNALS, signal_group, spawn};
 use crate::{Console, LaunchError};
 
+/// Refuses `domain` if a launcher of it is alive: two graphs in one domain cross-talk, and the
+/// first to stop would remove the other's files. (Others, such as `aware record` joining a
+/// graph's domain, are welcome.)
+fn refuse_a_domain_in_use(domain: &str) -> Result<(), LaunchError> {
+    let alive = aware_runtime::alive_nodes(domain);
+    let Some((_, pid)) = alive.iter().find(|(name, _)| name == LAUNCHER_NODE) else {
+        return Ok(());
+    };
+    Err(LaunchError::Failed(format!(
+        "domain {domain} is in use: its launcher runs as pid {pid} ({} live processes in all); stop it first, or pick another --domain",
+        alive.len()
+    )))
+}
+
+/// The launcher's node name in its domain.
+const LAUNCHER_NODE: &str = "launcher";
+
 /// What the supervisor subscribes to.
 pub const SUBSCRIBES: &[&str] = &[LAUNCH_READY.name(), LAUNCH_CONTROL.name()];
 
@@ -34,10 +51,13 @@ pub trait Observer {
     fn step(&self) -> Result<(), RuntimeError>;
     /// Whether everything that a session of `events` events causes has arrived.
     fn caught_up(&self, events: u64) -> bool;
+    /// How many events of the stream it has seen (the watchdog's sign of life).
+    fn events(&self) -> u64;
 }
 
-/// How long the end of a session may wait for its last outputs.
-const END_GRACE: Duration = Duration::from_secs(5);
+/// How long the end of a session may wait for its last outputs (what has not come by then is
+/// lost, and the launch fails: generous for a loaded machine).
+const END_GRACE: Duration = Duration::from_secs(10);
 
 /// Wakes the launcher's wait loop from a child's thread (through a notifier of its own).
 #[derive(Clone)]
@@ -164,7 +184,8 @@ pub fn start<'a>(
             plan.domain
         ));
     }
-    let rt = Runtime::new("launcher", &plan.domain)?;
+    refuse_a_domain_in_use(&plan.domain)?;
+    let rt = Runtime::new(LAUNCHER_NODE, &plan.domain)?;
     let (tx, notices) = mpsc::channel();
     let ports = LauncherPorts {
         ready: rt.subscriber(LAUNCH_READY)?,
@@ -346,6 +367,30 @@ impl Supervisor<'_> {
             }
         }
         true
+    }
+
+    /// Why the session is given up after `stall` without a new event (`events` seen).
+    fn stalled(&self, events: u64, stall: Duration) -> String {
+        let restarted: Vec<String> = self
+            .children
+            .iter()
+            .filter(|c| c.restarts > 0)
+            .map(|c| format!("{} ({}x)", c.plan.name, c.restarts))
+            .collect();
+        format!(
+            "the session stalled: no new event for {:.0} s after {events} events (graph.stall_timeout_s = {} s of experiment time at speed {}){}",
+            stall.as_secs_f64(),
+            self.plan.stall_timeout_s,
+            self.plan.speed,
+            if restarted.is_empty() {
+                String::new()
+            } else {
+                format!(
+                    "; restarted during it: {} (a process restarted during an episode rejoins at the next one)",
+                    restarted.join(", ")
+                )
+            }
+        )
     }
 
     /// The wait until the next restart is due.
@@ -537,6 +582,9 @@ impl Graph<'_> {
         }
         let mut listeners = vec![ports.ready.listener(), ports.control_in.listener()];
         listeners.extend(observer.listeners());
+        // The watchdog: the stream must move on within the plan's stall timeout.
+        let stall = sup.plan.stall_timeout();
+        let mut seen = (observer.events(), Instant::now());
         let exit = run_loop(&listeners, || {
             // The session's end first: the task server says so before it exits.
             ports.control_in.drain(|c| {
@@ -556,7 +604,20 @@ impl Graph<'_> {
                 }
                 return Ok(Next::Wait(Some(Duration::from_millis(50))));
             }
-            Ok(Next::Wait(sup.next_restart()))
+            if observer.events() != seen.0 {
+                seen = (observer.events(), Instant::now());
+            }
+            let Some(stall) = stall else {
+                return Ok(Next::Wait(sup.next_restart()));
+            };
+            let left = stall.saturating_sub(seen.1.elapsed());
+            if left.is_zero() {
+                sup.failure = Some(sup.stalled(seen.0, stall));
+                return Ok(Next::Stop);
+            }
+            Ok(Next::Wait(Some(
+                sup.next_restart().map_or(left, |r| r.min(left)),
+            )))
         })?;
         Ok(exit)
     }

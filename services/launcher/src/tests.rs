@@ -154,6 +154,10 @@ fn bad_launch_files_say_what_and_where() {
             "graph.stop_timeout_ms = 0 is out of range",
         ),
         (
+            "[graph]\nstall_timeout_s = nan\n[[process]]\nname = \"s\"\nservice = \"source\"\n",
+            "graph.stall_timeout_s = NaN is out of range: 0 (never) to 86400.0 seconds",
+        ),
+        (
             "[[process]]\nname = \"s\"\nservice = \"sink\"\nrestart = { on_failure = { backoff_ms = 18446744073709551615 } }\n",
             "t.toml:2: restart of s: max_restarts is 0 to 1000, backoff_ms 0 to 60000",
         ),

@@ -191,6 +191,10 @@ impl Observer for SessionWatch<'_> {
         let assessed = s.assessments >= events || !self.has_arbiter;
         predicted && assessed && s.events >= events
     }
+
+    fn events(&self) -> u64 {
+        self.state.borrow().0.events
+    }
 }
 
 impl Session {
@@ -271,6 +275,36 @@ impl Session {
         ))
     }
 
+    /// How many events have no prediction.
+    fn unanswered(&self) -> usize {
+        self.event_seqs
+            .iter()
+            .filter(|s| !self.predictions.contains_key(s))
+            .count()
+    }
+
+    /// What the session lost: events that the filter or the arbiter of `plan` never answered
+    /// (a process restarted during an episode answers again from the next one). A session
+    /// that lost outputs must not report success.
+    pub fn lost(&self, plan: &Plan) -> Option<String> {
+        let mut lost = Vec::new();
+        let unanswered = self.unanswered();
+        if has_builtin(plan, "belief") && unanswered > 0 {
+            lost.push(format!(
+                "the filter answered {} of {} events",
+                self.events as usize - unanswered,
+                self.events
+            ));
+        }
+        if has_builtin(plan, "arbiter") && self.assessments < self.events {
+            lost.push(format!(
+                "the arbiter answered {} of {} events",
+                self.assessments, self.events
+            ));
+        }
+        (!lost.is_empty()).then(|| format!("outputs lost: {}", lost.join("; ")))
+    }
+
     /// Writes the session log of the stream to `path`.
     pub fn write_log(&self, plan: &Plan, path: &Path) -> Result<(), LaunchError> {
         let header = HeaderLine {
@@ -315,11 +349,7 @@ impl Session {
                 all.mean_score()
             ));
         }
-        let missing = self
-            .event_seqs
-            .iter()
-            .filter(|s| !self.predictions.contains_key(s))
-            .count();
+        let missing = self.unanswered();
         out.push(format!(
             "  the filter answered {} of {} events ({missing} missing)",
             self.event_seqs.len() - missing,

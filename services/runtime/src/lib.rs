@@ -148,13 +148,27 @@ pub fn remove_domain(domain: &str) -> usize {
 
 /// How many nodes of `domain` are alive.
 pub fn live_nodes(domain: &str) -> usize {
+    alive_nodes(domain).len()
+}
+
+/// The live nodes of `domain`: each one's name and the pid of its process (0 if unknown).
+pub fn alive_nodes(domain: &str) -> Vec<(String, u32)> {
+    use iceoryx2::node::NodeView;
     let Ok(config) = domain_config(domain) else {
-        return 0;
+        return Vec::new();
     };
-    let mut alive = 0;
+    let mut alive = Vec::new();
     let _ = Node::<ipc::Service>::list(&config, |s| {
-        if matches!(s, NodeState::Alive(_)) {
-            alive += 1;
+        if let NodeState::Alive(view) = s {
+            let name = view
+                .details()
+                .as_ref()
+                .map_or_else(String::new, |d| d.name().to_string());
+            let pid = view
+                .id()
+                .pid::<ipc::Service>()
+                .map_or(0, |p| p.value() as u32);
+            alive.push((name, pid));
         }
         CallbackProgression::Continue
     });
@@ -717,16 +731,18 @@ impl Rejects {
 }
 
 /// The authoritative stream as a consumer sees it: each episode's task, then its events in
-/// order. An event that overtakes its episode's task (they travel on two services) waits for
-/// it; gaps in the sequence numbers and messages that do not decode are counted and logged.
+/// order. Events of an episode whose task it never saw (a process restarted during it) are
+/// skipped until the next episode; gaps in the sequence numbers and messages that do not
+/// decode are counted and logged.
 #[derive(Debug, Default)]
 pub struct EpisodeStream {
     /// The most recent tasks (an episode's last events may arrive after the next task).
     tasks: std::collections::VecDeque<(u32, u32, aware_core::task::TaskGraph)>,
-    pending: std::collections::VecDeque<aware_interfaces::messages::TaskEventMsg>,
     next_seq: Option<u64>,
     /// Events missing from the sequence.
     pub gaps: u64,
+    /// Events skipped because their task never came (the process joined during an episode).
+    pub skipped: u64,
     pub rejects: Rejects,
 }
 
@@ -764,37 +780,58 @@ impl<'a> StreamItem<'a> {
 impl EpisodeStream {
     /// Reads what has arrived on the two services and hands each event to `f`, in order; the
     /// first error of `f` ends the feed and is returned.
+    ///
+    /// The publisher sends each task before its events, so once an event is read, its task is
+    /// there to read: events are read first, then tasks. An event whose task never came is one
+    /// of an episode this process joined late (it was restarted during it): it is skipped and
+    /// counted in [`EpisodeStream::skipped`], and the stream goes on with the next episode.
     pub fn feed(
         &mut self,
         graphs: &Sub<aware_interfaces::messages::TaskGraphMsg>,
         events: &Sub<aware_interfaces::messages::TaskEventMsg>,
+        f: impl FnMut(StreamItem<'_>) -> Result<(), RuntimeError>,
+    ) -> Result<(), RuntimeError> {
+        let mut arrived = Vec::new();
+        events.drain(|e| arrived.push(*e))?;
+        let mut tasks = Vec::new();
+        graphs.drain(|g| tasks.push(g.clone()))?;
+        self.take(graphs.service(), tasks, events.service(), arrived, f)
+    }
+
+    /// [`EpisodeStream::feed`] on what was read: `tasks` from service `graphs`, then `arrived`
+    /// from service `events`.
+    fn take(
+        &mut self,
+        graphs: &str,
+        tasks: Vec<aware_interfaces::messages::TaskGraphMsg>,
+        events: &str,
+        arrived: Vec<aware_interfaces::messages::TaskEventMsg>,
         mut f: impl FnMut(StreamItem<'_>) -> Result<(), RuntimeError>,
     ) -> Result<(), RuntimeError> {
-        let mut new_graphs = Vec::new();
-        graphs.drain(|g| new_graphs.push(g.clone()))?;
-        events.drain(|e| self.pending.push_back(*e))?;
-        for g in new_graphs {
+        for g in tasks {
             match g.to_task() {
                 Ok(t) => self.tasks.push_back((g.participant, g.episode, t)),
-                Err(e) => self.rejects.reject(graphs.service(), &e),
+                Err(e) => self.rejects.reject(graphs, &e),
             }
         }
-        while let Some(e) = self.pending.front().copied() {
+        for e in arrived {
             let Some((_, _, task)) = self
                 .tasks
                 .iter()
                 .find(|(p, k, _)| (*p, *k) == (e.participant, e.episode))
             else {
-                // Its task has not come yet; it will (the publisher sends it first).
-                if self.pending.len() > 10_000 {
-                    self.pending.pop_front();
-                    self.rejects
-                        .reject(events.service(), &"event without its task");
-                    continue;
+                if self.skipped == 0 {
+                    tracing::warn!(
+                        seq = e.seq,
+                        participant = e.participant,
+                        episode = e.episode,
+                        "joined during an episode whose task it never saw: its events are skipped"
+                    );
                 }
-                break;
+                self.skipped += 1;
+                self.next_seq = Some(e.seq + 1);
+                continue;
             };
-            self.pending.pop_front();
             if let Some(expected) = self.next_seq
                 && e.seq != expected
             {
@@ -811,10 +848,10 @@ impl EpisodeStream {
                     event,
                     task,
                 })?,
-                Err(err) => self.rejects.reject(events.service(), &err),
+                Err(err) => self.rejects.reject(events, &err),
             }
         }
-        // Keep a few recent tasks (after the events that needed them were handled).
+        // Keep a few recent tasks (an episode's last events may come after the next task).
         while self.tasks.len() > 4 {
             self.tasks.pop_front();
         }
@@ -850,6 +887,40 @@ mod tests {
         fn drop(&mut self) {
             remove_domain(&self.0);
         }
+    }
+
+    #[test]
+    fn a_late_joiner_skips_to_the_next_episode_and_counts_what_it_skipped() {
+        use aware_core::rules::Event;
+        use aware_interfaces::messages::{TaskEventMsg, TaskGraphMsg};
+        let task = aware_core::task::TaskGraph::single_press();
+        let graph = |k| TaskGraphMsg::from_task(0, k, &task).unwrap();
+        let event = |seq, k| TaskEventMsg::from_event(seq, seq, 0, k, &Event::PreviewStart);
+        let mut stream = EpisodeStream::default();
+        let mut seen = Vec::new();
+        let mut feed = |stream: &mut EpisodeStream, tasks, events| {
+            stream
+                .take("g", tasks, "e", events, |item| {
+                    seen.push((item.episode, item.seq));
+                    Ok(())
+                })
+                .unwrap();
+        };
+        // Joined during episode 3: its events never get their task, and hold nothing up.
+        feed(&mut stream, vec![], vec![event(10, 3), event(11, 3)]);
+        feed(
+            &mut stream,
+            vec![graph(4)],
+            vec![event(12, 3), event(13, 4)],
+        );
+        // An episode's last events after the next task are still its own.
+        feed(
+            &mut stream,
+            vec![graph(5)],
+            vec![event(14, 4), event(15, 5)],
+        );
+        assert_eq!(seen, vec![(4, 13), (4, 14), (5, 15)]);
+        assert_eq!((stream.skipped, stream.gaps), (3, 0));
     }
 
     fn probe(seq: u64) -> Probe {
