@@ -37,7 +37,7 @@ fn a_simulated_session_runs_and_the_live_filter_equals_the_offline_one() {
     let (code, stderr) = launch.finish(Duration::from_secs(120));
     assert_eq!(code, Some(0), "{stderr}");
     assert!(stderr.contains("graph ready"), "{stderr}");
-    assert!(stderr.contains("episode 7/7"), "{stderr}");
+    assert!(stderr.contains("episode 6/6"), "{stderr}");
     // A finished graph leaves nothing in shared memory.
     let left = common::domain_files(&d);
     assert_eq!(left, 0, "files of domain {d} left behind");
@@ -727,16 +727,20 @@ fn a_filter_restarted_mid_session_answers_again_from_the_next_episode_and_the_lo
 }
 
 #[test]
-fn a_board_restarted_mid_episode_stalls_the_session_and_the_watchdog_ends_it_with_why() {
-    let launch =
-        kill_during_the_second_episode("board-stall", &repo().join("launch/sim.toml"), "board");
-    let pids = launch.pids();
-    let (code, stderr) = launch.finish(Duration::from_secs(300));
-    assert_eq!(code, Some(1), "{stderr}");
-    assert!(
-        stderr.contains("error: the session stalled: no new event for")
-            && stderr.contains("restarted during it: board (1x)"),
-        "{stderr}"
-    );
-    wait_all_gone(&pids, Duration::from_secs(5));
+fn a_board_or_arm_restarted_mid_episode_stalls_the_session_and_the_watchdog_ends_it_with_why() {
+    // The board's person then never acts; with the arm's, the person gathers for ever while
+    // the robot never moves: events go on, episodes do not.
+    for victim in ["board", "arm"] {
+        let sim = repo().join("launch/sim.toml");
+        let launch = kill_during_the_second_episode(&format!("{victim}-stall"), &sim, victim);
+        let pids = launch.pids();
+        let (code, stderr) = launch.finish(Duration::from_secs(300));
+        assert_eq!(code, Some(1), "{stderr}");
+        assert!(
+            stderr.contains("error: the session stalled: no new episode for")
+                && stderr.contains(&format!("restarted during it: {victim} (1x)")),
+            "{stderr}"
+        );
+        wait_all_gone(&pids, Duration::from_secs(5));
+    }
 }

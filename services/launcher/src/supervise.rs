@@ -51,8 +51,10 @@ pub trait Observer {
     fn step(&self) -> Result<(), RuntimeError>;
     /// Whether everything that a session of `events` events causes has arrived.
     fn caught_up(&self, events: u64) -> bool;
-    /// How many events of the stream it has seen (the watchdog's sign of life).
-    fn events(&self) -> u64;
+    /// How far the session has come: episodes begun (the watchdog's sign of life: a stream
+    /// that goes on within an episode that never ends, a person gathering while the arm never
+    /// moves, is stalled too) and events seen.
+    fn progress(&self) -> (u64, u64);
 }
 
 /// How long the end of a session may wait for its last outputs (what has not come by then is
@@ -369,8 +371,9 @@ impl Supervisor<'_> {
         true
     }
 
-    /// Why the session is given up after `stall` without a new event (`events` seen).
-    fn stalled(&self, events: u64, stall: Duration) -> String {
+    /// Why the session is given up after `stall` without a new episode (`begun` begun,
+    /// `events` seen).
+    fn stalled(&self, begun: u64, events: u64, stall: Duration) -> String {
         let restarted: Vec<String> = self
             .children
             .iter()
@@ -378,7 +381,7 @@ impl Supervisor<'_> {
             .map(|c| format!("{} ({}x)", c.plan.name, c.restarts))
             .collect();
         format!(
-            "the session stalled: no new event for {:.0} s after {events} events (graph.stall_timeout_s = {} s of experiment time at speed {}){}",
+            "the session stalled: no new episode for {:.0} s, in episode {begun} after {events} events (graph.stall_timeout_s = {} s of experiment time at speed {}){}",
             stall.as_secs_f64(),
             self.plan.stall_timeout_s,
             self.plan.speed,
@@ -582,9 +585,9 @@ impl Graph<'_> {
         }
         let mut listeners = vec![ports.ready.listener(), ports.control_in.listener()];
         listeners.extend(observer.listeners());
-        // The watchdog: the stream must move on within the plan's stall timeout.
+        // The watchdog: a new episode must begin within the plan's stall timeout.
         let stall = sup.plan.stall_timeout();
-        let mut seen = (observer.events(), Instant::now());
+        let mut seen = (observer.progress().0, Instant::now());
         let exit = run_loop(&listeners, || {
             // The session's end first: the task server says so before it exits.
             ports.control_in.drain(|c| {
@@ -604,15 +607,16 @@ impl Graph<'_> {
                 }
                 return Ok(Next::Wait(Some(Duration::from_millis(50))));
             }
-            if observer.events() != seen.0 {
-                seen = (observer.events(), Instant::now());
+            let (begun, events) = observer.progress();
+            if begun != seen.0 {
+                seen = (begun, Instant::now());
             }
             let Some(stall) = stall else {
                 return Ok(Next::Wait(sup.next_restart()));
             };
             let left = stall.saturating_sub(seen.1.elapsed());
             if left.is_zero() {
-                sup.failure = Some(sup.stalled(seen.0, stall));
+                sup.failure = Some(sup.stalled(begun, events, stall));
                 return Ok(Next::Stop);
             }
             Ok(Next::Wait(Some(

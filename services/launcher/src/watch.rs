@@ -42,6 +42,8 @@ pub struct Session {
     pub episodes: Vec<EpisodeRecord>,
     /// Events seen.
     pub events: u64,
+    /// Episodes begun (their first event seen).
+    pub begun: u64,
     predictions: BTreeMap<u64, [f64; HumanAction::COUNT]>,
     event_seqs: Vec<u64>,
     assessments: u64,
@@ -192,8 +194,9 @@ impl Observer for SessionWatch<'_> {
         predicted && assessed && s.events >= events
     }
 
-    fn events(&self) -> u64 {
-        self.state.borrow().0.events
+    fn progress(&self) -> (u64, u64) {
+        let s = &self.state.borrow().0;
+        (s.begun, s.events)
     }
 }
 
@@ -215,6 +218,7 @@ impl Session {
         let event = e.to_event().ok()?;
         let experiment = plan.experiment();
         if matches!(event, Event::PreviewStart) {
+            self.begun += 1;
             self.close_episode();
             match self.tasks.get(&(e.participant, e.episode)) {
                 Some(task) => {
