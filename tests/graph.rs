@@ -736,9 +736,13 @@ fn a_board_or_arm_restarted_mid_episode_stalls_the_session_and_the_watchdog_ends
         let pids = launch.pids();
         let (code, stderr) = launch.finish(Duration::from_secs(300));
         assert_eq!(code, Some(1), "{stderr}");
+        // The board's stream falls silent; the arm's goes on in an episode that never ends.
+        let why = match victim {
+            "board" => "error: the session stalled: no new event for",
+            _ => "error: the session stalled: 1000 events in one episode without its end",
+        };
         assert!(
-            stderr.contains("error: the session stalled: no new episode for")
-                && stderr.contains(&format!("restarted during it: {victim} (1x)")),
+            stderr.contains(why) && stderr.contains(&format!("restarted during it: {victim} (1x)")),
             "{stderr}"
         );
         wait_all_gone(&pids, Duration::from_secs(5));

@@ -46,7 +46,7 @@ struct GraphSection {
     domain: Option<String>,
     /// How long a stopping process gets after SIGINT, then after SIGTERM, before SIGKILL.
     stop_timeout_ms: Option<u64>,
-    /// Experiment seconds without a new episode after which a running session has stalled.
+    /// Experiment seconds without a new event after which a running session has stalled.
     stall_timeout_s: Option<f64>,
 }
 
@@ -244,8 +244,10 @@ pub struct Plan {
     pub processes: Vec<ProcessPlan>,
     /// How long a stopping process gets after SIGINT, then after SIGTERM, before SIGKILL.
     pub stop_timeout: Duration,
-    /// Experiment seconds without a new episode after which a running session has stalled
-    /// and ends with an error; 0: never (a person at a board may pause as long as they like).
+    /// Experiment seconds without a new event after which a running session has stalled
+    /// and ends with an error (so does an episode of more than
+    /// [`crate::supervise::EPISODE_EVENTS_MAX`] events); 0: never (a person at a board may
+    /// pause as long as they like).
     pub stall_timeout_s: f64,
     /// The recording the recorder writes.
     pub recording: Option<PathBuf>,
@@ -295,7 +297,7 @@ impl Plan {
         }
     }
 
-    /// The wall time without a new episode after which the session has stalled, if ever.
+    /// The wall time without a new event after which the session has stalled, if ever.
     pub fn stall_timeout(&self) -> Option<Duration> {
         (self.stall_timeout_s > 0.0)
             .then(|| Duration::from_secs_f64(self.stall_timeout_s / self.speed).max(STALL_WALL_MIN))

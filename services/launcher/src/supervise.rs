@@ -51,11 +51,14 @@ pub trait Observer {
     fn step(&self) -> Result<(), RuntimeError>;
     /// Whether everything that a session of `events` events causes has arrived.
     fn caught_up(&self, events: u64) -> bool;
-    /// How far the session has come: episodes begun (the watchdog's sign of life: a stream
-    /// that goes on within an episode that never ends, a person gathering while the arm never
-    /// moves, is stalled too) and events seen.
-    fn progress(&self) -> (u64, u64);
+    /// How far the session has come, for the watchdog: the episode it is in (from 1), the
+    /// events seen, and the events of that episode (an episode that never ends, a person
+    /// gathering while the arm never moves, is stuck although its stream goes on).
+    fn progress(&self) -> (u64, u64, usize);
 }
+
+/// The most events an episode may have before the watchdog calls it stuck (one has tens).
+pub const EPISODE_EVENTS_MAX: usize = 1000;
 
 /// How long the end of a session may wait for its last outputs (what has not come by then is
 /// lost, and the launch fails: generous for a loaded machine).
@@ -371,20 +374,26 @@ impl Supervisor<'_> {
         true
     }
 
-    /// Why the session is given up after `stall` without a new episode (`begun` begun,
-    /// `events` seen).
-    fn stalled(&self, begun: u64, events: u64, stall: Duration) -> String {
+    /// Why the session is given up in episode `episode` after `events` events: no new event
+    /// for `stall` (`quiet`), or too many events in one episode.
+    fn stalled(&self, episode: u64, events: u64, quiet: Option<Duration>) -> String {
         let restarted: Vec<String> = self
             .children
             .iter()
             .filter(|c| c.restarts > 0)
             .map(|c| format!("{} ({}x)", c.plan.name, c.restarts))
             .collect();
+        let why = match quiet {
+            Some(stall) => format!(
+                "no new event for {:.0} s (graph.stall_timeout_s = {} s of experiment time at speed {})",
+                stall.as_secs_f64(),
+                self.plan.stall_timeout_s,
+                self.plan.speed,
+            ),
+            None => format!("{EPISODE_EVENTS_MAX} events in one episode without its end"),
+        };
         format!(
-            "the session stalled: no new episode for {:.0} s, in episode {begun} after {events} events (graph.stall_timeout_s = {} s of experiment time at speed {}){}",
-            stall.as_secs_f64(),
-            self.plan.stall_timeout_s,
-            self.plan.speed,
+            "the session stalled: {why}, in episode {episode} after {events} events{}",
             if restarted.is_empty() {
                 String::new()
             } else {
@@ -585,9 +594,10 @@ impl Graph<'_> {
         }
         let mut listeners = vec![ports.ready.listener(), ports.control_in.listener()];
         listeners.extend(observer.listeners());
-        // The watchdog: a new episode must begin within the plan's stall timeout.
+        // The watchdog: a new event within the plan's stall timeout, an episode's end within
+        // EPISODE_EVENTS_MAX events.
         let stall = sup.plan.stall_timeout();
-        let mut seen = (observer.progress().0, Instant::now());
+        let mut seen = (observer.progress().1, Instant::now());
         let exit = run_loop(&listeners, || {
             // The session's end first: the task server says so before it exits.
             ports.control_in.drain(|c| {
@@ -607,16 +617,17 @@ impl Graph<'_> {
                 }
                 return Ok(Next::Wait(Some(Duration::from_millis(50))));
             }
-            let (begun, events) = observer.progress();
-            if begun != seen.0 {
-                seen = (begun, Instant::now());
+            let (episode, events, in_episode) = observer.progress();
+            if events != seen.0 {
+                seen = (events, Instant::now());
             }
             let Some(stall) = stall else {
                 return Ok(Next::Wait(sup.next_restart()));
             };
             let left = stall.saturating_sub(seen.1.elapsed());
-            if left.is_zero() {
-                sup.failure = Some(sup.stalled(begun, events, stall));
+            if left.is_zero() || in_episode > EPISODE_EVENTS_MAX {
+                let quiet = left.is_zero().then_some(stall);
+                sup.failure = Some(sup.stalled(episode, events, quiet));
                 return Ok(Next::Stop);
             }
             Ok(Next::Wait(Some(

@@ -194,9 +194,9 @@ impl Observer for SessionWatch<'_> {
         predicted && assessed && s.events >= events
     }
 
-    fn progress(&self) -> (u64, u64) {
+    fn progress(&self) -> (u64, u64, usize) {
         let s = &self.state.borrow().0;
-        (s.begun, s.events)
+        (s.begun, s.events, s.current_seqs.len())
     }
 }
 
