@@ -39,16 +39,8 @@ fn a_simulated_session_runs_and_the_live_filter_equals_the_offline_one() {
     assert!(stderr.contains("graph ready"), "{stderr}");
     assert!(stderr.contains("episode 6/6"), "{stderr}");
     // A finished graph leaves nothing in shared memory.
-    let left = std::fs::read_dir("/dev/shm")
-        .unwrap()
-        .flatten()
-        .filter(|e| {
-            e.file_name()
-                .to_string_lossy()
-                .starts_with(&format!("aware_{d}_"))
-        })
-        .count();
-    assert_eq!(left, 0, "files of domain {d} left in /dev/shm");
+    let left = common::domain_files(&d);
+    assert_eq!(left, 0, "files of domain {d} left behind");
 
     // Every episode completed.
     let loaded =
@@ -176,24 +168,18 @@ fn killing_the_launcher_leaves_no_process_behind() {
     launch.child.kill().unwrap();
     let _ = launch.child.wait();
     wait_all_gone(&pids, Duration::from_secs(5));
-    // What the killed graph left in shared memory is cleaned (the next launcher does it too).
-    let shm = || {
-        std::fs::read_dir("/dev/shm")
-            .map(|r| {
-                r.flatten()
-                    .filter(|e| {
-                        e.file_name()
-                            .to_string_lossy()
-                            .starts_with(&format!("aware_{d}_"))
-                    })
-                    .count()
-            })
-            .unwrap_or(0)
-    };
-    assert!(shm() > 0, "a killed graph leaves shared memory behind");
+    // What the killed graph left in shared memory is cleaned (the next launcher does it too),
+    // and `aware clean` counts every file that went.
+    let left = common::domain_files(&d);
+    assert!(left > 0, "a killed graph leaves shared memory behind");
     let out = aware(&["clean", "--domain", &d]);
     assert!(out.status.success(), "{}", both(&out));
-    assert_eq!(shm(), 0);
+    assert_eq!(common::domain_files(&d), 0);
+    assert!(
+        text(&out.stdout).contains(&format!("domain {d}: removed {left} files")),
+        "{left} files: {}",
+        both(&out)
+    );
 }
 
 #[test]
@@ -420,6 +406,7 @@ fn the_line_protocol_board_plays_an_episode() {
     next_line(&["episode 1 0 start"]);
     std::thread::sleep(Duration::from_millis(400)); // the preview (3 s at x10)
     writeln!(stdin, "press white").unwrap(); // a bad line is reported on stderr and skipped
+    stdin.write_all(b"press \xffred\n").unwrap(); // so is one that is not UTF-8
     let mut presses = 0;
     let end = loop {
         writeln!(stdin, "hold state").unwrap();
@@ -449,6 +436,10 @@ fn the_line_protocol_board_plays_an_episode() {
     assert_eq!(out.status.code(), Some(0), "{stderr}");
     assert!(
         stderr.contains("board: stdin line 1: unknown button \"white\""),
+        "{stderr}"
+    );
+    assert!(
+        stderr.contains("board: stdin line 2: not valid UTF-8; skipped"),
         "{stderr}"
     );
     assert!(
@@ -644,4 +635,126 @@ fn a_task_server_killed_mid_session_stops_the_graph_with_an_error() {
         "{stderr}"
     );
     wait_all_gone(&pids, Duration::from_secs(5));
+}
+
+#[test]
+fn a_second_launch_into_a_domain_in_use_is_refused_naming_the_running_launcher() {
+    let (d, launch) = long_session("in-use");
+    let out = aware(&["launch", p(&repo().join("launch/sim.toml")), "--domain", &d]);
+    assert!(!out.status.success(), "{}", both(&out));
+    let expected = format!(
+        "domain {d} is in use: its launcher runs as pid {}",
+        launch.child.id()
+    );
+    assert!(text(&out.stderr).contains(&expected), "{}", both(&out));
+    // The running graph goes on, its files untouched by the refused one.
+    assert!(common::alive(launch.child.id()));
+    let pids = launch.pids();
+    kill(launch.child.id(), 2);
+    let (code, stderr) = launch.finish(Duration::from_secs(30));
+    assert_eq!(code, Some(130), "{stderr}");
+    wait_all_gone(&pids, Duration::from_secs(5));
+}
+
+/// `launch/sim.toml` with a restart policy for the filter too, in `dir`.
+fn sim_restarting_the_filter(dir: &std::path::Path) -> std::path::PathBuf {
+    let sim = std::fs::read_to_string(repo().join("launch/sim.toml")).unwrap();
+    let policy = "restart = { on_failure = { max_restarts = 3, backoff_ms = 200 } }";
+    let with = sim.replacen(
+        "service = \"belief\"\n",
+        &format!("service = \"belief\"\n{policy}\n"),
+        1,
+    );
+    assert_ne!(with, sim);
+    let path = dir.join("restarting.toml");
+    std::fs::write(&path, with).unwrap();
+    path
+}
+
+/// Starts a session of seven episodes (one of habituation) at speed 20 from `file` in its own domain, kills `victim`
+/// with SIGKILL once the first episode is over, and waits for the launcher to restart it.
+fn kill_during_the_second_episode(test: &str, file: &std::path::Path, victim: &str) -> Launch {
+    let d = domain(test);
+    let args = [
+        p(file),
+        "--domain",
+        &d,
+        "--participants",
+        "1",
+        "--episodes",
+        "6",
+        "--habituation",
+        "1",
+        "--speed",
+        "20",
+    ];
+    let mut launch = Launch::start(&args);
+    launch.wait_for("graph ready", Duration::from_secs(60));
+    // The line of episode 1 comes with the second episode's first event.
+    launch.wait_for("episode 1/7", Duration::from_secs(120));
+    let (_, pid) = launch
+        .pids()
+        .into_iter()
+        .find(|(n, _)| n == victim)
+        .unwrap();
+    kill(pid, 9);
+    launch.wait_for(&format!("restarted {victim}"), Duration::from_secs(30));
+    launch
+}
+
+#[test]
+fn a_filter_restarted_mid_session_answers_again_from_the_next_episode_and_the_loss_fails_the_session()
+ {
+    let dir = tempfile::tempdir().unwrap();
+    let file = sim_restarting_the_filter(dir.path());
+    let launch = kill_during_the_second_episode("belief-restart", &file, "belief");
+    let pids = launch.pids();
+    let (code, stderr) = launch.finish(Duration::from_secs(300));
+    // The session ran to its end, and says what the restart cost.
+    assert!(stderr.contains("episode 7/7"), "{stderr}");
+    assert_eq!(code, Some(1), "{stderr}");
+    let lost = stderr
+        .lines()
+        .find(|l| l.contains("outputs lost: the filter answered"))
+        .unwrap_or_else(|| panic!("{stderr}"));
+    // "... the filter answered N of M events": the restarted filter answered again after the
+    // episode it joined, so it lost far less than the rest of the session.
+    let numbers: Vec<u64> = lost
+        .split("answered ")
+        .nth(1)
+        .unwrap()
+        .split(|c: char| !c.is_ascii_digit())
+        .filter(|s| !s.is_empty())
+        .take(2)
+        .map(|s| s.parse().unwrap())
+        .collect();
+    let (answered, events) = (numbers[0], numbers[1]);
+    assert!(
+        answered < events && answered * 2 > events,
+        "{answered} of {events}: {stderr}"
+    );
+    wait_all_gone(&pids, Duration::from_secs(5));
+}
+
+#[test]
+fn a_board_or_arm_restarted_mid_episode_stalls_the_session_and_the_watchdog_ends_it_with_why() {
+    // The board's person then never acts; with the arm's, the person gathers for ever while
+    // the robot never moves: events go on, episodes do not.
+    for victim in ["board", "arm"] {
+        let sim = repo().join("launch/sim.toml");
+        let launch = kill_during_the_second_episode(&format!("{victim}-stall"), &sim, victim);
+        let pids = launch.pids();
+        let (code, stderr) = launch.finish(Duration::from_secs(300));
+        assert_eq!(code, Some(1), "{stderr}");
+        // The board's stream falls silent; the arm's goes on in an episode that never ends.
+        let why = match victim {
+            "board" => "error: the session stalled: no new event for",
+            _ => "error: the session stalled: 1000 events in one episode without its end",
+        };
+        assert!(
+            stderr.contains(why) && stderr.contains(&format!("restarted during it: {victim} (1x)")),
+            "{stderr}"
+        );
+        wait_all_gone(&pids, Duration::from_secs(5));
+    }
 }

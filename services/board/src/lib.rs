@@ -418,12 +418,17 @@ fn run_lines(args: &ServiceArgs, rules: &RulesConfig) -> Result<Exit, RuntimeErr
     let version = std::sync::Arc::new(AtomicU32::new(1));
     let said = std::sync::Arc::clone(&version);
     spawn_input(args, move |send| {
-        for (i, line) in std::io::stdin().lock().lines().enumerate() {
-            let Ok(line) = line else { break };
-            if let Some(v) = hello_version(&line) {
+        // Lines as bytes: a line that is not UTF-8 is reported and skipped, not the end.
+        for (i, line) in std::io::stdin().lock().split(b'\n').enumerate() {
+            let Ok(bytes) = line else { break };
+            let Ok(line) = std::str::from_utf8(&bytes) else {
+                eprintln!("board: stdin line {}: not valid UTF-8; skipped", i + 1);
+                continue;
+            };
+            if let Some(v) = hello_version(line) {
                 said.store(v, Ordering::Release);
             }
-            match parse_line(&line) {
+            match parse_line(line) {
                 Ok(Some(input)) => {
                     if !send(input) {
                         return;

@@ -21,6 +21,23 @@ use crate::plan::{Plan, ProcessPlan, Restart};
 use crate::spawn::{Notice, Place, STOP_SIGNALS, signal_group, spawn};
 use crate::{Console, LaunchError};
 
+/// Refuses `domain` if a launcher of it is alive: two graphs in one domain cross-talk, and the
+/// first to stop would remove the other's files. (Others, such as `aware record` joining a
+/// graph's domain, are welcome.)
+fn refuse_a_domain_in_use(domain: &str) -> Result<(), LaunchError> {
+    let alive = aware_runtime::alive_nodes(domain);
+    let Some((_, pid)) = alive.iter().find(|(name, _)| name == LAUNCHER_NODE) else {
+        return Ok(());
+    };
+    Err(LaunchError::Failed(format!(
+        "domain {domain} is in use: its launcher runs as pid {pid} ({} live processes in all); stop it first, or pick another --domain",
+        alive.len()
+    )))
+}
+
+/// The launcher's node name in its domain.
+const LAUNCHER_NODE: &str = "launcher";
+
 /// What the supervisor subscribes to.
 pub const SUBSCRIBES: &[&str] = &[LAUNCH_READY.name(), LAUNCH_CONTROL.name()];
 
@@ -34,10 +51,18 @@ pub trait Observer {
     fn step(&self) -> Result<(), RuntimeError>;
     /// Whether everything that a session of `events` events causes has arrived.
     fn caught_up(&self, events: u64) -> bool;
+    /// How far the session has come, for the watchdog: the episode it is in (from 1), the
+    /// events seen, and the events of that episode (an episode that never ends, a person
+    /// gathering while the arm never moves, is stuck although its stream goes on).
+    fn progress(&self) -> (u64, u64, usize);
 }
 
-/// How long the end of a session may wait for its last outputs.
-const END_GRACE: Duration = Duration::from_secs(5);
+/// The most events an episode may have before the watchdog calls it stuck (one has tens).
+pub const EPISODE_EVENTS_MAX: usize = 1000;
+
+/// How long the end of a session may wait for its last outputs (what has not come by then is
+/// lost, and the launch fails: generous for a loaded machine).
+const END_GRACE: Duration = Duration::from_secs(10);
 
 /// Wakes the launcher's wait loop from a child's thread (through a notifier of its own).
 #[derive(Clone)]
@@ -141,10 +166,7 @@ impl std::fmt::Debug for Graph<'_> {
 /// `keep`'s.
 pub fn clean_abandoned(keep: &str) {
     for d in aware_runtime::abandoned_domains(Duration::from_secs(30)) {
-        if d != keep
-            && let Ok(config) = aware_runtime::domain_config(&d)
-        {
-            aware_runtime::clean_stale(&config);
+        if d != keep {
             let removed = aware_runtime::remove_domain(&d);
             tracing::info!(domain = d, removed, "cleaned an abandoned domain");
         }
@@ -167,7 +189,8 @@ pub fn start<'a>(
             plan.domain
         ));
     }
-    let rt = Runtime::new("launcher", &plan.domain)?;
+    refuse_a_domain_in_use(&plan.domain)?;
+    let rt = Runtime::new(LAUNCHER_NODE, &plan.domain)?;
     let (tx, notices) = mpsc::channel();
     let ports = LauncherPorts {
         ready: rt.subscriber(LAUNCH_READY)?,
@@ -349,6 +372,37 @@ impl Supervisor<'_> {
             }
         }
         true
+    }
+
+    /// Why the session is given up in episode `episode` after `events` events: no new event
+    /// for `stall` (`quiet`), or too many events in one episode.
+    fn stalled(&self, episode: u64, events: u64, quiet: Option<Duration>) -> String {
+        let restarted: Vec<String> = self
+            .children
+            .iter()
+            .filter(|c| c.restarts > 0)
+            .map(|c| format!("{} ({}x)", c.plan.name, c.restarts))
+            .collect();
+        let why = match quiet {
+            Some(stall) => format!(
+                "no new event for {:.0} s (graph.stall_timeout_s = {} s of experiment time at speed {})",
+                stall.as_secs_f64(),
+                self.plan.stall_timeout_s,
+                self.plan.speed,
+            ),
+            None => format!("{EPISODE_EVENTS_MAX} events in one episode without its end"),
+        };
+        format!(
+            "the session stalled: {why}, in episode {episode} after {events} events{}",
+            if restarted.is_empty() {
+                String::new()
+            } else {
+                format!(
+                    "; restarted during it: {} (a process restarted during an episode rejoins at the next one)",
+                    restarted.join(", ")
+                )
+            }
+        )
     }
 
     /// The wait until the next restart is due.
@@ -540,6 +594,10 @@ impl Graph<'_> {
         }
         let mut listeners = vec![ports.ready.listener(), ports.control_in.listener()];
         listeners.extend(observer.listeners());
+        // The watchdog: a new event within the plan's stall timeout, an episode's end within
+        // EPISODE_EVENTS_MAX events.
+        let stall = sup.plan.stall_timeout();
+        let mut seen = (observer.progress().1, Instant::now());
         let exit = run_loop(&listeners, || {
             // The session's end first: the task server says so before it exits.
             ports.control_in.drain(|c| {
@@ -559,7 +617,22 @@ impl Graph<'_> {
                 }
                 return Ok(Next::Wait(Some(Duration::from_millis(50))));
             }
-            Ok(Next::Wait(sup.next_restart()))
+            let (episode, events, in_episode) = observer.progress();
+            if events != seen.0 {
+                seen = (events, Instant::now());
+            }
+            let Some(stall) = stall else {
+                return Ok(Next::Wait(sup.next_restart()));
+            };
+            let left = stall.saturating_sub(seen.1.elapsed());
+            if left.is_zero() || in_episode > EPISODE_EVENTS_MAX {
+                let quiet = left.is_zero().then_some(stall);
+                sup.failure = Some(sup.stalled(episode, events, quiet));
+                return Ok(Next::Stop);
+            }
+            Ok(Next::Wait(Some(
+                sup.next_restart().map_or(left, |r| r.min(left)),
+            )))
         })?;
         Ok(exit)
     }
@@ -582,9 +655,7 @@ impl Graph<'_> {
             control_out,
         } = self.ports;
         drop((ready, control_in, control_out));
-        let config = rt.config().clone();
         drop(rt);
-        aware_runtime::clean_stale(&config);
         let removed = aware_runtime::remove_domain(&domain);
         tracing::debug!(removed, domain, "removed the domain's files");
         removed

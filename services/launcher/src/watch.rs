@@ -42,6 +42,8 @@ pub struct Session {
     pub episodes: Vec<EpisodeRecord>,
     /// Events seen.
     pub events: u64,
+    /// Episodes begun (their first event seen).
+    pub begun: u64,
     predictions: BTreeMap<u64, [f64; HumanAction::COUNT]>,
     event_seqs: Vec<u64>,
     assessments: u64,
@@ -191,6 +193,11 @@ impl Observer for SessionWatch<'_> {
         let assessed = s.assessments >= events || !self.has_arbiter;
         predicted && assessed && s.events >= events
     }
+
+    fn progress(&self) -> (u64, u64, usize) {
+        let s = &self.state.borrow().0;
+        (s.begun, s.events, s.current_seqs.len())
+    }
 }
 
 impl Session {
@@ -211,6 +218,7 @@ impl Session {
         let event = e.to_event().ok()?;
         let experiment = plan.experiment();
         if matches!(event, Event::PreviewStart) {
+            self.begun += 1;
             self.close_episode();
             match self.tasks.get(&(e.participant, e.episode)) {
                 Some(task) => {
@@ -271,6 +279,36 @@ impl Session {
         ))
     }
 
+    /// How many events have no prediction.
+    fn unanswered(&self) -> usize {
+        self.event_seqs
+            .iter()
+            .filter(|s| !self.predictions.contains_key(s))
+            .count()
+    }
+
+    /// What the session lost: events that the filter or the arbiter of `plan` never answered
+    /// (a process restarted during an episode answers again from the next one). A session
+    /// that lost outputs must not report success.
+    pub fn lost(&self, plan: &Plan) -> Option<String> {
+        let mut lost = Vec::new();
+        let unanswered = self.unanswered();
+        if has_builtin(plan, "belief") && unanswered > 0 {
+            lost.push(format!(
+                "the filter answered {} of {} events",
+                self.events as usize - unanswered,
+                self.events
+            ));
+        }
+        if has_builtin(plan, "arbiter") && self.assessments < self.events {
+            lost.push(format!(
+                "the arbiter answered {} of {} events",
+                self.assessments, self.events
+            ));
+        }
+        (!lost.is_empty()).then(|| format!("outputs lost: {}", lost.join("; ")))
+    }
+
     /// Writes the session log of the stream to `path`.
     pub fn write_log(&self, plan: &Plan, path: &Path) -> Result<(), LaunchError> {
         let header = HeaderLine {
@@ -315,11 +353,7 @@ impl Session {
                 all.mean_score()
             ));
         }
-        let missing = self
-            .event_seqs
-            .iter()
-            .filter(|s| !self.predictions.contains_key(s))
-            .count();
+        let missing = self.unanswered();
         out.push(format!(
             "  the filter answered {} of {} events ({missing} missing)",
             self.event_seqs.len() - missing,
