@@ -353,14 +353,24 @@ fn the_line_protocol() {
                     let _ = aware_board::parse_line(line);
                 }
             }
-            // Out: the lines of the events and screens, from whatever shared memory holds.
-            if let Ok(e) = codec::decode::<TaskEventMsg>(bytes) {
-                let _ = aware_board::event_line(&e);
-            }
-            if let Ok(s) = codec::decode::<ScreenMsg>(bytes)
-                && let Ok(s) = aware_core::rules::Screen::try_from(&s)
+            // Out: what a person is told of the events and screens, from whatever shared
+            // memory holds, in both versions of the protocol.
+            let mut view = aware_board::view::View::default();
+            if let Ok(e) = codec::decode::<TaskEventMsg>(bytes)
+                && let Ok(Some(u)) = view.on_event(&e)
             {
-                let _ = aware_board::screen_line(&s);
+                let _ = aware_board::update_lines(&u, 1);
+                let _ = aware_board::update_lines(&u, 2);
+            }
+            if let Ok(s) = codec::decode::<ScreenMsg>(bytes) {
+                if let Ok(u) = view.on_screen(&s) {
+                    let _ = aware_board::update_lines(&u, 2);
+                }
+                if let Ok(s) = aware_core::rules::Screen::try_from(&s) {
+                    let _ = aware_board::screen_line(&s, None, 1);
+                    let _ =
+                        aware_board::screen_line(&s, Some(aware_core::task::EdgeId(u16::MAX)), 2);
+                }
             }
             if let Ok(b) = codec::decode::<ButtonMsg>(bytes) {
                 let _ = b.input();
