@@ -270,12 +270,13 @@ impl Session {
             )
         });
         Some(format!(
-            "episode {}/{total}: participant {} #{}{}: {:.1} s, {mistakes} mistakes, score {score:.2}{prediction}{sa}",
+            "episode {}/{total}: participant {} #{}{}: {:.1} s, {}, score {score:.2}{prediction}{sa}",
             self.episodes.len() + 1,
             e.participant,
             e.episode,
             if ep.habituation { " (habituation)" } else { "" },
-            duration_ns as f64 * 1e-9
+            duration_ns as f64 * 1e-9,
+            crate::counted(mistakes, "mistake")
         ))
     }
 
