@@ -350,8 +350,8 @@ pub fn clean(args: CleanArgs) -> Result<ExitCode> {
     for d in &domains {
         let removed = aware_runtime::remove_domain(d);
         println!(
-            "domain {d}: removed {removed} file{}",
-            if removed == 1 { "" } else { "s" }
+            "domain {d}: removed {}",
+            aware_launcher::counted(removed as u64, "file")
         );
     }
     if domains.is_empty() {

@@ -231,15 +231,17 @@ fn informative_moment<'a>(
                 continue;
             }
             // A press is followed at once by its transition: show the belief after that.
-            if let Event::Transition { from, actor, .. } = e.event {
+            if let Event::Transition { from, actor, .. } = e.event
+                && actor == aware_core::task::Actor::Robot
+                && branch.is_none()
+            {
                 let robot_branches = ep
                     .task
                     .outgoing(from)
                     .iter()
                     .filter(|&&x| ep.task.edge(x).actor == actor)
                     .count();
-                if actor == aware_core::task::Actor::Robot && robot_branches > 1 && branch.is_none()
-                {
+                if robot_branches > 1 {
                     branch = Some((ep, i));
                 }
             }
