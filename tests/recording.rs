@@ -149,6 +149,21 @@ fn players_replace_the_board_and_the_arm_of_a_live_graph() {
         count(&i, services::BOARD_BUTTONS.name()),
         count(&recorded, services::BOARD_BUTTONS.name())
     );
+    // Each recorded press and motion waited for the live event it followed, so the live
+    // episodes are the recorded ones, event for event, however the load shifted their times;
+    // none was refused by the task server.
+    let what = |f: &Path| {
+        let r = aware_recorder::file::read(f).unwrap();
+        let (events, bad) =
+            r.decode_all::<aware_interfaces::messages::TaskEventMsg>(services::TASK_EVENTS);
+        assert_eq!(bad, 0);
+        events
+            .iter()
+            .map(|e| (e.episode, e.kind, e.actor, e.colour, e.gather, e.to))
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(what(&out), what(&sample), "{}", both(&o));
+    assert!(!both(&o).contains("dropped a message"), "{}", both(&o));
     // Naming a process the launch file does not have is refused, with the names it has.
     let bad = aware(&[
         "launch",

@@ -204,6 +204,7 @@ pub fn play(args: PlayArgs) -> Result<ExitCode> {
         exit_at_end: true,
         // The last samples must be taken before the publishers go (see PlayerConfig).
         linger_ms: 1000,
+        follow_events: false,
     };
     let topics = aware_recorder::play::check(&recording, &config)?;
     aware_runtime::domain_config(&args.domain)?;
@@ -216,7 +217,7 @@ pub fn play(args: PlayArgs) -> Result<ExitCode> {
     );
     let paused = Arc::new(AtomicBool::new(false));
     let _keys = KeyPause::start(paused.clone());
-    let played = aware_recorder::play::play(&rt, &recording, &config, false, &paused);
+    let played = aware_recorder::play::play(&rt, &recording, &config, None, &paused);
     drop(rt);
     aware_runtime::leave_domain(&args.domain);
     let played = played?;

@@ -416,6 +416,17 @@ impl Plan {
         rate: f64,
         max: bool,
     ) -> Result<(), LaunchError> {
+        // With a live task server, the players follow its events (see PlayerConfig).
+        let events = services::TASK_EVENTS.name();
+        let follow_events = recording.channel_of(events).is_some()
+            && self
+                .processes
+                .iter()
+                .any(|p| p.publishes.iter().any(|s| s == events))
+            && !self
+                .processes
+                .iter()
+                .any(|p| names.contains(&p.name) && p.publishes.iter().any(|s| s == events));
         for name in names {
             let source = self.source();
             let all: Vec<String> = self.processes.iter().map(|p| p.name.clone()).collect();
@@ -440,6 +451,7 @@ impl Plan {
                 rate,
                 max,
                 wait_start: true,
+                follow_events,
                 ..Default::default()
             };
             aware_recorder::play::check(recording, &config)

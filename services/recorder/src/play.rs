@@ -8,11 +8,12 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
-use aware_interfaces::messages::{Code, ControlKind, ControlMsg};
+use aware_interfaces::codec;
+use aware_interfaces::messages::{Code, ControlKind, ControlMsg, TaskEventMsg};
 use aware_interfaces::services;
 use aware_runtime::{
-    Exit, Next, Ports, Process, ProcessDef, ProcessError, Runtime, RuntimeError, ServiceArgs,
-    ServiceFile, announce_ready, run_loop,
+    Exit, ExperimentClock, Next, Ports, Process, ProcessDef, ProcessError, Runtime, RuntimeError,
+    ServiceArgs, ServiceFile, announce_ready, run_loop,
 };
 
 use crate::file::{self, Recording};
@@ -44,6 +45,12 @@ pub struct PlayerConfig {
     /// Before leaving at the end, keep the publishers this long: iceoryx2 drops what a
     /// subscriber has not yet taken when its publisher goes away.
     pub linger_ms: u64,
+    /// In a graph with a live task server: play each message once the live server has
+    /// sequenced the recorded event that preceded it, after the recorded delay (experiment
+    /// time on the graph's clock), instead of on the recorded wall-clock schedule. A press
+    /// then lands in the state it was made in however the machine's load shifts the live
+    /// episodes (`rate` and `max` pace only what came before the first event).
+    pub follow_events: bool,
 }
 
 impl Default for PlayerConfig {
@@ -59,6 +66,7 @@ impl Default for PlayerConfig {
             wait_start: false,
             exit_at_end: false,
             linger_ms: 0,
+            follow_events: false,
         }
     }
 }
@@ -67,7 +75,7 @@ impl Default for PlayerConfig {
 pub const PROCESS: ProcessDef =
     ProcessDef::new::<PlayerProcess>("player", "publishes a recording's topics");
 
-/// The process: [`play`] with its settings from the launcher.
+/// The process: [`play`] with its settings and the graph's clock from the launcher.
 #[derive(Debug)]
 pub struct PlayerProcess;
 
@@ -171,7 +179,7 @@ pub fn run(args: &ServiceArgs, config: &PlayerConfig) -> Result<Exit, PlayerErro
         &rt,
         &recording,
         config,
-        true,
+        Some(args.clock()),
         &Arc::new(AtomicBool::new(false)),
     )?;
     Ok(played.exit)
@@ -185,23 +193,76 @@ fn session_start(recording: &Recording) -> u64 {
         .iter()
         .find(|m| {
             Some(m.channel) == control
-                && aware_interfaces::codec::decode::<ControlMsg>(&m.data)
+                && codec::decode::<ControlMsg>(&m.data)
                     .is_ok_and(|c| c.is(ControlKind::Start))
         })
         .or(recording.messages.first())
         .map_or(0, |m| m.log_time)
 }
 
-/// Plays `recording` into the domain of `rt` until its end (or a signal). `paused` holds the
-/// playback while set.
+/// A recorded message's place after the live stream of task events: it is played `after_ns`
+/// of experiment time after the live event `seq`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Gate {
+    pub seq: u64,
+    pub after_ns: u64,
+}
+
+/// For each of `messages` (of `recording`), the last recorded task event stamped strictly
+/// before it, and how long after it the message was stamped. A message without an experiment
+/// time, or before the first event, has no gate. Events are placed by their stamps, not by the
+/// recorder's log times: the recorder takes its topics in turn, so a press may be logged after
+/// the event it caused, never stamped after it.
+pub fn gates<'a>(
+    recording: &Recording,
+    messages: impl IntoIterator<Item = &'a file::RecordedMessage>,
+) -> Vec<Option<Gate>> {
+    let topic_of: std::collections::HashMap<u16, &str> = recording
+        .topics()
+        .map(|(id, c)| (id, c.topic.as_str()))
+        .collect();
+    let mut events: Vec<(u64, u64)> = recording
+        .messages_of(services::TASK_EVENTS.name())
+        .filter_map(|m| codec::decode::<TaskEventMsg>(&m.data).ok())
+        .map(|e| (e.t_ns, e.seq))
+        .collect();
+    events.sort_unstable();
+    messages
+        .into_iter()
+        .map(|m| {
+            let topic = topic_of.get(&m.channel)?;
+            let t = crate::ports::inspect(topic, &m.data).ok()?.0.t_ns?;
+            let before = events.partition_point(|&(te, _)| te < t);
+            let &(te, seq) = events.get(before.checked_sub(1)?)?;
+            Some(Gate {
+                seq,
+                after_ns: t - te,
+            })
+        })
+        .collect()
+}
+
+/// Plays `recording` into the domain of `rt` until its end (or a signal). In a launched graph
+/// `clock` is the graph's (the player then announces itself ready and can follow the live task
+/// events); `paused` holds the playback while set.
 pub fn play(
     rt: &Runtime,
     recording: &Recording,
     config: &PlayerConfig,
-    announce: bool,
+    clock: Option<ExperimentClock>,
     paused: &Arc<AtomicBool>,
 ) -> Result<Played, PlayerError> {
     let topics = check(recording, config)?;
+    let follow = match (config.follow_events, clock) {
+        (false, _) => None,
+        (true, Some(clock)) => Some((clock, rt.subscriber(services::TASK_EVENTS)?)),
+        (true, None) => {
+            return Err(PlayerError::Refused(
+                "following the live task events needs the graph's clock (a launched player)"
+                    .into(),
+            ));
+        }
+    };
     let mut ports: Vec<(u16, Box<dyn PlayPort>)> = Vec::new();
     for t in &topics {
         if let Some(id) = recording.channel_of(t) {
@@ -209,7 +270,7 @@ pub fn play(
         }
     }
     let control = rt.subscriber(services::LAUNCH_CONTROL)?;
-    let _ready = if announce {
+    let _ready = if clock.is_some() {
         Some(announce_ready(rt)?)
     } else {
         None
@@ -231,10 +292,17 @@ pub fn play(
             }
         })
         .collect();
+    let gated = match follow {
+        Some(_) => gates(recording, queue.iter().map(|(_, m)| *m)),
+        None => vec![None; queue.len()],
+    };
+    // The live events seen so far: seq -> experiment time.
+    let mut live: std::collections::BTreeMap<u64, u64> = std::collections::BTreeMap::new();
     tracing::info!(
         file = %recording.path.display(),
         messages = queue.len(),
         topics = ports.len(),
+        follow = follow.is_some(),
         "playing"
     );
     let mut started: Option<Instant> = (!config.wait_start).then(Instant::now);
@@ -249,12 +317,21 @@ pub fn play(
         let offset_ns = m.log_time.saturating_sub(anchor) as f64 / config.rate;
         t0 + Duration::from_nanos(offset_ns as u64)
     };
-    let exit = run_loop(&[control.listener()], || {
+    let mut listeners = vec![control.listener()];
+    if let Some((_, events)) = &follow {
+        listeners.push(events.listener());
+    }
+    let exit = run_loop(&listeners, || {
         control.drain(|c| {
             if c.is(ControlKind::Start) && started.is_none() {
                 started = Some(Instant::now());
             }
         })?;
+        if let Some((_, events)) = &follow {
+            events.drain(|e| {
+                live.insert(e.seq, e.t_ns);
+            })?;
+        }
         let Some(t0) = started.as_mut() else {
             return Ok(Next::Wait(None));
         };
@@ -270,10 +347,22 @@ pub fn play(
             let Some(&(i, m)) = queue.get(next) else {
                 break;
             };
-            let when = due(m, *t0);
-            let now = Instant::now();
-            if when > now {
-                return Ok(Next::Wait(Some(when - now)));
+            if let (Some(gate), Some((clock, _))) = (gated[next], &follow) {
+                // After the live event the recorded one stands for (the first live one at or
+                // past its number, should the live stream have skipped it).
+                let Some((_, &t)) = live.range(gate.seq..).next() else {
+                    return Ok(Next::Wait(None));
+                };
+                let wait = clock.until(t.saturating_add(gate.after_ns));
+                if !wait.is_zero() {
+                    return Ok(Next::Wait(Some(wait)));
+                }
+            } else {
+                let when = due(m, *t0);
+                let now = Instant::now();
+                if when > now {
+                    return Ok(Next::Wait(Some(when - now)));
+                }
             }
             if let Err(e) = ports[i].1.send(&m.data) {
                 failure = Some(e.into());
@@ -306,4 +395,62 @@ pub fn play(
         messages: sent,
         exit,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::*;
+    use crate::file::{About, Writer};
+    use aware_core::task::Colour;
+    use aware_interfaces::messages::{ButtonInput, ButtonMsg};
+    use aware_interfaces::services::{Message, Stamp};
+
+    #[test]
+    fn each_press_waits_for_the_event_stamped_before_it_not_the_one_logged_before_it() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("g.mcap");
+        let mut w = Writer::create(&path, &About::default()).unwrap();
+        let find = |t: &str| services::find(t).unwrap();
+        let ev = w
+            .add_channel::<TaskEventMsg>(find(services::TASK_EVENTS.name()))
+            .unwrap();
+        let bt = w
+            .add_channel::<ButtonMsg>(find(services::BOARD_BUTTONS.name()))
+            .unwrap();
+        let event = |seq: u64, t_ns: u64| TaskEventMsg {
+            seq,
+            t_ns,
+            ..Default::default()
+        };
+        let press = |seq: u64, t_ns: u64| ButtonMsg::new(seq, t_ns, ButtonInput::Press(Colour::Red));
+        // (channel, message, log time): a press before any event; a press at 150 after events
+        // 0 (t 100) and 1 (t 120); the event 2 it caused (t 155) logged *before* it.
+        let early = press(0, 50);
+        let late = press(1, 150);
+        let msgs: Vec<(usize, Stamp, Vec<u8>, u64)> = vec![
+            (bt, early.stamp(), codec::encode(&early).unwrap(), 50),
+            (ev, event(0, 100).stamp(), codec::encode(&event(0, 100)).unwrap(), 100),
+            (ev, event(1, 120).stamp(), codec::encode(&event(1, 120)).unwrap(), 120),
+            (ev, event(2, 155).stamp(), codec::encode(&event(2, 155)).unwrap(), 156),
+            (bt, late.stamp(), codec::encode(&late).unwrap(), 157),
+        ];
+        for (ch, stamp, bytes, log) in &msgs {
+            w.write(*ch, *stamp, *log, *log, bytes).unwrap();
+        }
+        w.finish(&[]).unwrap();
+        let r = file::read(&path).unwrap();
+        let buttons = r.channel_of(services::BOARD_BUTTONS.name()).unwrap();
+        let presses: Vec<_> = r.messages.iter().filter(|m| m.channel == buttons).collect();
+        assert_eq!(
+            gates(&r, presses),
+            vec![
+                None,
+                Some(Gate {
+                    seq: 1,
+                    after_ns: 30
+                })
+            ]
+        );
+    }
 }
