@@ -271,7 +271,7 @@ fn recordings() {
         let _ = r.damage_report();
         count.set(count.get() + 1);
         if count.get().is_multiple_of(8) {
-            let _ = aware_recorder::report::export_json(&r, &json);
+            let _ = aware_recorder::report::export_json(&r, &json, &mut |_| {});
         }
     });
 }

@@ -71,7 +71,14 @@ pub fn run(cmd: BenchCommand) -> Result<ExitCode> {
         } => {
             let dir = tempfile::tempdir()?;
             let output = output.unwrap_or_else(|| dir.path().join("bench.mcap"));
-            let report = aware_bench::record::record_bench(messages, &output)?;
+            let console = crate::progress::Spinner::new("bench record", json);
+            aware_launcher::Console::progress(
+                &console,
+                &format!("{messages} messages through the recorder"),
+            );
+            let report = aware_bench::record::record_bench(messages, &output);
+            console.finish();
+            let report = report?;
             if json {
                 println!("{}", report.json());
             } else {

@@ -13,19 +13,53 @@ use aware_runtime::{Exit, ServiceArgs};
 
 use crate::processes::PROCESSES;
 
-/// The launcher's lines on stderr; `quiet` keeps only what must be said.
+/// The launcher's lines on stderr, under a bar of the session's episodes at a terminal; `quiet`
+/// keeps only what must be said. No bar when a process speaks on the launcher's terminal (a
+/// line-protocol board): its screen is that terminal.
 pub struct Stderr {
-    pub quiet: bool,
+    quiet: bool,
+    bar: Option<indicatif::ProgressBar>,
+}
+
+impl Stderr {
+    pub fn new(plan: &Plan, quiet: bool) -> Stderr {
+        use std::io::IsTerminal;
+        let shared = plan
+            .processes
+            .iter()
+            .any(|p| p.stdio == plan::StdioMode::Inherit);
+        let total = aware_launcher::watch::total_episodes(plan) as u64;
+        let bar = (!quiet && !shared && std::io::stderr().is_terminal())
+            .then(|| crate::progress::bar("launch", total));
+        Stderr { quiet, bar }
+    }
+
+    /// Removes the bar (the session is over; its summary follows).
+    pub fn finish(&self) {
+        if let Some(bar) = &self.bar {
+            bar.finish_and_clear();
+        }
+    }
 }
 
 impl Console for Stderr {
     fn progress(&self, line: &str) {
-        if !self.quiet {
-            eprintln!("{line}");
+        match (&self.bar, self.quiet) {
+            (_, true) => {}
+            (Some(bar), false) => bar.println(line),
+            (None, false) => eprintln!("{line}"),
         }
     }
     fn notice(&self, line: &str) {
-        eprintln!("{line}");
+        match &self.bar {
+            Some(bar) => bar.suspend(|| eprintln!("{line}")),
+            None => eprintln!("{line}"),
+        }
+    }
+    fn episodes(&self, done: usize, _total: usize) {
+        if let Some(bar) = &self.bar {
+            bar.set_position(done as u64);
+        }
     }
 }
 
@@ -264,7 +298,7 @@ pub fn launch(args: LaunchArgs) -> Result<ExitCode> {
         return Ok(ExitCode::SUCCESS);
     }
     supervise::clean_abandoned(&plan.domain);
-    let console = Stderr { quiet: args.quiet };
+    let console = Stderr::new(&plan, args.quiet);
     let ready_timeout = Duration::from_secs(args.ready_timeout_s);
     let mut graph = supervise::start(&plan, &console, ready_timeout)?;
     // Only now the watch's subscribers: had the launcher opened these services first, "the
@@ -282,6 +316,7 @@ pub fn launch(args: LaunchArgs) -> Result<ExitCode> {
         exit = graph.run(&watch)?;
     }
     let elapsed = graph.elapsed();
+    console.finish();
     graph.stop();
     let session = watch.finish()?;
     let failure = graph.failure().map(str::to_string);

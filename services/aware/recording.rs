@@ -374,7 +374,12 @@ pub fn export(args: ExportArgs) -> Result<ExitCode> {
         );
     }
     if let Some(out) = &args.mcap_json {
-        let done = aware_recorder::report::export_json(&r, out)?;
+        let bar = crate::progress::bar("export", r.messages.len() as u64);
+        let done = aware_recorder::report::export_json(&r, out, &mut |n| {
+            bar.set_position(n as u64);
+        });
+        bar.finish_and_clear();
+        let done = done?;
         if done.undecodable > 0 {
             eprintln!(
                 "warning: {} messages do not decode and were left out",

@@ -62,6 +62,8 @@ pub trait Console {
     fn progress(&self, line: &str);
     /// What is said even in a quiet run: deaths, restarts, the session's summary.
     fn notice(&self, line: &str);
+    /// `done` of the session's `total` episodes have ended (for a progress bar).
+    fn episodes(&self, _done: usize, _total: usize) {}
 }
 
 impl std::fmt::Debug for dyn Console + '_ {

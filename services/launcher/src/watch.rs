@@ -42,8 +42,9 @@ pub struct Session {
     pub episodes: Vec<EpisodeRecord>,
     /// Events seen.
     pub events: u64,
-    /// Episodes begun (their first event seen).
+    /// Episodes begun (their first event seen), and ended.
     pub begun: u64,
+    pub ended: usize,
     predictions: BTreeMap<u64, [f64; HumanAction::COUNT]>,
     event_seqs: Vec<u64>,
     assessments: u64,
@@ -157,6 +158,7 @@ impl Observer for SessionWatch<'_> {
         for e in &arrived {
             if let Some(line) = s.on_event(self.plan, e) {
                 self.console.progress(&line);
+                self.console.episodes(s.ended, total_episodes(self.plan));
             }
         }
         self.predictions.drain(|p| {
@@ -198,6 +200,13 @@ impl Observer for SessionWatch<'_> {
         let s = &self.state.borrow().0;
         (s.begun, s.events, s.current_seqs.len())
     }
+}
+
+/// The episodes of the session the plan runs.
+pub fn total_episodes(plan: &Plan) -> usize {
+    let experiment = plan.experiment();
+    experiment.participants as usize
+        * (experiment.session.episodes + experiment.session.habituation_episodes)
 }
 
 impl Session {
@@ -252,8 +261,8 @@ impl Session {
         else {
             return None;
         };
-        let total = experiment.participants as usize
-            * (experiment.session.episodes + experiment.session.habituation_episodes);
+        self.ended += 1;
+        let total = total_episodes(plan);
         let prediction = if self.episode_actions > 0 {
             format!(
                 "; filter predicted {}/{} actions",

@@ -193,8 +193,7 @@ fn session_start(recording: &Recording) -> u64 {
         .iter()
         .find(|m| {
             Some(m.channel) == control
-                && codec::decode::<ControlMsg>(&m.data)
-                    .is_ok_and(|c| c.is(ControlKind::Start))
+                && codec::decode::<ControlMsg>(&m.data).is_ok_and(|c| c.is(ControlKind::Start))
         })
         .or(recording.messages.first())
         .map_or(0, |m| m.log_time)
@@ -258,8 +257,7 @@ pub fn play(
         (true, Some(clock)) => Some((clock, rt.subscriber(services::TASK_EVENTS)?)),
         (true, None) => {
             return Err(PlayerError::Refused(
-                "following the live task events needs the graph's clock (a launched player)"
-                    .into(),
+                "following the live task events needs the graph's clock (a launched player)".into(),
             ));
         }
     };
@@ -423,16 +421,32 @@ mod tests {
             t_ns,
             ..Default::default()
         };
-        let press = |seq: u64, t_ns: u64| ButtonMsg::new(seq, t_ns, ButtonInput::Press(Colour::Red));
+        let press =
+            |seq: u64, t_ns: u64| ButtonMsg::new(seq, t_ns, ButtonInput::Press(Colour::Red));
         // (channel, message, log time): a press before any event; a press at 150 after events
         // 0 (t 100) and 1 (t 120); the event 2 it caused (t 155) logged *before* it.
         let early = press(0, 50);
         let late = press(1, 150);
         let msgs: Vec<(usize, Stamp, Vec<u8>, u64)> = vec![
             (bt, early.stamp(), codec::encode(&early).unwrap(), 50),
-            (ev, event(0, 100).stamp(), codec::encode(&event(0, 100)).unwrap(), 100),
-            (ev, event(1, 120).stamp(), codec::encode(&event(1, 120)).unwrap(), 120),
-            (ev, event(2, 155).stamp(), codec::encode(&event(2, 155)).unwrap(), 156),
+            (
+                ev,
+                event(0, 100).stamp(),
+                codec::encode(&event(0, 100)).unwrap(),
+                100,
+            ),
+            (
+                ev,
+                event(1, 120).stamp(),
+                codec::encode(&event(1, 120)).unwrap(),
+                120,
+            ),
+            (
+                ev,
+                event(2, 155).stamp(),
+                codec::encode(&event(2, 155)).unwrap(),
+                156,
+            ),
             (bt, late.stamp(), codec::encode(&late).unwrap(), 157),
         ];
         for (ch, stamp, bytes, log) in &msgs {

@@ -142,8 +142,13 @@ pub struct Exported {
 }
 
 /// Writes the channels of `r` to `out` JSON-encoded, with their JSON Schemas (for Foxglove and
-/// other viewers), metadata and attachments as they are.
-pub fn export_json(r: &Recording, out: &Path) -> Result<Exported, RecordingError> {
+/// other viewers), metadata and attachments as they are. `done` hears how many of the
+/// recording's messages are through, now and then (for a progress bar).
+pub fn export_json(
+    r: &Recording,
+    out: &Path,
+    done: &mut dyn FnMut(usize),
+) -> Result<Exported, RecordingError> {
     let fail = |e: &dyn std::fmt::Display| RecordingError::Mcap {
         path: out.to_path_buf(),
         what: e.to_string(),
@@ -191,6 +196,9 @@ pub fn export_json(r: &Recording, out: &Path) -> Result<Exported, RecordingError
     let mut n = 0;
     let mut undecodable = 0usize;
     for (seq, m) in r.messages.iter().enumerate() {
+        if seq % 4096 == 0 {
+            done(seq);
+        }
         let (Some(ch), Some(&id)) = (r.channels.get(&m.channel), ids.get(&m.channel)) else {
             continue;
         };
