@@ -737,24 +737,22 @@ fn a_filter_restarted_mid_session_answers_again_from_the_next_episode_and_the_lo
 }
 
 #[test]
-fn a_board_or_arm_restarted_mid_episode_stalls_the_session_and_the_watchdog_ends_it_with_why() {
-    // The board's person then never acts; with the arm's, the person gathers for ever while
-    // the robot never moves: events go on, episodes do not.
+fn a_board_or_arm_restarted_mid_episode_picks_up_the_episode_from_the_stream_and_the_session_ends()
+{
+    // The restarted process gets the running episode's task and events as the past (the task
+    // server hands its history to whoever announces itself ready), catches up, and its
+    // participant or robot goes on: every episode ends, nothing the filter answers is lost.
     for victim in ["board", "arm"] {
         let sim = repo().join("launch/sim.toml");
-        let launch = kill_during_the_second_episode(&format!("{victim}-stall"), &sim, victim);
+        let launch = kill_during_the_second_episode(&format!("{victim}-rejoin"), &sim, victim);
         let pids = launch.pids();
         let (code, stderr) = launch.finish(Duration::from_secs(300));
-        assert_eq!(code, Some(1), "{stderr}");
-        // The board's stream falls silent; the arm's goes on in an episode that never ends.
-        let why = match victim {
-            "board" => "error: the session stalled: no new event for",
-            _ => "error: the session stalled: 1000 events in one episode without its end",
-        };
+        assert_eq!(code, Some(0), "{stderr}");
         assert!(
-            stderr.contains(why) && stderr.contains(&format!("restarted during it: {victim} (1x)")),
+            stderr.contains("episode 7/7") && stderr.contains("(0 missing)"),
             "{stderr}"
         );
+        assert!(!stderr.contains("stalled"), "{stderr}");
         wait_all_gone(&pids, Duration::from_secs(5));
     }
 }

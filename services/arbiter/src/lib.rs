@@ -179,13 +179,19 @@ pub fn run(args: &ServiceArgs, settings: &Settings) -> Result<Exit, RuntimeError
     } else {
         None
     };
+    // What was stamped before this process says it is ready is the past: the session starts
+    // after every process is ready, so only a restarted process has any.
+    let mut stream = EpisodeStream::joining_at(args.clock().now_ns());
     let _ready = announce_ready(&rt)?;
     let mut assessor = Assessor::new(settings);
-    let mut stream = EpisodeStream::default();
     let listeners = [graphs.listener(), events.listener()];
     run_loop(&listeners, || {
         stream.feed(&graphs, &events, |item| {
             let assessed = assessor.on_event(&item);
+            // What came before a restart is caught up on, not answered.
+            if item.past {
+                return Ok(());
+            }
             out.publish(assessed.assessment)?;
             if let Some(i) = assessed.intervention {
                 interventions.publish(i)?;

@@ -90,6 +90,11 @@ impl Arm {
         }
     }
 
+    /// The running arm takes up its part at `now` after catching up on the stream.
+    pub fn rejoin(&mut self, now: u64) {
+        self.arms.rejoin(now);
+    }
+
     /// When the running arm's next motion or press is due.
     pub fn next_deadline(&self) -> Option<u64> {
         self.arms.next_deadline()
@@ -119,9 +124,11 @@ pub fn run(args: &ServiceArgs, config: &ExperimentConfig) -> Result<Exit, Runtim
     } else {
         None
     };
+    // What was stamped before this process says it is ready is the past: the session starts
+    // after every process is ready, so only a restarted process has any.
+    let mut stream = EpisodeStream::joining_at(clock.now_ns());
     let _ready = announce_ready(&rt)?;
     let mut arm = Arm::new(config);
-    let mut stream = EpisodeStream::default();
     let mut listeners = vec![graphs.listener(), events.listener()];
     listeners.extend(estimates.as_ref().map(|e| e.listener()));
     run_loop(&listeners, || {
@@ -129,6 +136,10 @@ pub fn run(args: &ServiceArgs, config: &ExperimentConfig) -> Result<Exit, Runtim
             arm.on_event(&item);
             Ok(())
         })?;
+        // Restarted during an episode: the arm goes on from where the stream stands.
+        if stream.rejoined() {
+            arm.rejoin(clock.now_ns());
+        }
         if let Some(estimates) = &estimates {
             // The latest estimate is the one that counts.
             let mut latest = None;
@@ -155,17 +166,63 @@ mod tests {
     use aware_core::rules::Event;
     use aware_core::task::Actor;
 
-    #[test]
-    fn at_its_turn_the_arm_moves_then_presses_its_target() {
+    /// One participant's experiment, and a task whose first turn is the robot's.
+    fn robot_first() -> (ExperimentConfig, aware_core::task::TaskGraph) {
         let experiment = ExperimentConfig {
             participants: 1,
             ..Default::default()
         };
-        // A task whose first turn is the robot's.
         let task = (1..)
             .map(|seed| generate_task(seed, &TaskGenConfig::default()).unwrap())
             .find(|t| t.actor_at(t.start()) == Some(Actor::Robot))
             .unwrap();
+        (experiment, task)
+    }
+
+    #[test]
+    fn a_restarted_arm_ends_a_started_motion_with_its_press_or_moves_at_its_turn() {
+        let (experiment, task) = robot_first();
+        let item = |seq, t_ns, event| StreamItem::new((1, 0), &task, seq, t_ns, event);
+        let s = 1_000_000_000;
+        let caught_up = |events: &[Event]| {
+            let mut arm = Arm::new(&experiment);
+            for (i, e) in events.iter().enumerate() {
+                arm.on_event(&item(i as u64, i as u64 * s, *e));
+            }
+            arm.rejoin(10 * s);
+            arm
+        };
+        let target = task.edges()[0].colour;
+        let mut arm = caught_up(&[
+            Event::PreviewStart,
+            Event::PreviewEnd,
+            Event::RobotMotionStart {
+                target,
+                duration_ns: s,
+            },
+        ]);
+        assert_eq!(arm.next_deadline(), Some(10 * s), "the press at once");
+        let press = arm.on_deadline(10 * s).unwrap();
+        assert_eq!(
+            RobotOutput::try_from(&press),
+            Ok(RobotOutput::Press(target))
+        );
+        // No motion yet: it moves after its reaction, from now.
+        let mut arm = caught_up(&[Event::PreviewStart, Event::PreviewEnd]);
+        let due = arm.next_deadline().unwrap();
+        assert!(due > 10 * s);
+        assert!(matches!(
+            RobotOutput::try_from(&arm.on_deadline(due).unwrap()),
+            Ok(RobotOutput::MotionStart { .. })
+        ));
+        // In the preview: nothing until its end.
+        let arm = caught_up(&[Event::PreviewStart]);
+        assert_eq!(arm.next_deadline(), None);
+    }
+
+    #[test]
+    fn at_its_turn_the_arm_moves_then_presses_its_target() {
+        let (experiment, task) = robot_first();
         let mut arm = Arm::new(&experiment);
         let item = |seq, t_ns, event| StreamItem::new((1, 0), &task, seq, t_ns, event);
         arm.on_event(&item(0, 0, Event::PreviewStart));

@@ -71,13 +71,19 @@ pub fn run(args: &ServiceArgs, config: FilterConfig) -> Result<Exit, RuntimeErro
     let events = rt.subscriber(TASK_EVENTS)?;
     let predictions = rt.publisher(BELIEF_PREDICTION)?;
     let estimates = rt.publisher(BELIEF_ESTIMATE)?;
+    // What was stamped before this process says it is ready is the past: the session starts
+    // after every process is ready, so only a restarted process has any.
+    let mut stream = EpisodeStream::joining_at(args.clock().now_ns());
     let _ready = announce_ready(&rt)?;
     let mut filter = Filter::new(config);
-    let mut stream = EpisodeStream::default();
     let listeners = [graphs.listener(), events.listener()];
     run_loop(&listeners, || {
         stream.feed(&graphs, &events, |item| {
             let (prediction, estimate) = filter.on_event(&item);
+            // What came before a restart is caught up on, not answered.
+            if item.past {
+                return Ok(());
+            }
             predictions.publish(prediction)?;
             estimates.publish(estimate)
         })?;

@@ -127,6 +127,11 @@ impl SimBoard {
         self.people.next_deadline()
     }
 
+    /// The running participant takes up its part at `now` after catching up on the stream.
+    pub fn rejoin(&mut self, now: u64) {
+        self.people.rejoin(now);
+    }
+
     /// Fires the running participant's timer at `now`: what it presses, holds or releases.
     pub fn on_deadline(&mut self, now: u64) -> Option<ButtonMsg> {
         let out = self.people.on_deadline(now)?;
@@ -141,15 +146,21 @@ fn run_sim(args: &ServiceArgs, config: &ExperimentConfig) -> Result<Exit, Runtim
     let graphs = rt.subscriber(TASK_GRAPH)?;
     let events = rt.subscriber(TASK_EVENTS)?;
     let buttons = rt.publisher(BOARD_BUTTONS)?;
+    // What was stamped before this process says it is ready is the past: the session starts
+    // after every process is ready, so only a restarted process has any.
+    let mut stream = EpisodeStream::joining_at(clock.now_ns());
     let _ready = announce_ready(&rt)?;
     let mut board = SimBoard::new(config);
-    let mut stream = EpisodeStream::default();
     let listeners = [graphs.listener(), events.listener()];
     run_loop(&listeners, || {
         stream.feed(&graphs, &events, |item| {
             board.on_event(&item);
             Ok(())
         })?;
+        // Restarted during an episode: the participant goes on from where the stream stands.
+        if stream.rejoined() {
+            board.rejoin(clock.now_ns());
+        }
         fire_due(
             &clock,
             &mut board,
@@ -471,6 +482,57 @@ mod tests {
     use aware_core::generate::{TaskGenConfig, generate_task};
     use aware_core::rules::Event;
     use aware_core::task::StateId;
+
+    #[test]
+    fn a_restarted_board_releases_what_its_participant_held_or_thinks_again() {
+        use aware_core::rules::GatherKind;
+        let experiment = ExperimentConfig {
+            participants: 1,
+            ..Default::default()
+        };
+        let task = generate_task(3, &TaskGenConfig::default()).unwrap();
+        let item = |seq, t_ns, event| StreamItem::new((1, 0), &task, seq, t_ns, event);
+        let s = 1_000_000_000;
+        let caught_up = |events: &[Event]| {
+            let mut board = SimBoard::new(&experiment);
+            for (i, e) in events.iter().enumerate() {
+                board.on_event(&item(i as u64, i as u64 * s, *e));
+            }
+            board.rejoin(10 * s);
+            board
+        };
+        // It held the state button and the display was on: it releases it, after reading.
+        let kind = GatherKind::State;
+        let mut board = caught_up(&[
+            Event::PreviewStart,
+            Event::PreviewEnd,
+            Event::GatherStart { kind },
+            Event::GatherDisplay { kind },
+        ]);
+        let due = board.next_deadline().unwrap();
+        assert!(due > 10 * s);
+        let out = board.on_deadline(due).unwrap();
+        assert_eq!(out.input(), Ok(ButtonInput::Release(kind)));
+        // Held, not yet shown: the display's event sets the release, as live.
+        let mut board = caught_up(&[
+            Event::PreviewStart,
+            Event::PreviewEnd,
+            Event::GatherStart { kind },
+        ]);
+        assert_eq!(board.next_deadline(), None);
+        board.on_event(&item(3, 11 * s, Event::GatherDisplay { kind }));
+        let due = board.next_deadline().unwrap();
+        assert_eq!(
+            board.on_deadline(due).unwrap().input(),
+            Ok(ButtonInput::Release(kind))
+        );
+        // Nothing held: it thinks again after a reaction (not at the old, lost timer).
+        let board = caught_up(&[Event::PreviewStart, Event::PreviewEnd]);
+        assert!(board.next_deadline().unwrap() > 10 * s);
+        // In the preview: it waits for its end.
+        let board = caught_up(&[Event::PreviewStart]);
+        assert_eq!(board.next_deadline(), None);
+    }
 
     #[test]
     fn a_simulated_participant_acts_after_the_preview_and_its_presses_are_numbered() {

@@ -121,6 +121,35 @@ impl HumanAgent {
         }
     }
 
+    /// Takes up its part at `t_ns` after catching up on the episode from the stream (the
+    /// board process was restarted during it): what it held is still held and is released
+    /// once read; otherwise it thinks again after a reaction. In the preview it waits for the
+    /// preview's end, as always.
+    pub fn rejoin(&mut self, _task: &TaskGraph, t_ns: u64) {
+        let Some(view) = self.view else {
+            return;
+        };
+        self.due = None;
+        self.holding = None;
+        if !view.running {
+            return;
+        }
+        match view.held {
+            Some(kind) => {
+                self.holding = Some(kind);
+                // Not yet shown: the display's event sets the release, as it does live.
+                if view.shown {
+                    let d = self.person.delay_ns(Delay::Read(kind));
+                    self.due = Some((t_ns + d, HumanDue::Release(kind)));
+                }
+            }
+            None => {
+                let d = self.person.delay_ns(Delay::Reaction);
+                self.think_at(t_ns + d);
+            }
+        }
+    }
+
     /// Fires the due action if it is due at `t_ns`.
     pub fn on_deadline(&mut self, task: &TaskGraph, t_ns: u64) -> Option<HumanOutput> {
         let (due_at, what) = self.due?;
@@ -234,6 +263,23 @@ impl RobotAgent {
             Event::EpisodeEnd { .. } | Event::Aborted { .. } => self.due = None,
             _ => {}
         }
+    }
+
+    /// Takes up its part at `t_ns` after catching up on the episode from the stream (the arm
+    /// process was restarted during it): at the robot's turn, a motion already started ends
+    /// with its press at once; else it moves after its reaction.
+    pub fn rejoin(&mut self, task: &TaskGraph, t_ns: u64) {
+        let Some(view) = self.view else {
+            return;
+        };
+        self.due = None;
+        if !(view.running && task.actor_at(view.state) == Some(Actor::Robot)) {
+            return;
+        }
+        self.due = Some(match view.robot_target {
+            Some(target) => (t_ns, RobotDue::Press(target)),
+            None => (t_ns + self.motion.reaction_ms * 1_000_000, RobotDue::Move),
+        });
     }
 
     /// Fires the due motion or press if it is due at `t_ns`.

@@ -17,6 +17,8 @@ pub trait Agent {
     fn on_event(&mut self, task: &TaskGraph, t_ns: u64, event: &Event);
     fn next_deadline(&self) -> Option<u64>;
     fn on_deadline(&mut self, task: &TaskGraph, t_ns: u64) -> Option<Self::Output>;
+    /// Takes up its part at `t_ns` after catching up on the stream (its process restarted).
+    fn rejoin(&mut self, task: &TaskGraph, t_ns: u64);
 }
 
 macro_rules! agent {
@@ -34,6 +36,9 @@ macro_rules! agent {
             }
             fn on_deadline(&mut self, task: &TaskGraph, t_ns: u64) -> Option<$out> {
                 <$ty>::on_deadline(self, task, t_ns)
+            }
+            fn rejoin(&mut self, task: &TaskGraph, t_ns: u64) {
+                <$ty>::rejoin(self, task, t_ns)
             }
         })*
     };
@@ -95,6 +100,15 @@ impl<A: Agent> Cast<A> {
     pub fn next_deadline(&self) -> Option<u64> {
         let (pid, _) = self.running.as_ref()?;
         self.agents.get(pid)?.next_deadline()
+    }
+
+    /// The running agent takes up its part at `t_ns` (after catching up on the stream).
+    pub fn rejoin(&mut self, t_ns: u64) {
+        if let Some((pid, task)) = self.running.as_ref()
+            && let Some(agent) = self.agents.get_mut(pid)
+        {
+            agent.rejoin(task, t_ns);
+        }
     }
 
     /// Fires the running agent's timer at `t_ns`.

@@ -33,6 +33,21 @@ pub use process::{NoSettings, Ports, Process, ProcessDef, ProcessError, ServiceA
 /// the slowest consumer; publishers retry rather than drop.
 pub const BUFFER: usize = 4096;
 
+/// What a subscriber that joins late (a process restarted during a session) receives of a
+/// service's past when it connects: the last tasks, and the events of the running episode (an
+/// episode has tens; the launcher's watchdog ends one of a thousand). Other services have no
+/// history: their samples are answers to events, worth nothing late.
+pub fn history_of(service: &str) -> usize {
+    use aware_interfaces::services::{TASK_EVENTS, TASK_GRAPH};
+    if service == TASK_GRAPH.name() {
+        4
+    } else if service == TASK_EVENTS.name() {
+        1024
+    } else {
+        0
+    }
+}
+
 /// What can go wrong in the runtime, with the service or node it concerns.
 #[derive(Debug, thiserror::Error)]
 pub enum RuntimeError {
@@ -129,6 +144,27 @@ fn domain_files(domain: &str) -> Vec<std::path::PathBuf> {
         }
     }
     files
+}
+
+/// Takes group and others' access from the files of `domain` that this user owns: iceoryx2
+/// creates one shared-memory file per domain (its node-id counter, `…global_mgmt`) writable by
+/// everyone, and a process of another user that overwrote it made every later node of the
+/// domain fail. The graph's processes all run as this user. Files of other users are left as
+/// they are (the change is refused).
+pub fn restrict_domain_files(domain: &str) {
+    use std::os::unix::fs::PermissionsExt;
+    for f in domain_files(domain) {
+        let Ok(meta) = std::fs::metadata(&f) else {
+            continue;
+        };
+        let mode = meta.permissions().mode();
+        if mode & 0o077 != 0
+            && let Err(e) =
+                std::fs::set_permissions(&f, std::fs::Permissions::from_mode(mode & 0o700))
+        {
+            tracing::debug!(file = %f.display(), "cannot restrict: {e}");
+        }
+    }
 }
 
 /// Removes every file of `domain`, the stale resources of its dead nodes first; returns how
@@ -289,6 +325,7 @@ impl Runtime {
                 node: name.to_string(),
                 what: format!("{e:?}"),
             })?;
+        restrict_domain_files(domain);
         Ok(Runtime {
             node,
             config,
@@ -316,6 +353,7 @@ impl Runtime {
             .service_builder(&name)
             .publish_subscribe::<T>()
             .subscriber_max_buffer_size(BUFFER)
+            .history_size(history_of(service))
             .enable_safe_overflow(false)
             .max_publishers(16)
             .max_subscribers(16)
@@ -427,6 +465,20 @@ impl<T: ZeroCopySend + Debug + 'static> Pub<T> {
             .send()
             .map_err(|e| service_err(self.service, e))?;
         self.pending.set(true);
+        Ok(())
+    }
+
+    /// Connects subscribers that joined since the last send, handing them the service's
+    /// history (see [`history_of`]) at once and waking them: a restarted process then catches
+    /// up without waiting for the next sample, which may wait for it.
+    pub fn welcome(&self) -> Result<(), RuntimeError> {
+        use iceoryx2::port::update_connections::UpdateConnections;
+        self.publisher
+            .update_connections()
+            .map_err(|e| service_err(self.service, e))?;
+        self.notifier
+            .notify()
+            .map_err(|e| service_err(self.service, e))?;
         Ok(())
     }
 
@@ -731,11 +783,21 @@ impl Rejects {
 }
 
 /// The authoritative stream as a consumer sees it: each episode's task, then its events in
-/// order. Events of an episode whose task it never saw (a process restarted during it) are
-/// skipped until the next episode; gaps in the sequence numbers and messages that do not
-/// decode are counted and logged.
+/// order. A process restarted during a session receives the recent past of the stream when it
+/// connects (see [`history_of`]); what was published before it joined comes as items marked
+/// [`StreamItem::past`], to catch up on without answering. Events of an episode whose task it
+/// never saw are skipped until the next episode; gaps in the sequence numbers and messages
+/// that do not decode are counted and logged.
 #[derive(Debug, Default)]
 pub struct EpisodeStream {
+    /// When (experiment time) this process joined: events stamped before are the past.
+    joined_ns: u64,
+    /// Past items were handed out since the last [`EpisodeStream::rejoined`].
+    caught_up: bool,
+    /// Events that came before any task: a late joiner's histories of the two services may
+    /// arrive in either order, so its first events wait for the tasks.
+    held: Vec<aware_interfaces::messages::TaskEventMsg>,
+    seen_task: bool,
     /// The most recent tasks (an episode's last events may arrive after the next task).
     tasks: std::collections::VecDeque<(u32, u32, aware_core::task::TaskGraph)>,
     next_seq: Option<u64>,
@@ -746,6 +808,10 @@ pub struct EpisodeStream {
     pub rejects: Rejects,
 }
 
+/// The most events a stream holds while it waits for its first task (a late joiner's whole
+/// history of events, and what follows it).
+const HOLD_MAX: usize = 2 * BUFFER;
+
 /// One event of the stream, with its episode's task.
 #[derive(Debug)]
 pub struct StreamItem<'a> {
@@ -755,6 +821,9 @@ pub struct StreamItem<'a> {
     pub t_ns: u64,
     pub event: aware_core::rules::Event,
     pub task: &'a aware_core::task::TaskGraph,
+    /// Published before this process joined (a restarted process catching up): update what it
+    /// knows, answer nothing.
+    pub past: bool,
 }
 
 impl<'a> StreamItem<'a> {
@@ -773,11 +842,27 @@ impl<'a> StreamItem<'a> {
             t_ns,
             event,
             task,
+            past: false,
         }
     }
 }
 
 impl EpisodeStream {
+    /// The stream of a process that joins at experiment time `t_ns` (its start): events
+    /// stamped before it are the past.
+    pub fn joining_at(t_ns: u64) -> EpisodeStream {
+        EpisodeStream {
+            joined_ns: t_ns,
+            ..EpisodeStream::default()
+        }
+    }
+
+    /// Whether the last feeds caught up on the past (once: the call resets it), so that an
+    /// agent can take up its part from where the stream stands.
+    pub fn rejoined(&mut self) -> bool {
+        std::mem::take(&mut self.caught_up)
+    }
+
     /// Reads what has arrived on the two services and hands each event to `f`, in order; the
     /// first error of `f` ends the feed and is returned.
     ///
@@ -810,16 +895,35 @@ impl EpisodeStream {
     ) -> Result<(), RuntimeError> {
         for g in tasks {
             match g.to_task() {
-                Ok(t) => self.tasks.push_back((g.participant, g.episode, t)),
+                Ok(t) => {
+                    self.tasks.push_back((g.participant, g.episode, t));
+                    self.seen_task = true;
+                }
                 Err(e) => self.rejects.reject(graphs, &e),
             }
         }
+        let arrived = if self.held.is_empty() {
+            arrived
+        } else {
+            let mut all = std::mem::take(&mut self.held);
+            all.extend(arrived);
+            all
+        };
         for e in arrived {
             let Some((_, _, task)) = self
                 .tasks
                 .iter()
                 .find(|(p, k, _)| (*p, *k) == (e.participant, e.episode))
             else {
+                if !self.seen_task && self.held.len() < HOLD_MAX {
+                    self.held.push(e);
+                    continue;
+                }
+                // The older past of a restarted process: nothing to catch up on.
+                if e.t_ns < self.joined_ns {
+                    self.next_seq = Some(e.seq + 1);
+                    continue;
+                }
                 if self.skipped == 0 {
                     tracing::warn!(
                         seq = e.seq,
@@ -839,6 +943,8 @@ impl EpisodeStream {
                 tracing::warn!(expected, got = e.seq, "gap in the event stream");
             }
             self.next_seq = Some(e.seq + 1);
+            let past = e.t_ns < self.joined_ns;
+            self.caught_up |= past;
             match e.to_event() {
                 Ok(event) => f(StreamItem {
                     participant: e.participant,
@@ -847,6 +953,7 @@ impl EpisodeStream {
                     t_ns: e.t_ns,
                     event,
                     task,
+                    past,
                 })?,
                 Err(err) => self.rejects.reject(events, &err),
             }
@@ -921,6 +1028,89 @@ mod tests {
         );
         assert_eq!(seen, vec![(4, 13), (4, 14), (5, 15)]);
         assert_eq!((stream.skipped, stream.gaps), (3, 0));
+    }
+
+    #[test]
+    fn a_restarted_subscriber_gets_the_running_episode_as_the_past_and_then_the_live_stream()
+    -> Result<(), RuntimeError> {
+        use aware_core::rules::Event;
+        use aware_interfaces::messages::{TaskEventMsg, TaskGraphMsg};
+        use aware_interfaces::services::{TASK_EVENTS, TASK_GRAPH};
+        let d = Domain::new("history");
+        let task = aware_core::task::TaskGraph::single_press();
+        let rt = Runtime::new("t", &d.0)?;
+        let graphs_out = rt.publisher(TASK_GRAPH)?;
+        let events_out = rt.publisher(TASK_EVENTS)?;
+        let event = |seq, t_ns, k, e: &Event| TaskEventMsg::from_event(seq, t_ns, 0, k, e);
+        // Episodes 0 and 1 ran before the process (re)joined at t = 100.
+        for k in 0..2u32 {
+            graphs_out.send(TaskGraphMsg::from_task(0, k, &task).unwrap())?;
+            let at = u64::from(k) * 40;
+            events_out.send(event(u64::from(k) * 2, at, k, &Event::PreviewStart))?;
+            events_out.send(event(u64::from(k) * 2 + 1, at + 10, k, &Event::PreviewEnd))?;
+        }
+        let graphs = rt.subscriber(TASK_GRAPH)?;
+        let events = rt.subscriber(TASK_EVENTS)?;
+        let mut stream = EpisodeStream::joining_at(100);
+        let mut seen = Vec::new();
+        let mut feed = |stream: &mut EpisodeStream| {
+            stream
+                .feed(&graphs, &events, |item| {
+                    seen.push((item.episode, item.seq, item.past));
+                    Ok(())
+                })
+                .unwrap();
+        };
+        // Nothing until the publisher welcomes the new subscriber (the task server does on
+        // every ready message), then the history, marked as the past. The two histories may
+        // come in either order (a live event delivers the events' first): events wait for
+        // their tasks.
+        feed(&mut stream);
+        assert!(!stream.rejoined());
+        events_out.welcome()?;
+        feed(&mut stream);
+        assert!(!stream.rejoined(), "no task yet");
+        graphs_out.welcome()?;
+        feed(&mut stream);
+        assert!(stream.rejoined(), "caught up on the past");
+        assert!(!stream.rejoined(), "said once");
+        events_out.send(event(
+            4,
+            120,
+            1,
+            &Event::HumanPress {
+                colour: aware_core::task::Colour::Red,
+            },
+        ))?;
+        feed(&mut stream);
+        assert!(!stream.rejoined());
+        assert_eq!(
+            seen,
+            vec![
+                (0, 0, true),
+                (0, 1, true),
+                (1, 2, true),
+                (1, 3, true),
+                (1, 4, false)
+            ]
+        );
+        Ok(())
+    }
+
+    #[test]
+    fn no_file_of_a_domain_is_open_to_other_users() -> Result<(), RuntimeError> {
+        use std::os::unix::fs::PermissionsExt;
+        let d = Domain::new("perm");
+        let rt = Runtime::new("t", &d.0)?;
+        let _out = rt.publisher(A)?;
+        let _sub = rt.subscriber(A)?;
+        let files = domain_files(&d.0);
+        assert!(files.len() > 3, "{files:?}");
+        for f in files {
+            let mode = std::fs::metadata(&f).unwrap().permissions().mode();
+            assert_eq!(mode & 0o077, 0, "{} is {mode:o}", f.display());
+        }
+        Ok(())
     }
 
     fn probe(seq: u64) -> Probe {

@@ -14,7 +14,8 @@ use aware_core::rules::{Episode, Event, RulesConfig, Screen, ScreenContent, Time
 use aware_core::task::{Actor, StateId, TaskGraph};
 use aware_interfaces::messages::*;
 use aware_interfaces::services::{
-    ARM_MOTION, BOARD_BUTTONS, LAUNCH_CONTROL, SA_INTERVENTION, SCREEN, TASK_EVENTS, TASK_GRAPH,
+    ARM_MOTION, BOARD_BUTTONS, LAUNCH_CONTROL, LAUNCH_READY, SA_INTERVENTION, SCREEN, TASK_EVENTS,
+    TASK_GRAPH,
 };
 use aware_runtime::{
     Due, Exit, Ports, Process, ProcessDef, ProcessError, Rejects, RuntimeError, ServiceArgs,
@@ -55,6 +56,7 @@ impl Process for TaskServerProcess {
             .subscribes(ARM_MOTION)
             .subscribes(LAUNCH_CONTROL)
             .subscribes(SA_INTERVENTION)
+            .subscribes(LAUNCH_READY)
     }
 
     fn run(args: &ServiceArgs, config: ServiceFile<Settings>) -> Result<Exit, ProcessError> {
@@ -102,6 +104,7 @@ pub fn run(args: &ServiceArgs, config: &ServiceFile<Settings>) -> Result<Exit, R
     let motion = rt.subscriber(ARM_MOTION)?;
     let control = rt.subscriber(LAUNCH_CONTROL)?;
     let interventions = rt.subscriber(SA_INTERVENTION)?;
+    let ready = rt.subscriber(LAUNCH_READY)?;
     let _ready = announce_ready(&rt)?;
     let tasks = tasks(config).map_err(|what| args.config_error(what))?;
     let mut server = TaskServer::new(&config.experiment, tasks, config.process.autostart);
@@ -111,8 +114,15 @@ pub fn run(args: &ServiceArgs, config: &ServiceFile<Settings>) -> Result<Exit, R
         motion.listener(),
         control.listener(),
         interventions.listener(),
+        ready.listener(),
     ];
     run_loop(&listeners, || {
+        // A process that (re)joined: it gets the recent tasks and events now, not at the next
+        // event, which may wait for it (a restarted board at the person's turn).
+        if ready.drain(|_| {})? > 0 {
+            graph_out.welcome()?;
+            events_out.welcome()?;
+        }
         let now = server.now(clock.now_ns());
         control.drain(|c| server.on_control(now, c))?;
         buttons.drain(|b| server.on_button(now, b))?;
