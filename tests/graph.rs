@@ -737,6 +737,48 @@ fn a_filter_restarted_mid_session_answers_again_from_the_next_episode_and_the_lo
 }
 
 #[test]
+fn a_filter_that_stops_answering_is_killed_and_restarted_and_the_loss_fails_the_session() {
+    // SIGSTOP: alive, but deaf. The watchdog kills it once it owes answers for 5 s, its
+    // restart policy brings it back, and it answers again from the next event.
+    let dir = tempfile::tempdir().unwrap();
+    let file = sim_restarting_the_filter(dir.path());
+    let d = domain("belief-deaf");
+    let args = [
+        p(&file),
+        "--domain",
+        &d,
+        "--participants",
+        "1",
+        "--episodes",
+        "6",
+        "--habituation",
+        "1",
+        "--speed",
+        "20",
+    ];
+    let mut launch = Launch::start(&args);
+    launch.wait_for("episode 1/7", Duration::from_secs(120));
+    let (_, pid) = launch
+        .pids()
+        .into_iter()
+        .find(|(n, _)| n == "belief")
+        .unwrap();
+    kill(pid, 19); // SIGSTOP
+    launch.wait_for("belief has not answered for", Duration::from_secs(60));
+    launch.wait_for("restarted belief", Duration::from_secs(30));
+    let pids = launch.pids();
+    let (code, stderr) = launch.finish(Duration::from_secs(300));
+    assert!(
+        stderr.contains("belief died (killed: it stopped answering)")
+            && stderr.contains("episode 7/7")
+            && stderr.contains("outputs lost: the filter answered"),
+        "{stderr}"
+    );
+    assert_eq!(code, Some(1), "{stderr}");
+    wait_all_gone(&pids, Duration::from_secs(5));
+}
+
+#[test]
 fn a_board_or_arm_restarted_mid_episode_picks_up_the_episode_from_the_stream_and_the_session_ends()
 {
     // The restarted process gets the running episode's task and events as the past (the task

@@ -197,6 +197,9 @@ pub struct ServiceCmd {
     /// The process name (default: the service)
     #[arg(long)]
     name: Option<String>,
+    /// It is a restart, joining a running session (the launcher says so)
+    #[arg(long)]
+    rejoin: bool,
 }
 
 pub fn service(cmd: ServiceCmd) -> Result<ExitCode> {
@@ -214,6 +217,7 @@ pub fn service(cmd: ServiceCmd) -> Result<ExitCode> {
         origin_ns: cmd.origin_ns,
         speed: cmd.speed,
         config: std::env::var("AWARE_CONFIG").unwrap_or_default(),
+        rejoining: cmd.rejoin,
     };
     let exit = def
         .run(&args)

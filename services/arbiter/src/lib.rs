@@ -16,8 +16,8 @@ use aware_interfaces::services::{
     BELIEF_ESTIMATE, BELIEF_PREDICTION, SA_ASSESSMENT, SA_INTERVENTION, TASK_EVENTS, TASK_GRAPH,
 };
 use aware_runtime::{
-    EpisodeStream, Exit, Next, Ports, Process, ProcessDef, ProcessError, RuntimeError, ServiceArgs,
-    ServiceFile, StreamItem, announce_ready, run_loop,
+    Exit, Next, Ports, Process, ProcessDef, ProcessError, RuntimeError, ServiceArgs, ServiceFile,
+    StreamItem, announce_ready, run_loop,
 };
 
 /// The arbiter in the process table.
@@ -179,9 +179,8 @@ pub fn run(args: &ServiceArgs, settings: &Settings) -> Result<Exit, RuntimeError
     } else {
         None
     };
-    // What was stamped before this process says it is ready is the past: the session starts
-    // after every process is ready, so only a restarted process has any.
-    let mut stream = EpisodeStream::joining_at(args.clock().now_ns());
+    // Restarted: what was stamped before it says it is ready is the past, to catch up on.
+    let mut stream = args.episode_stream();
     let _ready = announce_ready(&rt)?;
     let mut assessor = Assessor::new(settings);
     let listeners = [graphs.listener(), events.listener()];

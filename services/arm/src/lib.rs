@@ -13,8 +13,8 @@ use aware_core::experiment::{ExperimentConfig, robot_seed};
 use aware_interfaces::messages::*;
 use aware_interfaces::services::{ARM_MOTION, BELIEF_ESTIMATE, TASK_EVENTS, TASK_GRAPH};
 use aware_runtime::{
-    Audience, Cast, EpisodeStream, Exit, NoSettings, Ports, Process, ProcessDef, ProcessError,
-    RuntimeError, ServiceArgs, ServiceFile, StreamItem, announce_ready, fire_due, run_loop,
+    Audience, Cast, Exit, NoSettings, Ports, Process, ProcessDef, ProcessError, RuntimeError,
+    ServiceArgs, ServiceFile, StreamItem, announce_ready, fire_due, run_loop,
 };
 
 /// The arm in the process table.
@@ -124,9 +124,8 @@ pub fn run(args: &ServiceArgs, config: &ExperimentConfig) -> Result<Exit, Runtim
     } else {
         None
     };
-    // What was stamped before this process says it is ready is the past: the session starts
-    // after every process is ready, so only a restarted process has any.
-    let mut stream = EpisodeStream::joining_at(clock.now_ns());
+    // Restarted: what was stamped before it says it is ready is the past, to catch up on.
+    let mut stream = args.episode_stream();
     let _ready = announce_ready(&rt)?;
     let mut arm = Arm::new(config);
     let mut listeners = vec![graphs.listener(), events.listener()];

@@ -9,8 +9,8 @@ use aware_core::rules::Event;
 use aware_interfaces::messages::*;
 use aware_interfaces::services::{BELIEF_ESTIMATE, BELIEF_PREDICTION, TASK_EVENTS, TASK_GRAPH};
 use aware_runtime::{
-    EpisodeStream, Exit, Next, Ports, Process, ProcessDef, ProcessError, RuntimeError, ServiceArgs,
-    ServiceFile, StreamItem, announce_ready, run_loop,
+    Exit, Next, Ports, Process, ProcessDef, ProcessError, RuntimeError, ServiceArgs, ServiceFile,
+    StreamItem, announce_ready, run_loop,
 };
 
 /// The belief filter in the process table.
@@ -71,9 +71,8 @@ pub fn run(args: &ServiceArgs, config: FilterConfig) -> Result<Exit, RuntimeErro
     let events = rt.subscriber(TASK_EVENTS)?;
     let predictions = rt.publisher(BELIEF_PREDICTION)?;
     let estimates = rt.publisher(BELIEF_ESTIMATE)?;
-    // What was stamped before this process says it is ready is the past: the session starts
-    // after every process is ready, so only a restarted process has any.
-    let mut stream = EpisodeStream::joining_at(args.clock().now_ns());
+    // Restarted: what was stamped before it says it is ready is the past, to catch up on.
+    let mut stream = args.episode_stream();
     let _ready = announce_ready(&rt)?;
     let mut filter = Filter::new(config);
     let listeners = [graphs.listener(), events.listener()];

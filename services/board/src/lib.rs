@@ -22,8 +22,8 @@ use aware_core::task::{Actor, BoardLayout, Colour, EdgeId, TaskGraph};
 use aware_interfaces::messages::*;
 use aware_interfaces::services::{BOARD_BUTTONS, SCREEN, TASK_EVENTS, TASK_GRAPH};
 use aware_runtime::{
-    Audience, Cast, EpisodeStream, Exit, Next, Ports, Process, ProcessDef, ProcessError, Rejects,
-    RuntimeError, ServiceArgs, ServiceFile, StreamItem, announce_ready, fire_due, run_loop,
+    Audience, Cast, Exit, Next, Ports, Process, ProcessDef, ProcessError, Rejects, RuntimeError,
+    ServiceArgs, ServiceFile, StreamItem, announce_ready, fire_due, run_loop,
 };
 
 pub mod view;
@@ -146,9 +146,8 @@ fn run_sim(args: &ServiceArgs, config: &ExperimentConfig) -> Result<Exit, Runtim
     let graphs = rt.subscriber(TASK_GRAPH)?;
     let events = rt.subscriber(TASK_EVENTS)?;
     let buttons = rt.publisher(BOARD_BUTTONS)?;
-    // What was stamped before this process says it is ready is the past: the session starts
-    // after every process is ready, so only a restarted process has any.
-    let mut stream = EpisodeStream::joining_at(clock.now_ns());
+    // Restarted: what was stamped before it says it is ready is the past, to catch up on.
+    let mut stream = args.episode_stream();
     let _ready = announce_ready(&rt)?;
     let mut board = SimBoard::new(config);
     let listeners = [graphs.listener(), events.listener()];

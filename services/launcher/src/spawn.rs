@@ -30,6 +30,8 @@ pub struct Place {
     pub domain: String,
     pub origin_ns: u64,
     pub speed: f64,
+    /// It is a restart: it joins a running session (`aware service --rejoin`).
+    pub rejoin: bool,
 }
 
 /// Starts `p`; returns its pid. A thread waits for it, sends its end to `notices`, then calls
@@ -58,6 +60,9 @@ pub fn spawn(
                 "--name",
                 &p.name,
             ]);
+            if place.rejoin {
+                cmd.arg("--rejoin");
+            }
         }
         cmd.envs(&p.env)
             .env("AWARE_CONFIG", &p.config)

@@ -21,22 +21,69 @@ use crate::plan::{Plan, ProcessPlan, Restart};
 use crate::spawn::{Notice, Place, STOP_SIGNALS, signal_group, spawn};
 use crate::{Console, LaunchError};
 
-/// Refuses `domain` if a launcher of it is alive: two graphs in one domain cross-talk, and the
-/// first to stop would remove the other's files. (Others, such as `aware record` joining a
-/// graph's domain, are welcome.)
-fn refuse_a_domain_in_use(domain: &str) -> Result<(), LaunchError> {
-    let alive = aware_runtime::alive_nodes(domain);
-    let Some((_, pid)) = alive.iter().find(|(name, _)| name == LAUNCHER_NODE) else {
-        return Ok(());
-    };
-    Err(LaunchError::Failed(format!(
-        "domain {domain} is in use: its launcher runs as pid {pid} ({} live processes in all); stop it first, or pick another --domain",
-        alive.len()
-    )))
-}
-
 /// The launcher's node name in its domain.
 const LAUNCHER_NODE: &str = "launcher";
+
+/// A domain taken by one launcher: an exclusive lock on a file of the domain, which holds the
+/// launcher's pid. Looking for a live launcher node first and creating one after leaves a
+/// window in which two launchers started together both find none; the lock has none. The lock
+/// goes with the process, however it ends.
+#[derive(Debug)]
+pub struct DomainLock {
+    _file: std::fs::File,
+}
+
+impl DomainLock {
+    /// Takes `domain`, or says which launcher has it.
+    pub fn take(domain: &str) -> Result<DomainLock, LaunchError> {
+        use std::io::{Read, Write};
+        use std::os::unix::fs::{MetadataExt, OpenOptionsExt};
+        let config = aware_runtime::domain_config(domain)?;
+        let dir = std::path::PathBuf::from(config.global.root_path().to_string());
+        let path = dir.join(format!("aware_{domain}_launcher.lock"));
+        let io = |what: &str| LaunchError::io(format!("{what} {}", path.display()));
+        std::fs::create_dir_all(&dir).map_err(io("cannot create the folder of"))?;
+        loop {
+            let mut file = std::fs::OpenOptions::new()
+                .read(true)
+                .write(true)
+                .create(true)
+                .truncate(false)
+                .mode(0o600)
+                .open(&path)
+                .map_err(io("cannot open"))?;
+            match file.try_lock() {
+                Ok(()) => {}
+                Err(std::fs::TryLockError::WouldBlock) => {
+                    let mut pid = String::new();
+                    let _ = file.read_to_string(&mut pid);
+                    let pid = pid.trim();
+                    return Err(LaunchError::Failed(format!(
+                        "domain {domain} is in use: its launcher runs as pid {}; stop it first, or pick another --domain",
+                        if pid.is_empty() {
+                            "(not yet written)"
+                        } else {
+                            pid
+                        }
+                    )));
+                }
+                Err(std::fs::TryLockError::Error(e)) => {
+                    return Err(io("cannot lock")(e));
+                }
+            }
+            // The launcher before may have removed the file (with its domain) after this one
+            // opened it: a lock on a removed file is no lock; take the new one.
+            let held = file.metadata().map_err(io("cannot read"))?;
+            let now = std::fs::metadata(&path).ok();
+            if now.is_none_or(|m| (m.dev(), m.ino()) != (held.dev(), held.ino())) {
+                continue;
+            }
+            file.set_len(0).map_err(io("cannot write"))?;
+            write!(file, "{}", std::process::id()).map_err(io("cannot write"))?;
+            return Ok(DomainLock { _file: file });
+        }
+    }
+}
 
 /// What the supervisor subscribes to.
 pub const SUBSCRIBES: &[&str] = &[LAUNCH_READY.name(), LAUNCH_CONTROL.name()];
@@ -55,7 +102,18 @@ pub trait Observer {
     /// events seen, and the events of that episode (an episode that never ends, a person
     /// gathering while the arm never moves, is stuck although its stream goes on).
     fn progress(&self) -> (u64, u64, usize);
+    /// The answering processes (filter, arbiter) that owe answers: each one's name, how long
+    /// the oldest event after its latest answer has waited, and how many events wait.
+    fn unanswered(&self) -> Vec<(String, Duration, u64)> {
+        Vec::new()
+    }
 }
+
+/// How long a filter or arbiter may leave the stream's events unanswered before the watchdog
+/// takes it for hung (alive, but deaf: stopped, deadlocked) and kills it, so that its restart
+/// policy brings it back (it answers within milliseconds; an adaptive filter's episode update
+/// within a fraction of a second even in a debug build).
+pub const ANSWER_TIMEOUT: Duration = Duration::from_secs(5);
 
 /// The most events an episode may have before the watchdog calls it stuck (one has tens).
 pub const EPISODE_EVENTS_MAX: usize = 1000;
@@ -121,12 +179,18 @@ struct Child {
     alive: bool,
     /// How it ended: its exit code.
     code: Option<i32>,
+    /// When it was (re)started.
+    since: Instant,
+    /// The watchdog killed it: it stopped answering.
+    silenced: bool,
 }
 
 /// A running graph: the launcher's ports in its domain, and the supervision of its children.
 pub struct Graph<'a> {
     ports: LauncherPorts,
     sup: Supervisor<'a>,
+    /// Held until the domain's files are gone.
+    _lock: DomainLock,
 }
 
 /// The launcher's own ports.
@@ -189,7 +253,9 @@ pub fn start<'a>(
             plan.domain
         ));
     }
-    refuse_a_domain_in_use(&plan.domain)?;
+    // Two graphs in one domain cross-talk, and the first to stop would remove the other's
+    // files. (Others, such as `aware record` joining a graph's domain, are welcome.)
+    let lock = DomainLock::take(&plan.domain)?;
     let rt = Runtime::new(LAUNCHER_NODE, &plan.domain)?;
     let (tx, notices) = mpsc::channel();
     let ports = LauncherPorts {
@@ -222,7 +288,7 @@ pub fn start<'a>(
             sup.failure = Some(why);
             break;
         }
-        match sup.spawn(p) {
+        match sup.spawn(p, false) {
             Ok(pid) => {
                 console.progress(&format!("  started {:<12} pid {pid}", p.name));
                 sup.children.push(Child::started(p.clone(), pid));
@@ -233,7 +299,11 @@ pub fn start<'a>(
             }
         }
     }
-    Ok(Graph { ports, sup })
+    Ok(Graph {
+        ports,
+        sup,
+        _lock: lock,
+    })
 }
 
 impl Child {
@@ -245,16 +315,20 @@ impl Child {
             restart_at: None,
             alive: true,
             code: None,
+            since: Instant::now(),
+            silenced: false,
         }
     }
 }
 
 impl Supervisor<'_> {
-    fn spawn(&self, p: &ProcessPlan) -> Result<u32, String> {
+    /// Starts `p`; `rejoin` when it is a restart (it joins a running session).
+    fn spawn(&self, p: &ProcessPlan, rejoin: bool) -> Result<u32, String> {
         let place = Place {
             domain: self.plan.domain.clone(),
             origin_ns: self.origin_ns,
             speed: self.plan.speed,
+            rejoin,
         };
         let wake = self.wake.clone();
         spawn(p, &place, self.tx.clone(), move || wake.wake())
@@ -315,7 +389,12 @@ impl Supervisor<'_> {
                             continue;
                         }
                     }
+                    let silenced = self
+                        .children
+                        .iter()
+                        .any(|c| c.plan.name == name && c.silenced);
                     let detail = match (code, signal) {
+                        _ if silenced => "killed: it stopped answering".into(),
                         (Some(c), _) => format!("exit code {c}"),
                         (_, Some(s)) => format!("signal {s}"),
                         _ => "unknown status".into(),
@@ -356,11 +435,13 @@ impl Supervisor<'_> {
         for i in 0..self.children.len() {
             if self.children[i].restart_at.is_some_and(|at| now >= at) {
                 self.children[i].restart_at = None;
-                match self.spawn(&self.children[i].plan) {
+                match self.spawn(&self.children[i].plan, true) {
                     Ok(pid) => {
                         let c = &mut self.children[i];
                         c.pid = Some(pid);
                         c.alive = true;
+                        c.since = Instant::now();
+                        c.silenced = false;
                         self.console
                             .notice(&format!("restarted {} (pid {pid})", c.plan.name));
                     }
@@ -397,12 +478,32 @@ impl Supervisor<'_> {
             if restarted.is_empty() {
                 String::new()
             } else {
-                format!(
-                    "; restarted during it: {} (a process restarted during an episode rejoins at the next one)",
-                    restarted.join(", ")
-                )
+                format!("; restarted during it: {}", restarted.join(", "))
             }
         )
+    }
+
+    /// Kills `name` if it has owed answers for longer than [`ANSWER_TIMEOUT`] (`waited`, for
+    /// `events` events) since it was last (re)started: its death then goes the way of any
+    /// death, to its restart policy.
+    fn silence(&mut self, name: &str, waited: Duration, events: u64) {
+        let Some(c) = self.children.iter_mut().find(|c| c.plan.name == name) else {
+            return;
+        };
+        let Some(pid) = c.pid else {
+            return;
+        };
+        if !c.alive || c.silenced || c.since.elapsed() < ANSWER_TIMEOUT {
+            return;
+        }
+        c.silenced = true;
+        self.console.notice(&format!(
+            "{name} has not answered for {:.1} s ({} waiting): killing it",
+            waited.as_secs_f64(),
+            crate::counted(events, "event")
+        ));
+        tracing::warn!(process = name, "stopped answering; killed");
+        signal_group(pid, libc::SIGKILL);
     }
 
     /// The wait until the next restart is due.
@@ -512,7 +613,7 @@ impl Graph<'_> {
 
     /// Starts `p` in the running graph (stopped with the rest, never restarted).
     pub fn add(&mut self, p: ProcessPlan) -> Result<u32, LaunchError> {
-        let pid = self.sup.spawn(&p).map_err(LaunchError::Failed)?;
+        let pid = self.sup.spawn(&p, false).map_err(LaunchError::Failed)?;
         let p = ProcessPlan {
             restart: Restart::Never,
             required: false,
@@ -616,6 +717,11 @@ impl Graph<'_> {
                     return Ok(Next::Stop);
                 }
                 return Ok(Next::Wait(Some(Duration::from_millis(50))));
+            }
+            for (name, waited, events) in observer.unanswered() {
+                if waited > ANSWER_TIMEOUT {
+                    sup.silence(&name, waited, events);
+                }
             }
             let (episode, events, in_episode) = observer.progress();
             if events != seen.0 {

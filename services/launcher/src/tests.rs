@@ -282,3 +282,24 @@ fn the_recorder_is_added_last_records_every_topic_and_stops_last() {
         .is_err()
     );
 }
+
+#[test]
+fn a_domain_is_taken_by_one_launcher_at_a_time_and_free_again_when_it_goes() {
+    use crate::supervise::DomainLock;
+    let domain = format!("lock{}", std::process::id());
+    let first = DomainLock::take(&domain).unwrap();
+    let second = DomainLock::take(&domain).unwrap_err().to_string();
+    assert!(
+        second.contains(&format!(
+            "domain {domain} is in use: its launcher runs as pid {}",
+            std::process::id()
+        )),
+        "{second}"
+    );
+    // The first launcher removes its domain's files, the lock's among them, then goes.
+    aware_runtime::remove_domain(&domain);
+    drop(first);
+    let again = DomainLock::take(&domain).unwrap();
+    drop(again);
+    aware_runtime::remove_domain(&domain);
+}

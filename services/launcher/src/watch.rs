@@ -49,6 +49,9 @@ pub struct Session {
     event_seqs: Vec<u64>,
     assessments: u64,
     last_assessment: Option<SaAssessmentMsg>,
+    /// The newest event the filter and the arbiter answered.
+    newest_predicted: Option<u64>,
+    newest_assessed: Option<u64>,
     /// The sequence number of each event of each episode.
     episode_seqs: Vec<Vec<u64>>,
     /// When the watch received each event, and how long after it the prediction and the
@@ -167,6 +170,7 @@ impl Observer for SessionWatch<'_> {
                     .push(seen.elapsed().as_secs_f64() * 1e6);
             }
             s.predictions.insert(p.seq, p.p_action);
+            s.newest_predicted = s.newest_predicted.max(Some(p.seq));
             if let Some(w) = writer.as_mut() {
                 let _ = writeln!(
                     w,
@@ -181,6 +185,7 @@ impl Observer for SessionWatch<'_> {
             }
             s.assessments += 1;
             s.last_assessment = Some(*a);
+            s.newest_assessed = s.newest_assessed.max(Some(a.seq));
         })?;
         Ok(())
     }
@@ -199,6 +204,35 @@ impl Observer for SessionWatch<'_> {
     fn progress(&self) -> (u64, u64, usize) {
         let s = &self.state.borrow().0;
         (s.begun, s.events, s.current_seqs.len())
+    }
+
+    fn unanswered(&self) -> Vec<(String, Duration, u64)> {
+        let s = &self.state.borrow().0;
+        let owed = |newest: Option<u64>| {
+            let after = match newest {
+                Some(n) => s.event_seen.range(n + 1..),
+                None => s.event_seen.range(..),
+            };
+            let waiting = after.clone().count() as u64;
+            let oldest = after.map(|(_, at)| at.elapsed()).next()?;
+            Some((oldest, waiting))
+        };
+        let mut out = Vec::new();
+        for (builtin, on, newest) in [
+            ("belief", self.has_filter, s.newest_predicted),
+            ("arbiter", self.has_arbiter, s.newest_assessed),
+        ] {
+            if let (true, Some((waited, n))) = (on, owed(newest)) {
+                out.extend(
+                    self.plan
+                        .processes
+                        .iter()
+                        .filter(|p| p.builtin_name() == Some(builtin))
+                        .map(|p| (p.name.clone(), waited, n)),
+                );
+            }
+        }
+        out
     }
 }
 

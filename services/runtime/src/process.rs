@@ -21,9 +21,23 @@ pub struct ServiceArgs {
     pub origin_ns: u64,
     pub speed: f64,
     pub config: String,
+    /// A restart: the process joins a session that has begun.
+    pub rejoining: bool,
 }
 
 impl ServiceArgs {
+    /// The stream as this process reads it: a restarted process catches up on what came
+    /// before it (see [`crate::EpisodeStream`]); one started with the graph has no past, so
+    /// no stamp is compared with its start (a player's recorded stamps come from another
+    /// clock). Take it just before announcing ready.
+    pub fn episode_stream(&self) -> crate::EpisodeStream {
+        if self.rejoining {
+            crate::EpisodeStream::joining_at(self.clock().now_ns())
+        } else {
+            crate::EpisodeStream::default()
+        }
+    }
+
     /// The experiment clock of the run.
     pub fn clock(&self) -> ExperimentClock {
         ExperimentClock::new(self.origin_ns, self.speed)
