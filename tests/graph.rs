@@ -671,9 +671,15 @@ fn sim_restarting_the_filter(dir: &std::path::Path) -> std::path::PathBuf {
     path
 }
 
-/// Starts a session of seven episodes (one of habituation) at speed 20 from `file` in its own domain, kills `victim`
-/// with SIGKILL once the first episode is over, and waits for the launcher to restart it.
-fn kill_during_the_second_episode(test: &str, file: &std::path::Path, victim: &str) -> Launch {
+/// Starts a session of seven episodes (one of habituation) at speed 20 from `file` in its own
+/// domain, sends `victim` the signal `sig` once the first episode is over, and returns the
+/// launch.
+fn signal_during_the_second_episode(
+    test: &str,
+    file: &std::path::Path,
+    victim: &str,
+    sig: i32,
+) -> Launch {
     let d = domain(test);
     let args = [
         p(file),
@@ -697,7 +703,14 @@ fn kill_during_the_second_episode(test: &str, file: &std::path::Path, victim: &s
         .into_iter()
         .find(|(n, _)| n == victim)
         .unwrap();
-    kill(pid, 9);
+    kill(pid, sig);
+    launch
+}
+
+/// [`signal_during_the_second_episode`] with SIGKILL, then waits for the launcher to restart
+/// the victim.
+fn kill_during_the_second_episode(test: &str, file: &std::path::Path, victim: &str) -> Launch {
+    let mut launch = signal_during_the_second_episode(test, file, victim, 9);
     launch.wait_for(&format!("restarted {victim}"), Duration::from_secs(30));
     launch
 }
@@ -742,28 +755,7 @@ fn a_filter_that_stops_answering_is_killed_and_restarted_and_the_loss_fails_the_
     // restart policy brings it back, and it answers again from the next event.
     let dir = tempfile::tempdir().unwrap();
     let file = sim_restarting_the_filter(dir.path());
-    let d = domain("belief-deaf");
-    let args = [
-        p(&file),
-        "--domain",
-        &d,
-        "--participants",
-        "1",
-        "--episodes",
-        "6",
-        "--habituation",
-        "1",
-        "--speed",
-        "20",
-    ];
-    let mut launch = Launch::start(&args);
-    launch.wait_for("episode 1/7", Duration::from_secs(120));
-    let (_, pid) = launch
-        .pids()
-        .into_iter()
-        .find(|(n, _)| n == "belief")
-        .unwrap();
-    kill(pid, 19); // SIGSTOP
+    let mut launch = signal_during_the_second_episode("belief-deaf", &file, "belief", 19); // SIGSTOP
     launch.wait_for("belief has not answered for", Duration::from_secs(60));
     launch.wait_for("restarted belief", Duration::from_secs(30));
     let pids = launch.pids();
