@@ -750,6 +750,64 @@ fn a_filter_restarted_mid_session_answers_again_from_the_next_episode_and_the_lo
 }
 
 #[test]
+fn aware_domains_lists_a_running_graph_with_its_launcher_and_processes() {
+    let d = domain("listed");
+    let mut launch = Launch::start(&[
+        "launch/sim.toml",
+        "--domain",
+        &d,
+        "--participants",
+        "1",
+        "--episodes",
+        "40",
+        "--habituation",
+        "0",
+    ]);
+    launch.wait_for(
+        &format!("attach: aware record --domain {d}"),
+        Duration::from_secs(60),
+    );
+    let out = aware(&["domains", "--json"]);
+    assert!(out.status.success(), "{}", both(&out));
+    let listed: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let ours = listed["domains"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|x| x["domain"] == d.as_str())
+        .unwrap_or_else(|| panic!("{listed}"))
+        .clone();
+    assert_eq!(ours["running"], true);
+    let names: Vec<&str> = ours["processes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| p["name"].as_str().unwrap())
+        .collect();
+    for (name, pid) in launch.pids() {
+        let at = ours["processes"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|p| p["name"] == name.as_str())
+            .unwrap_or_else(|| panic!("{name} not in {names:?}"));
+        assert_eq!(at["pid"], pid, "{ours}");
+    }
+    assert!(names.contains(&"launcher"), "{names:?}");
+    let text = aware(&["domains"]);
+    assert!(
+        common::text(&text.stdout).contains(&format!("{d}: launcher pid")),
+        "{}",
+        both(&text)
+    );
+    let pids = launch.pids();
+    kill(launch.child.id(), 2);
+    let (code, stderr) = launch.finish(Duration::from_secs(60));
+    assert_eq!(code, Some(130), "{stderr}");
+    wait_all_gone(&pids, Duration::from_secs(5));
+}
+
+#[test]
 fn a_filter_that_stops_answering_is_killed_and_restarted_and_the_loss_fails_the_session() {
     // SIGSTOP: alive, but deaf. The watchdog kills it once it owes answers for 5 s, its
     // restart policy brings it back, and it answers again from the next event.

@@ -367,6 +367,68 @@ pub fn launch(args: LaunchArgs) -> Result<ExitCode> {
 }
 
 #[derive(Debug, clap::Args)]
+pub struct DomainsArgs {
+    /// Print one JSON object instead of the table
+    #[arg(long)]
+    json: bool,
+}
+
+/// `aware domains`: each domain with files on this machine, its live processes (name, pid),
+/// and how to attach to it.
+pub fn domains(args: DomainsArgs) -> Result<ExitCode> {
+    let rows: Vec<(String, Vec<(String, u32)>)> = aware_runtime::domains()
+        .into_iter()
+        .map(|d| {
+            let mut alive = aware_runtime::alive_nodes(&d);
+            alive.sort();
+            (d, alive)
+        })
+        .collect();
+    if args.json {
+        let domains: Vec<serde_json::Value> = rows
+            .iter()
+            .map(|(d, alive)| {
+                serde_json::json!({
+                    "domain": d,
+                    "running": !alive.is_empty(),
+                    "processes": alive
+                        .iter()
+                        .map(|(name, pid)| serde_json::json!({"name": name, "pid": pid}))
+                        .collect::<Vec<_>>(),
+                })
+            })
+            .collect();
+        println!("{:#}", serde_json::json!({ "domains": domains }));
+        return Ok(ExitCode::SUCCESS);
+    }
+    if rows.is_empty() {
+        println!("no aware domain on this machine");
+    }
+    for (d, alive) in &rows {
+        if alive.is_empty() {
+            println!("{d}: nothing running (left behind; `aware clean --domain {d}` removes it)");
+            continue;
+        }
+        let launcher = alive.iter().find(|(n, _)| n == "launcher").map_or_else(
+            || "no launcher".to_string(),
+            |(_, pid)| format!("launcher pid {pid}"),
+        );
+        let names: Vec<String> = alive
+            .iter()
+            .filter(|(n, _)| n != "launcher")
+            .map(|(n, pid)| format!("{n} ({pid})"))
+            .collect();
+        let count = match names.len() {
+            1 => "1 process".to_string(),
+            n => format!("{n} processes"),
+        };
+        println!("{d}: {launcher}; {count}: {}", names.join(", "));
+        println!("  attach: aware record --domain {d} -o FILE.mcap");
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+#[derive(Debug, clap::Args)]
 pub struct CleanArgs {
     /// Clean this domain (refused while a process of it lives); default: every abandoned one
     #[arg(long)]

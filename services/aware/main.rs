@@ -65,6 +65,8 @@ enum Command {
     Graph(launch::GraphArgs),
     /// Remove what crashed graphs left in shared memory
     Clean(launch::CleanArgs),
+    /// The domains on this machine: running graphs (their launcher and processes) and leftovers
+    Domains(launch::DomainsArgs),
     /// Benchmarks: `aware bench latency` (the graph against the machine's floor), `aware bench record`
     #[command(subcommand)]
     Bench(bench::BenchCommand),
@@ -94,6 +96,7 @@ fn main() -> ExitCode {
         Command::Compare(args) => recording::compare(args),
         Command::Service(args) => launch::service(args),
         Command::Clean(args) => launch::clean(args),
+        Command::Domains(args) => launch::domains(args),
         Command::Bench(cmd) => bench::run(cmd),
     };
     match result {

@@ -676,6 +676,10 @@ impl Graph<'_> {
                 sup.started.elapsed().as_secs_f64(),
                 sup.ready_names.join(", ")
             ));
+            sup.console.progress(&format!(
+                "  attach: aware record --domain {d} (a recording), aware domains (what runs)",
+                d = sup.plan.domain
+            ));
         }
         Ok(exit)
     }

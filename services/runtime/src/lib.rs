@@ -134,6 +134,32 @@ fn collect_files(
     }
 }
 
+/// Every file of every aware domain on this machine.
+fn aware_files() -> Vec<std::path::PathBuf> {
+    let config = iceoryx2::config::Config::default();
+    let mut files = Vec::new();
+    for root in domain_roots(&config) {
+        collect_files(&root, "aware_", &mut files, 3);
+    }
+    files
+}
+
+/// The domain a file of `aware_<domain>_…` belongs to.
+fn domain_of(f: &std::path::Path) -> Option<String> {
+    let name = f.file_name()?.to_string_lossy().into_owned();
+    let rest = name.strip_prefix("aware_")?;
+    Some(rest.split('_').next()?.to_string())
+}
+
+/// The domains that have files on this machine (running graphs, and what dead ones left),
+/// sorted.
+pub fn domains() -> Vec<String> {
+    let mut domains: Vec<String> = aware_files().iter().filter_map(|f| domain_of(f)).collect();
+    domains.sort();
+    domains.dedup();
+    domains
+}
+
 /// The files of `domain` (shared memory, sockets, service and node records).
 fn domain_files(domain: &str) -> Vec<std::path::PathBuf> {
     let mut files = Vec::new();
@@ -228,11 +254,6 @@ pub fn leave_domain(domain: &str) -> usize {
 /// killed) and whose files are older than `min_age` (a graph that is just starting has files
 /// before its first node): cleaned by the next launcher.
 pub fn abandoned_domains(min_age: Duration) -> Vec<String> {
-    let config = iceoryx2::config::Config::default();
-    let mut files = Vec::new();
-    for root in domain_roots(&config) {
-        collect_files(&root, "aware_", &mut files, 3);
-    }
     let young = |f: &std::path::PathBuf| {
         std::fs::metadata(f)
             .and_then(|m| m.modified())
@@ -240,27 +261,13 @@ pub fn abandoned_domains(min_age: Duration) -> Vec<String> {
             .and_then(|t| t.elapsed().ok())
             .is_none_or(|age| age < min_age)
     };
-    let domain_of = |f: &std::path::PathBuf| -> Option<String> {
-        let name = f.file_name()?.to_string_lossy().into_owned();
-        let rest = name.strip_prefix("aware_")?;
-        Some(rest.split('_').next()?.to_string())
-    };
+    let files = aware_files();
     let recent: Vec<String> = files
         .iter()
         .filter(|f| young(f))
-        .filter_map(domain_of)
+        .filter_map(|f| domain_of(f))
         .collect();
-    let mut domains: Vec<String> = files
-        .iter()
-        .filter_map(|f| {
-            let name = f.file_name()?.to_string_lossy().into_owned();
-            let rest = name.strip_prefix("aware_")?;
-            Some(rest.split('_').next()?.to_string())
-        })
-        .collect();
-    domains.sort();
-    domains.dedup();
-    domains
+    domains()
         .into_iter()
         .filter(|d| !recent.contains(d))
         .filter(|d| {
