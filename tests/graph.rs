@@ -750,7 +750,7 @@ fn a_filter_restarted_mid_session_answers_again_from_the_next_episode_and_the_lo
 }
 
 #[test]
-fn aware_domains_lists_a_running_graph_with_its_launcher_and_processes() {
+fn aware_domains_and_aware_topic_look_at_a_running_graph_from_outside() {
     let d = domain("listed");
     let mut launch = Launch::start(&[
         "launch/sim.toml",
@@ -794,6 +794,63 @@ fn aware_domains_lists_a_running_graph_with_its_launcher_and_processes() {
         assert_eq!(at["pid"], pid, "{ours}");
     }
     assert!(names.contains(&"launcher"), "{names:?}");
+    // The topic tools on the same graph: the sequenced stream has its one publisher and the
+    // graph's subscribers; echo prints named JSON lines; hz finds the events flowing.
+    let list = aware(&["topic", "list", "--domain", &d, "--json"]);
+    assert!(list.status.success(), "{}", both(&list));
+    let list: serde_json::Value = serde_json::from_slice(&list.stdout).unwrap();
+    let events = list["topics"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|t| t["topic"] == "aware/task/events")
+        .unwrap_or_else(|| panic!("{list}"));
+    assert_eq!(events["publishers"], 1, "{list}");
+    assert!(events["subscribers"].as_u64().unwrap() >= 4, "{list}");
+    let echo = aware(&[
+        "topic",
+        "echo",
+        "aware/task/events",
+        "--domain",
+        &d,
+        "-n",
+        "3",
+    ]);
+    assert!(echo.status.success(), "{}", both(&echo));
+    let lines: Vec<serde_json::Value> = common::text(&echo.stdout)
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(lines.len(), 3, "{}", both(&echo));
+    assert!(
+        lines
+            .iter()
+            .all(|l| l["seq"].is_u64() && l["t_ns"].is_u64())
+    );
+    let hz = aware(&[
+        "topic",
+        "hz",
+        "aware/task/events",
+        "--domain",
+        &d,
+        "--seconds",
+        "2",
+    ]);
+    let said = common::text(&hz.stdout);
+    let rate: f64 = said
+        .split(": ")
+        .nth(1)
+        .and_then(|r| r.split(' ').next())
+        .and_then(|r| r.parse().ok())
+        .unwrap_or_else(|| panic!("{}", both(&hz)));
+    assert!(rate > 1.0, "{}", both(&hz));
+    let unknown = aware(&["topic", "echo", "aware/nope", "--domain", &d]);
+    assert_eq!(unknown.status.code(), Some(1));
+    assert!(
+        both(&unknown).contains("aware/task/events"),
+        "{}",
+        both(&unknown)
+    );
     let text = aware(&["domains"]);
     assert!(
         common::text(&text.stdout).contains(&format!("{d}: launcher pid")),

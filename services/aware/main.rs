@@ -13,6 +13,7 @@ mod recording;
 mod simulate;
 mod sweep;
 mod task_cmd;
+mod topic;
 
 use std::process::ExitCode;
 
@@ -65,6 +66,9 @@ enum Command {
     Graph(launch::GraphArgs),
     /// Remove what crashed graphs left in shared memory
     Clean(launch::CleanArgs),
+    /// A running graph's topics: `list`, `echo`, `hz` (like `ros2 topic`)
+    #[command(subcommand)]
+    Topic(topic::TopicCommand),
     /// The domains on this machine: running graphs (their launcher and processes) and leftovers
     Domains(launch::DomainsArgs),
     /// Benchmarks: `aware bench latency` (the graph against the machine's floor), `aware bench record`
@@ -97,6 +101,7 @@ fn main() -> ExitCode {
         Command::Service(args) => launch::service(args),
         Command::Clean(args) => launch::clean(args),
         Command::Domains(args) => launch::domains(args),
+        Command::Topic(cmd) => topic::run(cmd),
         Command::Bench(cmd) => bench::run(cmd),
     };
     match result {

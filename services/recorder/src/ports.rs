@@ -130,6 +130,20 @@ pub fn publish(rt: &Runtime, name: &str) -> Result<Box<dyn PlayPort>, RuntimeErr
     services::visit(name, &mut OpenPub(rt)).unwrap_or_else(|| Err(unknown(name)))
 }
 
+struct Counts<'a>(&'a Runtime);
+
+impl TopicVisitor for Counts<'_> {
+    type Output = Result<Option<(usize, usize)>, RuntimeError>;
+    fn visit<T: Message>(&mut self, spec: ServiceSpec) -> Self::Output {
+        self.0.port_counts(Topic::<T>::new(spec.name))
+    }
+}
+
+/// The publishers and subscribers of the service `name` now (None: not in this domain).
+pub fn port_counts(rt: &Runtime, name: &str) -> Result<Option<(usize, usize)>, RuntimeError> {
+    services::visit(name, &mut Counts(rt)).unwrap_or_else(|| Err(unknown(name)))
+}
+
 struct Inspect<'a>(&'a [u8]);
 
 impl TopicVisitor for Inspect<'_> {

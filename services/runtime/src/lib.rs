@@ -385,6 +385,24 @@ impl Runtime {
             .map_err(|e| service_err(service, e))
     }
 
+    /// How many publishers and subscribers the service `topic` has now (None: it does not
+    /// exist in this domain; looking does not create it).
+    pub fn port_counts<T: ZeroCopySend + Debug + 'static>(
+        &self,
+        topic: Topic<T>,
+    ) -> Result<Option<(usize, usize)>, RuntimeError> {
+        use iceoryx2::service::port_factory::PortFactory as _;
+        if !service_exists(&self.config, topic.name()) {
+            return Ok(None);
+        }
+        let factory = self.pubsub::<T>(topic.name())?;
+        let ports = factory.dynamic_config();
+        Ok(Some((
+            ports.number_of_publishers(),
+            ports.number_of_subscribers(),
+        )))
+    }
+
     /// A publisher on `topic` that wakes its subscribers.
     pub fn publisher<T: ZeroCopySend + Debug + 'static>(
         &self,
