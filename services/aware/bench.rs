@@ -51,7 +51,7 @@ pub enum BenchCommand {
 pub fn run(cmd: BenchCommand) -> Result<ExitCode> {
     match cmd {
         BenchCommand::Latency(args) => {
-            let console = crate::progress::Spinner::new("bench latency", args.json);
+            let console = crate::progress::Live::new("bench latency", args.json);
             let report = aware_bench::latency::latency(&args, &console);
             console.finish();
             let report = report?;
@@ -71,7 +71,7 @@ pub fn run(cmd: BenchCommand) -> Result<ExitCode> {
         } => {
             let dir = tempfile::tempdir()?;
             let output = output.unwrap_or_else(|| dir.path().join("bench.mcap"));
-            let console = crate::progress::Spinner::new("bench record", json);
+            let console = crate::progress::Live::new("bench record", json);
             aware_launcher::Console::progress(
                 &console,
                 &format!("{messages} messages through the recorder"),

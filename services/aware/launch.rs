@@ -8,60 +8,10 @@ use std::time::Duration;
 use anyhow::{Context, Result, anyhow, bail};
 use aware_launcher::plan::{self, Plan};
 use aware_launcher::watch::SessionWatch;
-use aware_launcher::{Console, describe, supervise};
+use aware_launcher::{describe, supervise};
 use aware_runtime::{Exit, ServiceArgs};
 
 use crate::processes::PROCESSES;
-
-/// The launcher's lines on stderr, under a bar of the session's episodes at a terminal; `quiet`
-/// keeps only what must be said. No bar when a process speaks on the launcher's terminal (a
-/// line-protocol board): its screen is that terminal.
-pub struct Stderr {
-    quiet: bool,
-    bar: Option<indicatif::ProgressBar>,
-}
-
-impl Stderr {
-    pub fn new(plan: &Plan, quiet: bool) -> Stderr {
-        use std::io::IsTerminal;
-        let shared = plan
-            .processes
-            .iter()
-            .any(|p| p.stdio == plan::StdioMode::Inherit);
-        let total = aware_launcher::watch::total_episodes(plan) as u64;
-        let bar = (!quiet && !shared && std::io::stderr().is_terminal())
-            .then(|| crate::progress::bar("launch", total));
-        Stderr { quiet, bar }
-    }
-
-    /// Removes the bar (the session is over; its summary follows).
-    pub fn finish(&self) {
-        if let Some(bar) = &self.bar {
-            bar.finish_and_clear();
-        }
-    }
-}
-
-impl Console for Stderr {
-    fn progress(&self, line: &str) {
-        match (&self.bar, self.quiet) {
-            (_, true) => {}
-            (Some(bar), false) => bar.println(line),
-            (None, false) => eprintln!("{line}"),
-        }
-    }
-    fn notice(&self, line: &str) {
-        match &self.bar {
-            Some(bar) => bar.suspend(|| eprintln!("{line}")),
-            None => eprintln!("{line}"),
-        }
-    }
-    fn episodes(&self, done: usize, _total: usize) {
-        if let Some(bar) = &self.bar {
-            bar.set_position(done as u64);
-        }
-    }
-}
 
 /// Overrides from the command line.
 #[derive(Debug, Default, Clone, clap::Args)]
@@ -302,7 +252,13 @@ pub fn launch(args: LaunchArgs) -> Result<ExitCode> {
         return Ok(ExitCode::SUCCESS);
     }
     supervise::clean_abandoned(&plan.domain);
-    let console = Stderr::new(&plan, args.quiet);
+    // No bar when a process speaks on the launcher's terminal: it is a person's screen.
+    let shared = plan
+        .processes
+        .iter()
+        .any(|p| p.stdio == plan::StdioMode::Inherit);
+    let total = aware_launcher::watch::total_episodes(&plan) as u64;
+    let console = crate::progress::Live::episodes("launch", total, args.quiet, shared);
     let ready_timeout = Duration::from_secs(args.ready_timeout_s);
     let mut graph = supervise::start(&plan, &console, ready_timeout)?;
     // Only now the watch's subscribers: had the launcher opened these services first, "the

@@ -21,15 +21,20 @@ pub fn bar(prefix: &'static str, total: u64) -> ProgressBar {
     bar
 }
 
-/// A [`Console`] that shows each progress line as a spinner's message (at a terminal) or
-/// prints it (elsewhere); notices are always printed. `quiet` keeps only the notices.
-pub struct Spinner {
+/// A [`Console`] at a terminal: a spinner whose message is the latest progress line, or a bar
+/// of the session's episodes with the progress lines printed above it; elsewhere (or with
+/// nothing drawn) the lines are printed. Notices are always printed. `quiet` keeps only the
+/// notices.
+pub struct Live {
     bar: Option<ProgressBar>,
     quiet: bool,
+    /// Lines go above the bar (the episode bar) instead of into its message (the spinner).
+    lines_above: bool,
 }
 
-impl Spinner {
-    pub fn new(prefix: &'static str, quiet: bool) -> Spinner {
+impl Live {
+    /// A spinner named `prefix`, with the time so far.
+    pub fn new(prefix: &'static str, quiet: bool) -> Live {
         let bar = (!quiet && std::io::stderr().is_terminal()).then(|| {
             let bar = ProgressBar::new_spinner();
             bar.set_style(
@@ -40,10 +45,26 @@ impl Spinner {
             bar.enable_steady_tick(Duration::from_millis(200));
             bar
         });
-        Spinner { bar, quiet }
+        Live {
+            bar,
+            quiet,
+            lines_above: false,
+        }
     }
 
-    /// Removes the spinner (the work is done).
+    /// A bar of `total` episodes named `prefix` under the lines; none when `shared`, the
+    /// terminal being a person's screen (a line-protocol board speaks on it).
+    pub fn episodes(prefix: &'static str, total: u64, quiet: bool, shared: bool) -> Live {
+        let bar = (!quiet && !shared && std::io::stderr().is_terminal())
+            .then(|| self::bar(prefix, total));
+        Live {
+            bar,
+            quiet,
+            lines_above: true,
+        }
+    }
+
+    /// Removes the spinner or the bar (the work is done).
     pub fn finish(&self) {
         if let Some(bar) = &self.bar {
             bar.finish_and_clear();
@@ -51,10 +72,11 @@ impl Spinner {
     }
 }
 
-impl Console for Spinner {
+impl Console for Live {
     fn progress(&self, line: &str) {
         match (&self.bar, self.quiet) {
             (_, true) => {}
+            (Some(bar), false) if self.lines_above => bar.println(line),
             (Some(bar), false) => bar.set_message(line.to_string()),
             (None, false) => eprintln!("{line}"),
         }
@@ -63,6 +85,11 @@ impl Console for Spinner {
         match &self.bar {
             Some(bar) => bar.suspend(|| eprintln!("{line}")),
             None => eprintln!("{line}"),
+        }
+    }
+    fn episodes(&self, done: usize, _total: usize) {
+        if let (Some(bar), true) = (&self.bar, self.lines_above) {
+            bar.set_position(done as u64);
         }
     }
 }

@@ -230,7 +230,7 @@ pub fn gates<'a>(
         .into_iter()
         .map(|m| {
             let topic = topic_of.get(&m.channel)?;
-            let t = crate::ports::inspect(topic, &m.data).ok()?.0.t_ns?;
+            let t = crate::ports::stamp_of(topic, &m.data).ok()?.t_ns?;
             let before = events.partition_point(|&(te, _)| te < t);
             let &(te, seq) = events.get(before.checked_sub(1)?)?;
             Some(Gate {

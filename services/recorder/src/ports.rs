@@ -155,6 +155,22 @@ impl TopicVisitor for Inspect<'_> {
     }
 }
 
+struct StampOf<'a>(&'a [u8]);
+
+impl TopicVisitor for StampOf<'_> {
+    type Output = Result<Stamp, String>;
+    fn visit<T: Message>(&mut self, _spec: ServiceSpec) -> Self::Output {
+        let value: T = codec::decode(self.0).map_err(|e| e.to_string())?;
+        Ok(value.stamp())
+    }
+}
+
+/// The stamp of a recorded message of the service `topic` (without its JSON form).
+pub fn stamp_of(topic: &str, bytes: &[u8]) -> Result<Stamp, String> {
+    services::visit(topic, &mut StampOf(bytes))
+        .unwrap_or_else(|| Err(format!("no service {topic} in this build")))
+}
+
 /// Decodes a recorded message of the service `topic`: its stamp and its JSON form.
 pub fn inspect(topic: &str, bytes: &[u8]) -> Result<(Stamp, serde_json::Value), String> {
     services::visit(topic, &mut Inspect(bytes))
