@@ -448,10 +448,13 @@ fn the_line_protocol_board_plays_an_episode() {
     );
 }
 
-/// A message with an out-of-range field is counted, logged with its source, and dropped; the
-/// graph goes on. A task loaded from a file is played in every episode.
+/// A neighbour's samples are rejected with their source: a press from a node that is not the
+/// graph's board, well-formed or with an out-of-range field, never reaches the task server,
+/// which names the intruder; the graph goes on. (A bad field from the board itself is dropped
+/// by the task server's step: its unit tests.) A task loaded from a file is played in every
+/// episode.
 #[test]
-fn a_bad_message_is_dropped_with_its_source_and_a_task_file_is_played() {
+fn a_foreign_publisher_is_rejected_with_its_source_and_a_task_file_is_played() {
     use aware_interfaces::messages::{ButtonInput, ButtonMsg};
     let dir = tempfile::tempdir().unwrap();
     let task = dir.path().join("task.json");
@@ -483,24 +486,30 @@ fn a_bad_message_is_dropped_with_its_source_and_a_task_file_is_played() {
         p(&log),
     ]);
     launch.wait_for("graph ready", Duration::from_secs(30));
-    // A board message with colour 42, from this test's own node in the graph's domain.
+    // Board messages from this test's own node in the graph's domain: a press of every
+    // colour (one is the next button) and one with colour 42.
     let rt = aware_runtime::Runtime::new("intruder", &d).unwrap();
     let buttons = rt
         .publisher(aware_interfaces::services::BOARD_BUTTONS)
         .unwrap();
+    for colour in aware_core::task::Colour::ALL {
+        buttons
+            .send(ButtonMsg::new(0, 0, ButtonInput::Press(colour)))
+            .unwrap();
+    }
     let mut bad = ButtonMsg::new(0, 0, ButtonInput::Press(aware_core::task::Colour::Red));
     bad.colour = 42;
     buttons.send(bad).unwrap();
-    let line = launch.wait_for("dropped a message", Duration::from_secs(10));
-    assert!(
-        line.contains("source=\"board\"") || line.contains("source=board"),
-        "{line}"
-    );
-    assert!(line.contains("colour = 42 is out of range"), "{line}");
+    let line = launch.wait_for("rejected a sample from", Duration::from_secs(10));
+    assert!(line.contains("node \"intruder\" (pid "), "{line}");
+    assert!(line.contains("aware/board/buttons"), "{line}");
+    assert!(line.contains("it admits board"), "{line}");
+    launch.wait_for("rejected=3", Duration::from_secs(10));
     drop(buttons);
     drop(rt);
     let (code, stderr) = launch.finish(Duration::from_secs(60));
     assert_eq!(code, Some(0), "{stderr}");
+    assert!(!stderr.contains("dropped a message"), "{stderr}");
     let loaded =
         aware_interfaces::log::read_log(BufReader::new(std::fs::File::open(&log).unwrap()))
             .unwrap();

@@ -351,10 +351,9 @@ where
     F: FnOnce(&mut dyn FnMut(ButtonInput) -> bool) + Send + 'static,
 {
     let clock = args.clock();
-    let input_args = ServiceArgs {
-        name: format!("{}-input", args.name),
-        ..args.clone()
-    };
+    // A node of its own under the process's name: the graph admits this process's
+    // presses by that name (see `aware_runtime::Admission`).
+    let input_args = args.clone();
     let (ready_tx, ready_rx) = std::sync::mpsc::channel::<Result<(), String>>();
     std::thread::spawn(move || {
         let rt = match input_args.runtime() {

@@ -297,6 +297,27 @@ impl Plan {
         }
     }
 
+    /// Who may publish on each service the plan's processes publish: those processes (their
+    /// nodes carry their names), and on those the launcher publishes too, the launcher's
+    /// own nodes. Every process of the plan gets it ([`aware_runtime::PUBLISHERS_ENV`]), so
+    /// a sample of any other publisher is rejected with its source.
+    pub fn admission(&self) -> aware_runtime::Admission {
+        let mut admission = aware_runtime::Admission::default();
+        for p in &self.processes {
+            for service in &p.publishes {
+                admission.admit(service, &p.name);
+            }
+        }
+        for service in crate::supervise::PUBLISHES {
+            if admission.of(service).is_some() {
+                for node in crate::supervise::NODES {
+                    admission.admit(service, node);
+                }
+            }
+        }
+        admission
+    }
+
     /// The wall time without a new event after which the session has stalled, if ever.
     pub fn stall_timeout(&self) -> Option<Duration> {
         (self.stall_timeout_s > 0.0)

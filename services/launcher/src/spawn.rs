@@ -32,6 +32,8 @@ pub struct Place {
     pub speed: f64,
     /// It is a restart: it joins a running session (`aware service --rejoin`).
     pub rejoin: bool,
+    /// Who may publish on the graph's services ([`aware_runtime::Admission::render`]).
+    pub publishers: String,
 }
 
 /// Starts `p`; returns its pid. A thread waits for it, sends its end to `notices`, then calls
@@ -67,7 +69,8 @@ pub fn spawn(
         cmd.envs(&p.env)
             .env("AWARE_CONFIG", &p.config)
             .env("AWARE_DOMAIN", &place.domain)
-            .env("AWARE_PROCESS", &p.name);
+            .env("AWARE_PROCESS", &p.name)
+            .env(aware_runtime::PUBLISHERS_ENV, &place.publishers);
         match p.stdio {
             StdioMode::Null => {
                 // Its own process group: a terminal's Ctrl-C reaches the launcher only, which

@@ -23,6 +23,11 @@ use crate::{Console, LaunchError};
 
 /// The launcher's node name in its domain.
 const LAUNCHER_NODE: &str = "launcher";
+/// The node that wakes the launcher's loop when a child ends.
+const WAKE_NODE: &str = "launcher-wake";
+/// The launcher's nodes, and what they publish (see [`Plan::admission`]).
+pub const NODES: [&str; 2] = [LAUNCHER_NODE, WAKE_NODE];
+pub const PUBLISHES: [&str; 1] = [LAUNCH_CONTROL.name()];
 
 /// A domain taken by one launcher: an exclusive lock on a file of the domain, which holds the
 /// launcher's pid. Looking for a live launcher node first and creating one after leaves a
@@ -154,10 +159,7 @@ impl WakeSender {
     fn wake(&self) {
         self.in_flight.fetch_add(1, SeqCst);
         if !self.closing.load(SeqCst)
-            && let Ok(rt) = Runtime::new(
-                &format!("launcher-wake-{}", std::process::id()),
-                &self.domain,
-            )
+            && let Ok(rt) = Runtime::new(WAKE_NODE, &self.domain)
             && let Ok(p) = rt.publisher(LAUNCH_CONTROL)
         {
             let _ = p.send(ControlMsg {
@@ -209,6 +211,8 @@ struct Supervisor<'a> {
     notices: mpsc::Receiver<Notice>,
     tx: mpsc::Sender<Notice>,
     wake: WakeSender,
+    /// Who may publish on the graph's services, as every child is told.
+    publishers: String,
     children: Vec<Child>,
     ready_names: Vec<String>,
     started: Instant,
@@ -256,7 +260,8 @@ pub fn start<'a>(
     // Two graphs in one domain cross-talk, and the first to stop would remove the other's
     // files. (Others, such as `aware record` joining a graph's domain, are welcome.)
     let lock = DomainLock::take(&plan.domain)?;
-    let rt = Runtime::new(LAUNCHER_NODE, &plan.domain)?;
+    let admission = plan.admission();
+    let rt = Runtime::new(LAUNCHER_NODE, &plan.domain)?.with_admission(admission.clone());
     let (tx, notices) = mpsc::channel();
     let ports = LauncherPorts {
         ready: rt.subscriber(LAUNCH_READY)?,
@@ -271,6 +276,7 @@ pub fn start<'a>(
         notices,
         tx,
         wake: WakeSender::new(&plan.domain),
+        publishers: admission.render(),
         children: Vec::new(),
         ready_names: Vec::new(),
         started: Instant::now(),
@@ -329,6 +335,7 @@ impl Supervisor<'_> {
             origin_ns: self.origin_ns,
             speed: self.plan.speed,
             rejoin,
+            publishers: self.publishers.clone(),
         };
         let wake = self.wake.clone();
         spawn(p, &place, self.tx.clone(), move || wake.wake())

@@ -24,8 +24,10 @@ pub use aware_interfaces::services::Topic;
 /// A subscriber's listener, as the wait loop attaches it.
 pub type PortListener = Listener<ipc::Service>;
 
+mod admit;
 mod cast;
 mod process;
+pub use admit::{Admission, PUBLISHERS_ENV};
 pub use cast::{Agent, Audience, Cast};
 pub use process::{NoSettings, Ports, Process, ProcessDef, ProcessError, ServiceArgs, ServiceFile};
 
@@ -305,6 +307,8 @@ pub struct Runtime {
     node: Node<ipc::Service>,
     config: iceoryx2::config::Config,
     name: String,
+    /// Who may publish on the graph's services, as the launcher declared them.
+    admission: Admission,
 }
 
 impl Debug for Runtime {
@@ -337,7 +341,15 @@ impl Runtime {
             node,
             config,
             name: name.to_string(),
+            admission: Admission::from_env(),
         })
+    }
+
+    /// Its subscribers take samples only from the publishers `admission` names (a process
+    /// the launcher starts has the graph's from its environment).
+    pub fn with_admission(mut self, admission: Admission) -> Runtime {
+        self.admission = admission;
+        self
     }
 
     pub fn name(&self) -> &str {
@@ -434,8 +446,8 @@ impl Runtime {
         topic: Topic<T>,
     ) -> Result<Sub<T>, RuntimeError> {
         let service = topic.name();
-        let subscriber = self
-            .pubsub::<T>(service)?
+        let factory = self.pubsub::<T>(service)?;
+        let subscriber = factory
             .subscriber_builder()
             .buffer_size(BUFFER)
             .create()
@@ -445,10 +457,15 @@ impl Runtime {
             .listener_builder()
             .create()
             .map_err(|e| service_err(service, e))?;
+        let guard = self
+            .admission
+            .of(service)
+            .map(|names| admit::Guard::new(service, names, factory, self.config.clone()));
         Ok(Sub {
             service,
             subscriber,
             listener,
+            guard,
         })
     }
 }
@@ -523,6 +540,8 @@ pub struct Sub<T: ZeroCopySend + Debug + 'static> {
     service: &'static str,
     subscriber: Subscriber<ipc::Service, T, ()>,
     listener: Listener<ipc::Service>,
+    /// Takes samples only from the graph's publishers of the service, if it declares them.
+    guard: Option<admit::Guard<T>>,
 }
 
 impl<T: ZeroCopySend + Debug + 'static> Debug for Sub<T> {
@@ -534,18 +553,32 @@ impl<T: ZeroCopySend + Debug + 'static> Debug for Sub<T> {
 }
 
 impl<T: ZeroCopySend + Debug + 'static> Sub<T> {
-    /// Calls `f` for every sample waiting, in order; returns how many there were.
+    /// Calls `f` for every sample waiting, in order; returns how many there were. A sample
+    /// of a publisher that is not the graph's is rejected (see [`Admission`]), not counted.
     pub fn drain(&self, mut f: impl FnMut(&T)) -> Result<usize, RuntimeError> {
         let mut n = 0;
+        if let Some(guard) = &self.guard {
+            guard.look();
+        }
         while let Some(sample) = self
             .subscriber
             .receive()
             .map_err(|e| service_err(self.service, e))?
         {
+            if let Some(guard) = &self.guard
+                && !guard.admits(sample.origin())
+            {
+                continue;
+            }
             f(&sample);
             n += 1;
         }
         Ok(n)
+    }
+
+    /// Samples rejected because their publisher is not one of the graph's.
+    pub fn foreign(&self) -> u64 {
+        self.guard.as_ref().map_or(0, admit::Guard::rejected)
     }
 
     pub fn listener(&self) -> &Listener<ipc::Service> {
@@ -1211,6 +1244,45 @@ mod tests {
             assert_eq!(got, vec![("a", 1), ("b", 2)]);
             assert_eq!(steps, 3);
         }
+        Ok(())
+    }
+
+    /// A subscriber of a declared service takes the samples of the declared node only; the
+    /// others are counted, and one published after the subscriber came is judged too.
+    #[test]
+    fn a_subscriber_takes_samples_only_from_the_declared_publishers()
+    -> Result<(), Box<dyn std::error::Error>> {
+        let d = Domain::new("admit");
+        let mut admission = Admission::default();
+        admission.admit(A.name(), "board");
+        let reader = Runtime::new("reader", &d.0)?.with_admission(admission);
+        let sub = reader.subscriber(A)?;
+        let open = reader.subscriber(B)?;
+        let board = Runtime::new("board", &d.0)?;
+        let intruder = Runtime::new("intruder", &d.0)?;
+        let (from_board, from_intruder) = (board.publisher(A)?, intruder.publisher(A)?);
+        let on_b = intruder.publisher(B)?;
+        for seq in 0..3 {
+            from_board.send(Probe { seq })?;
+            from_intruder.send(Probe { seq: 100 + seq })?;
+            on_b.send(Probe { seq: 200 + seq })?;
+        }
+        let mut got = Vec::new();
+        assert_eq!(sub.drain(|p| got.push(p.seq))?, 3);
+        assert_eq!(got, vec![0, 1, 2]);
+        assert_eq!(sub.foreign(), 3);
+        // A service the graph does not declare admits anyone.
+        assert_eq!(open.drain(|_| {})?, 3);
+        assert_eq!(open.foreign(), 0);
+        // A second foreign publisher that came later.
+        let late = Runtime::new("late", &d.0)?;
+        let from_late = late.publisher(A)?;
+        from_late.send(Probe { seq: 300 })?;
+        from_board.send(Probe { seq: 3 })?;
+        got.clear();
+        assert_eq!(sub.drain(|p| got.push(p.seq))?, 1);
+        assert_eq!(got, vec![3]);
+        assert_eq!(sub.foreign(), 4);
         Ok(())
     }
 }
