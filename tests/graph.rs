@@ -816,15 +816,12 @@ fn aware_domains_and_aware_topic_look_at_a_running_graph_from_outside() {
         .unwrap_or_else(|| panic!("{list}"));
     assert_eq!(events["publishers"], 1, "{list}");
     assert!(events["subscribers"].as_u64().unwrap() >= 4, "{list}");
-    let echo = aware(&[
-        "topic",
-        "echo",
-        "aware/task/events",
-        "--domain",
-        &d,
-        "-n",
-        "3",
-    ]);
+    let echo_events = |extra: &[&str]| {
+        let mut args = vec!["topic", "echo", "aware/task/events", "--domain", &d];
+        args.extend_from_slice(extra);
+        aware(&args)
+    };
+    let echo = echo_events(&["-n", "3"]);
     assert!(echo.status.success(), "{}", both(&echo));
     let lines: Vec<serde_json::Value> = common::text(&echo.stdout)
         .lines()
@@ -834,8 +831,15 @@ fn aware_domains_and_aware_topic_look_at_a_running_graph_from_outside() {
     assert!(
         lines
             .iter()
-            .all(|l| l["seq"].is_u64() && l["t_ns"].is_u64())
+            .all(|l| l["seq"].is_u64() && l["t_ns"].is_u64() && l["kind"].is_string()),
+        "named: {lines:?}"
     );
+    // The wire form on request: codes as numbers.
+    let wire = echo_events(&["-n", "1", "--wire"]);
+    assert!(wire.status.success(), "{}", both(&wire));
+    let line: serde_json::Value =
+        serde_json::from_str(common::text(&wire.stdout).lines().next().unwrap()).unwrap();
+    assert!(line["kind"].is_u64() && line["colour"].is_u64(), "{line}");
     let hz = aware(&[
         "topic",
         "hz",

@@ -282,6 +282,40 @@ fn the_shipped_recording_is_current_readable_by_python_and_exports() {
         py["channels"]["aware/task/events"]["count"],
         count(&i, services::TASK_EVENTS.name())
     );
+    // Named: words, not codes, in every topic a person reads; the file says it holds JSON.
+    let exported = aware_recorder::file::read(&json_mcap).unwrap();
+    let first = |topic: &str| -> serde_json::Value {
+        let (id, _) = exported.topics().find(|(_, c)| c.topic == topic).unwrap();
+        let m = exported.messages.iter().find(|m| m.channel == id).unwrap();
+        serde_json::from_slice(&m.data).unwrap()
+    };
+    let kinds: std::collections::BTreeSet<String> = exported
+        .topics()
+        .filter(|(_, c)| c.topic == services::TASK_EVENTS.name())
+        .flat_map(|(id, _)| exported.messages.iter().filter(move |m| m.channel == id))
+        .map(|m| {
+            let v: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
+            v["kind"].as_str().unwrap().to_string()
+        })
+        .collect();
+    for kind in ["preview_start", "human_press", "transition", "episode_end"] {
+        assert!(kinds.contains(kind), "{kind} in {kinds:?}");
+    }
+    let prediction = first(services::BELIEF_PREDICTION.name());
+    assert!(
+        prediction["p_action"]["gather_state"].is_f64(),
+        "{prediction}"
+    );
+    let assessment = first(services::SA_ASSESSMENT.name());
+    assert!(assessment["aware"].is_boolean(), "{assessment}");
+    assert!(assessment["missing"].is_string(), "{assessment}");
+    let graph = first(services::TASK_GRAPH.name());
+    assert!(graph["edges"][0]["colour"].is_string(), "{graph}");
+    let how = exported
+        .metadata_named(aware_recorder::file::META_RECORDING)
+        .unwrap();
+    assert_eq!(how["message_encoding"], "json");
+    assert_eq!(how["recorded_message_encoding"], "bincode");
 }
 
 /// Byte offsets of the chunk records of an MCAP file (walking its record framing).

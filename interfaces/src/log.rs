@@ -82,7 +82,7 @@ pub struct EpisodeLine {
 }
 
 /// A task graph as data.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct TaskRecord {
     pub n_states: usize,
     pub start: u16,
@@ -94,7 +94,7 @@ pub struct TaskRecord {
     pub robot_board: Vec<ColourName>,
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct EdgeRecord {
     pub from: u16,
     pub to: u16,
@@ -109,7 +109,7 @@ pub struct EdgeRecord {
 macro_rules! mirror {
     ($(#[$doc:meta])* $name:ident = $core:ident { $($variant:ident),* $(,)? }) => {
         $(#[$doc])*
-        #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+        #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
         #[serde(rename_all = "snake_case")]
         pub enum $name {
             $($variant),*
@@ -170,7 +170,7 @@ pub struct EventLine {
     pub belief: Option<BeliefRecord>,
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(tag = "kind", rename_all = "snake_case")]
 pub enum EventKind {
     PreviewStart,

@@ -77,7 +77,15 @@ fn type_name<T: ZeroCopySend>() -> &'static str {
 
 /// A message type of the graph, as the recorder and the player handle it without knowing it.
 pub trait Message:
-    ZeroCopySend + Debug + Clone + Serialize + DeserializeOwned + schemars::JsonSchema + Send + 'static
+    ZeroCopySend
+    + Debug
+    + Clone
+    + Serialize
+    + DeserializeOwned
+    + schemars::JsonSchema
+    + crate::named::Named
+    + Send
+    + 'static
 {
     /// The sequence number and the experiment time (ns) the message carries, if it has them.
     fn stamp(&self) -> Stamp;

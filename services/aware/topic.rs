@@ -7,7 +7,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Result, bail};
 use aware_interfaces::services;
-use aware_recorder::ports::{inspect, port_counts, subscribe};
+use aware_recorder::ports::{inspect, inspect_wire, port_counts, subscribe};
 use aware_runtime::{Exit, Next, Runtime, run_loop};
 
 #[derive(Debug, clap::Subcommand)]
@@ -21,7 +21,8 @@ pub enum TopicCommand {
         #[arg(long)]
         json: bool,
     },
-    /// Print each message of a topic as one JSON line as it arrives (Ctrl-C ends)
+    /// Print each message of a topic as one JSON line as it arrives, with words for codes
+    /// (Ctrl-C ends)
     Echo {
         /// The topic (`aware topic list` names them)
         topic: String,
@@ -31,6 +32,9 @@ pub enum TopicCommand {
         /// Stop after this many messages
         #[arg(short = 'n', long)]
         count: Option<u64>,
+        /// The form the message travels in: codes as numbers (`"colour": 4`)
+        #[arg(long)]
+        wire: bool,
     },
     /// How many messages of a topic arrive per second, over a window
     Hz {
@@ -52,7 +56,8 @@ pub fn run(cmd: TopicCommand) -> Result<ExitCode> {
             topic,
             domain,
             count,
-        } => echo(&topic, &domain, count),
+            wire,
+        } => echo(&topic, &domain, count, wire),
         TopicCommand::Hz {
             topic,
             domain,
@@ -126,7 +131,7 @@ fn list(domain: &str, json: bool) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-fn echo(topic: &str, domain: &str, count: Option<u64>) -> Result<ExitCode> {
+fn echo(topic: &str, domain: &str, count: Option<u64>, wire: bool) -> Result<ExitCode> {
     known(topic)?;
     let exit = in_domain(domain, |rt| {
         let port = subscribe(rt, topic)?;
@@ -137,7 +142,12 @@ fn echo(topic: &str, domain: &str, count: Option<u64>) -> Result<ExitCode> {
                 if count.is_some_and(|n| seen >= n) {
                     return;
                 }
-                match inspect(topic, bytes) {
+                let decoded = if wire {
+                    inspect_wire(topic, bytes)
+                } else {
+                    inspect(topic, bytes)
+                };
+                match decoded {
                     Ok((_, json)) => println!("{json}"),
                     Err(e) => {
                         bad += 1;

@@ -144,15 +144,39 @@ pub fn port_counts(rt: &Runtime, name: &str) -> Result<Option<(usize, usize)>, R
     services::visit(name, &mut Counts(rt)).unwrap_or_else(|| Err(unknown(name)))
 }
 
-struct Inspect<'a>(&'a [u8]);
+/// Decodes a message into its named form, or (`wire`) the form it travels in.
+struct Inspect<'a> {
+    bytes: &'a [u8],
+    wire: bool,
+}
 
 impl TopicVisitor for Inspect<'_> {
     type Output = Result<(Stamp, serde_json::Value), String>;
     fn visit<T: Message>(&mut self, _spec: ServiceSpec) -> Self::Output {
-        let value: T = codec::decode(self.0).map_err(|e| e.to_string())?;
-        let json = serde_json::to_value(&value).map_err(|e| e.to_string())?;
-        Ok((value.stamp(), json))
+        let value: T = codec::decode(self.bytes).map_err(|e| e.to_string())?;
+        let json = if self.wire {
+            serde_json::to_value(&value)
+        } else {
+            serde_json::to_value(value.named().map_err(|e| e.to_string())?)
+        };
+        Ok((value.stamp(), json.map_err(|e| e.to_string())?))
     }
+}
+
+struct NamedSchema;
+
+impl TopicVisitor for NamedSchema {
+    type Output = Vec<u8>;
+    fn visit<T: Message>(&mut self, _spec: ServiceSpec) -> Self::Output {
+        let schema = schemars::schema_for!(<T as aware_interfaces::named::Named>::View);
+        serde_json::to_vec(&schema).unwrap_or_default()
+    }
+}
+
+/// The JSON Schema of the named form of the service `topic`'s messages (None: no such
+/// service in this build).
+pub fn named_schema(topic: &str) -> Option<Vec<u8>> {
+    services::visit(topic, &mut NamedSchema)
 }
 
 struct StampOf<'a>(&'a [u8]);
@@ -171,9 +195,17 @@ pub fn stamp_of(topic: &str, bytes: &[u8]) -> Result<Stamp, String> {
         .unwrap_or_else(|| Err(format!("no service {topic} in this build")))
 }
 
-/// Decodes a recorded message of the service `topic`: its stamp and its JSON form.
+/// Decodes a recorded message of the service `topic`: its stamp and its named JSON form
+/// (words, not codes: see `aware_interfaces::named`); a code out of range is an error naming
+/// its field.
 pub fn inspect(topic: &str, bytes: &[u8]) -> Result<(Stamp, serde_json::Value), String> {
-    services::visit(topic, &mut Inspect(bytes))
+    services::visit(topic, &mut Inspect { bytes, wire: false })
+        .unwrap_or_else(|| Err(format!("no service {topic} in this build")))
+}
+
+/// The same, in the form the message travels in (codes as numbers).
+pub fn inspect_wire(topic: &str, bytes: &[u8]) -> Result<(Stamp, serde_json::Value), String> {
+    services::visit(topic, &mut Inspect { bytes, wire: true })
         .unwrap_or_else(|| Err(format!("no service {topic} in this build")))
 }
 

@@ -60,8 +60,8 @@ pub fn info(r: &Recording) -> Info {
         for m in r.messages.iter().filter(|m| m.channel == id) {
             t.messages += 1;
             t.bytes += m.data.len() as u64;
-            match inspect(&ch.topic, &m.data) {
-                Ok((stamp, _)) => {
+            match crate::ports::stamp_of(&ch.topic, &m.data) {
+                Ok(stamp) => {
                     if let Some(seq) = stamp.seq {
                         counts.count(check.see(seq));
                     }
@@ -165,9 +165,19 @@ pub fn export_json(
         .create(BufWriter::new(f))
         .map_err(|e| fail(&e))?;
     for (name, metadata) in &r.metadata {
+        let mut metadata = metadata.clone();
+        if name == file::META_RECORDING {
+            // These messages are JSON now; where they came from is kept beside it.
+            for key in ["message_encoding", "encoding_details"] {
+                if let Some(v) = metadata.remove(key) {
+                    metadata.insert(format!("recorded_{key}"), v);
+                }
+            }
+            metadata.insert("message_encoding".into(), "json".into());
+        }
         w.write_metadata(&mcap::records::Metadata {
             name: name.clone(),
-            metadata: metadata.clone(),
+            metadata,
         })
         .map_err(|e| fail(&e))?;
     }
@@ -183,11 +193,15 @@ pub fn export_json(
     }
     let mut ids: BTreeMap<u16, u16> = BTreeMap::new();
     for (id, ch) in r.topics() {
+        // The named form's schema; a topic this build does not know keeps its own (its
+        // messages do not decode and are left out).
+        let schema = crate::ports::named_schema(&ch.topic).unwrap_or_else(|| ch.schema.clone());
         let schema = w
-            .add_schema(&ch.schema_name, "jsonschema", &ch.schema)
+            .add_schema(&ch.schema_name, "jsonschema", &schema)
             .map_err(|e| fail(&e))?;
         let mut metadata = ch.metadata.clone();
         metadata.remove("encoding");
+        metadata.insert("encoding".into(), "json (named: words, not codes)".into());
         let channel = w
             .add_channel(schema, &ch.topic, "json", &metadata)
             .map_err(|e| fail(&e))?;
