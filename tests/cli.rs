@@ -389,6 +389,7 @@ fn eval_on_the_default_population_beats_every_baseline() {
 fn eval_without_a_file_scores_both_simulated_populations_and_draws_the_learning_curve() {
     let dir = tmp();
     let curve = dir.path().join("curve.svg");
+    let csv = dir.path().join("predictions.csv");
     let out = aware(&[
         "eval",
         "--json",
@@ -398,11 +399,52 @@ fn eval_without_a_file_scores_both_simulated_populations_and_draws_the_learning_
         "64",
         "--plot",
         p(&curve),
+        "--predictions",
+        p(&csv),
     ]);
     assert!(out.status.success(), "{}", text(&out.stderr));
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let pops = v["populations"].as_object().unwrap();
     assert_eq!(pops.len(), 2, "{:?}", pops.keys());
+    // The per-action table agrees with the scores: every action a row, each predictor's
+    // probabilities a distribution whose argmax and p(actual) the row states.
+    let table = std::fs::read_to_string(&csv).unwrap();
+    let mut lines = table.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    assert!(rows.iter().all(|r| r.len() == header.len()));
+    for (name, pop) in pops {
+        let key = if name.contains("habitual") {
+            "habitual"
+        } else {
+            "memory_limited"
+        };
+        let scored: Vec<&Vec<&str>> = rows
+            .iter()
+            .filter(|r| r[col("population")] == key && r[col("habituation")] == "0")
+            .collect();
+        let n = pop["predictions"].as_u64().unwrap() as usize;
+        assert_eq!(scored.len(), n, "{key}");
+        let hits = scored
+            .iter()
+            .filter(|r| r[col("filter.hit")] == "1")
+            .count();
+        let hit_rate = pop["predictors"]["filter"]["overall"]["hit_rate"]
+            .as_f64()
+            .unwrap();
+        assert!((hits as f64 / n as f64 - hit_rate).abs() < 1e-9, "{key}");
+        for r in &scored {
+            let p = |a: &str| r[col(&format!("filter.{a}"))].parse::<f64>().unwrap();
+            let names =
+                common::COLOURS
+                    .iter()
+                    .chain(&["gather_task", "gather_state", "gather_robot"]);
+            let sum: f64 = names.map(|a| p(a)).sum();
+            assert!((sum - 1.0).abs() < 1e-4, "{r:?}");
+            assert!((p(r[col("actual")]) - p("p_actual")).abs() < 1e-9, "{r:?}");
+        }
+    }
     for (name, p) in pops {
         let hit = |n: &str| p["predictors"][n]["overall"]["hit_rate"].as_f64().unwrap();
         assert!(hit("filter") > hit("rules"), "{name}");

@@ -63,6 +63,10 @@ pub struct Args {
     /// SVG, with a PNG beside it
     #[arg(long = "plot", alias = "curve", value_name = "FILE.svg")]
     curve: Option<PathBuf>,
+    /// Also write every action with its context and each predictor's probabilities, one row
+    /// per action (habituation included, marked), as CSV for pandas or R
+    #[arg(long, value_name = "FILE.csv")]
+    predictions: Option<PathBuf>,
 }
 
 /// Reads a filter config file (TOML, unknown keys refused) and validates it.
@@ -310,6 +314,8 @@ pub fn all_predictors(
 /// predictions on them.
 struct Evaluated {
     name: String,
+    /// A short name for tables: the population's model, or `session` for a file.
+    key: String,
     episodes: usize,
     skipped: usize,
     participants: Vec<u32>,
@@ -322,7 +328,13 @@ struct Evaluated {
 }
 
 impl Evaluated {
-    fn new(name: String, session: &Session, config: &FilterConfig, args: &Args) -> Evaluated {
+    fn new(
+        name: String,
+        key: String,
+        session: &Session,
+        config: &FilterConfig,
+        args: &Args,
+    ) -> Evaluated {
         let with_habituation = args.with_habituation;
         let scored = |m: &Moment| with_habituation || !m.habituation;
         let all_ms = moments(&session.episodes);
@@ -355,6 +367,7 @@ impl Evaluated {
         participants.dedup();
         Evaluated {
             name,
+            key,
             episodes: session
                 .episodes
                 .iter()
@@ -373,8 +386,12 @@ impl Evaluated {
 pub fn run(args: Args) -> Result<ExitCode> {
     let config = load_filter_config(args.config.as_deref())?;
     let started = Instant::now();
-    let sessions: Vec<(String, Session)> = match &args.file {
-        Some(file) => vec![(file.display().to_string(), load_session(file)?)],
+    let sessions: Vec<(String, String, Session)> = match &args.file {
+        Some(file) => vec![(
+            file.display().to_string(),
+            "session".to_string(),
+            load_session(file)?,
+        )],
         None => [PopulationModel::MemoryLimited, PopulationModel::Habitual]
             .into_iter()
             .map(|model| {
@@ -386,6 +403,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
                 let params = people.iter().map(|p| (p.id, p.params.clone())).collect();
                 Ok((
                     name,
+                    model.name().to_string(),
                     Session {
                         episodes,
                         params,
@@ -397,12 +415,15 @@ pub fn run(args: Args) -> Result<ExitCode> {
     };
     let evaluated: Vec<Evaluated> = sessions
         .iter()
-        .map(|(name, s)| Evaluated::new(name.clone(), s, &config, &args))
+        .map(|(name, key, s)| Evaluated::new(name.clone(), key.clone(), s, &config, &args))
         .collect();
     let elapsed = started.elapsed().as_secs_f64();
     let seed = 1;
     if let Some(path) = &args.curve {
         draw_curve(&evaluated, path)?;
+    }
+    if let Some(path) = &args.predictions {
+        write_predictions(&evaluated, path)?;
     }
     let reports: Vec<Report> = evaluated
         .iter()
@@ -434,8 +455,80 @@ pub fn run(args: Args) -> Result<ExitCode> {
                 path.with_extension("png").display()
             );
         }
+        if let Some(path) = &args.predictions {
+            let rows: usize = evaluated.iter().map(|e| e.all_ms.len()).sum();
+            println!("wrote {}: {rows} actions", path.display());
+        }
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// Every action of every evaluated population, one CSV row each: where it happened (the
+/// population, participant, episode of the session, habituation or not, time), whose turn it
+/// truly was, the participant's own certainty where a simulator logged it, the action and its
+/// kind, and for each predictor its probability of every action, of the actual one, its
+/// argmax and whether that hit. Columns of a predictor are named `predictor.column`.
+fn write_predictions(evaluated: &[Evaluated], path: &Path) -> Result<()> {
+    use std::io::Write;
+    let file = File::create(path).with_context(|| format!("cannot create {}", path.display()))?;
+    let mut w = std::io::BufWriter::new(file);
+    let names: Vec<&str> = evaluated
+        .first()
+        .map(|e| e.all.iter().map(|p| p.name).collect())
+        .unwrap_or_default();
+    let mut header = vec![
+        "population".to_string(),
+        "participant".into(),
+        "episode".into(),
+        "habituation".into(),
+        "t_s".into(),
+        "turn".into(),
+        "own_alpha_s".into(),
+        "actual".into(),
+        "actual_kind".into(),
+    ];
+    for name in &names {
+        for a in HumanAction::all() {
+            header.push(format!("{name}.{}", a.name()));
+        }
+        for col in ["p_actual", "predicted", "hit"] {
+            header.push(format!("{name}.{col}"));
+        }
+    }
+    let write = |w: &mut std::io::BufWriter<File>, row: &[String]| writeln!(w, "{}", row.join(","));
+    let fail = |e: std::io::Error| anyhow::anyhow!("cannot write {}: {e}", path.display());
+    write(&mut w, &header).map_err(fail)?;
+    for e in evaluated {
+        for (k, m) in e.all_ms.iter().enumerate() {
+            let mut row = vec![
+                e.key.clone(),
+                m.participant.to_string(),
+                m.session_episode.to_string(),
+                u8::from(m.habituation).to_string(),
+                format!("{:.3}", m.t_ns as f64 * 1e-9),
+                m.turn.map_or("goal", |a| a.name()).to_string(),
+                m.own_alpha_s.map_or(String::new(), |a| format!("{a:.4}")),
+                m.actual.name().to_string(),
+                ActionKind::of(m.actual).name().replace(' ', "_"),
+            ];
+            for p in &e.all {
+                let q = &p.predictions[k];
+                row.extend(q.iter().map(|v| format!("{v:.6}")));
+                let best = aware_core::stats::argmax(q);
+                let actual = m.actual.index();
+                row.push(format!("{:.6}", q[actual]));
+                row.push(
+                    HumanAction::from_index(best)
+                        .map_or("", HumanAction::name)
+                        .to_string(),
+                );
+                row.push(u8::from(best == actual).to_string());
+            }
+            write(&mut w, &row).map_err(fail)?;
+        }
+    }
+    w.flush().map_err(fail)?;
+    Ok(())
 }
 
 /// The paper's figures (III.D, Fig. 5), measured on 9 real people x 20 episodes.
