@@ -427,6 +427,75 @@ fn a_killed_recorder_leaves_every_complete_chunk_readable() {
     }
 }
 
+/// `aware record --domain` joined to a session under way: it knows the graph's speed and
+/// experiment from its launcher, notes what was published before it joined, finishes the file
+/// by itself when the graph has gone (without iceoryx2's warnings of the removed domain), and
+/// the whole episodes it holds are evaluated.
+#[test]
+fn a_recorder_that_joins_mid_session_records_the_gap_the_speed_and_ends_with_the_graph() {
+    let d = domain("joined");
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("joined.mcap");
+    let mut graph = common::Launch::start(&[
+        "launch/sim.toml",
+        "--participants",
+        "1",
+        "--habituation",
+        "0",
+        "--episodes",
+        "12",
+        "--speed",
+        "10",
+        "--domain",
+        &d,
+    ]);
+    graph.wait_for("episode 2/12", Duration::from_secs(60));
+    let recorder = std::process::Command::new(env!("CARGO_BIN_EXE_aware"))
+        .args(["record", "--domain", &d, "-o", p(&out)])
+        .current_dir(repo())
+        .stdin(std::process::Stdio::null())
+        .output();
+    let (code, stderr) = graph.finish(Duration::from_secs(120));
+    assert_eq!(code, Some(0), "{stderr}");
+    let recorder = recorder.unwrap();
+    let said = both(&recorder);
+    assert!(recorder.status.success(), "{said}");
+    assert!(said.contains("joined the running graph"), "{said}");
+    assert!(said.contains("published before it"), "{said}");
+    assert!(!said.contains("static storage"), "{said}");
+    assert!(!said.contains("[W]"), "{said}");
+
+    let i = info(&out);
+    assert_eq!(i["complete"], true, "{i}");
+    assert_eq!(i["joined_late"], true, "{i}");
+    assert_eq!(i["how_made"]["speed"], "10", "{i}");
+    assert_eq!(i["how_made"]["joined"], "mid-session", "{i}");
+    let before = |topic: &str| {
+        i["topics"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|t| t["topic"] == topic)
+            .map_or(0, |t| t["before_first"].as_u64().unwrap())
+    };
+    // The filter's answers have no history: those of the first episodes were missed. The
+    // events arrive with their history (the running episode and those before), so none is
+    // missing from them.
+    assert!(before(services::BELIEF_PREDICTION.name()) > 0, "{i}");
+    assert_eq!(before(services::TASK_EVENTS.name()), 0, "{i}");
+    let text = aware(&["info", p(&out)]);
+    assert!(
+        common::text(&text.stdout).contains("joined      mid-session"),
+        "{}",
+        both(&text)
+    );
+    // The experiment came with the facts: no habituation, so every whole episode is scored.
+    let e = aware(&["eval", p(&out), "--json", "--bootstrap", "0"]);
+    assert!(e.status.success(), "{}", both(&e));
+    let v: serde_json::Value = serde_json::from_slice(&e.stdout).unwrap();
+    assert!(v["episodes"].as_u64().unwrap() >= 5, "{v}");
+}
+
 #[test]
 fn a_recording_of_other_message_versions_is_refused_naming_topic_and_versions() {
     use aware_interfaces::messages::ButtonMsg;

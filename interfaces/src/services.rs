@@ -190,3 +190,16 @@ services! {
 pub fn find(name: &str) -> Option<ServiceSpec> {
     ALL.iter().copied().find(|s| s.name == name)
 }
+
+/// What the launcher of a running graph leaves in its domain for a tool that joins it later
+/// (`aware record --domain D`): who launched it, its experiment clock (the origin on
+/// `CLOCK_MONOTONIC` and the speed, as every process of the graph has them) and the
+/// experiment it runs. Written once the clock is set; removed with the domain.
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
+pub struct GraphFacts {
+    pub launcher_pid: u32,
+    pub origin_ns: u64,
+    pub speed: f64,
+    /// The experiment (`[experiment]` of the launch file, resolved), as JSON.
+    pub experiment: Option<serde_json::Value>,
+}

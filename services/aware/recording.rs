@@ -80,11 +80,31 @@ pub fn record(args: RecordArgs) -> Result<ExitCode> {
         config.exclude = args.exclude;
     }
     aware_runtime::domain_config(&args.domain)?;
+    // A graph that runs already: its clock and experiment, from what its launcher left.
+    let running = aware_runtime::live_nodes(&args.domain) > 0;
+    let facts = aware_runtime::graph_facts(&args.domain);
+    let (speed, origin_ns) = match &facts {
+        Some(f) => (f.speed, f.origin_ns),
+        None => {
+            if running {
+                eprintln!(
+                    "note: no launcher of `aware launch` runs domain {}: its speed is taken as 1",
+                    args.domain
+                );
+            }
+            (1.0, aware_runtime::monotonic_ns())
+        }
+    };
     let rt = Runtime::new(&format!("recorder{}", std::process::id()), &args.domain)?;
     eprintln!(
-        "recording domain {} to {} (Ctrl-C to finish the file)",
+        "recording domain {} to {} ({}; Ctrl-C to finish the file)",
         args.domain,
-        output.display()
+        output.display(),
+        if running {
+            "joined the running graph; ends with it"
+        } else {
+            "no graph runs there yet; ends when the one that comes has gone"
+        }
     );
     let recorded = aware_recorder::record::record(
         &rt,
@@ -92,20 +112,34 @@ pub fn record(args: RecordArgs) -> Result<ExitCode> {
         About {
             created_by: config.created_by.clone(),
             domain: args.domain.clone(),
-            speed: 1.0,
+            speed,
+            origin_ns,
+            experiment_json: facts
+                .as_ref()
+                .and_then(|f| f.experiment.as_ref())
+                .map(|e| e.to_string()),
+            joined_late: running,
             ..Default::default()
         },
-        &aware_runtime::ExperimentClock::starting_now(1.0),
-        false,
+        &aware_runtime::ExperimentClock::new(origin_ns, speed),
+        aware_recorder::record::Joining::Attached(&args.domain),
     );
     drop(rt);
     aware_runtime::leave_domain(&args.domain);
     let recorded = recorded?;
+    let before = recorded.before_first();
     eprintln!(
-        "wrote {}: {} messages, {} missing",
+        "wrote {}: {} messages, {} missing{}",
         recorded.path.display(),
         recorded.messages(),
-        recorded.missing()
+        recorded.missing(),
+        if before > 0 {
+            format!(
+                "; joined mid-session: {before} were published before it (`aware info` shows where)"
+            )
+        } else {
+            String::new()
+        }
     );
     Ok(ExitCode::SUCCESS)
 }
@@ -297,18 +331,37 @@ pub fn info(args: InfoArgs) -> Result<ExitCode> {
         "  drops       {missing} sequence numbers missing; {} gaps noted while recording",
         info.gaps_seen_while_recording
     );
+    let before: u64 = info.topics.iter().map(|t| t.before_first).sum();
+    if info.joined_late {
+        println!(
+            "  joined      mid-session: {before} messages were published before their topic's first recorded one (column 'before')"
+        );
+    }
+    let before_col = |v: String| {
+        if info.joined_late {
+            format!(" {v:>8}")
+        } else {
+            String::new()
+        }
+    };
     println!(
-        "\n  {:<26} {:<28} {:>9} {:>11} {:>8}",
-        "topic", "type", "messages", "bytes", "missing"
+        "\n  {:<26} {:<28} {:>9} {:>11} {:>8}{}",
+        "topic",
+        "type",
+        "messages",
+        "bytes",
+        "missing",
+        before_col("before".into())
     );
     for t in &info.topics {
         println!(
-            "  {:<26} {:<28} {:>9} {:>11} {:>8}{}",
+            "  {:<26} {:<28} {:>9} {:>11} {:>8}{}{}",
             t.topic,
             t.schema,
             t.messages,
             t.bytes,
             t.missing,
+            before_col(t.before_first.to_string()),
             if t.undecodable > 0 {
                 format!("  ({} do not decode)", t.undecodable)
             } else {

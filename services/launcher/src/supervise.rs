@@ -284,6 +284,18 @@ pub fn start<'a>(
         failure: None,
         stopped: false,
     };
+    // For a tool that joins later (`aware record --domain`): the clock and the experiment.
+    let facts = aware_runtime::GraphFacts {
+        launcher_pid: std::process::id(),
+        origin_ns: sup.origin_ns,
+        speed: plan.speed,
+        experiment: serde_json::to_value(plan.experiment()).ok(),
+    };
+    if let Err(e) = aware_runtime::write_graph_facts(&plan.domain, &facts) {
+        console.notice(&format!(
+            "{e}; `aware record --domain` will not know the speed"
+        ));
+    }
     console.progress(&format!(
         "domain {}: starting {} processes",
         plan.domain,

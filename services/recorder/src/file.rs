@@ -20,6 +20,11 @@ pub const PROFILE: &str = "aware";
 pub const META_RECORDING: &str = "aware.recording";
 /// Metadata: the experiment configuration (JSON under the key `json`).
 pub const META_EXPERIMENT: &str = "aware.experiment";
+/// Key of [`META_RECORDING`]: when the recorder joined the session, and its value for a
+/// recorder that joined a running one.
+pub const JOINED: &str = "joined";
+pub const JOINED_LATE: &str = "mid-session";
+
 /// Metadata: a gap in a topic's sequence numbers, written when it is seen.
 pub const META_GAP: &str = "aware.gap";
 /// Metadata: per-topic counts, written when the recording is finished.
@@ -52,6 +57,9 @@ pub struct About {
     pub experiment_json: Option<String>,
     /// Files stored with the recording: (name, media type, bytes), e.g. the launch file.
     pub attachments: Vec<(String, String, Vec<u8>)>,
+    /// It joined a running session (`aware record --domain`): what was published before its
+    /// first message of a topic is a gap (every stream starts at sequence number 0).
+    pub joined_late: bool,
 }
 
 /// Counts of one topic while recording.
@@ -63,6 +71,9 @@ pub struct TopicStats {
     pub missing: u64,
     /// Times the sequence started again from a lower number (a restarted publisher).
     pub restarts: u64,
+    /// A recorder that joined late: messages published before its first one of the topic.
+    #[serde(default)]
+    pub before_first: u64,
 }
 
 /// Follows one publisher's sequence numbers (which go up by one per message).
@@ -85,6 +96,11 @@ pub enum SeqStep {
 }
 
 impl SeqCheck {
+    /// A stream whose first number should be 0 (one joined late: what it missed counts).
+    pub fn from_zero() -> SeqCheck {
+        SeqCheck { next: Some(0) }
+    }
+
     pub fn see(&mut self, seq: u64) -> SeqStep {
         let step = match self.next {
             Some(next) if seq > next => SeqStep::Gap {
@@ -124,6 +140,8 @@ pub struct Writer {
     path: PathBuf,
     channels: Vec<ChannelOut>,
     sequence: u32,
+    /// Every stream is expected from sequence number 0 (a recorder that joined late).
+    from_zero: bool,
 }
 
 impl std::fmt::Debug for Writer {
@@ -168,6 +186,7 @@ impl Writer {
             path: path.to_path_buf(),
             channels: Vec::new(),
             sequence: 0,
+            from_zero: about.joined_late,
         };
         let now = unix_ns();
         w.metadata(
@@ -180,6 +199,15 @@ impl Writer {
                 ("started_unix_ns", now.to_string()),
                 ("message_encoding", codec::ENCODING.to_string()),
                 ("encoding_details", codec::ENCODING_DETAILS.to_string()),
+                (
+                    JOINED,
+                    if about.joined_late {
+                        JOINED_LATE
+                    } else {
+                        "at start"
+                    }
+                    .to_string(),
+                ),
             ],
         )?;
         if let Some(json) = &about.experiment_json {
@@ -238,7 +266,11 @@ impl Writer {
         self.channels.push(ChannelOut {
             id,
             topic: spec.name,
-            seq: SeqCheck::default(),
+            seq: if self.from_zero {
+                SeqCheck::from_zero()
+            } else {
+                SeqCheck::default()
+            },
             stats: TopicStats::default(),
         });
         Ok(self.channels.len() - 1)
@@ -262,9 +294,14 @@ impl Writer {
         let mut gap = None;
         if let Some(seq) = stamp.seq {
             let step = ch.seq.see(seq);
-            ch.stats.count(step);
+            let first = ch.stats.messages == 0;
+            match step {
+                // Not a loss of this recording: published before it joined.
+                SeqStep::Gap { missing, .. } if first => ch.stats.before_first = missing,
+                _ => ch.stats.count(step),
+            }
             if let SeqStep::Gap { expected, .. } = step {
-                gap = Some((ch.topic, expected, seq));
+                gap = Some((ch.topic, expected, seq, first));
             }
         }
         ch.stats.messages += 1;
@@ -279,8 +316,16 @@ impl Writer {
         self.inner
             .write_to_known_channel(&header, data)
             .map_err(|e| self.err(e))?;
-        if let Some((topic, expected, got)) = gap {
-            tracing::warn!(topic, expected, got, "gap in a recorded topic");
+        if let Some((topic, expected, got, first)) = gap {
+            if first {
+                tracing::info!(
+                    topic,
+                    missed = got,
+                    "joined late: {got} messages of {topic} were published before the first it recorded"
+                );
+            } else {
+                tracing::warn!(topic, expected, got, "gap in a recorded topic");
+            }
             self.metadata(
                 META_GAP,
                 [
@@ -769,29 +814,56 @@ mod tests {
         assert!(r.messages.iter().any(|m| m.log_time >= 80));
     }
 
-    #[test]
-    fn gaps_and_restarts_are_counted_and_noted() {
+    /// Writes `seqs` of the events topic with a recorder that joined late or not; returns
+    /// its counts and the gaps it noted (expected, got).
+    fn write_seqs(joined_late: bool, seqs: &[u64]) -> (TopicStats, Vec<(String, String)>) {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("g.mcap");
-        let mut w = Writer::create(&path, &About::default()).unwrap();
+        let about = About {
+            joined_late,
+            ..About::default()
+        };
+        let mut w = Writer::create(&path, &about).unwrap();
         let ch = w
             .add_channel::<TaskEventMsg>(services::find(services::TASK_EVENTS.name()).unwrap())
             .unwrap();
-        for seq in [0u64, 1, 2, 5, 6, 0, 1] {
+        for &seq in seqs {
             let stamp = Stamp {
                 seq: Some(seq),
                 t_ns: None,
             };
             w.write(ch, stamp, seq, seq, b"x").unwrap();
         }
-        let stats = w.stats();
-        assert_eq!((stats[0].1.missing, stats[0].1.restarts), (2, 1));
+        let stats = w.stats()[0].1.clone();
         w.finish(&[]).unwrap();
         let r = read(&path).unwrap();
-        let gaps: Vec<_> = r.metadata.iter().filter(|(n, _)| n == META_GAP).collect();
-        assert_eq!(gaps.len(), 1);
-        assert_eq!(gaps[0].1["expected"], "3");
-        assert_eq!(gaps[0].1["got"], "5");
+        let gaps = r
+            .metadata
+            .iter()
+            .filter(|(n, _)| n == META_GAP)
+            .map(|(_, m)| (m["expected"].clone(), m["got"].clone()))
+            .collect();
+        (stats, gaps)
+    }
+
+    #[test]
+    fn gaps_and_restarts_are_counted_and_noted() {
+        let (stats, gaps) = write_seqs(false, &[0, 1, 2, 5, 6, 0, 1]);
+        assert_eq!(
+            (stats.missing, stats.restarts, stats.before_first),
+            (2, 1, 0)
+        );
+        assert_eq!(gaps, vec![("3".into(), "5".into())]);
+        // Joined late: what came before its first message is counted apart, and noted.
+        let (stats, gaps) = write_seqs(true, &[40, 41, 43]);
+        assert_eq!((stats.missing, stats.before_first), (1, 40));
+        assert_eq!(
+            gaps,
+            vec![("0".into(), "40".into()), ("42".into(), "43".into())]
+        );
+        // A stream that began with it has nothing before.
+        let (stats, gaps) = write_seqs(true, &[0, 1]);
+        assert_eq!((stats.missing, stats.before_first, gaps.len()), (0, 0, 0));
     }
 
     #[test]

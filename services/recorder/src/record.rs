@@ -102,6 +102,10 @@ impl Recorded {
     pub fn missing(&self) -> u64 {
         self.stats.iter().map(|(_, s)| s.missing).sum()
     }
+    /// Messages published before the first one of their topic (a recorder that joined late).
+    pub fn before_first(&self) -> u64 {
+        self.stats.iter().map(|(_, s)| s.before_first).sum()
+    }
 }
 
 /// An error of the recorder, with the file it concerns.
@@ -132,9 +136,10 @@ pub fn run(
             origin_ns: args.origin_ns,
             experiment_json,
             attachments: Vec::new(),
+            joined_late: false,
         },
         &args.clock(),
-        true,
+        Joining::Graph,
     )?;
     Ok(recorded.exit)
 }
@@ -169,14 +174,29 @@ fn attachments(config: &RecorderConfig) -> Vec<(String, String, Vec<u8>)> {
     out
 }
 
+/// How the recorder takes part.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Joining<'a> {
+    /// A process of a launched graph: it tells the launcher when its subscribers are up and
+    /// records until it is stopped.
+    Graph,
+    /// A tool that joined the graph running in this domain (`aware record --domain`): it
+    /// records until a signal arrives or the graph is gone (every other node of the domain
+    /// has left, after one was seen).
+    Attached(&'a str),
+}
+
+/// How often an attached recorder looks whether the graph is still there.
+const LOOK_EVERY: Duration = Duration::from_millis(500);
+
 /// Records the selected topics of the domain of `rt` into `config.output` until a signal
-/// arrives; `announce` tells a launcher when the subscribers are up.
+/// arrives (or, attached, the graph goes away).
 pub fn record(
     rt: &Runtime,
     config: &RecorderConfig,
     mut about: About,
     clock: &aware_runtime::ExperimentClock,
-    announce: bool,
+    joining: Joining<'_>,
 ) -> Result<Recorded, RecorderError> {
     if config.output.is_empty() {
         return Err(RecorderError::Config("no output file given".into()));
@@ -201,11 +221,14 @@ pub fn record(
     }
     // The channels in a chunk of their own: a reader of a killed recording needs them.
     writer.flush()?;
-    let _ready = if announce {
+    let _ready = if joining == Joining::Graph {
         Some(announce_ready(rt)?)
     } else {
         None
     };
+    // An attached recorder: whether the graph was seen, and when it was last looked for.
+    let mut graph_seen = false;
+    let mut last_look = Instant::now();
     tracing::info!(output = config.output, topics = ports.len(), "recording");
     let flush_every = Duration::from_millis(config.flush_ms.max(1));
     let mut unflushed = 0usize;
@@ -244,10 +267,31 @@ pub fn record(
             unflushed = 0;
             last_flush = Instant::now();
         }
-        Ok(Next::Wait(
-            (unflushed > 0).then(|| flush_every.saturating_sub(last_flush.elapsed())),
-        ))
+        let flush_in = (unflushed > 0).then(|| flush_every.saturating_sub(last_flush.elapsed()));
+        let Joining::Attached(domain) = joining else {
+            return Ok(Next::Wait(flush_in));
+        };
+        if last_look.elapsed() >= LOOK_EVERY {
+            last_look = Instant::now();
+            let others = aware_runtime::alive_nodes(domain)
+                .iter()
+                .filter(|(_, pid)| *pid != std::process::id())
+                .count();
+            if others > 0 {
+                graph_seen = true;
+            } else if graph_seen {
+                tracing::info!(domain, "the graph has gone: finishing the file");
+                return Ok(Next::Stop);
+            }
+        }
+        let look_in = LOOK_EVERY.saturating_sub(last_look.elapsed());
+        Ok(Next::Wait(Some(
+            flush_in.map_or(look_in, |f| f.min(look_in)),
+        )))
     })?;
+    if matches!(joining, Joining::Attached(_)) {
+        aware_runtime::quiet_departure();
+    }
     if let Some(e) = step_error {
         // Keep what was written readable before reporting.
         let _ = writer.flush();

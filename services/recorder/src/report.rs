@@ -20,6 +20,9 @@ pub struct TopicInfo {
     pub bytes: u64,
     /// Sequence numbers missing in the file.
     pub missing: u64,
+    /// A recording that joined mid-session: messages published before its first one of this
+    /// topic (every stream starts at sequence number 0).
+    pub before_first: u64,
     pub restarts: u64,
     pub undecodable: u64,
 }
@@ -42,12 +45,18 @@ pub struct Info {
     pub aborted_episodes: usize,
     pub participants: usize,
     pub gaps_seen_while_recording: usize,
+    /// The recorder joined a running session (`aware record --domain`).
+    pub joined_late: bool,
     pub topics: Vec<TopicInfo>,
     pub attachments: Vec<String>,
 }
 
 /// What `r` holds: its state, topics with their counts and losses, episodes and attachments.
 pub fn info(r: &Recording) -> Info {
+    let joined_late = r
+        .metadata_named(file::META_RECORDING)
+        .and_then(|m| m.get(file::JOINED))
+        .is_some_and(|v| v == file::JOINED_LATE);
     let mut topics = Vec::new();
     for (id, ch) in r.topics() {
         let mut t = TopicInfo {
@@ -63,6 +72,9 @@ pub fn info(r: &Recording) -> Info {
             match crate::ports::stamp_of(&ch.topic, &m.data) {
                 Ok(stamp) => {
                     if let Some(seq) = stamp.seq {
+                        if joined_late && t.messages == 1 {
+                            t.before_first = seq;
+                        }
                         counts.count(check.see(seq));
                     }
                 }
@@ -97,6 +109,7 @@ pub fn info(r: &Recording) -> Info {
         unfinished_episodes: session.unfinished,
         aborted_episodes: session.aborted,
         participants: participants.len(),
+        joined_late,
         gaps_seen_while_recording: r
             .metadata
             .iter()

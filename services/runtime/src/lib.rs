@@ -19,7 +19,7 @@ use iceoryx2::prelude::*;
 use iceoryx2::service::messaging_pattern::MessagingPattern;
 use iceoryx2::waitset::WaitSetRunResult;
 
-pub use aware_interfaces::services::Topic;
+pub use aware_interfaces::services::{GraphFacts, Topic};
 
 /// A subscriber's listener, as the wait loop attaches it.
 pub type PortListener = Listener<ipc::Service>;
@@ -208,6 +208,51 @@ pub fn remove_domain(domain: &str) -> usize {
         let _ = std::fs::remove_file(f);
     }
     before.saturating_sub(domain_files(domain).len())
+}
+
+/// Where the launcher of `domain` leaves its [`GraphFacts`].
+fn facts_path(domain: &str) -> Result<std::path::PathBuf, RuntimeError> {
+    let config = domain_config(domain)?;
+    Ok(
+        std::path::PathBuf::from(config.global.root_path().to_string())
+            .join(format!("aware_{domain}_graph.json")),
+    )
+}
+
+/// The launcher of `domain` says what a tool joining it later needs to know (its file is
+/// removed with the domain's files). Only the user may read it.
+pub fn write_graph_facts(domain: &str, facts: &GraphFacts) -> Result<(), RuntimeError> {
+    use std::io::Write;
+    use std::os::unix::fs::OpenOptionsExt;
+    let path = facts_path(domain)?;
+    let fail = |e: &dyn std::fmt::Display| RuntimeError::Node {
+        node: "launcher".into(),
+        what: format!("cannot write {}: {e}", path.display()),
+    };
+    let json = serde_json::to_vec(facts).map_err(|e| fail(&e))?;
+    let mut f = std::fs::OpenOptions::new()
+        .write(true)
+        .create(true)
+        .truncate(true)
+        .mode(0o600)
+        .open(&path)
+        .map_err(|e| fail(&e))?;
+    f.write_all(&json).map_err(|e| fail(&e))
+}
+
+/// What the launcher of `domain` left for joiners, if a launcher runs it (None: no file, or
+/// not readable as facts).
+pub fn graph_facts(domain: &str) -> Option<GraphFacts> {
+    let bytes = std::fs::read(facts_path(domain).ok()?).ok()?;
+    serde_json::from_slice(&bytes).ok()
+}
+
+/// For a tool that joined someone else's domain and is leaving it: the graph may already have
+/// removed the domain's files, and iceoryx2 would warn of every port the tool drops ("the
+/// static storage was already removed"), which is expected — only its errors are shown from
+/// here on.
+pub fn quiet_departure() {
+    iceoryx2::prelude::set_log_level(iceoryx2::prelude::LogLevel::Error);
 }
 
 /// How many nodes of `domain` are alive.
