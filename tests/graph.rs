@@ -840,6 +840,48 @@ fn aware_domains_and_aware_topic_look_at_a_running_graph_from_outside() {
     let line: serde_json::Value =
         serde_json::from_str(common::text(&wire.stdout).lines().next().unwrap()).unwrap();
     assert!(line["kind"].is_u64() && line["colour"].is_u64(), "{line}");
+    // One topic in detail: who publishes and subscribes (by node and pid), its history, the
+    // fields of its named form.
+    let info = aware(&[
+        "topic",
+        "info",
+        "aware/task/events",
+        "--domain",
+        &d,
+        "--json",
+    ]);
+    assert!(info.status.success(), "{}", both(&info));
+    let info: serde_json::Value = serde_json::from_slice(&info.stdout).unwrap();
+    assert_eq!(info["publishers"][0]["node"], "task-server", "{info}");
+    assert!(info["publishers"][0]["pid"].as_u64().unwrap() > 0, "{info}");
+    let subscribers: Vec<&str> = info["subscribers"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| s["node"].as_str().unwrap())
+        .collect();
+    for node in ["belief", "arbiter", "launcher"] {
+        assert!(subscribers.contains(&node), "{node}: {info}");
+    }
+    assert_eq!(info["history"], 1024);
+    assert!(
+        info["fields"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|f| f == "colour"),
+        "{info}"
+    );
+    // iceoryx2's own tools: the domain's configuration as their config file.
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("config/iceoryx2.toml");
+    let written = aware(&["iox2-config", &d, "-o", p(&file)]);
+    assert!(written.status.success(), "{}", both(&written));
+    let config: toml::Table = std::fs::read_to_string(&file).unwrap().parse().unwrap();
+    assert_eq!(
+        config["global"]["prefix"].as_str(),
+        Some(format!("aware_{d}_").as_str())
+    );
     let hz = aware(&[
         "topic",
         "hz",

@@ -66,9 +66,12 @@ enum Command {
     Graph(launch::GraphArgs),
     /// Remove what crashed graphs left in shared memory
     Clean(launch::CleanArgs),
-    /// A running graph's topics: `list`, `echo`, `hz` (like `ros2 topic`)
+    /// A running graph's topics: `list`, `info`, `echo`, `hz` (like `ros2 topic`)
     #[command(subcommand)]
     Topic(topic::TopicCommand),
+    /// Write the iceoryx2 configuration of a domain, for iceoryx2's own CLI (`iox2`)
+    #[command(name = "iox2-config")]
+    Iox2Config(topic::Iox2ConfigArgs),
     /// The domains on this machine: running graphs (their launcher and processes) and leftovers
     Domains(launch::DomainsArgs),
     /// Benchmarks: `aware bench latency` (the graph against the machine's floor), `aware bench record`
@@ -102,6 +105,7 @@ fn main() -> ExitCode {
         Command::Clean(args) => launch::clean(args),
         Command::Domains(args) => launch::domains(args),
         Command::Topic(cmd) => topic::run(cmd),
+        Command::Iox2Config(args) => topic::iox2_config(args),
         Command::Bench(cmd) => bench::run(cmd),
     };
     match result {

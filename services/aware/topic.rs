@@ -5,9 +5,11 @@
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
-use anyhow::{Result, bail};
+use anyhow::{Context, Result, bail};
 use aware_interfaces::services;
-use aware_recorder::ports::{inspect, inspect_wire, port_counts, subscribe};
+use aware_recorder::ports::{
+    inspect, inspect_wire, named_schema, port_counts, port_nodes, subscribe,
+};
 use aware_runtime::{Exit, Next, Runtime, run_loop};
 
 #[derive(Debug, clap::Subcommand)]
@@ -36,6 +38,18 @@ pub enum TopicCommand {
         #[arg(long)]
         wire: bool,
     },
+    /// One topic: its message type and version, who publishes and who subscribes to it now
+    /// (node and pid), how much history a late joiner gets, and the fields of its named form
+    Info {
+        /// The topic
+        topic: String,
+        /// The iceoryx2 domain
+        #[arg(long)]
+        domain: String,
+        /// Print one JSON object instead of the text
+        #[arg(long)]
+        json: bool,
+    },
     /// How many messages of a topic arrive per second, over a window
     Hz {
         /// The topic
@@ -58,6 +72,11 @@ pub fn run(cmd: TopicCommand) -> Result<ExitCode> {
             count,
             wire,
         } => echo(&topic, &domain, count, wire),
+        TopicCommand::Info {
+            topic,
+            domain,
+            json,
+        } => info(&topic, &domain, json),
         TopicCommand::Hz {
             topic,
             domain,
@@ -74,6 +93,7 @@ fn in_domain<R>(domain: &str, f: impl FnOnce(&Runtime) -> Result<R>) -> Result<R
     }
     let rt = Runtime::new(&format!("topic-{}", std::process::id()), domain)?;
     let out = f(&rt);
+    aware_runtime::quiet_departure();
     drop(rt);
     aware_runtime::leave_domain(domain);
     out
@@ -86,6 +106,117 @@ fn known(topic: &str) -> Result<()> {
         bail!("no topic {topic:?} (one of {})", names.join(", "));
     }
     Ok(())
+}
+
+fn info(topic: &str, domain: &str, json: bool) -> Result<ExitCode> {
+    known(topic)?;
+    let spec = services::find(topic).ok_or_else(|| anyhow::anyhow!("no topic {topic:?}"))?;
+    let Some((publishers, subscribers)) = in_domain(domain, |rt| Ok(port_nodes(rt, topic)?))?
+    else {
+        bail!("domain {domain}: no service {topic} (yet)");
+    };
+    let history = aware_runtime::history_of(topic);
+    // The fields of its named form, from its schema.
+    let schema: serde_json::Value = named_schema(topic)
+        .and_then(|s| serde_json::from_slice(&s).ok())
+        .unwrap_or_default();
+    let mut fields: Vec<String> = schema["properties"]
+        .as_object()
+        .map(|p| p.keys().cloned().collect())
+        .unwrap_or_default();
+    for variant in schema["oneOf"].as_array().into_iter().flatten() {
+        for key in variant["properties"]
+            .as_object()
+            .into_iter()
+            .flatten()
+            .map(|(k, _)| k)
+        {
+            if !fields.contains(key) {
+                fields.push(key.clone());
+            }
+        }
+    }
+    let nodes = |ports: &[(String, u32)]| -> Vec<serde_json::Value> {
+        ports
+            .iter()
+            .map(|(name, pid)| serde_json::json!({ "node": name, "pid": pid }))
+            .collect()
+    };
+    if json {
+        println!(
+            "{:#}",
+            serde_json::json!({
+                "topic": topic,
+                "type": spec.type_name,
+                "publisher": spec.publisher,
+                "publishers": nodes(&publishers),
+                "subscribers": nodes(&subscribers),
+                "history": history,
+                "fields": fields,
+            })
+        );
+        return Ok(ExitCode::SUCCESS);
+    }
+    let show = |ports: &[(String, u32)]| {
+        if ports.is_empty() {
+            "none".to_string()
+        } else {
+            ports
+                .iter()
+                .map(|(n, pid)| format!("{n} (pid {pid})"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        }
+    };
+    println!("{topic}");
+    println!(
+        "  type         {} (published by the {})",
+        spec.type_name, spec.publisher
+    );
+    println!("  publishers   {}", show(&publishers));
+    println!("  subscribers  {}", show(&subscribers));
+    println!(
+        "  history      {}",
+        if history == 0 {
+            "none: a late joiner gets what comes next".to_string()
+        } else {
+            format!("the last {history} messages, for a late joiner")
+        }
+    );
+    println!("  named form   {}", fields.join(", "));
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `aware iox2-config`: the iceoryx2 configuration of an aware domain, for iceoryx2's own
+/// tools (`iox2 service list` run where it finds `config/iceoryx2.toml`).
+#[derive(Debug, clap::Args)]
+pub struct Iox2ConfigArgs {
+    /// The domain (`aware domains` lists them)
+    domain: String,
+    /// Where to write it (iox2 reads config/iceoryx2.toml from the folder it runs in)
+    #[arg(short, long, default_value = "config/iceoryx2.toml")]
+    output: std::path::PathBuf,
+}
+
+pub fn iox2_config(args: Iox2ConfigArgs) -> Result<ExitCode> {
+    let config = aware_runtime::domain_config(&args.domain)?;
+    let text = toml::to_string(&config).context("cannot write the configuration as TOML")?;
+    if let Some(dir) = args.output.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    }
+    std::fs::write(&args.output, text)
+        .with_context(|| format!("cannot write {}", args.output.display()))?;
+    eprintln!(
+        "wrote {}: iceoryx2's configuration of domain {} (iox2 run from {} sees its services)",
+        args.output.display(),
+        args.domain,
+        args.output
+            .parent()
+            .and_then(|p| p.parent())
+            .filter(|p| !p.as_os_str().is_empty())
+            .map_or(".".to_string(), |p| p.display().to_string())
+    );
+    Ok(ExitCode::SUCCESS)
 }
 
 fn list(domain: &str, json: bool) -> Result<ExitCode> {

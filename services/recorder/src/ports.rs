@@ -145,6 +145,24 @@ pub fn port_counts(rt: &Runtime, name: &str) -> Result<Option<(usize, usize)>, R
 }
 
 /// Decodes a message into its named form, or (`wire`) the form it travels in.
+struct Nodes<'a>(&'a Runtime);
+
+/// Who publishes and who subscribes: each node's name and pid.
+pub type PortNodes = (Vec<(String, u32)>, Vec<(String, u32)>);
+
+impl TopicVisitor for Nodes<'_> {
+    type Output = Result<Option<PortNodes>, RuntimeError>;
+    fn visit<T: Message>(&mut self, spec: ServiceSpec) -> Self::Output {
+        self.0.port_nodes(Topic::<T>::new(spec.name))
+    }
+}
+
+/// The nodes of the publishers and subscribers of the service `name` now (None: not in
+/// this domain).
+pub fn port_nodes(rt: &Runtime, name: &str) -> Result<Option<PortNodes>, RuntimeError> {
+    services::visit(name, &mut Nodes(rt)).unwrap_or_else(|| Err(unknown(name)))
+}
+
 struct Inspect<'a> {
     bytes: &'a [u8],
     wire: bool,

@@ -16,7 +16,6 @@ use std::collections::BTreeMap;
 use std::fmt::Debug;
 
 use iceoryx2::identifiers::UniquePublisherId;
-use iceoryx2::node::NodeView;
 use iceoryx2::prelude::*;
 use iceoryx2::service::port_factory::PortFactory as _;
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory;
@@ -186,21 +185,7 @@ impl<T: ZeroCopySend + Debug + 'static> Guard<T> {
         if fresh.is_empty() {
             return;
         }
-        let mut names = Vec::new();
-        let _ = Node::<ipc::Service>::list(&self.config, |state| {
-            if let NodeState::Alive(view) = &state
-                && let Some(&(_, node)) = fresh.iter().find(|(_, n)| n == view.id())
-            {
-                let name = view
-                    .details()
-                    .as_ref()
-                    .map(|d| d.name().to_string())
-                    .unwrap_or_default();
-                let pid = view.id().pid::<ipc::Service>().map_or(0, |p| p.value());
-                names.push((node, name, pid));
-            }
-            CallbackProgression::Continue
-        });
+        let names = crate::live_node_list(&self.config);
         let mut verdicts = self.verdicts.borrow_mut();
         for (publisher, node) in fresh {
             let verdict = match names.iter().find(|(n, _, _)| *n == node) {

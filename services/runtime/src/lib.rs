@@ -262,12 +262,23 @@ pub fn live_nodes(domain: &str) -> usize {
 
 /// The live nodes of `domain`: each one's name and the pid of its process (0 if unknown).
 pub fn alive_nodes(domain: &str) -> Vec<(String, u32)> {
-    use iceoryx2::node::NodeView;
     let Ok(config) = domain_config(domain) else {
         return Vec::new();
     };
+    live_node_list(&config)
+        .into_iter()
+        .map(|(_, name, pid)| (name, pid))
+        .collect()
+}
+
+/// The live nodes of the domain of `config`: id, name ("" if unreadable) and pid (0 if
+/// unknown).
+pub(crate) fn live_node_list(
+    config: &iceoryx2::config::Config,
+) -> Vec<(iceoryx2::identifiers::UniqueNodeId, String, u32)> {
+    use iceoryx2::node::NodeView;
     let mut alive = Vec::new();
-    let _ = Node::<ipc::Service>::list(&config, |s| {
+    let _ = Node::<ipc::Service>::list(config, |s| {
         if let NodeState::Alive(view) = s {
             let name = view
                 .details()
@@ -277,7 +288,7 @@ pub fn alive_nodes(domain: &str) -> Vec<(String, u32)> {
                 .id()
                 .pid::<ipc::Service>()
                 .map_or(0, |p| p.value() as u32);
-            alive.push((name, pid));
+            alive.push((*view.id(), name, pid));
         }
         CallbackProgression::Continue
     });
@@ -458,6 +469,49 @@ impl Runtime {
             ports.number_of_publishers(),
             ports.number_of_subscribers(),
         )))
+    }
+
+    /// The nodes (name and pid) of the publishers and of the subscribers of the service
+    /// `topic` now, the tool's own ports left out (None: it does not exist in this domain).
+    #[allow(clippy::type_complexity)]
+    pub fn port_nodes<T: ZeroCopySend + Debug + 'static>(
+        &self,
+        topic: Topic<T>,
+    ) -> Result<Option<(Vec<(String, u32)>, Vec<(String, u32)>)>, RuntimeError> {
+        use iceoryx2::service::port_factory::PortFactory as _;
+        if !service_exists(&self.config, topic.name()) {
+            return Ok(None);
+        }
+        let factory = self.pubsub::<T>(topic.name())?;
+        let ports = factory.dynamic_config();
+        let (mut publishers, mut subscribers) = (Vec::new(), Vec::new());
+        ports.list_publishers(|p| {
+            publishers.push(p.node_id);
+            CallbackProgression::Continue
+        });
+        ports.list_subscribers(|s| {
+            subscribers.push(s.node_id);
+            CallbackProgression::Continue
+        });
+        let names = live_node_list(&self.config);
+        let own = *self.node.id();
+        let resolve = |ids: Vec<iceoryx2::identifiers::UniqueNodeId>| -> Vec<(String, u32)> {
+            let mut out: Vec<(String, u32)> = ids
+                .into_iter()
+                .filter(|id| *id != own)
+                .map(|id| {
+                    names
+                        .iter()
+                        .find(|(n, _, _)| *n == id)
+                        .map_or(("(gone)".to_string(), 0), |(_, name, pid)| {
+                            (name.clone(), *pid)
+                        })
+                })
+                .collect();
+            out.sort();
+            out
+        };
+        Ok(Some((resolve(publishers), resolve(subscribers))))
     }
 
     /// A publisher on `topic` that wakes its subscribers.
