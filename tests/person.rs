@@ -441,3 +441,99 @@ fn open_needs_a_web_board() {
     let out = aware(&["launch", "launch/web.toml", "--open", "--dry-run"]);
     assert!(out.status.success(), "{}", both(&out));
 }
+
+/// The experimenter's monitor in a real terminal (tmux) beside a running session: it shows
+/// the episode, the belief, the prediction and the SA assessment; `m` marks the moment (the
+/// recording keeps the mark), `p` pauses the session before its next episode (the launcher
+/// says so, no episode begins) and `p` again resumes it; `q` quits.
+#[test]
+fn the_experimenters_monitor_shows_the_session_pauses_it_and_marks_it() {
+    let tmux = system_program("tmux", "tmux");
+    let out = output_dir("monitor");
+    let recording = out.join("session.mcap");
+    let d = domain("monitor");
+    let sim = repo().join("launch/sim.toml");
+    let mut args = vec![p(&sim)];
+    args.extend(one_person(&d, "8"));
+    args.extend(["--speed", "5", "--record", p(&recording)]);
+    let mut graph = Launch::start(&args);
+    graph.wait_for("graph ready", Duration::from_secs(60));
+    let code = out.join("exit-code");
+    let command = format!(
+        "{aware} monitor --domain {d}; echo \"exit=$?\" > {code}; sleep 30",
+        aware = env!("CARGO_BIN_EXE_aware"),
+        code = p(&code),
+    );
+    let pane = Pane::start(tmux, &format!("aware-{d}"), &command);
+    for needle in [
+        "participant 1 episode",
+        "believed state",
+        "next action (prediction)",
+        "situation awareness",
+        "p: pause the session",
+    ] {
+        pane.wait_for(needle, 0, Duration::from_secs(60));
+    }
+    std::fs::write(out.join("monitor.txt"), pane.screen()).unwrap();
+    pane.keys(&["m"]);
+    pane.wait_for("mark 1 after event", 0, Duration::from_secs(10));
+    pane.keys(&["p"]);
+    graph.wait_for(
+        "session paused by the experimenter",
+        Duration::from_secs(30),
+    );
+    pane.wait_for("PAUSED", 0, Duration::from_secs(10));
+    // The episode under way runs to its end (at most a few seconds at x5); then none begins.
+    let episode = || {
+        let screen = pane.screen();
+        let at = screen.find("participant 1 episode ").unwrap() + "participant 1 episode ".len();
+        screen[at..].split_whitespace().next().unwrap().to_string()
+    };
+    std::thread::sleep(Duration::from_secs(8));
+    let held = episode();
+    std::thread::sleep(Duration::from_secs(3));
+    assert_eq!(
+        episode(),
+        held,
+        "no episode begins while paused:\n{}",
+        pane.screen()
+    );
+    pane.keys(&["p"]);
+    graph.wait_for("session resumed", Duration::from_secs(10));
+    let (status, stderr) = graph.finish(Duration::from_secs(180));
+    assert_eq!(status, Some(0), "{stderr}");
+    assert!(stderr.contains("session: 8 episodes"), "{stderr}");
+    pane.wait_for("session over", 0, Duration::from_secs(10));
+    pane.keys(&["q"]);
+    let deadline = Instant::now() + Duration::from_secs(10);
+    while !code.exists() && Instant::now() < deadline {
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    assert_eq!(std::fs::read_to_string(&code).unwrap().trim(), "exit=0");
+
+    // The recording holds the experimenter's mark, pause and resume, and the task server's
+    // answers on the control topic.
+    use aware_interfaces::messages::Code;
+    use aware_interfaces::messages::{ControlKind, ControlMsg, ExperimenterKind, ExperimenterMsg};
+    use aware_interfaces::services::{EXPERIMENTER, LAUNCH_CONTROL};
+    let r = aware_recorder::file::read(&recording).unwrap();
+    let (asked, bad) = r.decode_all::<ExperimenterMsg>(EXPERIMENTER);
+    assert_eq!(bad, 0);
+    let kinds: Vec<ExperimenterKind> = asked.iter().map(|m| m.kind().unwrap()).collect();
+    assert_eq!(
+        kinds,
+        vec![
+            ExperimenterKind::Mark,
+            ExperimenterKind::Pause,
+            ExperimenterKind::Resume
+        ]
+    );
+    assert_eq!(asked[0].note.to_string(), "mark 1");
+    let (control, _) = r.decode_all::<ControlMsg>(LAUNCH_CONTROL);
+    for kind in [ControlKind::Paused, ControlKind::Resumed] {
+        assert!(
+            control.iter().any(|c| c.kind == kind.code()),
+            "{kind:?}: {control:?}"
+        );
+    }
+}

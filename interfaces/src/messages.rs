@@ -143,6 +143,22 @@ pub enum ControlKind {
     Start,
     /// The task server: the last episode has ended.
     SessionEnd,
+    /// The task server: the experimenter paused the session; no episode begins until it
+    /// resumes (an episode under way runs to its end).
+    Paused,
+    /// The task server: the experimenter resumed the session.
+    Resumed,
+}
+
+/// What an [`ExperimenterMsg`] asks or notes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ExperimenterKind {
+    /// Hold the session before its next episode.
+    Pause,
+    /// Go on.
+    Resume,
+    /// A mark in the record, with a note: "the participant sneezed".
+    Mark,
 }
 
 codes! {
@@ -166,7 +182,10 @@ codes! {
     ];
     ButtonKind = [ButtonKind::Press, ButtonKind::Hold, ButtonKind::Release, ButtonKind::Leave];
     MotionKind = [MotionKind::MotionStart, MotionKind::Press];
-    ControlKind = [ControlKind::Start, ControlKind::SessionEnd];
+    ControlKind = [
+        ControlKind::Start, ControlKind::SessionEnd, ControlKind::Paused, ControlKind::Resumed,
+    ];
+    ExperimenterKind = [ExperimenterKind::Pause, ExperimenterKind::Resume, ExperimenterKind::Mark];
 }
 
 /// The code of a colour that may be absent ([`NO_COLOUR`]).
@@ -808,6 +827,41 @@ impl ControlMsg {
     }
 }
 
+/// The experimenter's monitor (`aware monitor`) asks the session to pause or resume, or marks
+/// a moment of it; the recorder keeps every one.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize, JsonSchema, ZeroCopySend)]
+#[type_name("aware.Experimenter.v1")]
+#[repr(C)]
+pub struct ExperimenterMsg {
+    /// The monitor's own count of its messages.
+    pub seq: u64,
+    /// Experiment time (the graph's clock, as the monitor reads it).
+    pub t_ns: u64,
+    /// The last event of the stream the monitor had seen.
+    pub after_seq: u64,
+    /// An [`ExperimenterKind`] code.
+    pub kind: u8,
+    #[schemars(with = "String")]
+    pub note: iceoryx2_bb_container::string::StaticString<64>,
+}
+
+impl ExperimenterMsg {
+    pub fn new(seq: u64, t_ns: u64, after_seq: u64, kind: ExperimenterKind, note: &str) -> Self {
+        ExperimenterMsg {
+            seq,
+            t_ns,
+            after_seq,
+            kind: kind.code(),
+            note: iceoryx2_bb_container::string::StaticString::from_str_truncated(note)
+                .unwrap_or_default(),
+        }
+    }
+
+    pub fn kind(&self) -> Result<ExperimenterKind, MessageError> {
+        ExperimenterKind::from_code("kind", self.kind)
+    }
+}
+
 /// A process tells the launcher that its ports are up.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize, JsonSchema, ZeroCopySend)]
 #[type_name("aware.Ready.v1")]
@@ -973,6 +1027,13 @@ mod tests {
         iv.colours.push(5).unwrap();
         round_trip(&iv);
         round_trip(&ControlMsg::session_end(1234));
+        round_trip(&ExperimenterMsg::new(
+            3,
+            4,
+            5,
+            ExperimenterKind::Mark,
+            "the participant sneezed",
+        ));
         round_trip(&ReadyMsg {
             pid: 77,
             name: "belief".try_into().unwrap(),
@@ -1047,7 +1108,20 @@ mod tests {
         );
         check(
             "control",
-            &[(ControlKind::Start, 0), (ControlKind::SessionEnd, 1)],
+            &[
+                (ControlKind::Start, 0),
+                (ControlKind::SessionEnd, 1),
+                (ControlKind::Paused, 2),
+                (ControlKind::Resumed, 3),
+            ],
+        );
+        check(
+            "experimenter",
+            &[
+                (ExperimenterKind::Pause, 0),
+                (ExperimenterKind::Resume, 1),
+                (ExperimenterKind::Mark, 2),
+            ],
         );
         let kinds: Vec<(EventKind, u8)> = EventKind::ALL
             .iter()
@@ -1156,6 +1230,7 @@ mod tests {
                 <InterventionMsg as iceoryx2::prelude::ZeroCopySend>::type_name(),
                 <ControlMsg as iceoryx2::prelude::ZeroCopySend>::type_name(),
                 <ReadyMsg as iceoryx2::prelude::ZeroCopySend>::type_name(),
+                <ExperimenterMsg as iceoryx2::prelude::ZeroCopySend>::type_name(),
             ]
         };
         let mut sorted = names.to_vec();

@@ -15,8 +15,8 @@ use serde::Serialize;
 use crate::log::{ActorName, ColourName, EventKind, GatherName, TaskRecord};
 use crate::messages::{
     ActionPredictionMsg, BeliefEstimateMsg, ButtonInput, ButtonMsg, Code, ControlKind, ControlMsg,
-    InterventionMsg, MessageError, MotionKind, ReadyMsg, RobotMotionMsg, SaAssessmentMsg,
-    ScreenMsg, TaskEventMsg, TaskGraphMsg,
+    ExperimenterKind, ExperimenterMsg, InterventionMsg, MessageError, MotionKind, ReadyMsg,
+    RobotMotionMsg, SaAssessmentMsg, ScreenMsg, TaskEventMsg, TaskGraphMsg,
 };
 
 /// A message's named form.
@@ -341,6 +341,10 @@ pub enum ControlName {
     Start,
     /// The last episode has ended.
     SessionEnd,
+    /// The experimenter paused the session (before its next episode).
+    Paused,
+    /// The experimenter resumed it.
+    Resumed,
     /// The launcher wakes its own loop: a child exited.
     ChildExited,
 }
@@ -361,11 +365,48 @@ impl Named for ControlMsg {
             match ControlKind::from_code("kind", self.kind)? {
                 ControlKind::Start => ControlName::Start,
                 ControlKind::SessionEnd => ControlName::SessionEnd,
+                ControlKind::Paused => ControlName::Paused,
+                ControlKind::Resumed => ControlName::Resumed,
             }
         };
         Ok(ControlView {
             kind,
             events: self.events,
+        })
+    }
+}
+
+/// What the experimenter asked or marked.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, JsonSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum ExperimenterName {
+    Pause,
+    Resume,
+    Mark,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, JsonSchema)]
+pub struct ExperimenterView {
+    pub seq: u64,
+    pub t_ns: u64,
+    pub after_seq: u64,
+    pub kind: ExperimenterName,
+    pub note: String,
+}
+
+impl Named for ExperimenterMsg {
+    type View = ExperimenterView;
+    fn named(&self) -> Result<ExperimenterView, MessageError> {
+        Ok(ExperimenterView {
+            seq: self.seq,
+            t_ns: self.t_ns,
+            after_seq: self.after_seq,
+            kind: match self.kind()? {
+                ExperimenterKind::Pause => ExperimenterName::Pause,
+                ExperimenterKind::Resume => ExperimenterName::Resume,
+                ExperimenterKind::Mark => ExperimenterName::Mark,
+            },
+            note: self.note.to_string(),
         })
     }
 }

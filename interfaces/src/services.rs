@@ -163,6 +163,7 @@ stamped! {
     BeliefEstimateMsg: seq, t_ns;
     ActionPredictionMsg: seq, t_ns;
     SaAssessmentMsg: seq, t_ns;
+    ExperimenterMsg: seq, t_ns;
 }
 // A screen's `seq` is the event it follows: several events may share one screen.
 // So is an intervention's: the event it followed.
@@ -184,6 +185,7 @@ services! {
     SA_INTERVENTION = "aware/sa/intervention", InterventionMsg, "SA arbiter";
     LAUNCH_CONTROL = "aware/launch/control", ControlMsg, "launcher and task server";
     LAUNCH_READY = "aware/launch/ready", ReadyMsg, "every process";
+    EXPERIMENTER = "aware/experimenter/command", ExperimenterMsg, "experimenter's monitor";
 }
 
 /// The service with `name`, if the graph has one.

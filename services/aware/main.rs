@@ -5,6 +5,7 @@ mod ab;
 mod bench;
 mod eval;
 mod launch;
+mod monitor;
 mod plot;
 mod plot_cmd;
 mod processes;
@@ -69,6 +70,9 @@ enum Command {
     /// A running graph's topics: `list`, `info`, `echo`, `hz` (like `ros2 topic`)
     #[command(subcommand)]
     Topic(topic::TopicCommand),
+    /// The experimenter's view of a running session in the terminal: belief, prediction, SA,
+    /// episodes; keys to pause the session and to mark a moment
+    Monitor(monitor::Args),
     /// Write the iceoryx2 configuration of a domain, for iceoryx2's own CLI (`iox2`)
     #[command(name = "iox2-config")]
     Iox2Config(topic::Iox2ConfigArgs),
@@ -106,6 +110,7 @@ fn main() -> ExitCode {
         Command::Domains(args) => launch::domains(args),
         Command::Topic(cmd) => topic::run(cmd),
         Command::Iox2Config(args) => topic::iox2_config(args),
+        Command::Monitor(args) => monitor::run(args),
         Command::Bench(cmd) => bench::run(cmd),
     };
     match result {

@@ -722,11 +722,24 @@ impl Graph<'_> {
         // EPISODE_EVENTS_MAX events.
         let stall = sup.plan.stall_timeout();
         let mut seen = (observer.progress().1, Instant::now());
+        // The experimenter paused the session (`aware monitor`): no event is due, so the
+        // stall watchdog waits too.
+        let mut paused = false;
         let exit = run_loop(&listeners, || {
             // The session's end first: the task server says so before it exits.
             ports.control_in.drain(|c| {
                 if c.is(ControlKind::SessionEnd) {
                     sup.session_end = Some((Instant::now(), c.events));
+                } else if c.is(ControlKind::Paused) && !paused {
+                    paused = true;
+                    sup.console.notice(&format!(
+                        "session paused by the experimenter after {} events: no episode begins until it resumes",
+                        c.events
+                    ));
+                } else if c.is(ControlKind::Resumed) && paused {
+                    paused = false;
+                    seen.1 = Instant::now();
+                    sup.console.notice("session resumed");
                 }
             })?;
             if !sup.supervise() {
@@ -750,7 +763,7 @@ impl Graph<'_> {
             if events != seen.0 {
                 seen = (events, Instant::now());
             }
-            let Some(stall) = stall else {
+            let Some(stall) = stall.filter(|_| !paused) else {
                 return Ok(Next::Wait(sup.next_restart()));
             };
             let left = stall.saturating_sub(seen.1.elapsed());

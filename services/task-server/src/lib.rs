@@ -14,8 +14,8 @@ use aware_core::rules::{Episode, Event, RulesConfig, Screen, ScreenContent, Time
 use aware_core::task::{Actor, StateId, TaskGraph};
 use aware_interfaces::messages::*;
 use aware_interfaces::services::{
-    ARM_MOTION, BOARD_BUTTONS, LAUNCH_CONTROL, LAUNCH_READY, SA_INTERVENTION, SCREEN, TASK_EVENTS,
-    TASK_GRAPH,
+    ARM_MOTION, BOARD_BUTTONS, EXPERIMENTER, LAUNCH_CONTROL, LAUNCH_READY, SA_INTERVENTION, SCREEN,
+    TASK_EVENTS, TASK_GRAPH,
 };
 use aware_runtime::{
     Due, Exit, Ports, Process, ProcessDef, ProcessError, Rejects, RuntimeError, ServiceArgs,
@@ -57,6 +57,7 @@ impl Process for TaskServerProcess {
             .subscribes(LAUNCH_CONTROL)
             .subscribes(SA_INTERVENTION)
             .subscribes(LAUNCH_READY)
+            .subscribes(EXPERIMENTER)
     }
 
     fn run(args: &ServiceArgs, config: ServiceFile<Settings>) -> Result<Exit, ProcessError> {
@@ -105,6 +106,7 @@ pub fn run(args: &ServiceArgs, config: &ServiceFile<Settings>) -> Result<Exit, R
     let control = rt.subscriber(LAUNCH_CONTROL)?;
     let interventions = rt.subscriber(SA_INTERVENTION)?;
     let ready = rt.subscriber(LAUNCH_READY)?;
+    let experimenter = rt.subscriber(EXPERIMENTER)?;
     let _ready = announce_ready(&rt)?;
     let tasks = tasks(config).map_err(|what| args.config_error(what))?;
     let mut server = TaskServer::new(&config.experiment, tasks, config.process.autostart);
@@ -115,6 +117,7 @@ pub fn run(args: &ServiceArgs, config: &ServiceFile<Settings>) -> Result<Exit, R
         control.listener(),
         interventions.listener(),
         ready.listener(),
+        experimenter.listener(),
     ];
     run_loop(&listeners, || {
         // A process that (re)joined: it gets the recent tasks and events now, not at the next
@@ -128,6 +131,7 @@ pub fn run(args: &ServiceArgs, config: &ServiceFile<Settings>) -> Result<Exit, R
         buttons.drain(|b| server.on_button(now, b))?;
         motion.drain(|m| server.on_motion(now, m))?;
         interventions.drain(|i| server.on_intervention(now, i))?;
+        experimenter.drain(|m| server.on_experimenter(m))?;
         server
             .advance(now, &mut out)
             .map_err(|e| args.config_error(e.to_string()))?;
@@ -195,6 +199,10 @@ pub struct TaskServer {
     sources: Vec<u64>,
     /// The person left the board: the session ends after the running episode's abort.
     leaving: bool,
+    /// The experimenter paused the session: no episode begins until it resumes.
+    paused: bool,
+    /// What the session's control says next (paused, resumed).
+    said: Vec<ControlMsg>,
     pub rejects: Rejects,
 }
 
@@ -222,6 +230,8 @@ impl TaskServer {
             pending: Vec::new(),
             sources: Vec::new(),
             leaving: false,
+            paused: false,
+            said: Vec::new(),
             rejects: Rejects::default(),
         }
     }
@@ -254,6 +264,33 @@ impl TaskServer {
                 slot: 0,
                 until_ns: now,
             };
+        }
+    }
+
+    /// The experimenter's pause or resume (a mark is for the record, not for the session). A
+    /// pause holds the session before its next episode: the one under way, if any, runs to its
+    /// end, since a person is in the middle of it.
+    pub fn on_experimenter(&mut self, m: &ExperimenterMsg) {
+        let kind = match m.kind() {
+            Ok(k) => k,
+            Err(e) => return self.rejects.reject("experimenter", &e),
+        };
+        let (paused, said) = match kind {
+            ExperimenterKind::Pause => (true, ControlKind::Paused),
+            ExperimenterKind::Resume => (false, ControlKind::Resumed),
+            ExperimenterKind::Mark => return,
+        };
+        if paused != self.paused && !matches!(self.phase, Phase::Done) {
+            self.paused = paused;
+            self.said.push(ControlMsg {
+                kind: said.code(),
+                events: self.seq,
+            });
+            tracing::info!(
+                events = self.seq,
+                "session {}",
+                if paused { "paused" } else { "resumed" }
+            );
         }
     }
 
@@ -341,6 +378,7 @@ impl TaskServer {
             episode.advance(now, &mut self.pending);
         }
         self.number(out);
+        out.control.append(&mut self.said);
         loop {
             match &mut self.phase {
                 Phase::Running { slot, episode } if episode.is_done() => {
@@ -356,7 +394,7 @@ impl TaskServer {
                         }
                     };
                 }
-                Phase::Gap { slot, until_ns } if *until_ns <= now => {
+                Phase::Gap { slot, until_ns } if *until_ns <= now && !self.paused => {
                     let slot = *slot;
                     if slot >= self.slots() {
                         out.control.push(ControlMsg::session_end(self.seq));
@@ -438,6 +476,7 @@ impl TaskServer {
         match &self.phase {
             Phase::Done => Due::Stop,
             Phase::Waiting => Due::OnInput,
+            Phase::Gap { .. } if self.paused => Due::OnInput,
             Phase::Gap { until_ns, .. } => Due::At(*until_ns),
             Phase::Running { episode, .. } => episode.next_deadline().map_or(Due::OnInput, Due::At),
         }
@@ -700,6 +739,47 @@ mod tests {
         assert!(out.events.is_empty());
         assert_eq!(out.control.len(), 1);
         assert_eq!(s.due(), Due::Stop);
+    }
+
+    #[test]
+    fn a_pause_holds_the_next_episode_until_resumed_and_the_control_says_so() {
+        let said = |out: &Outbox| -> Vec<u8> { out.control.iter().map(|c| c.kind).collect() };
+        let ask =
+            |s: &mut TaskServer, kind| s.on_experimenter(&ExperimenterMsg::new(0, 0, 0, kind, ""));
+        let mut s = server(2);
+        s.on_control(0, &ControlMsg::start());
+        assert_eq!(step(&mut s, 0).graphs.len(), 1);
+        // Paused during the first episode: it runs to its end.
+        ask(&mut s, ExperimenterKind::Pause);
+        ask(&mut s, ExperimenterKind::Pause);
+        assert_eq!(
+            said(&step(&mut s, S)),
+            vec![ControlKind::Paused.code()],
+            "said once"
+        );
+        s.on_button(S, &ButtonMsg::new(0, S, ButtonInput::Press(Colour::Red)));
+        let out = step(&mut s, S);
+        assert!(
+            kinds(&out)
+                .iter()
+                .any(|e| matches!(e, Event::EpisodeEnd { .. }))
+        );
+        // The gap is over long ago; nothing begins while paused, and nothing is due.
+        assert_eq!(s.due(), Due::OnInput);
+        assert!(step(&mut s, 60 * S).graphs.is_empty());
+        // A mark is for the record: the session does not hear it.
+        ask(&mut s, ExperimenterKind::Mark);
+        assert!(step(&mut s, 60 * S).control.is_empty());
+        ask(&mut s, ExperimenterKind::Resume);
+        let out = step(&mut s, 61 * S);
+        assert_eq!(said(&out), vec![ControlKind::Resumed.code()]);
+        assert_eq!(out.graphs.len(), 1, "the next episode begins");
+        // A bad code is rejected with its source.
+        let mut bad = ExperimenterMsg::new(1, 0, 0, ExperimenterKind::Pause, "");
+        bad.kind = 7;
+        let before = s.rejects.count;
+        s.on_experimenter(&bad);
+        assert_eq!(s.rejects.count, before + 1);
     }
 
     #[test]
