@@ -493,6 +493,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
     let mut sent = 0u64;
     let mut quit = false;
     let mut gone_checked = std::time::Instant::now();
+    let mut last_draw = std::time::Instant::now() - Duration::from_secs(1);
     let listeners = [
         graphs.listener(),
         events.listener(),
@@ -571,7 +572,11 @@ pub fn run(args: Args) -> Result<ExitCode> {
                 m.note("the graph has gone".into());
             }
         }
-        let _ = terminal.draw(|f| draw(f, &m, &args.domain));
+        // At most 20 frames a second: a fast session wakes the monitor for every event.
+        if last_draw.elapsed() >= Duration::from_millis(50) || quit {
+            last_draw = std::time::Instant::now();
+            let _ = terminal.draw(|f| draw(f, &m, &args.domain));
+        }
         Ok(if quit {
             Next::Stop
         } else {
