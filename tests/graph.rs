@@ -960,3 +960,111 @@ fn a_board_or_arm_restarted_mid_episode_picks_up_the_episode_from_the_stream_and
         wait_all_gone(&pids, Duration::from_secs(5));
     }
 }
+
+/// The live Foxglove view, as the Foxglove app meets it: a WebSocket client speaking the
+/// SDK's protocol (`foxglove.sdk.v1`) finds every topic advertised as a JSON channel with its
+/// named schema, subscribes to the events, and receives them named and without a gap until
+/// the session's last one.
+#[test]
+fn the_foxglove_view_serves_every_topic_named_to_a_websocket_client() {
+    use tungstenite::client::IntoClientRequest;
+    let port = std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
+    let d = domain("foxglove");
+    let sim = repo().join("launch/sim.toml");
+    let mut args = vec![p(&sim)];
+    args.extend(common::one_person(&d, "4"));
+    let port_text = port.to_string();
+    args.extend(["--speed", "5", "--foxglove", &port_text]);
+    let mut launch = Launch::start(&args);
+    launch.wait_for("graph ready", Duration::from_secs(60));
+    let mut request = format!("ws://127.0.0.1:{port}/")
+        .into_client_request()
+        .unwrap();
+    request
+        .headers_mut()
+        .insert("Sec-WebSocket-Protocol", "foxglove.sdk.v1".parse().unwrap());
+    let (mut ws, _) = tungstenite::connect(request).expect("the view accepts a client");
+    if let tungstenite::stream::MaybeTlsStream::Plain(s) = ws.get_mut() {
+        s.set_read_timeout(Some(Duration::from_secs(20))).unwrap();
+    }
+    // The advertisements: every topic but the ready messages, JSON with its named schema.
+    let mut channels: Vec<serde_json::Value> = Vec::new();
+    let mut server_info = false;
+    while channels.len() < 11 {
+        let msg = ws.read().expect("advertisements arrive");
+        let tungstenite::Message::Text(text) = msg else {
+            continue;
+        };
+        let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+        match v["op"].as_str() {
+            Some("serverInfo") => server_info = true,
+            Some("advertise") => channels.extend(v["channels"].as_array().unwrap().iter().cloned()),
+            _ => {}
+        }
+    }
+    assert!(server_info);
+    let events = channels
+        .iter()
+        .find(|c| c["topic"] == "/aware/task/events")
+        .unwrap_or_else(|| panic!("{channels:?}"));
+    assert_eq!(events["encoding"], "json");
+    assert_eq!(events["schemaName"], "aware.TaskEvent.v1");
+    assert!(events["schema"].as_str().unwrap().contains("human_press"));
+    assert!(!channels.iter().any(|c| c["topic"] == "/aware/launch/ready"));
+    let subscribe = serde_json::json!({
+        "op": "subscribe",
+        "subscriptions": [{ "id": 7, "channelId": events["id"] }],
+    });
+    ws.send(tungstenite::Message::Text(subscribe.to_string().into()))
+        .unwrap();
+    // Message data: opcode 1, the subscription (u32), the log time (u64), the JSON.
+    let mut seqs = Vec::new();
+    let mut kinds = std::collections::BTreeSet::new();
+    loop {
+        let msg = match ws.read() {
+            Ok(m) => m,
+            Err(e) => panic!("the view stopped before the session's end: {e}; {kinds:?}"),
+        };
+        let tungstenite::Message::Binary(data) = msg else {
+            continue;
+        };
+        assert_eq!(data[0], 1, "message data");
+        assert_eq!(u32::from_le_bytes(data[1..5].try_into().unwrap()), 7);
+        let v: serde_json::Value = serde_json::from_slice(&data[13..]).unwrap();
+        seqs.push(v["seq"].as_u64().unwrap());
+        let kind = v["kind"].as_str().unwrap().to_string();
+        let last = kind == "episode_end" && v["episode"] == 3;
+        kinds.insert(kind);
+        if last {
+            break;
+        }
+    }
+    assert!(
+        seqs.windows(2).all(|w| w[1] == w[0] + 1),
+        "no gap after subscribing: {seqs:?}"
+    );
+    for kind in ["human_press", "transition", "episode_end"] {
+        assert!(kinds.contains(kind), "{kind}: {kinds:?}");
+    }
+    drop(ws);
+    let (code, stderr) = launch.finish(Duration::from_secs(60));
+    assert_eq!(code, Some(0), "{stderr}");
+    // The layout file opens these topics.
+    let layout: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(repo().join("launch/foxglove-layout.json")).unwrap(),
+    )
+    .unwrap();
+    let text = layout.to_string();
+    for topic in [
+        "/aware/task/events",
+        "/aware/belief/prediction",
+        "/aware/sa/assessment",
+    ] {
+        assert!(text.contains(topic), "{topic}");
+        assert!(channels.iter().any(|c| c["topic"] == topic), "{topic}");
+    }
+}

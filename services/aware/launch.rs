@@ -81,6 +81,10 @@ pub struct RecordOptions {
     /// Players publish as fast as the graph takes the messages (none is dropped)
     #[arg(long, requires = "replace")]
     max: bool,
+    /// Serve every topic live to the Foxglove app over its WebSocket protocol, on 127.0.0.1
+    /// and this port (default 8765; launch/foxglove-layout.json arranges the panels)
+    #[arg(long, value_name = "PORT", num_args = 0..=1, default_missing_value = "8765")]
+    foxglove: Option<u16>,
 }
 
 /// Turns the named processes into players of the recording, and adds the recorder.
@@ -106,6 +110,12 @@ fn apply_record_options(plan: &mut Plan, o: &RecordOptions) -> Result<()> {
             o.record_exclude.clone(),
             created_by,
         )?;
+    }
+    if let Some(port) = o.foxglove {
+        let mut settings = toml::Table::new();
+        settings.insert("port".into(), toml::Value::Integer(i64::from(port)));
+        plan.add_watcher(&aware_foxglove::PROCESS, "foxglove", settings)
+            .map_err(|e| anyhow::anyhow!("--foxglove: {e}"))?;
     }
     Ok(())
 }

@@ -12,5 +12,6 @@ pub const PROCESSES: &[&ProcessDef] = &[
     &aware_arbiter::PROCESS,
     &aware_recorder::record::PROCESS,
     &aware_recorder::play::PROCESS,
+    &aware_foxglove::PROCESS,
     &aware_bench::board::PROCESS,
 ];

@@ -68,6 +68,10 @@ pub struct LatencyArgs {
     /// pins the graph to one core, on the cores it leaves free, as `aware launch --record`)
     #[arg(long)]
     pub record: bool,
+    /// Also run every placement with the live Foxglove view serving every topic (placed as
+    /// `aware launch --foxglove` places it; no client connected)
+    #[arg(long)]
+    pub foxglove: bool,
     /// Also draw each run's latency distribution (SVG, and PNG beside it)
     #[arg(long, value_name = "FILE.svg")]
     pub plot: Option<std::path::PathBuf>,
@@ -113,6 +117,8 @@ pub struct Variant {
     pub fused: bool,
     pub realtime: bool,
     pub record: bool,
+    /// The Foxglove view serves the graph.
+    pub foxglove: bool,
     /// The paper's filter instead of the default (adaptive) one.
     pub paper: bool,
 }
@@ -131,6 +137,9 @@ impl Variant {
         }
         if self.record {
             s.push_str(", recorded");
+        }
+        if self.foxglove {
+            s.push_str(", served to Foxglove");
         }
         if self.hog {
             s.push_str(", the other core busy");
@@ -157,6 +166,7 @@ fn variants(args: &LatencyArgs) -> Vec<Variant> {
                 fused: false,
                 realtime,
                 record: false,
+                foxglove: false,
                 paper: false,
             };
             variants.push(base);
@@ -187,6 +197,12 @@ fn variants(args: &LatencyArgs) -> Vec<Variant> {
                         ..base
                     });
                 }
+            }
+            if args.foxglove {
+                variants.push(Variant {
+                    foxglove: true,
+                    ..base
+                });
             }
             for &spin_us in &args.spin_us {
                 variants.push(Variant { spin_us, ..base });
@@ -386,6 +402,13 @@ fn plan(
             Vec::new(),
             "aware bench latency --record".into(),
         )?;
+    }
+    if variant.foxglove {
+        // Likewise the view, on a port the system picks.
+        let mut settings = toml::Table::new();
+        settings.insert("port".into(), toml::Value::Integer(0));
+        plan.add_watcher(&aware_foxglove::PROCESS, "foxglove", settings)
+            .map_err(|e| BenchError::Refused(format!("--foxglove: {e}")))?;
     }
     Ok(plan)
 }

@@ -160,6 +160,7 @@ impl RunReport {
         let v = &self.variant;
         json!({
             "placement": v.placement.name(), "realtime": v.realtime, "recorded": v.record,
+            "foxglove": v.foxglove,
             "hog": v.hog, "fused": v.fused, "paper": v.paper, "spin_us": v.spin_us,
             "presses": self.sent, "seconds": self.seconds,
             "lost": {"events": self.lost_events, "predictions": self.lost_predictions, "assessments": self.lost_assessments},

@@ -536,20 +536,38 @@ impl Plan {
         if !exclude.is_empty() {
             config.exclude = exclude;
         }
+        self.add_watcher(
+            &aware_recorder::record::PROCESS,
+            name,
+            settings_table(&config)?,
+        )
+        .map_err(|e| plan_error(format!("--record: {e}")))?;
+        self.recording = Some(output.to_path_buf());
+        Ok(())
+    }
+
+    /// Adds the built-in `def` as `name` with `settings`: a process that only watches the graph
+    /// (the recorder, the Foxglove view). When every process of the graph is pinned, it runs on
+    /// the CPUs they leave (off the hot core); else anywhere.
+    pub fn add_watcher(
+        &mut self,
+        def: &'static ProcessDef,
+        name: &str,
+        settings: toml::Table,
+    ) -> Result<(), String> {
+        if self.processes.iter().any(|p| p.name == name) {
+            return Err(format!(
+                "the launch file already has a process called {name:?}"
+            ));
+        }
         let mut cpus = Vec::new();
         if self.processes.iter().all(|p| !p.cpus.is_empty()) {
             cpus = crate::spawn::usable_cpus();
             cpus.retain(|c| !self.processes.iter().any(|p| p.cpus.contains(c)));
         }
-        let recorder = self
-            .builtin(
-                &aware_recorder::record::PROCESS,
-                name,
-                settings_table(&config)?,
-            )
-            .map_err(|e| plan_error(format!("--record: {e}")))?;
-        self.add(ProcessPlan { cpus, ..recorder })?;
-        self.recording = Some(output.to_path_buf());
+        let watcher = self.builtin(def, name, settings)?;
+        self.add(ProcessPlan { cpus, ..watcher })
+            .map_err(|e| e.to_string())?;
         Ok(())
     }
 }

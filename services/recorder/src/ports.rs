@@ -89,6 +89,49 @@ impl<T: Message> PlayPort for TypedPub<T> {
     }
 }
 
+/// A subscriber that nobody wakes (`aware_runtime::Tap`), read when its owner likes; it
+/// hands out its samples encoded.
+pub trait TapPort {
+    fn spec(&self) -> ServiceSpec;
+    /// Calls `f` with each waiting sample's stamp and bytes; returns how many there were.
+    fn drain(&self, f: &mut dyn FnMut(Stamp, &[u8])) -> Result<usize, RuntimeError>;
+}
+
+struct TypedTap<T: Message> {
+    spec: ServiceSpec,
+    tap: aware_runtime::Tap<T>,
+}
+
+impl<T: Message> TapPort for TypedTap<T> {
+    fn spec(&self) -> ServiceSpec {
+        self.spec
+    }
+    fn drain(&self, f: &mut dyn FnMut(Stamp, &[u8])) -> Result<usize, RuntimeError> {
+        let spec = self.spec;
+        self.tap.drain(|m| match codec::encode(m) {
+            Ok(bytes) => f(m.stamp(), &bytes),
+            Err(e) => tracing::error!(service = spec.name, "cannot encode: {e}"),
+        })
+    }
+}
+
+struct OpenTap<'a>(&'a Runtime);
+
+impl TopicVisitor for OpenTap<'_> {
+    type Output = Result<Box<dyn TapPort>, RuntimeError>;
+    fn visit<T: Message>(&mut self, spec: ServiceSpec) -> Self::Output {
+        Ok(Box::new(TypedTap::<T> {
+            spec,
+            tap: self.0.tap(Topic::<T>::new(spec.name))?,
+        }))
+    }
+}
+
+/// A tap (a subscriber nobody wakes) on the service `name`.
+pub fn tap(rt: &Runtime, name: &str) -> Result<Box<dyn TapPort>, RuntimeError> {
+    services::visit(name, &mut OpenTap(rt)).unwrap_or_else(|| Err(unknown(name)))
+}
+
 struct OpenSub<'a>(&'a Runtime);
 
 impl TopicVisitor for OpenSub<'_> {

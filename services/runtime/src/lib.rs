@@ -545,25 +545,34 @@ impl Runtime {
         topic: Topic<T>,
     ) -> Result<Sub<T>, RuntimeError> {
         let service = topic.name();
+        let tap = self.tap(topic)?;
+        let listener = self
+            .event(service)?
+            .listener_builder()
+            .create()
+            .map_err(|e| service_err(service, e))?;
+        Ok(Sub { tap, listener })
+    }
+
+    /// A subscriber on `topic` without a listener: no publisher wakes it (see [`Tap`]).
+    pub fn tap<T: ZeroCopySend + Debug + 'static>(
+        &self,
+        topic: Topic<T>,
+    ) -> Result<Tap<T>, RuntimeError> {
+        let service = topic.name();
         let factory = self.pubsub::<T>(service)?;
         let subscriber = factory
             .subscriber_builder()
             .buffer_size(BUFFER)
             .create()
             .map_err(|e| service_err(service, e))?;
-        let listener = self
-            .event(service)?
-            .listener_builder()
-            .create()
-            .map_err(|e| service_err(service, e))?;
         let guard = self
             .admission
             .of(service)
             .map(|names| admit::Guard::new(service, names, factory, self.config.clone()));
-        Ok(Sub {
+        Ok(Tap {
             service,
             subscriber,
-            listener,
             guard,
         })
     }
@@ -636,9 +645,17 @@ impl<T: ZeroCopySend + Debug + 'static> Pub<T> {
 
 /// A subscriber with its listener.
 pub struct Sub<T: ZeroCopySend + Debug + 'static> {
+    tap: Tap<T>,
+    listener: Listener<ipc::Service>,
+}
+
+/// A subscriber that nobody wakes: its owner reads it when it likes ([`Tap::drain`]). A
+/// publisher's notification wakes every listener of the service, one on another core too;
+/// a process that only needs to look now and then (the Foxglove view, at its frame rate)
+/// costs the publishers nothing that way but the sample in its queue.
+pub struct Tap<T: ZeroCopySend + Debug + 'static> {
     service: &'static str,
     subscriber: Subscriber<ipc::Service, T, ()>,
-    listener: Listener<ipc::Service>,
     /// Takes samples only from the graph's publishers of the service, if it declares them.
     guard: Option<admit::Guard<T>>,
 }
@@ -646,6 +663,14 @@ pub struct Sub<T: ZeroCopySend + Debug + 'static> {
 impl<T: ZeroCopySend + Debug + 'static> Debug for Sub<T> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("Sub")
+            .field("service", &self.tap.service)
+            .finish()
+    }
+}
+
+impl<T: ZeroCopySend + Debug + 'static> Debug for Tap<T> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Tap")
             .field("service", &self.service)
             .finish()
     }
@@ -654,6 +679,26 @@ impl<T: ZeroCopySend + Debug + 'static> Debug for Sub<T> {
 impl<T: ZeroCopySend + Debug + 'static> Sub<T> {
     /// Calls `f` for every sample waiting, in order; returns how many there were. A sample
     /// of a publisher that is not the graph's is rejected (see [`Admission`]), not counted.
+    pub fn drain(&self, f: impl FnMut(&T)) -> Result<usize, RuntimeError> {
+        self.tap.drain(f)
+    }
+
+    /// Samples rejected because their publisher is not one of the graph's.
+    pub fn foreign(&self) -> u64 {
+        self.tap.foreign()
+    }
+
+    pub fn listener(&self) -> &Listener<ipc::Service> {
+        &self.listener
+    }
+
+    pub fn service(&self) -> &'static str {
+        self.tap.service
+    }
+}
+
+impl<T: ZeroCopySend + Debug + 'static> Tap<T> {
+    /// As [`Sub::drain`].
     pub fn drain(&self, mut f: impl FnMut(&T)) -> Result<usize, RuntimeError> {
         let mut n = 0;
         if let Some(guard) = &self.guard {
@@ -678,10 +723,6 @@ impl<T: ZeroCopySend + Debug + 'static> Sub<T> {
     /// Samples rejected because their publisher is not one of the graph's.
     pub fn foreign(&self) -> u64 {
         self.guard.as_ref().map_or(0, admit::Guard::rejected)
-    }
-
-    pub fn listener(&self) -> &Listener<ipc::Service> {
-        &self.listener
     }
 
     pub fn service(&self) -> &'static str {
