@@ -155,24 +155,30 @@ pub fn run(args: &ServiceArgs, settings: &Settings) -> Result<Exit, FoxgloveErro
     );
     let _ready = announce_ready(&rt)?;
     let mut bad = 0u64;
-    let exit = run_loop(&[control.listener()], || {
-        control.drain(|_| {})?;
+    let serve = |bad: &mut u64| -> Result<(), RuntimeError> {
         for ((port, channel), name) in ports.iter().zip(&channels).zip(&names) {
             port.drain(&mut |_, bytes| match inspect(name, bytes) {
                 Ok((_, json)) => match serde_json::to_vec(&json) {
                     Ok(text) => channel.log(&text),
-                    Err(_) => bad += 1,
+                    Err(_) => *bad += 1,
                 },
                 Err(e) => {
-                    bad += 1;
-                    if bad <= 10 {
+                    *bad += 1;
+                    if *bad <= 10 {
                         tracing::warn!(topic = *name, "not served: {e}");
                     }
                 }
             })?;
         }
+        Ok(())
+    };
+    let exit = run_loop(&[control.listener()], || {
+        control.drain(|_| {})?;
+        serve(&mut bad)?;
         Ok(Next::Wait(Some(FRAME)))
     })?;
+    // What came since the last frame: the session's end, the last answers.
+    serve(&mut bad)?;
     drop(server.stop());
     if bad > 0 {
         tracing::warn!(bad, "messages that did not decode were not served");
