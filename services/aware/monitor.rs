@@ -563,11 +563,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
         }
         if gone_checked.elapsed() > Duration::from_millis(500) {
             gone_checked = std::time::Instant::now();
-            let others = aware_runtime::alive_nodes(&args.domain)
-                .iter()
-                .filter(|(_, pid)| *pid != std::process::id())
-                .count();
-            if others == 0 && !m.session_over {
+            if aware_runtime::other_live_nodes(&args.domain) == 0 && !m.session_over {
                 m.session_over = true;
                 m.note("the graph has gone".into());
             }

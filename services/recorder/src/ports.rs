@@ -20,6 +20,19 @@ pub trait RecordPort {
     fn add_channel(&self, w: &mut Writer) -> Result<usize, RecordingError>;
 }
 
+/// Drains `tap`, handing `f` each sample's stamp and its bytes as the codec encodes them.
+fn drain_encoded<T: Message>(
+    spec: ServiceSpec,
+    tap: &aware_runtime::Tap<T>,
+    f: &mut dyn FnMut(Stamp, &[u8]),
+) -> Result<usize, RuntimeError> {
+    tap.drain(|m| match codec::encode(m) {
+        Ok(bytes) => f(m.stamp(), &bytes),
+        // Every message type encodes; a failure is a bug worth a loud line, not a stop.
+        Err(e) => tracing::error!(service = spec.name, "cannot encode: {e}"),
+    })
+}
+
 struct TypedSub<T: Message> {
     spec: ServiceSpec,
     sub: Sub<T>,
@@ -33,12 +46,7 @@ impl<T: Message> RecordPort for TypedSub<T> {
         self.sub.listener()
     }
     fn drain(&self, f: &mut dyn FnMut(Stamp, &[u8])) -> Result<usize, RuntimeError> {
-        let spec = self.spec;
-        self.sub.drain(|m| match codec::encode(m) {
-            Ok(bytes) => f(m.stamp(), &bytes),
-            // Every message type encodes; a failure is a bug worth a loud line, not a stop.
-            Err(e) => tracing::error!(service = spec.name, "cannot encode: {e}"),
-        })
+        drain_encoded(self.spec, self.sub.tap(), f)
     }
     fn add_channel(&self, w: &mut Writer) -> Result<usize, RecordingError> {
         w.add_channel::<T>(self.spec)
@@ -107,11 +115,7 @@ impl<T: Message> TapPort for TypedTap<T> {
         self.spec
     }
     fn drain(&self, f: &mut dyn FnMut(Stamp, &[u8])) -> Result<usize, RuntimeError> {
-        let spec = self.spec;
-        self.tap.drain(|m| match codec::encode(m) {
-            Ok(bytes) => f(m.stamp(), &bytes),
-            Err(e) => tracing::error!(service = spec.name, "cannot encode: {e}"),
-        })
+        drain_encoded(self.spec, &self.tap, f)
     }
 }
 

@@ -273,11 +273,7 @@ pub fn record(
         };
         if last_look.elapsed() >= LOOK_EVERY {
             last_look = Instant::now();
-            let others = aware_runtime::alive_nodes(domain)
-                .iter()
-                .filter(|(_, pid)| *pid != std::process::id())
-                .count();
-            if others > 0 {
+            if aware_runtime::other_live_nodes(domain) > 0 {
                 graph_seen = true;
             } else if graph_seen {
                 tracing::info!(domain, "the graph has gone: finishing the file");

@@ -255,6 +255,15 @@ pub fn quiet_departure() {
     iceoryx2::prelude::set_log_level(iceoryx2::prelude::LogLevel::Error);
 }
 
+/// How many live nodes of `domain` belong to other processes than this one: a tool that joined
+/// a graph (`aware record`, `aware monitor`) sees by this that the graph has gone.
+pub fn other_live_nodes(domain: &str) -> usize {
+    alive_nodes(domain)
+        .iter()
+        .filter(|(_, pid)| *pid != std::process::id())
+        .count()
+}
+
 /// How many nodes of `domain` are alive.
 pub fn live_nodes(domain: &str) -> usize {
     alive_nodes(domain).len()
@@ -690,6 +699,11 @@ impl<T: ZeroCopySend + Debug + 'static> Sub<T> {
 
     pub fn listener(&self) -> &Listener<ipc::Service> {
         &self.listener
+    }
+
+    /// Its subscriber alone (to read it as a [`Tap`] is read).
+    pub fn tap(&self) -> &Tap<T> {
+        &self.tap
     }
 
     pub fn service(&self) -> &'static str {
