@@ -74,7 +74,7 @@ impl Named for TaskEventMsg {
 }
 
 /// What a board reports.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, JsonSchema)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, serde::Deserialize, JsonSchema)]
 #[serde(tag = "kind", rename_all = "snake_case")]
 pub enum InputView {
     Press { colour: ColourName },
@@ -89,6 +89,47 @@ pub struct ButtonView {
     pub t_ns: u64,
     #[serde(flatten)]
     pub input: InputView,
+}
+
+impl From<InputView> for ButtonInput {
+    fn from(v: InputView) -> Self {
+        match v {
+            InputView::Press { colour } => ButtonInput::Press(colour.into()),
+            InputView::Hold { gather } => ButtonInput::Hold(gather.into()),
+            InputView::Release { gather } => ButtonInput::Release(gather.into()),
+            InputView::Leave => ButtonInput::Leave,
+        }
+    }
+}
+
+/// A board input as another language writes it (the Zenoh bridge's JSON import of
+/// `aware/board/buttons`): the named form, whose counter and time the bridge fills in when
+/// they are left out — `{"kind": "press", "colour": "red"}`.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Deserialize, JsonSchema)]
+pub struct ButtonJson {
+    #[serde(default)]
+    pub seq: Option<u64>,
+    #[serde(default)]
+    pub t_ns: Option<u64>,
+    #[serde(flatten)]
+    pub input: InputView,
+}
+
+impl ButtonJson {
+    /// Parses a named button input (`kind`: press with `colour`, hold or release with
+    /// `gather`, or leave).
+    pub fn parse(bytes: &[u8]) -> Result<ButtonJson, String> {
+        serde_json::from_slice(bytes).map_err(|e| e.to_string())
+    }
+
+    /// The message, with `seq` and `t_ns` where the input left them out.
+    pub fn message(&self, seq: u64, t_ns: u64) -> ButtonMsg {
+        ButtonMsg::new(
+            self.seq.unwrap_or(seq),
+            self.t_ns.unwrap_or(t_ns),
+            self.input.into(),
+        )
+    }
 }
 
 impl Named for ButtonMsg {

@@ -89,6 +89,15 @@ pub trait Message:
 {
     /// The sequence number and the experiment time (ns) the message carries, if it has them.
     fn stamp(&self) -> Stamp;
+
+    /// Moves every point in experiment time the message carries by `by_ns` (durations stay):
+    /// what a bridge does to a message from a machine whose experiment clock is `by_ns`
+    /// behind this one's. Saturates at zero.
+    fn shift_clock(&mut self, by_ns: i64);
+}
+
+fn shifted(t_ns: u64, by_ns: i64) -> u64 {
+    t_ns.saturating_add_signed(by_ns)
 }
 
 /// Where a message sits in its publisher's stream.
@@ -127,10 +136,15 @@ macro_rules! services {
 }
 
 macro_rules! stamped {
-    ($($ty:ty: $seq:ident, $t:ident;)*) => {
+    ($($ty:ty: $seq:ident, $t:ident $(, $more:ident)*;)*) => {
         $(impl Message for $ty {
             fn stamp(&self) -> Stamp {
                 Stamp { seq: Some(self.$seq), t_ns: Some(self.$t) }
+            }
+            fn shift_clock(&mut self, by_ns: i64) {
+                self.$t = shifted(self.$t, by_ns);
+                // An optional point: 0 means none.
+                $(if self.$more != 0 { self.$more = shifted(self.$more, by_ns); })*
             }
         })*
     };
@@ -142,6 +156,9 @@ macro_rules! timed {
             fn stamp(&self) -> Stamp {
                 Stamp { seq: None, t_ns: Some(self.$t) }
             }
+            fn shift_clock(&mut self, by_ns: i64) {
+                self.$t = shifted(self.$t, by_ns);
+            }
         })*
     };
 }
@@ -152,12 +169,15 @@ macro_rules! unstamped {
             fn stamp(&self) -> Stamp {
                 Stamp::default()
             }
+            fn shift_clock(&mut self, _: i64) {}
         })*
     };
 }
 
+// Every point in experiment time of a message is listed here (its stamp's time first), so
+// that a bridge can move them all; a duration is not a point.
 stamped! {
-    TaskEventMsg: seq, t_ns;
+    TaskEventMsg: seq, t_ns, input_ns;
     ButtonMsg: seq, t_ns;
     RobotMotionMsg: seq, t_ns;
     BeliefEstimateMsg: seq, t_ns;

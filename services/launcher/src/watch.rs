@@ -255,6 +255,11 @@ impl Session {
 
     /// One event of the stream; returns the episode's line when it ends.
     fn on_event(&mut self, plan: &Plan, e: &TaskEventMsg) -> Option<String> {
+        // An event that comes again (a bridge that reconnected hands the running episode
+        // over again) was counted already.
+        if self.event_seqs.last().is_some_and(|&last| e.seq <= last) {
+            return None;
+        }
         self.event_seen.insert(e.seq, Instant::now());
         self.events += 1;
         self.event_seqs.push(e.seq);
@@ -297,7 +302,7 @@ impl Session {
         };
         self.ended += 1;
         let total = total_episodes(plan);
-        let prediction = if self.episode_actions > 0 {
+        let prediction = if self.episode_actions > 0 && !self.predictions.is_empty() {
             format!(
                 "; filter predicted {}/{} actions",
                 self.episode_hits, self.episode_actions
@@ -397,12 +402,18 @@ impl Session {
                 all.mean_score()
             ));
         }
-        let missing = self.unanswered();
-        out.push(format!(
-            "  the filter answered {} of {} events ({missing} missing)",
-            self.event_seqs.len() - missing,
-            self.events
-        ));
+        // A graph without the filter (a board machine's half of a split session) has no
+        // answers to count, unless a bridge brings them.
+        if has_builtin(plan, "belief") || !self.predictions.is_empty() {
+            let missing = self.unanswered();
+            out.push(format!(
+                "  the filter answered {} of {} events ({missing} missing)",
+                self.event_seqs.len() - missing,
+                self.events
+            ));
+        } else {
+            out.push("  no filter in this graph: its answers are not counted here".into());
+        }
         for (what, lags) in [
             ("prediction", &self.prediction_lag_us),
             ("assessment", &self.assessment_lag_us),

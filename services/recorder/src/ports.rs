@@ -57,7 +57,13 @@ impl<T: Message> RecordPort for TypedSub<T> {
 pub trait PlayPort {
     fn spec(&self) -> ServiceSpec;
     /// Decodes `bytes` and publishes the message.
-    fn send(&self, bytes: &[u8]) -> Result<(), PlayError>;
+    fn send(&self, bytes: &[u8]) -> Result<(), PlayError> {
+        self.send_shifted(bytes, 0).map(|_| ())
+    }
+    /// Decodes `bytes`, moves its points in experiment time by `by_ns`
+    /// (`Message::shift_clock`: a bridge's clock offset), publishes it, and says its stamp
+    /// as published.
+    fn send_shifted(&self, bytes: &[u8], by_ns: i64) -> Result<Stamp, PlayError>;
     /// The control message's kind, if this is the control service and the bytes decode.
     fn control_kind(&self, bytes: &[u8]) -> Option<u8>;
 }
@@ -80,12 +86,17 @@ impl<T: Message> PlayPort for TypedPub<T> {
     fn spec(&self) -> ServiceSpec {
         self.spec
     }
-    fn send(&self, bytes: &[u8]) -> Result<(), PlayError> {
-        let value: T = codec::decode(bytes).map_err(|e| PlayError::Decode {
+    fn send_shifted(&self, bytes: &[u8], by_ns: i64) -> Result<Stamp, PlayError> {
+        let mut value: T = codec::decode(bytes).map_err(|e| PlayError::Decode {
             service: self.spec.name.to_string(),
             what: e.to_string(),
         })?;
-        Ok(self.publisher.send(value)?)
+        if by_ns != 0 {
+            value.shift_clock(by_ns);
+        }
+        let stamp = value.stamp();
+        self.publisher.send(value)?;
+        Ok(stamp)
     }
     fn control_kind(&self, bytes: &[u8]) -> Option<u8> {
         if self.spec.name != services::LAUNCH_CONTROL.name() {

@@ -999,7 +999,7 @@ impl Rejects {
 /// connects (see [`history_of`]); what was published before it joined comes as items marked
 /// [`StreamItem::past`], to catch up on without answering. Events of an episode whose task it
 /// never saw are skipped until the next episode; gaps in the sequence numbers and messages
-/// that do not decode are counted and logged.
+/// that do not decode are counted and logged; an event that comes again is dropped.
 #[derive(Debug, Default)]
 pub struct EpisodeStream {
     /// When (experiment time) this process joined: events stamped before are the past.
@@ -1017,6 +1017,9 @@ pub struct EpisodeStream {
     pub gaps: u64,
     /// Events skipped because their task never came (the process joined during an episode).
     pub skipped: u64,
+    /// Events that came again (a bridge that reconnected hands over the running episode):
+    /// dropped, the stream goes on.
+    pub duplicates: u64,
     pub rejects: Rejects,
 }
 
@@ -1122,6 +1125,10 @@ impl EpisodeStream {
             all
         };
         for e in arrived {
+            if self.next_seq.is_some_and(|next| e.seq < next) {
+                self.duplicates += 1;
+                continue;
+            }
             let Some((_, _, task)) = self
                 .tasks
                 .iter()
@@ -1240,6 +1247,35 @@ mod tests {
         );
         assert_eq!(seen, vec![(4, 13), (4, 14), (5, 15)]);
         assert_eq!((stream.skipped, stream.gaps), (3, 0));
+    }
+
+    #[test]
+    fn an_event_that_comes_again_is_dropped_and_a_gap_before_it_counted_once() {
+        use aware_core::rules::Event;
+        use aware_interfaces::messages::{TaskEventMsg, TaskGraphMsg};
+        let task = aware_core::task::TaskGraph::single_press();
+        let event = |seq| TaskEventMsg::from_event(seq, seq, 0, 0, &Event::PreviewStart);
+        let mut stream = EpisodeStream::default();
+        let mut seen = Vec::new();
+        let graph = TaskGraphMsg::from_task(0, 0, &task).unwrap();
+        // A reconnected bridge hands the running episode over again: 1 and 2 come twice,
+        // then the one it had missed (3 was lost), then the live stream.
+        let batches = [
+            vec![event(1), event(2)],
+            vec![event(1), event(2), event(4)],
+            vec![event(4), event(5)],
+        ];
+        for (i, events) in batches.into_iter().enumerate() {
+            let tasks = if i == 0 { vec![graph.clone()] } else { vec![] };
+            stream
+                .take("g", tasks, "e", events, |item| {
+                    seen.push(item.seq);
+                    Ok(())
+                })
+                .unwrap();
+        }
+        assert_eq!(seen, [1, 2, 4, 5]);
+        assert_eq!((stream.duplicates, stream.gaps), (3, 1));
     }
 
     #[test]
