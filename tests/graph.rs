@@ -1068,3 +1068,240 @@ fn the_foxglove_view_serves_every_topic_named_to_a_websocket_client() {
         assert!(channels.iter().any(|c| c["topic"] == topic), "{topic}");
     }
 }
+
+/// A TCP port of 127.0.0.1 that nothing listens on now (taken and given back).
+fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
+/// The split launch files (launch/split/) in `dir`, with this test's site and port; `robot`
+/// patches the robot's file further.
+fn split_files(
+    dir: &std::path::Path,
+    site: &str,
+    port: u16,
+    robot: impl Fn(String) -> String,
+) -> (std::path::PathBuf, std::path::PathBuf) {
+    let patch = |name: &str| {
+        let text = std::fs::read_to_string(repo().join("launch/split").join(name)).unwrap();
+        let patched = text
+            .replace("site = \"lab\"", &format!("site = {site:?}"))
+            .replace("tcp/127.0.0.1:7447", &format!("tcp/127.0.0.1:{port}"));
+        assert_ne!(patched, text, "{name} was patched");
+        patched
+    };
+    let board = dir.join("board.toml");
+    let robot_file = dir.join("robot.toml");
+    std::fs::write(&board, patch("board.toml")).unwrap();
+    std::fs::write(&robot_file, robot(patch("robot.toml"))).unwrap();
+    (board, robot_file)
+}
+
+/// The tests' Python client of a session over Zenoh (tests/zenoh_client.py, eclipse-zenoh).
+fn zenoh_client(port: u16, site: &str) -> Command {
+    let mut c = common::python();
+    c.arg(repo().join("tests/zenoh_client.py"));
+    c.args([
+        "--connect",
+        &format!("tcp/127.0.0.1:{port}"),
+        "--site",
+        site,
+    ]);
+    c
+}
+
+/// The launcher's session line without its wall time: episodes, participants, events.
+fn session_line(stderr: &str) -> String {
+    let line = stderr
+        .lines()
+        .find(|l| l.starts_with("session: "))
+        .unwrap_or_else(|| panic!("no session line:\n{stderr}"));
+    let (head, tail) = line.split_once(" in ").unwrap();
+    format!("{head} {}", tail.split_once(", ").unwrap().1)
+}
+
+#[test]
+fn split_halves_over_zenoh_play_whole_episodes_and_a_python_client_reads_the_belief() {
+    let dir = tempfile::tempdir().unwrap();
+    let port = free_port();
+    let site = format!("t{}split", std::process::id());
+    let (board_file, robot_file) = split_files(dir.path(), &site, port, |s| s);
+    let opts = [
+        "--participants",
+        "1",
+        "--episodes",
+        "3",
+        "--habituation",
+        "1",
+        "--speed",
+        "50",
+    ];
+    // The board's machine first: the robot's side begins the session once it is linked.
+    let db = domain("split-board");
+    let mut board_args = vec![p(&board_file), "--domain", &db];
+    board_args.extend(opts);
+    let mut board = Launch::start(&board_args);
+    board.wait_for("graph ready", Duration::from_secs(30));
+    // A Python client (eclipse-zenoh) on the robot's endpoint reads the named estimates.
+    let reader = zenoh_client(port, &site)
+        .args(["--estimates", "20", "--timeout", "90"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let dr = domain("split-robot");
+    let log = dir.path().join("live.jsonl");
+    let mut robot_args = vec![p(&robot_file), "--domain", &dr, "--log", p(&log)];
+    robot_args.extend(opts);
+    let robot = Launch::start(&robot_args);
+    // The board's bridge dies during the session; its launcher restarts it, and it takes the
+    // running episode from the robot's side again.
+    board.wait_for("episode 2/4", Duration::from_secs(90));
+    let bridge = board
+        .pids()
+        .into_iter()
+        .find(|(n, _)| n == "zenoh")
+        .unwrap()
+        .1;
+    kill(bridge, 9);
+    let (code, robot_err) = robot.finish(Duration::from_secs(120));
+    assert_eq!(code, Some(0), "{robot_err}");
+    let (code, board_err) = board.finish(Duration::from_secs(60));
+    assert_eq!(code, Some(0), "{board_err}");
+    // The link came back, the board's side took the running episode again; whole episodes,
+    // every event answered, the live filter equal to the offline one.
+    for (err, needle) in [
+        (&robot_err, "linked to [\"board\"]"),
+        (&robot_err, "lost the link to board"),
+        (&robot_err, "the link to board is back after"),
+        (&board_err, "zenoh died (signal 9); restarting"),
+        (&board_err, "samples of the running episode from robot"),
+        (&robot_err, "(0 missing)"),
+        (&robot_err, "live filter outputs equal the offline filter's"),
+        (&robot_err, "session: 4 episodes (3 recorded)"),
+        (&board_err, "read the other side's experiment clock"),
+        (&board_err, "no filter in this graph"),
+    ] {
+        assert!(err.contains(needle), "{needle}:\n{err}");
+    }
+    // The board's side saw the same session, in its own clock.
+    assert_eq!(session_line(&board_err), session_line(&robot_err));
+    // Nothing missing or refused (what the robot's side sent before the board's importer took
+    // its link up came twice: from the running episode's past, and live; dropped).
+    for err in [&robot_err, &board_err] {
+        let done = err.lines().find(|l| l.contains("bridge done")).unwrap();
+        assert!(
+            done.contains(" gaps=0 ") && done.contains(" refused=0"),
+            "{done}"
+        );
+    }
+    let loaded =
+        aware_interfaces::log::read_log(BufReader::new(std::fs::File::open(&log).unwrap()))
+            .unwrap();
+    assert_eq!(loaded.episodes.len(), 4);
+    assert!(
+        loaded.episodes.iter().all(|e| e
+            .events
+            .iter()
+            .any(|x| matches!(x.event, aware_core::rules::Event::HumanPress { .. }))),
+        "the remote board pressed in every episode"
+    );
+    let out = reader.wait_with_output().unwrap();
+    let said: serde_json::Value = serde_json::from_slice(&out.stdout)
+        .unwrap_or_else(|e| panic!("{e}: {}{}", text(&out.stdout), text(&out.stderr)));
+    assert_eq!(said["finished"], true, "{said}");
+    assert!(said["estimates"].as_u64().unwrap() >= 20, "{said}");
+    let keys: Vec<&str> = said["estimate_keys"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|k| k.as_str().unwrap())
+        .collect();
+    for k in ["alpha_s_mean", "p_edge_known", "p_state", "seq", "t_ns"] {
+        assert!(keys.contains(&k), "{k}: {said}");
+    }
+    for s in said["p_state_sums"].as_array().unwrap() {
+        assert!((s.as_f64().unwrap() - 1.0).abs() < 1e-6, "{said}");
+    }
+}
+
+#[test]
+fn a_python_board_over_zenoh_presses_and_leaves_and_a_lost_board_ends_the_session() {
+    let dir = tempfile::tempdir().unwrap();
+    let port = free_port();
+    let site = format!("t{}py", std::process::id());
+    // The robot's side waits for the Python client instead of a board machine.
+    let (_, robot_file) = split_files(dir.path(), &site, port, |s| {
+        s.replace("wait_for = [\"board\"]", "wait_for = [\"python\"]")
+            .replace("link_timeout_ms = 10000", "link_timeout_ms = 1500")
+    });
+    let dr = domain("py-robot");
+    let log = dir.path().join("live.jsonl");
+    let start = |d: &str, log: Option<&std::path::Path>| {
+        let mut args = vec![p(&robot_file), "--domain", d, "--speed", "10"];
+        args.extend([
+            "--participants",
+            "1",
+            "--episodes",
+            "3",
+            "--habituation",
+            "0",
+        ]);
+        if let Some(log) = log {
+            args.extend(["--log", p(log)]);
+        }
+        Launch::start(&args)
+    };
+    let client = |args: &[&str]| zenoh_client(port, &site).args(args).output().unwrap();
+    let robot = start(&dr, Some(&log));
+    let out = client(&["--press", "--timeout", "60"]);
+    let said: serde_json::Value = serde_json::from_slice(&out.stdout)
+        .unwrap_or_else(|e| panic!("{e}: {}{}", text(&out.stdout), text(&out.stderr)));
+    let (code, stderr) = robot.finish(Duration::from_secs(60));
+    assert_eq!(code, Some(0), "{stderr}");
+    assert_eq!(said["finished"], true, "{said}\n{stderr}");
+    assert_eq!(said["echoed"], true, "{said}");
+    let colour = said["pressed"].as_str().unwrap().to_string();
+    // The press reached the task server as the board's, and the leave ended the session
+    // in its first episode.
+    let loaded =
+        aware_interfaces::log::read_log(BufReader::new(std::fs::File::open(&log).unwrap()))
+            .unwrap();
+    assert_eq!(loaded.episodes.len(), 1, "{stderr}");
+    let pressed: Vec<String> = loaded.episodes[0]
+        .events
+        .iter()
+        .filter_map(|e| match e.event {
+            aware_core::rules::Event::HumanPress { colour, .. } => {
+                Some(aware_interfaces::log::ColourName::from(colour))
+            }
+            _ => None,
+        })
+        .map(|c| {
+            serde_json::to_value(c)
+                .unwrap()
+                .as_str()
+                .unwrap()
+                .to_string()
+        })
+        .collect();
+    assert_eq!(pressed, [colour], "{stderr}");
+
+    // A graph whose board never comes back: the session ends as when the person leaves.
+    let dr2 = domain("py-lost");
+    let robot = start(&dr2, None);
+    let reader = client(&["--estimates", "1", "--timeout", "30"]);
+    assert!(reader.status.success(), "{}", text(&reader.stderr));
+    let (code, stderr) = robot.finish(Duration::from_secs(60));
+    assert_eq!(code, Some(0), "{stderr}");
+    assert!(stderr.contains("lost the link to python"), "{stderr}");
+    assert!(
+        stderr.contains("did not come back within 1.5 s: the person is taken to have left"),
+        "{stderr}"
+    );
+    assert!(stderr.contains("session: 1 episode"), "{stderr}");
+}

@@ -125,7 +125,7 @@ fn main() -> ExitCode {
 /// The one place that installs a tracing subscriber: `RUST_LOG` filters, stderr receives.
 fn init_tracing() {
     let filter = tracing_subscriber::EnvFilter::try_from_default_env()
-        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn"));
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn,aware_zenoh=info"));
     use std::io::IsTerminal;
     tracing_subscriber::fmt()
         .with_env_filter(filter)

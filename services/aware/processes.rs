@@ -13,5 +13,6 @@ pub const PROCESSES: &[&ProcessDef] = &[
     &aware_recorder::record::PROCESS,
     &aware_recorder::play::PROCESS,
     &aware_foxglove::PROCESS,
+    &aware_zenoh::PROCESS,
     &aware_bench::board::PROCESS,
 ];
