@@ -80,6 +80,20 @@ pub(crate) fn run(
         }
     };
     let timeout = Duration::from_millis(ctx.settings.link_timeout_ms);
+    // Restarted during a session: the sides it requires may be gone for good.
+    if ctx.args.rejoining
+        && let Ok(mut links) = ctx.shared.links.lock()
+    {
+        let s = &ctx.settings;
+        let required = if s.required.is_empty() {
+            &s.wait_for
+        } else {
+            &s.required
+        };
+        for side in required {
+            links.expect(side, Instant::now());
+        }
+    }
     let mut im = Importer {
         buttons: ctx.imports.iter().position(|n| *n == BOARD_BUTTONS.name()),
         ctx,
@@ -172,7 +186,7 @@ impl Importer {
         let before = self.inbound.taken;
         for index in 0..self.ctx.imports.len() {
             let name = self.ctx.imports[index];
-            if aware_runtime::history_of(name) == 0 {
+            if wire::kept(name) == 0 {
                 continue;
             }
             let key = wire::history_key(&self.ctx.settings.site, side, name);

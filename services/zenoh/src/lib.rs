@@ -370,12 +370,12 @@ pub fn run(args: &ServiceArgs, s: &Settings, experiment: String) -> Result<Exit,
     let recent: Arc<Vec<Mutex<wire::Recent>>> = Arc::new(
         exports
             .iter()
-            .map(|n| Mutex::new(wire::Recent::new(aware_runtime::history_of(n))))
+            .map(|n| Mutex::new(wire::Recent::new(wire::kept(n))))
             .collect(),
     );
     let mut histories = Vec::new();
     for (i, name) in exports.iter().enumerate() {
-        if aware_runtime::history_of(name) == 0 {
+        if wire::kept(name) == 0 {
             continue;
         }
         let key = wire::history_key(&s.site, &side, name);

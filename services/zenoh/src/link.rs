@@ -100,6 +100,17 @@ impl Links {
         }
     }
 
+    /// `side` should be there and is not (yet), since `now`: a bridge restarted during a
+    /// session expects the sides it requires, which may have gone meanwhile.
+    pub fn expect(&mut self, side: &str, now: Instant) {
+        self.sides.entry(side.to_string()).or_insert(Link {
+            up: false,
+            down_since: Some(now),
+            given_up: false,
+            offset_ns: None,
+        });
+    }
+
     /// Whether every one of `sides` is up.
     pub fn all_up(&self, sides: &[String]) -> bool {
         sides
@@ -192,5 +203,16 @@ mod tests {
                 .is_empty()
         );
         assert!(links.up().is_empty());
+        // A side expected from the start that never comes expires too; one that comes joins.
+        links.expect("robot", s(0));
+        links.expect("python", s(0));
+        assert_eq!(
+            links.seen("python", true, s(10)),
+            Change::Back(Duration::from_millis(10))
+        );
+        assert_eq!(
+            links.expired(Duration::from_millis(500), s(2000)),
+            vec!["robot".to_string()]
+        );
     }
 }

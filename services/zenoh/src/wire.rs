@@ -164,6 +164,18 @@ impl Attachment {
     }
 }
 
+/// How many of a service's last samples an exporter keeps for an importer that (re)links:
+/// what a late iceoryx2 subscriber gets (`aware_runtime::history_of`: tasks, the running
+/// episode's events), and the session's last control messages (so that a bridge restarted
+/// near the end still hears that the session ended).
+pub fn kept(service: &str) -> usize {
+    if service == services::LAUNCH_CONTROL.name() {
+        8
+    } else {
+        aware_runtime::history_of(service)
+    }
+}
+
 /// The last samples an exporter sent of one service, with their attachments, as many as a
 /// late subscriber of the local service would get (`aware_runtime::history_of`).
 #[derive(Debug, Clone, Default)]
