@@ -43,9 +43,7 @@ fn a_simulated_session_runs_and_the_live_filter_equals_the_offline_one() {
     assert_eq!(left, 0, "files of domain {d} left behind");
 
     // Every episode completed.
-    let loaded =
-        aware_interfaces::log::read_log(BufReader::new(std::fs::File::open(&log).unwrap()))
-            .unwrap();
+    let loaded = read_log_file(&log);
     assert!(loaded.problems.is_empty(), "{:?}", loaded.problems);
     assert_eq!(loaded.episodes.len(), 6);
     for ep in &loaded.episodes {
@@ -510,9 +508,7 @@ fn a_foreign_publisher_is_rejected_with_its_source_and_a_task_file_is_played() {
     let (code, stderr) = launch.finish(Duration::from_secs(60));
     assert_eq!(code, Some(0), "{stderr}");
     assert!(!stderr.contains("dropped a message"), "{stderr}");
-    let loaded =
-        aware_interfaces::log::read_log(BufReader::new(std::fs::File::open(&log).unwrap()))
-            .unwrap();
+    let loaded = read_log_file(&log);
     assert_eq!(loaded.episodes.len(), 3);
     let expected = aware_core::generate::generate_task(11, &Default::default()).unwrap();
     for ep in &loaded.episodes {
@@ -1069,6 +1065,11 @@ fn the_foxglove_view_serves_every_topic_named_to_a_websocket_client() {
     }
 }
 
+/// The session log at `path`, read.
+fn read_log_file(path: &std::path::Path) -> aware_interfaces::log::LoadedLog {
+    aware_interfaces::log::read_log(BufReader::new(std::fs::File::open(path).unwrap())).unwrap()
+}
+
 /// A TCP port of 127.0.0.1 that nothing listens on now (taken and given back).
 fn free_port() -> u16 {
     std::net::TcpListener::bind("127.0.0.1:0")
@@ -1199,9 +1200,7 @@ fn split_halves_over_zenoh_play_whole_episodes_and_a_python_client_reads_the_bel
             "{done}"
         );
     }
-    let loaded =
-        aware_interfaces::log::read_log(BufReader::new(std::fs::File::open(&log).unwrap()))
-            .unwrap();
+    let loaded = read_log_file(&log);
     assert_eq!(loaded.episodes.len(), 4);
     assert!(
         loaded.episodes.iter().all(|e| e
@@ -1242,15 +1241,8 @@ fn a_python_board_over_zenoh_presses_and_leaves_and_a_lost_board_ends_the_sessio
     let dr = domain("py-robot");
     let log = dir.path().join("live.jsonl");
     let start = |d: &str, log: Option<&std::path::Path>| {
-        let mut args = vec![p(&robot_file), "--domain", d, "--speed", "10"];
-        args.extend([
-            "--participants",
-            "1",
-            "--episodes",
-            "3",
-            "--habituation",
-            "0",
-        ]);
+        let mut args = vec![p(&robot_file), "--speed", "10"];
+        args.extend(common::one_person(d, "3"));
         if let Some(log) = log {
             args.extend(["--log", p(log)]);
         }
@@ -1268,9 +1260,7 @@ fn a_python_board_over_zenoh_presses_and_leaves_and_a_lost_board_ends_the_sessio
     let colour = said["pressed"].as_str().unwrap().to_string();
     // The press reached the task server as the board's, and the leave ended the session
     // in its first episode.
-    let loaded =
-        aware_interfaces::log::read_log(BufReader::new(std::fs::File::open(&log).unwrap()))
-            .unwrap();
+    let loaded = read_log_file(&log);
     assert_eq!(loaded.episodes.len(), 1, "{stderr}");
     let pressed: Vec<String> = loaded.episodes[0]
         .events

@@ -13,7 +13,7 @@ use aware_interfaces::messages::{ButtonInput, ButtonMsg};
 use aware_interfaces::named::ButtonJson;
 use aware_interfaces::services::BOARD_BUTTONS;
 use aware_recorder::ports::{PlayPort, publish};
-use aware_runtime::{ExperimentClock, ServiceArgs};
+use aware_runtime::ServiceArgs;
 use zenoh::Wait;
 
 use crate::link::{self, Change, ClockFacts, Reading};
@@ -39,7 +39,6 @@ pub(crate) struct ImportCtx {
     pub imports: Vec<&'static str>,
     pub session: zenoh::Session,
     pub shared: Arc<Shared>,
-    pub clock: ExperimentClock,
     pub experiment: String,
 }
 
@@ -84,13 +83,7 @@ pub(crate) fn run(
     if ctx.args.rejoining
         && let Ok(mut links) = ctx.shared.links.lock()
     {
-        let s = &ctx.settings;
-        let required = if s.required.is_empty() {
-            &s.wait_for
-        } else {
-            &s.required
-        };
-        for side in required {
+        for side in ctx.settings.required_sides() {
             links.expect(side, Instant::now());
         }
     }
@@ -170,13 +163,7 @@ impl Importer {
 
     /// Whether the session cannot go on without `side`.
     fn required(&self, side: &str) -> bool {
-        let s = &self.ctx.settings;
-        let required = if s.required.is_empty() {
-            &s.wait_for
-        } else {
-            &s.required
-        };
-        required.iter().any(|r| r == side)
+        self.ctx.settings.required_sides().iter().any(|r| r == side)
     }
 
     /// Takes what `side` kept of the services with a history (the running episode): what
@@ -228,7 +215,7 @@ impl Importer {
         match ButtonJson::parse(&sample.payload().to_bytes()) {
             Ok(b) => {
                 self.json_seq += 1;
-                let msg = b.message(self.json_seq, self.ctx.clock.now_ns());
+                let msg = b.message(self.json_seq, self.ctx.args.clock().now_ns());
                 match self.send_button(index, &msg) {
                     Ok(()) => self.inbound.taken += 1,
                     Err(e) => tracing::warn!(service = name, "zenoh: not published: {e}"),
@@ -319,7 +306,7 @@ impl Importer {
         tracing::error!("zenoh: {why}: the person is taken to have left; the session ends");
         let leave = ButtonMsg::new(
             self.last_button_seq + 1,
-            self.ctx.clock.now_ns(),
+            self.ctx.args.clock().now_ns(),
             ButtonInput::Leave,
         );
         if let Err(e) = self.send_button(i, &leave) {
@@ -352,10 +339,11 @@ impl Importer {
 /// why the two cannot be one session.
 fn read_clock(ctx: &ImportCtx, side: &str) -> Result<i64, String> {
     let key = wire::clock_key(&ctx.settings.site, side);
+    let clock = ctx.args.clock();
     let mut readings = Vec::new();
     let mut facts = None;
     for _ in 0..5 {
-        let asked_ns = ctx.clock.now_ns();
+        let asked_ns = clock.now_ns();
         let replies = ctx
             .session
             .get(key.clone())
@@ -363,7 +351,7 @@ fn read_clock(ctx: &ImportCtx, side: &str) -> Result<i64, String> {
             .wait()
             .map_err(|e| format!("cannot ask {side} for its clock: {e}"))?;
         let Ok(reply) = replies.recv() else { continue };
-        let answered_ns = ctx.clock.now_ns();
+        let answered_ns = clock.now_ns();
         let Ok(sample) = reply.result() else { continue };
         let f: ClockFacts = serde_json::from_slice(&sample.payload().to_bytes())
             .map_err(|e| format!("{side} answered its clock with {e}"))?;

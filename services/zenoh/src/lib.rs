@@ -95,6 +95,17 @@ impl Default for Settings {
     }
 }
 
+impl Settings {
+    /// The sides without which the session cannot go on: `required`, or else `wait_for`.
+    pub fn required_sides(&self) -> &[String] {
+        if self.required.is_empty() {
+            &self.wait_for
+        } else {
+            &self.required
+        }
+    }
+}
+
 /// The process in the process table.
 pub const PROCESS: ProcessDef = ProcessDef::new::<ZenohProcess>(
     "zenoh",
@@ -322,7 +333,6 @@ pub fn run(args: &ServiceArgs, s: &Settings, experiment: String) -> Result<Exit,
             imports: imports.clone(),
             session: session.clone(),
             shared: shared.clone(),
-            clock,
             experiment,
         };
         let (ready_tx, ready_rx) = std::sync::mpsc::channel();
@@ -448,17 +458,20 @@ pub fn run(args: &ServiceArgs, s: &Settings, experiment: String) -> Result<Exit,
     }
     let _ready = announce_ready(&rt)?;
 
-    // A restarted bridge joins a session under way: its side is there at once.
-    let mut token = None;
-    if args.rejoining {
-        token = Some(
-            session
-                .liveliness()
-                .declare_token(wire::token_key(&s.site, &side))
-                .wait()
-                .map_err(sdk("cannot declare this side's token"))?,
-        );
-    }
+    // This side's token: there for the others from the session's start (a restarted bridge
+    // joins a session under way: at once).
+    let declare_token = || {
+        session
+            .liveliness()
+            .declare_token(wire::token_key(&s.site, &side))
+            .wait()
+            .map_err(sdk("cannot declare this side's token"))
+    };
+    let mut token = if args.rejoining {
+        Some(declare_token()?)
+    } else {
+        None
+    };
     let mut counters = vec![0u64; exports.len()];
     let mut sent = 0u64;
     let mut export = |sent: &mut u64| -> Result<(), RuntimeError> {
@@ -503,15 +516,10 @@ pub fn run(args: &ServiceArgs, s: &Settings, experiment: String) -> Result<Exit,
     let mut failure = None;
     let exit = run_loop(&listeners, || {
         control.drain(|c| {
-            // The session began here: this side is there for the others from now on.
             if c.is(ControlKind::Start) && token.is_none() {
-                match session
-                    .liveliness()
-                    .declare_token(wire::token_key(&s.site, &side))
-                    .wait()
-                {
+                match declare_token() {
                     Ok(t) => token = Some(t),
-                    Err(e) => tracing::error!("zenoh: cannot declare this side's token: {e}"),
+                    Err(e) => tracing::error!("{e}"),
                 }
             }
         })?;
