@@ -518,7 +518,8 @@ fn a_foreign_publisher_is_rejected_with_its_source_and_a_task_file_is_played() {
 
 /// The latency harness end to end, with generous bounds: nothing is lost, and the median
 /// board-to-assessment time stays far below what a polling loop or a sleep on the hot path
-/// would give (the benchmark itself prints the real figures).
+/// would give (the benchmark itself prints the real figures); also with the board behind a
+/// Zenoh bridge in a second domain, measured from its true stamps.
 #[test]
 fn the_latency_harness_loses_nothing_and_has_no_sleep_on_the_hot_path() {
     let dir = tempfile::tempdir().unwrap();
@@ -526,7 +527,7 @@ fn the_latency_harness_loses_nothing_and_has_no_sleep_on_the_hot_path() {
     let bench = |extra: &[&str]| {
         let mut args = vec![
             "bench", "latency", "--events", "160", "--rate", "100", "--pings", "100", "--rounds",
-            "2", "--fused", "--record", "--paper", "--json", "--plot",
+            "2", "--fused", "--record", "--paper", "--bridge", "--json", "--plot",
         ];
         args.push(p(&chart));
         args.extend_from_slice(extra);
@@ -544,13 +545,24 @@ fn the_latency_harness_loses_nothing_and_has_no_sleep_on_the_hot_path() {
     assert!(out.status.success(), "{}", both(&out));
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let runs = v["runs"].as_array().unwrap();
-    // Plain, the paper's filter, fused, recorded, fused and recorded; and each again at
-    // real-time priorities.
-    assert_eq!(runs.len(), if realtime { 10 } else { 5 });
+    // Plain, the paper's filter, fused, recorded, fused and recorded, behind the bridge; and
+    // each again at real-time priorities.
+    assert_eq!(runs.len(), if realtime { 12 } else { 6 });
     assert_eq!(
         runs.iter().filter(|r| r["paper"] == true).count(),
-        runs.len() / 5
+        runs.len() / 6
     );
+    let bridged: Vec<&serde_json::Value> = runs.iter().filter(|r| r["bridge"] == true).collect();
+    assert_eq!(bridged.len(), runs.len() / 6);
+    for run in &bridged {
+        // Every press paired with the board's own stamp: the bridge's clock estimate is off by
+        // at most its clock reading's round trip (well under a millisecond on loopback).
+        let off = run["clock_error_us"]["p50"].as_f64().unwrap();
+        assert!(off.abs() < 5_000.0, "{run}");
+    }
+    let added = v["bridge_added_us"].as_array().unwrap();
+    assert_eq!(added.len(), bridged.len(), "{v}");
+    assert!(added.iter().all(|a| a["p50"].as_f64().is_some()), "{v}");
     assert!(
         runs.iter()
             .any(|r| r["recorded"] == true && r["fused"] == true)
@@ -586,6 +598,7 @@ fn the_latency_harness_loses_nothing_and_has_no_sleep_on_the_hot_path() {
         "unix_datagram",
         "iceoryx2_event",
         "iceoryx2_event_across_cores",
+        "zenoh_loopback",
     ] {
         assert!(
             v["floor_one_way_us"][floor]["p50"].as_f64().unwrap() > 0.0,

@@ -1,7 +1,7 @@
 //! The machine's floor: the one-way latency of a blocking ping between two processes, over a
-//! Unix datagram socket and over iceoryx2 events, paced like the graph's load. The echo
-//! ([`pong`]) is `aware bench pong`, started as a one-process plan; [`hog`] is the busy loop
-//! of the contention runs.
+//! Unix datagram socket, over iceoryx2 events, and (for the bridge's runs) over Zenoh on
+//! loopback TCP, paced like the graph's load. The echo ([`pong`]) is `aware bench pong`,
+//! started as a one-process plan; [`hog`] is the busy loop of the contention runs.
 
 use std::os::unix::net::UnixDatagram;
 use std::path::Path;
@@ -63,6 +63,12 @@ pub fn pong(mode: &str, domain: &str, socket: &str) -> Result<Exit, BenchError> 
                 Ok(if stop { Next::Stop } else { Next::Wait(None) })
             })?)
         }
+        "zenoh" => {
+            // The socket is the endpoint to listen on; the domain names the keys.
+            aware_zenoh::ping::echo(socket, &format!("aware-bench/{domain}"))
+                .map_err(BenchError::Refused)?;
+            Ok(Exit::Done)
+        }
         other => Err(BenchError::Refused(format!("unknown mode {other}"))),
     }
 }
@@ -93,7 +99,11 @@ pub fn floor(
     // Paced like the graph's load: back-to-back pings keep both cores awake and measure a
     // wake-up the graph never gets.
     let gap = Duration::from_secs_f64(1.0 / rate.max(0.001));
-    let socket = dir.join("floor").to_string_lossy().into_owned();
+    let socket = if mode == "zenoh" {
+        format!("tcp/127.0.0.1:{}", crate::free_port()?)
+    } else {
+        dir.join("floor").to_string_lossy().into_owned()
+    };
     // Every round binds the same two names afresh.
     for end in ["ping", "pong"] {
         let _ = std::fs::remove_file(format!("{socket}.{end}"));
@@ -139,6 +149,14 @@ pub fn floor(
             }
             send(&[0u8])?;
             graph.close();
+        }
+        "zenoh" => {
+            let graph = supervise::start(&plan, &Silent, Duration::from_secs(5))?;
+            let prefix = format!("aware-bench/{}", plan.domain);
+            let patience = Duration::from_secs(10);
+            let measured = aware_zenoh::ping::ping(&socket, &prefix, pings, 100, gap, patience);
+            graph.close();
+            samples = measured.map_err(BenchError::Refused)?;
         }
         _ => {
             // Subscribed before the echo starts: its ready message is not kept for latecomers.

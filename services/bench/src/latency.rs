@@ -2,6 +2,8 @@
 //! restricted to the given CPUs, measured per press from the board publishing it to the task
 //! server's sequenced event, the filter's prediction and the arbiter's assessment; beside it the
 //! machine's floor ([`crate::floor`]), so that every stage reads as a ratio to hops × floor.
+//! With `--bridge`, also with the board in a second domain behind a Zenoh bridge, as
+//! `launch/split/` places it, against the same round's direct graph and a Zenoh ping.
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -11,7 +13,7 @@ use aware_core::experiment::ExperimentConfig;
 use aware_core::task::TaskGraph;
 use aware_interfaces::log::TaskRecord;
 use aware_interfaces::messages::EventKind;
-use aware_interfaces::services::{BELIEF_PREDICTION, SA_ASSESSMENT, TASK_EVENTS};
+use aware_interfaces::services::{BELIEF_PREDICTION, BOARD_BUTTONS, SA_ASSESSMENT, TASK_EVENTS};
 use aware_launcher::Console;
 use aware_launcher::plan::{Plan, ProcessPlan, Scheduling};
 use aware_launcher::spawn::{set_affinity, set_realtime, usable_cpus};
@@ -72,6 +74,11 @@ pub struct LatencyArgs {
     /// `aware launch --foxglove` places it; no client connected)
     #[arg(long)]
     pub foxglove: bool,
+    /// Also run every placement with the board behind a Zenoh bridge: the board and a bridge in
+    /// a second domain, linked over loopback TCP to a bridge in the graph's (as
+    /// launch/split/board.toml and robot.toml place them), and measure a Zenoh ping's floor
+    #[arg(long)]
+    pub bridge: bool,
     /// Also draw each run's latency distribution (SVG, and PNG beside it)
     #[arg(long, value_name = "FILE.svg")]
     pub plot: Option<std::path::PathBuf>,
@@ -119,6 +126,8 @@ pub struct Variant {
     pub record: bool,
     /// The Foxglove view serves the graph.
     pub foxglove: bool,
+    /// The board is in another domain, behind two Zenoh bridges.
+    pub bridge: bool,
     /// The paper's filter instead of the default (adaptive) one.
     pub paper: bool,
 }
@@ -140,6 +149,9 @@ impl Variant {
         }
         if self.foxglove {
             s.push_str(", served to Foxglove");
+        }
+        if self.bridge {
+            s.push_str(", the board behind a Zenoh bridge");
         }
         if self.hog {
             s.push_str(", the other core busy");
@@ -167,6 +179,7 @@ fn variants(args: &LatencyArgs) -> Vec<Variant> {
                 realtime,
                 record: false,
                 foxglove: false,
+                bridge: false,
                 paper: false,
             };
             variants.push(base);
@@ -204,6 +217,12 @@ fn variants(args: &LatencyArgs) -> Vec<Variant> {
                     ..base
                 });
             }
+            if args.bridge {
+                variants.push(Variant {
+                    bridge: true,
+                    ..base
+                });
+            }
             for &spin_us in &args.spin_us {
                 variants.push(Variant { spin_us, ..base });
             }
@@ -220,7 +239,7 @@ fn variants(args: &LatencyArgs) -> Vec<Variant> {
 /// this way the arbiter, whose assessment ends the pipeline, always goes first.
 fn pipeline_priority(name: &str) -> i32 {
     match name {
-        "board" => 10,
+        "board" | "zenoh" => 10,
         "task-server" | "belief" => 11,
         "arbiter" => 12,
         _ => CONSUMER_PRIORITY,
@@ -284,6 +303,9 @@ pub fn latency(args: &LatencyArgs, console: &dyn Console) -> Result<LatencyRepor
                 .iox_realtime
                 .extend(ping("iox", (first, first), Some(CONSUMER_PRIORITY))?);
         }
+        if args.bridge {
+            floors.zenoh.extend(ping("zenoh", (first, first), None)?);
+        }
         for (i, v) in variants.iter().enumerate() {
             console.progress(&format!(
                 "round {}/{rounds}, run {}/{}: {} ({events} presses at {} Hz)",
@@ -334,15 +356,46 @@ fn cpu_ticks(pid: u32) -> u64 {
         .unwrap_or(0)
 }
 
+/// The graphs of a run: the graph under test, and for a bridge's run the board's own.
+struct Plans {
+    graph: Plan,
+    board: Option<Plan>,
+}
+
+/// The bridges of a bridge's run, as launch/split/ has them: the robot's side listens and
+/// waits for the board's, which connects; each carries what the other needs.
+fn bridges(site: &str, endpoint: String) -> (aware_zenoh::Settings, aware_zenoh::Settings) {
+    let strings = |v: &[&str]| v.iter().map(|s| s.to_string()).collect::<Vec<_>>();
+    let robot = aware_zenoh::Settings {
+        site: site.into(),
+        side: "robot".into(),
+        listen: vec![endpoint.clone()],
+        export: strings(&["aware/task/*", "aware/launch/control"]),
+        import: strings(&["aware/board/buttons"]),
+        wait_for: strings(&["board"]),
+        ..Default::default()
+    };
+    let board = aware_zenoh::Settings {
+        site: site.into(),
+        side: "board".into(),
+        connect: vec![endpoint],
+        export: strings(&["aware/board/buttons"]),
+        import: strings(&["aware/task/*", "aware/launch/control"]),
+        required: strings(&["robot"]),
+        ..Default::default()
+    };
+    (robot, board)
+}
+
 /// The graph of a run: one episode that never ends (the human's only button is red, the
 /// board presses brown at the given rate), the filter and the arbiter, placed and prioritised
-/// as the variant says.
+/// as the variant says; for a bridge's run, the board in a graph of its own.
 fn plan(
     args: &LatencyArgs,
     dir: &Path,
     variant: Variant,
     presses: u64,
-) -> Result<Plan, BenchError> {
+) -> Result<Plans, BenchError> {
     let task = dir.join("bench-task.json");
     let record = TaskRecord::from(&TaskGraph::single_press());
     let text = serde_json::to_string(&record)
@@ -364,9 +417,22 @@ fn plan(
         rate_hz: args.rate,
         colour: "brown".into(),
     };
-    let plan = Plan::new(experiment)
-        .with(&aware_task_server::PROCESS, &task_server)?
-        .with_as(&crate::board::PROCESS, "board", &board)?;
+    let mut plan = Plan::new(experiment.clone()).with(&aware_task_server::PROCESS, &task_server)?;
+    let mut board_plan = None;
+    if variant.bridge {
+        let endpoint = format!("tcp/127.0.0.1:{}", crate::free_port()?);
+        let site = format!("bench{}", std::process::id());
+        let (robot, board_side) = bridges(&site, endpoint);
+        plan = plan.with(&aware_zenoh::PROCESS, &robot)?;
+        board_plan = Some(
+            Plan::new(experiment)
+                .with(&aware_zenoh::PROCESS, &board_side)?
+                .with_as(&crate::board::PROCESS, "board", &board)?
+                .ordered()?,
+        );
+    } else {
+        plan = plan.with_as(&crate::board::PROCESS, "board", &board)?;
+    }
     let filter = if variant.paper {
         aware_core::FilterConfig::default().paper()
     } else {
@@ -384,7 +450,8 @@ fn plan(
             .with(&aware_arbiter::PROCESS, &arbiter)?
     };
     let mut plan = plan.ordered()?;
-    for (i, p) in plan.processes.iter_mut().enumerate() {
+    let board_side = board_plan.iter_mut().flat_map(|b| b.processes.iter_mut());
+    for (i, p) in plan.processes.iter_mut().chain(board_side).enumerate() {
         p.cpus = variant.placement.cpus(&args.cpus, i + 1);
         if variant.realtime {
             p.scheduling = Scheduling::Fifo(pipeline_priority(&p.name));
@@ -392,6 +459,11 @@ fn plan(
         if variant.spin_us > 0 {
             p.env
                 .insert("AWARE_SPIN_US".into(), variant.spin_us.to_string());
+        }
+        // The bridges' news (up, linked, and the link lost when the first graph stops) is
+        // the benchmark's noise; what goes wrong still shows as lost presses.
+        if p.name == "zenoh" && std::env::var_os("RUST_LOG").is_none() {
+            p.env.insert("RUST_LOG".into(), "error".into());
         }
     }
     if variant.record {
@@ -410,7 +482,10 @@ fn plan(
         plan.add_watcher(&aware_foxglove::PROCESS, "foxglove", settings)
             .map_err(|e| BenchError::Refused(format!("--foxglove: {e}")))?;
     }
-    Ok(plan)
+    Ok(Plans {
+        graph: plan,
+        board: board_plan,
+    })
 }
 
 /// One run of the graph with `presses` presses; `measure_idle` also measures the CPU of the
@@ -425,9 +500,31 @@ fn run_graph(
     // The harness is the graph's consumer: it runs where the placement puts process 0.
     let mine = variant.placement.cpus(&args.cpus, 0);
     set_affinity(&mine).map_err(io(format!("running the harness on CPUs {mine:?}")))?;
-    let plan = plan(args, dir, variant, presses)?;
-    let mut graph = start_ready(&plan, Duration::from_secs(20))?;
-    let pids = graph.pids();
+    let plans = plan(args, dir, variant, presses)?;
+    // The board's side first, begun at once (its bridge is on the link from its session's
+    // start, as `aware launch launch/split/board.toml` does): the robot's bridge is ready once
+    // the board's is linked.
+    let board_graph = match &plans.board {
+        Some(p) => {
+            let g = start_ready(p, Duration::from_secs(20))?;
+            g.begin_session()?;
+            Some(g)
+        }
+        None => None,
+    };
+    let mut graph = start_ready(&plans.graph, Duration::from_secs(20))?;
+    let mut pids = graph.pids();
+    if let Some(b) = &board_graph {
+        for (n, _) in &mut pids {
+            if n == "zenoh" {
+                *n = "zenoh (robot)".into();
+            }
+        }
+        pids.extend(b.pids().into_iter().map(|(n, p)| match n.as_str() {
+            "zenoh" => ("zenoh (board)".into(), p),
+            _ => (n, p),
+        }));
+    }
     // The harness subscribes after the graph is up, so that a publisher wakes it after the
     // graph's own consumers (iceoryx2 notifies listeners in the order they joined): measuring
     // the sequenced event must not delay the filter and the arbiter that also wait for it.
@@ -435,6 +532,14 @@ fn run_graph(
     let events = rt.subscriber(TASK_EVENTS)?;
     let predictions = rt.subscriber(BELIEF_PREDICTION)?;
     let assessments = rt.subscriber(SA_ASSESSMENT)?;
+    // Behind the bridge, the press's stamp reaches the graph moved by the bridge's estimate of
+    // the board's clock; the board's own stamps (read here without a listener, so the board
+    // wakes no one more) and the two graphs' origins (one machine, one monotonic clock) give
+    // the true one.
+    let board_buttons = match &board_graph {
+        Some(b) => Some(b.runtime().subscriber(BOARD_BUTTONS)?),
+        None => None,
+    };
     // Idle: one second before the session starts (in the first round; later ones settle for
     // a fifth of that).
     let tick = 100.0;
@@ -479,10 +584,8 @@ fn run_graph(
     let started = Instant::now();
     let before: Vec<u64> = pids.iter().map(|(_, p)| cpu_ticks(*p)).collect();
     graph.begin_session()?;
-    let mut sent_at: Vec<u64> = Vec::new();
-    let mut press_seq: Vec<u64> = Vec::new();
-    let mut at_server: Vec<f64> = Vec::new();
-    let mut event_seen: Vec<f64> = Vec::new();
+    let mut seen: Vec<Press> = Vec::new();
+    let mut board_stamps: Vec<u64> = Vec::new();
     let mut prediction_seen: BTreeMap<u64, u64> = BTreeMap::new();
     let mut assessment_seen: BTreeMap<u64, u64> = BTreeMap::new();
     let clock = ExperimentClock::new(graph.origin_ns(), 1.0);
@@ -498,10 +601,12 @@ fn run_graph(
         let now = clock.now_ns();
         events.drain(|e| {
             if e.event_kind() == Ok(EventKind::HumanPress) {
-                press_seq.push(e.seq);
-                sent_at.push(e.input_ns);
-                at_server.push(e.t_ns.saturating_sub(e.input_ns) as f64 / 1e3);
-                event_seen.push(now.saturating_sub(e.input_ns) as f64 / 1e3);
+                seen.push(Press {
+                    seq: e.seq,
+                    input_ns: e.input_ns,
+                    server_ns: e.t_ns,
+                    seen_ns: now,
+                });
             }
         })?;
         predictions.drain(|p| {
@@ -510,10 +615,13 @@ fn run_graph(
         assessments.drain(|a| {
             assessment_seen.insert(a.seq, now);
         })?;
-        let done = press_seq.len() as u64 >= presses
-            && press_seq
-                .iter()
-                .all(|s| prediction_seen.contains_key(s) && assessment_seen.contains_key(s));
+        if let Some(b) = &board_buttons {
+            b.drain(|m| board_stamps.push(m.t_ns))?;
+        }
+        let done = seen.len() as u64 >= presses
+            && seen.iter().all(|p| {
+                prediction_seen.contains_key(&p.seq) && assessment_seen.contains_key(&p.seq)
+            });
         Ok(if done || started.elapsed() > limit {
             Next::Stop
         } else {
@@ -531,32 +639,48 @@ fn run_graph(
             )
         })
         .collect();
-    let lag = |seen: &BTreeMap<u64, u64>| -> Vec<f64> {
-        press_seq
-            .iter()
-            .zip(&sent_at)
-            .filter_map(|(s, sent)| seen.get(s).map(|t| t.saturating_sub(*sent) as f64 / 1e3))
+    let mut clock_error_us = Vec::new();
+    if let (Some(b), Some(bg)) = (&board_buttons, &board_graph) {
+        b.drain(|m| board_stamps.push(m.t_ns))?;
+        // In this graph's experiment time, the board's is ahead by the difference of origins.
+        let offset = bg.origin_ns() as i64 - graph.origin_ns() as i64;
+        clock_error_us = true_stamps(&mut seen, &board_stamps, offset)?;
+    }
+    let lag = |seen_at: &BTreeMap<u64, u64>| -> Vec<f64> {
+        seen.iter()
+            .filter_map(|p| {
+                seen_at
+                    .get(&p.seq)
+                    .map(|t| t.saturating_sub(p.input_ns) as f64 / 1e3)
+            })
             .collect()
     };
-    let missing = |seen: &BTreeMap<u64, u64>| {
-        press_seq.iter().filter(|s| !seen.contains_key(s)).count() as u64
+    let missing = |seen_at: &BTreeMap<u64, u64>| {
+        seen.iter()
+            .filter(|p| !seen_at.contains_key(&p.seq))
+            .count() as u64
+    };
+    let since_input = |t: fn(&Press) -> u64| -> Vec<f64> {
+        seen.iter()
+            .map(|p| t(p).saturating_sub(p.input_ns) as f64 / 1e3)
+            .collect()
     };
     let report = RunReport {
         variant,
         sent: presses,
-        lost_events: presses.saturating_sub(press_seq.len() as u64),
+        lost_events: presses.saturating_sub(seen.len() as u64),
         lost_predictions: missing(&prediction_seen),
         lost_assessments: missing(&assessment_seen),
         stages: vec![
             Stage {
                 name: "sequenced event (server's stamp)",
                 hops: 1,
-                samples: at_server,
+                samples: since_input(|p| p.server_ns),
             },
             Stage {
                 name: "sequenced event (seen here)",
                 hops: 2,
-                samples: event_seen,
+                samples: since_input(|p| p.seen_ns),
             },
             Stage {
                 name: "filter prediction (seen here)",
@@ -572,10 +696,145 @@ fn run_graph(
         idle_cpu,
         load_cpu,
         floor_us: f64::NAN,
+        clock_error_us,
         seconds,
     };
     graph.stop();
-    drop((events, predictions, assessments));
+    drop((events, predictions, assessments, board_buttons));
     graph.close();
+    if let Some(mut b) = board_graph {
+        b.stop();
+        b.close();
+    }
     Ok(report)
+}
+
+/// A human press as the harness saw it: its sequenced event's number, the press's stamp, the
+/// server's stamp, and when the event arrived here (experiment time of the graph).
+#[derive(Debug, Clone, Copy)]
+struct Press {
+    seq: u64,
+    input_ns: u64,
+    server_ns: u64,
+    seen_ns: u64,
+}
+
+/// Puts the true stamp of each press behind the bridge in place of the one the bridge moved
+/// into this graph's clock: the board's own stamps, in order (the task server sequences the
+/// presses in the order they came, and every press is sequenced), moved by `offset`, the
+/// board's experiment time in this graph's. Returns, per press, how far (µs) the bridge's
+/// estimate of the board's clock put it.
+fn true_stamps(seen: &mut [Press], board: &[u64], offset: i64) -> Result<Vec<f64>, BenchError> {
+    if board.len() != seen.len() {
+        return Err(BenchError::Refused(format!(
+            "behind the bridge the board sent {} presses and the graph sequenced {}: the presses cannot be paired with their stamps",
+            board.len(),
+            seen.len()
+        )));
+    }
+    Ok(seen
+        .iter_mut()
+        .zip(board)
+        .map(|(p, &stamp)| {
+            let truth = stamp.saturating_add_signed(offset);
+            let error = p.input_ns as f64 - truth as f64;
+            p.input_ns = truth;
+            error / 1e3
+        })
+        .collect())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn press(input_ns: u64) -> Press {
+        Press {
+            seq: 0,
+            input_ns,
+            server_ns: input_ns + 1_000,
+            seen_ns: input_ns + 2_000,
+        }
+    }
+
+    #[test]
+    fn the_true_stamps_behind_the_bridge_replace_the_estimated_ones() {
+        // The board's clock is 5 ms behind the graph's; the bridge thought 5.02 ms.
+        let mut seen = vec![press(5_020_000 + 100), press(5_020_000 + 300)];
+        let errors = true_stamps(&mut seen, &[100, 300], 5_000_000).unwrap();
+        assert_eq!(errors, vec![20.0, 20.0]);
+        assert_eq!(seen[0].input_ns, 5_000_100);
+        assert_eq!(seen[1].input_ns, 5_000_300);
+        // A board that started later than the graph: its clock is behind, the offset negative.
+        let mut seen = vec![press(900)];
+        assert_eq!(true_stamps(&mut seen, &[1_000], -100).unwrap(), vec![0.0]);
+        // Unpaired presses are refused, not measured against the wrong stamp.
+        let err = true_stamps(&mut seen, &[1, 2], 0).unwrap_err().to_string();
+        assert!(
+            err.contains("sent 2 presses and the graph sequenced 1"),
+            "{err}"
+        );
+    }
+
+    #[test]
+    fn a_bridge_run_splits_the_graph_and_the_bridges_carry_what_the_other_side_needs() {
+        let args = LatencyArgs {
+            events: 10,
+            rate: 100.0,
+            pings: 20,
+            cpus: vec![0],
+            hog: false,
+            json: false,
+            spin_us: Vec::new(),
+            placement: vec![Placement::Shared],
+            fused: false,
+            realtime: false,
+            rounds: 1,
+            paper: false,
+            record: false,
+            foxglove: false,
+            bridge: true,
+            plot: None,
+        };
+        let kinds = variants(&args);
+        assert_eq!(kinds.len(), 2);
+        assert!(kinds[1].bridge && !kinds[0].bridge);
+        let dir = tempfile::tempdir().unwrap();
+        let plans = plan(&args, dir.path(), kinds[1], 10).unwrap();
+        let names = |p: &Plan| {
+            p.processes
+                .iter()
+                .map(|p| p.name.clone())
+                .collect::<Vec<_>>()
+        };
+        let graph = names(&plans.graph);
+        assert!(graph.contains(&"zenoh".to_string()), "{graph:?}");
+        assert!(!graph.contains(&"board".to_string()), "{graph:?}");
+        let board = plans.board.as_ref().unwrap();
+        assert_eq!(names(board), vec!["zenoh", "board"]);
+        assert_ne!(board.domain, plans.graph.domain);
+        assert_eq!(board.experiment(), plans.graph.experiment());
+        // What the board needs (the task, the control) comes over; its buttons go back.
+        let (robot, board_side) = bridges("s", "tcp/127.0.0.1:1".into());
+        for service in [
+            "aware/task/graph",
+            "aware/task/events",
+            "aware/launch/control",
+        ] {
+            assert!(
+                robot
+                    .export
+                    .iter()
+                    .any(|p| aware_zenoh::wire::matches(p, service))
+            );
+            assert!(
+                board_side
+                    .import
+                    .iter()
+                    .any(|p| aware_zenoh::wire::matches(p, service))
+            );
+        }
+        assert_eq!(board_side.export, robot.import);
+        assert_eq!(robot.wait_for, vec!["board"]);
+    }
 }

@@ -53,6 +53,16 @@ fn start_ready<'a>(
     }
 }
 
+/// A TCP port on 127.0.0.1 that nothing listens on now (for a Zenoh endpoint of a run).
+fn free_port() -> Result<u16, BenchError> {
+    let probe = std::net::TcpListener::bind("127.0.0.1:0")
+        .map_err(io("cannot find a free TCP port on 127.0.0.1"))?;
+    Ok(probe
+        .local_addr()
+        .map_err(io("cannot find a free TCP port on 127.0.0.1"))?
+        .port())
+}
+
 /// The `aware` binary, which runs every process of a benchmark.
 fn me() -> Result<std::path::PathBuf, BenchError> {
     std::env::current_exe().map_err(io("cannot find the aware binary itself"))

@@ -25,6 +25,8 @@ pub struct Floors {
     pub iox: Vec<f64>,
     pub across: Vec<f64>,
     pub iox_realtime: Vec<f64>,
+    /// A put between two Zenoh sessions over loopback TCP (the bridge's hop), one core.
+    pub zenoh: Vec<f64>,
 }
 
 /// One variant of the graph, over all its rounds.
@@ -40,6 +42,9 @@ pub struct RunReport {
     pub load_cpu: Vec<(String, f64)>,
     /// The p50 of the floor of its scheduling class (µs).
     pub floor_us: f64,
+    /// Behind a bridge: how far (µs) the bridge's estimate of the board's clock put each
+    /// press (the stages are measured with the true stamps).
+    pub clock_error_us: Vec<f64>,
     pub seconds: f64,
 }
 
@@ -66,6 +71,14 @@ fn p99(v: &[f64]) -> f64 {
 }
 
 impl RunReport {
+    /// The samples of board → assessment.
+    fn assessment(&self) -> Option<&[f64]> {
+        self.stages
+            .iter()
+            .find(|s| s.name.starts_with("arbiter assessment"))
+            .map(|s| s.samples.as_slice())
+    }
+
     /// Adds another round of the same variant.
     pub fn merge(&mut self, other: RunReport) {
         let (a, b) = (self.seconds, other.seconds);
@@ -78,6 +91,7 @@ impl RunReport {
         for (s, o) in self.stages.iter_mut().zip(other.stages) {
             s.samples.extend(o.samples);
         }
+        self.clock_error_us.extend(other.clock_error_us);
         self.sent += other.sent;
         self.lost_events += other.lost_events;
         self.lost_predictions += other.lost_predictions;
@@ -133,6 +147,16 @@ impl RunReport {
                 .collect::<Vec<_>>()
                 .join(", ")
         };
+        if let (Some(lo), Some(hi)) = (
+            self.clock_error_us.iter().copied().reduce(f64::min),
+            self.clock_error_us.iter().copied().reduce(f64::max),
+        ) {
+            let _ = writeln!(
+                s,
+                "the robot's bridge read the board's clock {:+.1} µs off (p50; {lo:+.1} to {hi:+.1}); the stages are from the board's true stamps",
+                p50(&self.clock_error_us)
+            );
+        }
         let _ = writeln!(s, "CPU (of one core) idle: {}", cpu(&self.idle_cpu));
         let _ = writeln!(s, "CPU (of one core) under load: {}", cpu(&self.load_cpu));
         s
@@ -160,11 +184,16 @@ impl RunReport {
         let v = &self.variant;
         json!({
             "placement": v.placement.name(), "realtime": v.realtime, "recorded": v.record,
-            "foxglove": v.foxglove,
+            "foxglove": v.foxglove, "bridge": v.bridge,
             "hog": v.hog, "fused": v.fused, "paper": v.paper, "spin_us": v.spin_us,
             "presses": self.sent, "seconds": self.seconds,
             "lost": {"events": self.lost_events, "predictions": self.lost_predictions, "assessments": self.lost_assessments},
             "stages": stages,
+            "clock_error_us": (!self.clock_error_us.is_empty()).then(|| json!({
+                "p50": p50(&self.clock_error_us),
+                "min": self.clock_error_us.iter().copied().reduce(f64::min),
+                "max": self.clock_error_us.iter().copied().reduce(f64::max),
+            })),
             "cpu_idle_percent": cpu(&self.idle_cpu),
             "cpu_load_percent": cpu(&self.load_cpu),
         })
@@ -204,10 +233,53 @@ impl LatencyReport {
                 p99(&f.iox_realtime)
             );
         }
+        if !f.zenoh.is_empty() {
+            let _ = writeln!(
+                s,
+                "Zenoh, a put between two sessions over loopback TCP on one core (half a round trip): p50 {:.1} µs p99 {:.1} µs (the floor of the bridge's hop)",
+                p50(&f.zenoh),
+                p99(&f.zenoh)
+            );
+        }
         for r in &self.runs {
             s.push_str(&r.text());
         }
+        for (bridged, direct) in self.bridged_pairs() {
+            let a = |r: &RunReport| r.assessment().unwrap_or(&[]).to_vec();
+            let (b, d) = (a(bridged), a(direct));
+            let _ = writeln!(
+                s,
+                "\nthe bridge, {}: board → assessment p50 {:.0} µs and p99 {:.0} µs, against {:.0} µs and {:.0} µs direct in the same rounds: {:+.0} µs at p50, {:+.0} µs at p99 ({:.1} Zenoh floors at p50)",
+                direct.variant.describe(),
+                p50(&b),
+                p99(&b),
+                p50(&d),
+                p99(&d),
+                p50(&b) - p50(&d),
+                p99(&b) - p99(&d),
+                (p50(&b) - p50(&d)) / p50(&f.zenoh).max(1e-3)
+            );
+        }
         s
+    }
+
+    /// Each run behind the bridge with the direct run of the same placement and scheduling.
+    fn bridged_pairs(&self) -> Vec<(&RunReport, &RunReport)> {
+        self.runs
+            .iter()
+            .filter(|r| r.variant.bridge)
+            .filter_map(|b| {
+                let direct = self.runs.iter().find(|d| {
+                    let (v, w) = (&d.variant, &b.variant);
+                    !v.bridge
+                        && v.placement == w.placement
+                        && v.realtime == w.realtime
+                        && !(v.hog || v.fused || v.record || v.foxglove || v.paper)
+                        && v.spin_us == 0
+                })?;
+                Some((b, direct))
+            })
+            .collect()
     }
 
     pub fn json(&self) -> serde_json::Value {
@@ -220,8 +292,17 @@ impl LatencyReport {
                 "iceoryx2_event": both(&f.iox),
                 "iceoryx2_event_across_cores": both(&f.across),
                 "iceoryx2_event_realtime": both(&f.iox_realtime),
+                "zenoh_loopback": both(&f.zenoh),
             },
             "runs": self.runs.iter().map(RunReport::json).collect::<Vec<_>>(),
+            "bridge_added_us": self.bridged_pairs().iter().map(|(b, d)| {
+                let v = d.variant;
+                let (b, d) = (b.assessment().unwrap_or(&[]), d.assessment().unwrap_or(&[]));
+                json!({
+                    "placement": v.placement.name(), "realtime": v.realtime,
+                    "p50": p50(b) - p50(d), "p99": p99(b) - p99(d),
+                })
+            }).collect::<Vec<_>>(),
         })
     }
 }

@@ -22,9 +22,13 @@
 //!   board's buttons, as if the person left (the task server ends it); elsewhere the bridge
 //!   stops with an error. A restarted bridge takes the running episode from the other side
 //!   again (what it missed; consumers drop what they had).
+//!
+//! [`ping`] is the floor of such a link: a ping and its echo over two sessions configured as
+//! the bridges are (`aware bench latency --bridge`).
 
 mod import;
 pub mod link;
+pub mod ping;
 pub mod wire;
 
 use std::sync::atomic::{AtomicBool, Ordering};
