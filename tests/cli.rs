@@ -664,6 +664,26 @@ fn bench_latency_refuses_a_cpu_it_may_not_use() {
     );
 }
 
+/// `bench figure` times the view's drawing of the belief and says what it measured.
+#[test]
+fn bench_figure_times_the_drawing_of_the_belief() {
+    let out = aware(&["bench", "figure", "--n", "2"]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let said = text(&out.stdout);
+    assert!(
+        said.contains("2 drawings of the belief (1100 x 520)"),
+        "{said}"
+    );
+    // The PNG holds the drawing: tens of kilobytes, not an empty image.
+    let bytes: u64 = said
+        .split(" bytes")
+        .next()
+        .and_then(|s| s.rsplit(' ').next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("{said}"));
+    assert!(bytes > 10_000, "{said}");
+}
+
 /// The command-line conventions, for every subcommand that reads a file: a missing file and a
 /// junk one fail the work (exit 1) with a message that names the file; an option the command
 /// does not have is a usage error (exit 2).

@@ -973,7 +973,7 @@ fn a_board_or_arm_restarted_mid_episode_picks_up_the_episode_from_the_stream_and
 /// The live Foxglove view, as the Foxglove app meets it: a WebSocket client speaking the
 /// SDK's protocol (`foxglove.sdk.v1`) finds every topic advertised as a JSON channel with its
 /// named schema, subscribes to the events, and receives them named and without a gap until
-/// the session's last one.
+/// the session's last one; and the belief drawn on the task, as PNG images.
 #[test]
 fn the_foxglove_view_serves_every_topic_named_to_a_websocket_client() {
     use tungstenite::client::IntoClientRequest;
@@ -1003,7 +1003,7 @@ fn the_foxglove_view_serves_every_topic_named_to_a_websocket_client() {
     // The advertisements: every topic but the ready messages, JSON with its named schema.
     let mut channels: Vec<serde_json::Value> = Vec::new();
     let mut server_info = false;
-    while channels.len() < 11 {
+    while channels.len() < 12 {
         let msg = ws.read().expect("advertisements arrive");
         let tungstenite::Message::Text(text) = msg else {
             continue;
@@ -1024,15 +1024,25 @@ fn the_foxglove_view_serves_every_topic_named_to_a_websocket_client() {
     assert_eq!(events["schemaName"], "aware.TaskEvent.v1");
     assert!(events["schema"].as_str().unwrap().contains("human_press"));
     assert!(!channels.iter().any(|c| c["topic"] == "/aware/launch/ready"));
+    let figure = channels
+        .iter()
+        .find(|c| c["topic"] == "/aware/belief/figure")
+        .unwrap_or_else(|| panic!("{channels:?}"));
+    assert_eq!(figure["encoding"], "protobuf");
+    assert_eq!(figure["schemaName"], "foxglove.CompressedImage");
     let subscribe = serde_json::json!({
         "op": "subscribe",
-        "subscriptions": [{ "id": 7, "channelId": events["id"] }],
+        "subscriptions": [
+            { "id": 7, "channelId": events["id"] },
+            { "id": 8, "channelId": figure["id"] },
+        ],
     });
     ws.send(tungstenite::Message::Text(subscribe.to_string().into()))
         .unwrap();
     // Message data: opcode 1, the subscription (u32), the log time (u64), the JSON.
     let mut seqs = Vec::new();
     let mut kinds = std::collections::BTreeSet::new();
+    let mut figures = 0;
     loop {
         let msg = match ws.read() {
             Ok(m) => m,
@@ -1042,7 +1052,23 @@ fn the_foxglove_view_serves_every_topic_named_to_a_websocket_client() {
             continue;
         };
         assert_eq!(data[0], 1, "message data");
-        assert_eq!(u32::from_le_bytes(data[1..5].try_into().unwrap()), 7);
+        let subscription = u32::from_le_bytes(data[1..5].try_into().unwrap());
+        if subscription == 8 {
+            // A CompressedImage (protobuf) holding the PNG: kept for a person to look at.
+            let png = &data[13..];
+            let at = png
+                .windows(4)
+                .position(|w| w == b"\x89PNG")
+                .expect("the image is a PNG");
+            assert!(png.windows(6).any(|w| w == b"belief"), "its frame id");
+            if figures == 0 {
+                let keep = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"));
+                std::fs::write(keep.join("foxglove-belief.png"), &png[at..]).unwrap();
+            }
+            figures += 1;
+            continue;
+        }
+        assert_eq!(subscription, 7);
         let v: serde_json::Value = serde_json::from_slice(&data[13..]).unwrap();
         seqs.push(v["seq"].as_u64().unwrap());
         let kind = v["kind"].as_str().unwrap().to_string();
@@ -1059,6 +1085,7 @@ fn the_foxglove_view_serves_every_topic_named_to_a_websocket_client() {
     for kind in ["human_press", "transition", "episode_end"] {
         assert!(kinds.contains(kind), "{kind}: {kinds:?}");
     }
+    assert!(figures >= 4, "{figures} drawings of the belief");
     drop(ws);
     let (code, stderr) = launch.finish(Duration::from_secs(60));
     assert_eq!(code, Some(0), "{stderr}");
@@ -1072,6 +1099,7 @@ fn the_foxglove_view_serves_every_topic_named_to_a_websocket_client() {
         "/aware/task/events",
         "/aware/belief/prediction",
         "/aware/sa/assessment",
+        "/aware/belief/figure",
     ] {
         assert!(text.contains(topic), "{topic}");
         assert!(channels.iter().any(|c| c["topic"] == topic), "{topic}");

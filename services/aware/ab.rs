@@ -19,7 +19,7 @@ use aware_core::{FilterConfig, RobotPolicy};
 use serde_json::json;
 
 use crate::launch::{ExperimentOverrides, Overrides, load_plan};
-use crate::plot::{PALETTE, Panel, Series, YAxis, line_panels, write_svg_and_png};
+use aware_figures::{PALETTE, Panel, Series, YAxis, line_panels, write_svg_and_png};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {

@@ -40,6 +40,13 @@ pub enum BenchCommand {
         #[arg(long, default_value_t = 100_000)]
         n: u64,
     },
+    /// What a drawing of the belief costs (the Foxglove view's `/aware/belief/figure`): the
+    /// SVG and its PNG, on the default task
+    Figure {
+        /// Drawings to time
+        #[arg(long, default_value_t = 50)]
+        n: u32,
+    },
     /// Keeps one core busy (the benchmark's contention run starts it)
     #[command(hide = true)]
     Hog {
@@ -100,15 +107,55 @@ pub fn run(cmd: BenchCommand) -> Result<ExitCode> {
                 println!("{what:<50} {us:>8.2} µs");
             }
         }
+        BenchCommand::Figure { n } => figure_cost(n.max(1))?,
         BenchCommand::Hog { seconds } => aware_bench::floor::hog(seconds),
     }
     Ok(ExitCode::SUCCESS)
 }
 
+/// Times `n` drawings of a belief on the default task, as the Foxglove view makes them.
+fn figure_cost(n: u32) -> Result<()> {
+    use aware_figures::{Rasteriser, Snapshot, belief_lines, belief_snapshot};
+    let task = aware_core::generate::generate_task(1, &Default::default())?;
+    let p_state: Vec<f64> = (0..task.n_states())
+        .map(|s| 1.0 / (1.0 + s as f64))
+        .collect();
+    let p_edge_known: Vec<f64> = task.edges().iter().map(|_| 0.4).collect();
+    let started = std::time::Instant::now();
+    let raster = Rasteriser::new();
+    let fonts = started.elapsed();
+    let snap = Snapshot {
+        task: &task,
+        p_state: &p_state,
+        p_edge_known: &p_edge_known,
+        true_state: task.start(),
+        title: "participant 1, episode 0: belief after event 3 (transition)".into(),
+        lines: belief_lines(0.9, 0.1, &[1.0 / 12.0; 12]),
+    };
+    let (mut svg_s, mut png_s, mut bytes) = (Vec::new(), Vec::new(), 0);
+    for _ in 0..n {
+        let t = std::time::Instant::now();
+        let svg = belief_snapshot(&snap, 1100, 520)?;
+        svg_s.push(t.elapsed().as_secs_f64() * 1e3);
+        let t = std::time::Instant::now();
+        bytes = raster.png(&svg)?.len();
+        png_s.push(t.elapsed().as_secs_f64() * 1e3);
+    }
+    let p50 = |v: &[f64]| quantile(&sorted(v), 0.5);
+    println!(
+        "{n} drawings of the belief (1100 x 520): SVG p50 {:.2} ms, PNG p50 {:.2} ms (max {:.2}), {bytes} bytes; fonts read once in {:.0} ms",
+        p50(&svg_s),
+        p50(&png_s),
+        png_s.iter().copied().fold(0.0, f64::max),
+        fonts.as_secs_f64() * 1e3
+    );
+    Ok(())
+}
+
 /// The distribution of each run's latency from the board, as cumulative shares of the presses
 /// (log x): to the assessment, and to the task server's sequenced event.
 fn plot_runs(runs: &[RunReport], path: &Path) -> Result<()> {
-    use crate::plot::{PALETTE, Panel, Series, YAxis, line_panels, write_svg_and_png};
+    use aware_figures::{PALETTE, Panel, Series, YAxis, line_panels, write_svg_and_png};
     const SHARES: [f64; 15] = [
         0.01, 0.05, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 0.95, 0.99, 0.995, 0.999,
     ];

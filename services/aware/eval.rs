@@ -29,7 +29,7 @@ use aware_core::rules::HumanAction;
 use aware_interfaces::log::{ParticipantLine, read_log};
 use serde_json::json;
 
-use crate::plot::{PALETTE, Panel, Series, YAxis, line_grid, write_svg_and_png};
+use aware_figures::{PALETTE, Panel, Series, YAxis, line_grid, write_svg_and_png};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {

@@ -6,7 +6,6 @@ mod bench;
 mod eval;
 mod launch;
 mod monitor;
-mod plot;
 mod plot_cmd;
 mod processes;
 mod progress;

@@ -8,10 +8,12 @@ use anyhow::{Context, Result, bail};
 use aware_core::EpisodeRecord;
 use aware_core::belief::BeliefFilter;
 use aware_core::eval::{moments, score};
-use aware_core::rules::{Event, HumanAction};
+use aware_core::rules::Event;
 
 use crate::eval::{all_predictors, label_of, load_filter_config, load_session};
-use crate::plot::{BarSeries, PALETTE, Snapshot, belief_snapshot, grouped_bars, write_svg_and_png};
+use aware_figures::{
+    BarSeries, PALETTE, Snapshot, belief_lines, belief_snapshot, grouped_bars, write_svg_and_png,
+};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -169,14 +171,6 @@ pub fn run(args: Args) -> Result<ExitCode> {
     }
     let est = filter.estimate();
     let p = filter.predict();
-    let mut order: Vec<usize> = (0..HumanAction::COUNT).collect();
-    order.sort_by(|&a, &b| p[b].total_cmp(&p[a]));
-    let prediction: Vec<String> = order[..3]
-        .iter()
-        .filter_map(|&i| {
-            HumanAction::from_index(i).map(|a| format!("{} {:.0}%", a.name(), 100.0 * p[i]))
-        })
-        .collect();
     let event = ep.events[at].event;
     let snap = Snapshot {
         task: &ep.task,
@@ -188,13 +182,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
             ep.index,
             event.kind_name()
         ),
-        lines: vec![
-            format!(
-                "node size: p(mu_s); thick ring: true state; hollow circle: a button the human probably does not know; E[alpha_s] = {:.2}; p(robot choice known) = {:.2}",
-                est.alpha_s_mean, est.p_robot_known
-            ),
-            format!("predicted next action: {}", prediction.join(", ")),
-        ],
+        lines: belief_lines(est.alpha_s_mean, est.p_robot_known, &p),
     };
     let svg = belief_snapshot(&snap, 1100, 520)?;
     let path = args.out_dir.join("fig4_belief.svg");

@@ -11,7 +11,7 @@ use aware_core::belief::FilterConfig;
 use aware_core::eval::{filter_predictions, moments, score};
 
 use crate::eval::{load_episodes, load_filter_config};
-use crate::plot::{PALETTE, Panel, Series, YAxis, line_panels, write_svg_and_png};
+use aware_figures::{PALETTE, Panel, Series, YAxis, line_panels, write_svg_and_png};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {

@@ -4,7 +4,10 @@
 //! (`aware_interfaces::named`: words for codes, each action's probability by name) with that
 //! form's JSON Schema, so Foxglove's panels show and plot them by field name
 //! (`/aware/belief/prediction.p_action.gather_state`, `.alpha_s_mean`, `.regret`, …); a
-//! channel is its topic with a leading slash, as Foxglove's message paths expect.
+//! channel is its topic with a leading slash, as Foxglove's message paths expect. Beside them,
+//! `/aware/belief/figure`: the belief on the running task as `aware plot` draws the paper's
+//! Fig. 4, a `foxglove.CompressedImage` (PNG) for the Image panel, redrawn with each new
+//! estimate at most four times a second (`figure_ms`; [`figure`]).
 //!
 //! Like the recorder it runs off the hot core (the launcher places it on a CPU the graph does
 //! not use when the graph is pinned), but unlike it no publisher wakes it: it reads its
@@ -12,6 +15,9 @@
 //! sample in its queue, never a wake-up of another core (the SDK's sockets run on its own
 //! threads).
 
+pub mod figure;
+
+use aware_interfaces::codec::decode;
 use aware_interfaces::services;
 use aware_recorder::ports::{TapPort, inspect, named_schema, tap};
 use aware_runtime::{
@@ -23,6 +29,9 @@ use aware_runtime::{
 /// rate; a tap holds [`aware_runtime::BUFFER`] samples, far more than a frame's).
 pub const FRAME: std::time::Duration = std::time::Duration::from_millis(20);
 
+/// The channel of the belief's drawing.
+pub const FIGURE_CHANNEL: &str = "/aware/belief/figure";
+
 /// Where it serves (`[process]` of its configuration; `aware launch --foxglove[=PORT]`).
 #[derive(Debug, Clone, PartialEq, Eq, serde::Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields, default)]
@@ -31,6 +40,9 @@ pub struct Settings {
     pub host: String,
     /// The port (Foxglove's default: 8765).
     pub port: u16,
+    /// The least time (ms) between two drawings of the belief on `/aware/belief/figure`
+    /// (each takes about 14 ms of the view's core); 0: no drawing.
+    pub figure_ms: u64,
 }
 
 impl Default for Settings {
@@ -38,6 +50,7 @@ impl Default for Settings {
         Settings {
             host: "127.0.0.1".into(),
             port: 8765,
+            figure_ms: 250,
         }
     }
 }
@@ -136,6 +149,11 @@ pub fn run(args: &ServiceArgs, settings: &Settings) -> Result<Exit, FoxgloveErro
             .map_err(|e| FoxgloveError::Sdk(format!("channel {name}: {e}")))?;
         channels.push(channel);
     }
+    let figure_channel = foxglove::ChannelBuilder::new(FIGURE_CHANNEL)
+        .context(&ctx)
+        .build::<foxglove::messages::CompressedImage>();
+    let drawing = settings.figure_ms > 0;
+    let mut figure = figure::Figure::new(std::time::Duration::from_millis(settings.figure_ms));
     let server = foxglove::WebSocketServer::new()
         .name("aware")
         .bind(settings.host.clone(), settings.port)
@@ -149,19 +167,24 @@ pub fn run(args: &ServiceArgs, settings: &Settings) -> Result<Exit, FoxgloveErro
         })?;
     tracing::info!(
         "foxglove: serving {} topics on ws://{}:{} (Foxglove: Open connection, Foxglove WebSocket)",
-        channels.len(),
+        channels.len() + 1,
         settings.host,
         server.port()
     );
     let _ready = announce_ready(&rt)?;
     let mut bad = 0u64;
-    let serve = |bad: &mut u64| -> Result<(), RuntimeError> {
+    let mut serve = |bad: &mut u64| -> Result<(), RuntimeError> {
         for ((port, channel), name) in ports.iter().zip(&channels).zip(&names) {
             port.drain(&mut |_, bytes| match inspect(name, bytes) {
-                Ok((_, json)) => match serde_json::to_vec(&json) {
-                    Ok(text) => channel.log(&text),
-                    Err(_) => *bad += 1,
-                },
+                Ok((_, json)) => {
+                    if drawing {
+                        feed(&mut figure, name, bytes);
+                    }
+                    match serde_json::to_vec(&json) {
+                        Ok(text) => channel.log(&text),
+                        Err(_) => *bad += 1,
+                    }
+                }
                 Err(e) => {
                     *bad += 1;
                     if *bad <= 10 {
@@ -169,6 +192,26 @@ pub fn run(args: &ServiceArgs, settings: &Settings) -> Result<Exit, FoxgloveErro
                     }
                 }
             })?;
+        }
+        let drawn = if drawing {
+            figure.draw(std::time::Instant::now())
+        } else {
+            None
+        };
+        match drawn {
+            Some(Ok(png)) => figure_channel.log(&foxglove::messages::CompressedImage {
+                timestamp: None,
+                frame_id: "belief".into(),
+                data: png.into(),
+                format: "png".into(),
+            }),
+            Some(Err(e)) => {
+                *bad += 1;
+                if *bad <= 10 {
+                    tracing::warn!("{e}");
+                }
+            }
+            None => {}
         }
         Ok(())
     };
@@ -184,6 +227,29 @@ pub fn run(args: &ServiceArgs, settings: &Settings) -> Result<Exit, FoxgloveErro
         tracing::warn!(bad, "messages that did not decode were not served");
     }
     Ok(exit)
+}
+
+/// Gives the drawing what it needs of a sample of `name` (already checked by `inspect`).
+fn feed(figure: &mut figure::Figure, name: &str, bytes: &[u8]) {
+    if name == services::TASK_GRAPH.name() {
+        if let Ok(m) = decode(bytes)
+            && let Err(e) = figure.task(&m)
+        {
+            tracing::warn!("{e}");
+        }
+    } else if name == services::TASK_EVENTS.name() {
+        if let Ok(m) = decode(bytes) {
+            figure.event(&m);
+        }
+    } else if name == services::BELIEF_ESTIMATE.name() {
+        if let Ok(m) = decode(bytes) {
+            figure.estimate(&m);
+        }
+    } else if name == services::BELIEF_PREDICTION.name()
+        && let Ok(m) = decode(bytes)
+    {
+        figure.prediction(&m);
+    }
 }
 
 #[cfg(test)]

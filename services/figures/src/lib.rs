@@ -1,4 +1,7 @@
-//! Charts as SVG (plotters) and PNG (the same SVG rasterised by resvg with the system fonts).
+//! Charts as SVG (plotters) and PNG (the same SVG rasterised by resvg with the system fonts):
+//! the line and bar charts of `aware eval`, `sweep`, `ab`, `plot` and `bench`, and the Fig.
+//! 4-style drawing of the belief on the task graph ([`belief_snapshot`]) that `aware plot`
+//! writes and the live Foxglove view serves as an image per event.
 
 use std::path::Path;
 
@@ -9,6 +12,7 @@ use plotters::coord::ranged1d::{Ranged, ValueFormatter};
 use plotters::prelude::*;
 
 /// One line of a line chart.
+#[derive(Debug, Clone)]
 pub struct Series {
     pub label: String,
     pub points: Vec<(f64, f64)>,
@@ -49,6 +53,7 @@ pub enum YAxis {
 }
 
 /// One panel of a line chart.
+#[derive(Debug, Clone)]
 pub struct Panel {
     pub title: String,
     pub x_label: String,
@@ -492,43 +497,123 @@ pub fn grouped_bars(
 pub fn write_svg_and_png(svg: &str, path: &Path) -> Result<()> {
     std::fs::write(path, svg).with_context(|| format!("cannot write {}", path.display()))?;
     let png = path.with_extension("png");
-    let mut options = resvg::usvg::Options::default();
-    let db = options.fontdb_mut();
-    db.load_system_fonts();
-    // The charts ask for "sans-serif"; map it to a sans face this machine has.
-    let family = db
-        .faces()
-        .flat_map(|f| f.families.iter().map(|(name, _)| name.clone()))
-        .find(|name| name == "DejaVu Sans")
-        .or_else(|| {
-            db.faces()
-                .flat_map(|f| f.families.iter().map(|(name, _)| name.clone()))
-                .find(|name| name.contains("Sans"))
-        });
-    match family {
-        Some(name) => db.set_sans_serif_family(name),
-        None => tracing::warn!(
-            "no sans-serif font found: the PNG will have no text (install fonts-dejavu-core)"
-        ),
-    }
-    let tree = resvg::usvg::Tree::from_str(svg, &options)
+    let bytes = Rasteriser::new()
+        .png(svg)
         .with_context(|| format!("cannot rasterise {}", path.display()))?;
-    let size = tree.size().to_int_size();
-    let mut pixmap = resvg::tiny_skia::Pixmap::new(size.width(), size.height())
-        .ok_or_else(|| anyhow!("cannot make a {}x{} image", size.width(), size.height()))?;
-    pixmap.fill(resvg::tiny_skia::Color::WHITE);
-    resvg::render(
-        &tree,
-        resvg::tiny_skia::Transform::default(),
-        &mut pixmap.as_mut(),
-    );
-    pixmap
-        .save_png(&png)
-        .with_context(|| format!("cannot write {}", png.display()))?;
+    std::fs::write(&png, bytes).with_context(|| format!("cannot write {}", png.display()))?;
     Ok(())
 }
 
+/// Turns the charts' SVG into PNG, with this machine's fonts (read once: a view that draws
+/// every event keeps one).
+pub struct Rasteriser {
+    options: resvg::usvg::Options<'static>,
+}
+
+impl std::fmt::Debug for Rasteriser {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Rasteriser")
+            .field("fonts", &self.options.fontdb.len())
+            .finish()
+    }
+}
+
+impl Default for Rasteriser {
+    fn default() -> Self {
+        Rasteriser::new()
+    }
+}
+
+impl Rasteriser {
+    pub fn new() -> Rasteriser {
+        let mut system = resvg::usvg::fontdb::Database::new();
+        system.load_system_fonts();
+        // The charts ask for "sans-serif"; map it to a sans face this machine has.
+        let families = |db: &resvg::usvg::fontdb::Database| -> Vec<String> {
+            db.faces()
+                .flat_map(|f| f.families.iter().map(|(name, _)| name.clone()))
+                .collect()
+        };
+        let names = families(&system);
+        let family = names
+            .iter()
+            .find(|name| *name == "DejaVu Sans")
+            .or_else(|| names.iter().find(|name| name.contains("Sans")))
+            .cloned();
+        let mut options = resvg::usvg::Options::default();
+        let Some(family) = family else {
+            tracing::warn!(
+                "no sans-serif font found: the PNG will have no text (install fonts-dejavu-core)"
+            );
+            return Rasteriser { options };
+        };
+        // Only that family's faces, held in memory: a face found on disk is read again for
+        // every text otherwise (tens of milliseconds a drawing).
+        let db = options.fontdb_mut();
+        let mut paths: Vec<std::path::PathBuf> = system
+            .faces()
+            .filter(|f| f.families.iter().any(|(name, _)| *name == family))
+            .filter_map(|f| match &f.source {
+                resvg::usvg::fontdb::Source::File(path) => Some(path.clone()),
+                _ => None,
+            })
+            .collect();
+        paths.dedup();
+        for path in paths {
+            match std::fs::read(&path) {
+                Ok(bytes) => db.load_font_data(bytes),
+                Err(e) => tracing::warn!("cannot read the font {}: {e}", path.display()),
+            }
+        }
+        if db.is_empty() {
+            *db = system;
+        }
+        db.set_sans_serif_family(family);
+        Rasteriser { options }
+    }
+
+    /// `svg` as a PNG on white.
+    pub fn png(&self, svg: &str) -> Result<Vec<u8>> {
+        let tree = resvg::usvg::Tree::from_str(svg, &self.options).map_err(err)?;
+        let size = tree.size().to_int_size();
+        let mut pixmap = resvg::tiny_skia::Pixmap::new(size.width(), size.height())
+            .ok_or_else(|| anyhow!("cannot make a {}x{} image", size.width(), size.height()))?;
+        pixmap.fill(resvg::tiny_skia::Color::WHITE);
+        resvg::render(
+            &tree,
+            resvg::tiny_skia::Transform::default(),
+            &mut pixmap.as_mut(),
+        );
+        pixmap.encode_png().map_err(err)
+    }
+}
+
+/// The lines under a belief drawing: what its marks mean, with the filter's certainty of the
+/// state and of the robot's choice, and the three likeliest next actions it predicts.
+pub fn belief_lines(
+    alpha_s_mean: f64,
+    p_robot_known: f64,
+    p_action: &[f64; aware_core::rules::HumanAction::COUNT],
+) -> Vec<String> {
+    use aware_core::rules::HumanAction;
+    let mut order: Vec<usize> = (0..HumanAction::COUNT).collect();
+    order.sort_by(|&a, &b| p_action[b].total_cmp(&p_action[a]));
+    let prediction: Vec<String> = order[..3]
+        .iter()
+        .filter_map(|&i| {
+            HumanAction::from_index(i).map(|a| format!("{} {:.0}%", a.name(), 100.0 * p_action[i]))
+        })
+        .collect();
+    vec![
+        format!(
+            "node size: p(mu_s); thick ring: true state; hollow circle: a button the human probably does not know; E[alpha_s] = {alpha_s_mean:.2}; p(robot choice known) = {p_robot_known:.2}"
+        ),
+        format!("predicted next action: {}", prediction.join(", ")),
+    ]
+}
+
 /// What a Fig. 4-style snapshot shows of one moment.
+#[derive(Debug, Clone)]
 pub struct Snapshot<'a> {
     pub task: &'a aware_core::task::TaskGraph,
     pub p_state: &'a [f64],
