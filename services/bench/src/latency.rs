@@ -488,6 +488,22 @@ fn plan(
     })
 }
 
+/// [`plan`], made with this process on all the benchmark's CPUs: a watcher (the recorder, the
+/// view) goes on the CPUs the graph leaves free of those this process may use, and the floor
+/// and the last run left it on one (the watchers then shared the hot core).
+fn plan_placed(
+    args: &LatencyArgs,
+    dir: &Path,
+    variant: Variant,
+    presses: u64,
+) -> Result<Plans, BenchError> {
+    set_affinity(&args.cpus).map_err(io(format!(
+        "restricting the benchmark to CPUs {:?}",
+        args.cpus
+    )))?;
+    plan(args, dir, variant, presses)
+}
+
 /// One run of the graph with `presses` presses; `measure_idle` also measures the CPU of the
 /// idle graph (a second before the presses).
 fn run_graph(
@@ -497,10 +513,10 @@ fn run_graph(
     presses: u64,
     measure_idle: bool,
 ) -> Result<RunReport, BenchError> {
+    let plans = plan_placed(args, dir, variant, presses)?;
     // The harness is the graph's consumer: it runs where the placement puts process 0.
     let mine = variant.placement.cpus(&args.cpus, 0);
     set_affinity(&mine).map_err(io(format!("running the harness on CPUs {mine:?}")))?;
-    let plans = plan(args, dir, variant, presses)?;
     // The board's side first, begun at once (its bridge is on the link from its session's
     // start, as `aware launch launch/split/board.toml` does): the robot's bridge is ready once
     // the board's is linked.
@@ -836,5 +852,46 @@ mod tests {
         }
         assert_eq!(board_side.export, robot.import);
         assert_eq!(robot.wait_for, vec!["board"]);
+    }
+
+    #[test]
+    fn the_view_and_the_recorder_run_off_the_core_of_a_graph_placed_together() {
+        let usable = aware_launcher::spawn::usable_cpus();
+        if usable.len() < 2 {
+            return; // nothing to place it on apart
+        }
+        let args = LatencyArgs {
+            events: 10,
+            rate: 100.0,
+            pings: 20,
+            cpus: usable[..2].to_vec(),
+            hog: false,
+            json: false,
+            spin_us: Vec::new(),
+            placement: vec![Placement::Together],
+            fused: false,
+            realtime: false,
+            rounds: 1,
+            paper: false,
+            record: true,
+            foxglove: true,
+            bridge: false,
+            plot: None,
+        };
+        let dir = tempfile::tempdir().unwrap();
+        for v in variants(&args)
+            .into_iter()
+            .filter(|v| v.record || v.foxglove)
+        {
+            // Where the floor and the harness of the last run leave this process.
+            set_affinity(&args.cpus[..1]).unwrap();
+            let plans = plan_placed(&args, dir.path(), v, 10).unwrap();
+            for p in &plans.graph.processes {
+                let watcher = p.name == "recorder" || p.name == "foxglove";
+                let want = if watcher { args.cpus[1] } else { args.cpus[0] };
+                assert_eq!(p.cpus, vec![want], "{} in {}", p.name, v.describe());
+            }
+        }
+        set_affinity(&usable).unwrap();
     }
 }
