@@ -376,6 +376,17 @@ fn eval_on_the_default_population_beats_every_baseline() {
         .flat_map(|r| r.as_array().unwrap().iter().map(|x| x.as_u64().unwrap()))
         .sum();
     assert_eq!(confusion, n);
+    // The presses by where they were made add up to the task presses.
+    let per_press = &v["predictors"]["filter"]["per_press"];
+    let pressed: u64 = ["branch", "one_way", "wrong"]
+        .iter()
+        .map(|at| per_press[at]["n"].as_u64().unwrap())
+        .sum();
+    assert_eq!(
+        Some(pressed),
+        v["predictors"]["filter"]["per_kind"]["task_press"]["n"].as_u64(),
+        "{per_press}"
+    );
     assert_eq!(v["paper_real_people"][0]["value"], 0.56);
 
     let table = aware(&["eval", p(&log), "--bootstrap", "0"]);
@@ -383,6 +394,10 @@ fn eval_on_the_default_population_beats_every_baseline() {
     assert!(table.contains("measured on 9 real people"), "{table}");
     assert!(table.contains("lesion_knows_state"), "{table}");
     assert!(table.contains("learning curve"), "{table}");
+    assert!(
+        table.contains("task presses by where they were made"),
+        "{table}"
+    );
 }
 
 #[test]

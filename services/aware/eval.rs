@@ -17,7 +17,7 @@ use aware_core::EpisodeRecord;
 use aware_core::QModel;
 use aware_core::belief::{FilterConfig, FilterModel};
 use aware_core::eval::{
-    ActionKind, Moment, Score, adaptive_predictions_lopo, confusion, filter_predictions,
+    ActionKind, Moment, PressAt, Score, adaptive_predictions_lopo, confusion, filter_predictions,
     frequency_predictions, ideal_predictions, moments, rule_predictions, score,
 };
 use aware_core::experiment::{PopulationModel, SessionConfig, population};
@@ -737,6 +737,26 @@ impl<'a> Report<'a> {
             }
             println!();
         }
+        println!("\ntask presses by where they were made (hit rate / likelihood / log-loss):");
+        print!("  {:<16} {:>5}", "", "n");
+        for name in kinds_of.iter().filter(|n| self.index(n).is_some()) {
+            print!(" {:>23}", name);
+        }
+        println!();
+        for at in PressAt::ALL {
+            let n = e.ms.iter().filter(|m| m.press_at == Some(at)).count();
+            print!("  {:<16} {n:>5}", at.name());
+            for i in kinds_of.iter().filter_map(|n| self.index(n)) {
+                let s = self.by(i, |m| m.press_at == Some(at));
+                print!(
+                    " {:>6.1}% /{:>5.1}% / {:>5.2}",
+                    100.0 * s.hit_rate,
+                    100.0 * s.likelihood,
+                    s.log_loss
+                );
+            }
+            println!();
+        }
         println!(
             "\nlearning curve: hit rate / likelihood by episode of the session (habituation first):"
         );
@@ -821,6 +841,15 @@ impl<'a> Report<'a> {
                         )
                     })
                     .collect();
+                let per_press: serde_json::Map<String, serde_json::Value> = PressAt::ALL
+                    .iter()
+                    .map(|&at| {
+                        (
+                            at.key().to_string(),
+                            score_json(&self.by_ci(i, |m| m.press_at == Some(at))),
+                        )
+                    })
+                    .collect();
                 let unsure = self.by(i, |m| m.own_alpha_s.is_some_and(|a| a < 0.99));
                 let s = &self.overall[i];
                 let curve = self.curve(p.name).map(|c| {
@@ -846,6 +875,7 @@ impl<'a> Report<'a> {
                         "participant_unsure_of_state": score_json(&unsure),
                         "per_participant": per_participant,
                         "per_kind": per_kind,
+                        "per_press": per_press,
                     }),
                 )
             })

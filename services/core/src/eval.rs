@@ -50,6 +50,57 @@ impl ActionKind {
     }
 }
 
+/// Where a press was made: where the filter's colour is hardest to call. At a branch the
+/// person chooses its way on (which of its own buttons); with one way on the button is
+/// given; a wrong button is a mistake (a slip, a guess or a false memory).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum PressAt {
+    Branch,
+    OneWay,
+    Wrong,
+}
+
+impl PressAt {
+    pub const ALL: [PressAt; 3] = [PressAt::Branch, PressAt::OneWay, PressAt::Wrong];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            PressAt::Branch => "at a branch",
+            PressAt::OneWay => "one way on",
+            PressAt::Wrong => "a wrong button",
+        }
+    }
+
+    /// Its name in JSON.
+    pub fn key(self) -> &'static str {
+        match self {
+            PressAt::Branch => "branch",
+            PressAt::OneWay => "one_way",
+            PressAt::Wrong => "wrong",
+        }
+    }
+
+    /// The press of `colour` in `state` of `task`.
+    pub fn of(
+        task: &crate::task::TaskGraph,
+        state: crate::task::StateId,
+        colour: crate::task::Colour,
+    ) -> PressAt {
+        let own = task
+            .outgoing(state)
+            .iter()
+            .filter(|&&e| task.edge(e).actor == Actor::Human)
+            .count();
+        if task.transition(state, Actor::Human, colour).is_none() {
+            PressAt::Wrong
+        } else if own > 1 {
+            PressAt::Branch
+        } else {
+            PressAt::OneWay
+        }
+    }
+}
+
 /// One human action and what the evaluated predictors said just before it.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Moment {
@@ -68,6 +119,8 @@ pub struct Moment {
     pub oracle: Option<[f64; HumanAction::COUNT]>,
     /// The participant's own α_s (certainty about the state), where the log has it.
     pub own_alpha_s: Option<f64>,
+    /// For a press: where it was made.
+    pub press_at: Option<PressAt>,
 }
 
 /// Runs `config`'s filter over `episodes` and returns, for every human action, the filter's
@@ -338,6 +391,10 @@ pub fn moments(episodes: &[EpisodeRecord]) -> Vec<Moment> {
                         .as_ref()
                         .filter(|d| !d.belief.states.is_empty())
                         .map(|d| d.belief.alpha_s),
+                    press_at: match actual {
+                        HumanAction::Press(c) => Some(PressAt::of(&ep.task, state, c)),
+                        HumanAction::Gather(_) => None,
+                    },
                 });
             }
             if let Event::Transition { to, .. } = e.event {
@@ -447,6 +504,49 @@ mod tests {
     use super::*;
     use crate::experiment::{SessionConfig, default_population};
     use crate::sim::simulate;
+
+    #[test]
+    fn a_press_is_placed_at_a_branch_on_the_one_way_on_or_on_a_wrong_button() {
+        use crate::task::{Colour, StateId, TaskGraph};
+        let single = TaskGraph::single_press();
+        let start = single.start();
+        let way = single.edge(single.outgoing(start)[0]).colour;
+        assert_eq!(PressAt::of(&single, start, way), PressAt::OneWay);
+        let other = Colour::ALL.into_iter().find(|&c| c != way).unwrap();
+        assert_eq!(PressAt::of(&single, start, other), PressAt::Wrong);
+        // A generated task's human branch: each of its buttons is a press at a branch.
+        let task = crate::generate::generate_task(1, &Default::default()).unwrap();
+        let branch = (0..task.n_states())
+            .map(|s| StateId(s as u16))
+            .find(|&s| {
+                task.outgoing(s)
+                    .iter()
+                    .filter(|&&e| task.edge(e).actor == Actor::Human)
+                    .count()
+                    > 1
+            })
+            .expect("the default task has a branch of the human's");
+        for &e in task.outgoing(branch) {
+            assert_eq!(
+                PressAt::of(&task, branch, task.edge(e).colour),
+                PressAt::Branch
+            );
+        }
+        // Every simulated press is placed, and no gathering is.
+        let config = SessionConfig {
+            habituation_episodes: 0,
+            episodes: 3,
+            ..Default::default()
+        };
+        let eps = simulate(&default_population()[..2], &config, 3).unwrap();
+        for m in moments(&eps) {
+            assert_eq!(
+                m.press_at.is_some(),
+                matches!(m.actual, HumanAction::Press(_)),
+                "{m:?}"
+            );
+        }
+    }
 
     #[test]
     fn a_perfect_predictor_scores_one_and_a_uniform_one_a_twelfth() {
