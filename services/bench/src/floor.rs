@@ -102,12 +102,13 @@ pub fn floor(
     let socket = if mode == "zenoh" {
         format!("tcp/127.0.0.1:{}", crate::free_port()?)
     } else {
-        dir.join("floor").to_string_lossy().into_owned()
+        let socket = dir.join("floor").to_string_lossy().into_owned();
+        // Every round binds the same two names afresh.
+        for end in ["ping", "pong"] {
+            let _ = std::fs::remove_file(format!("{socket}.{end}"));
+        }
+        socket
     };
-    // Every round binds the same two names afresh.
-    for end in ["ping", "pong"] {
-        let _ = std::fs::remove_file(format!("{socket}.{end}"));
-    }
     let mut plan = Plan::new(Default::default());
     plan.domain = format!("bench{}-{mode}-{ping_cpu}-{pong_cpu}", std::process::id());
     let args = ["bench", "pong", "--mode", mode, "--domain", &plan.domain];

@@ -6,10 +6,11 @@
 
 use std::time::{Duration, Instant};
 
+use aware_core::rules::Event;
 use aware_core::task::{StateId, TaskGraph};
 use aware_figures::{Rasteriser, Snapshot, belief_lines, belief_snapshot};
 use aware_interfaces::messages::{
-    ActionPredictionMsg, BeliefEstimateMsg, EventKind, TaskEventMsg, TaskGraphMsg,
+    ActionPredictionMsg, BeliefEstimateMsg, TaskEventMsg, TaskGraphMsg,
 };
 
 /// The drawing's size in pixels.
@@ -64,19 +65,20 @@ impl Figure {
     }
 
     pub fn event(&mut self, m: &TaskEventMsg) {
-        let Ok(kind) = m.event_kind() else { return };
-        if kind == EventKind::PreviewStart {
-            if let Some(task) = &self.task {
-                self.true_state = task.start();
+        let Ok(event) = m.to_event() else { return };
+        match event {
+            Event::PreviewStart => {
+                if let Some(task) = &self.task {
+                    self.true_state = task.start();
+                }
+                self.estimate = None;
             }
-            self.estimate = None;
-        }
-        if kind == EventKind::Transition {
-            self.true_state = StateId(m.to);
+            Event::Transition { to, .. } => self.true_state = to,
+            _ => {}
         }
         self.participant = m.participant;
         self.episode = m.episode;
-        self.last_event = Some((m.seq, kind_name(kind)));
+        self.last_event = Some((m.seq, event.kind_name()));
     }
 
     pub fn estimate(&mut self, m: &BeliefEstimateMsg) {
@@ -137,28 +139,9 @@ impl Figure {
     }
 }
 
-fn kind_name(kind: EventKind) -> &'static str {
-    match kind {
-        EventKind::PreviewStart => "preview start",
-        EventKind::PreviewEnd => "preview end",
-        EventKind::HumanPress => "human press",
-        EventKind::Mistake => "mistake",
-        EventKind::GatherStart => "gathering starts",
-        EventKind::GatherDisplay => "display shown",
-        EventKind::GatherEnd => "gathering ends",
-        EventKind::RobotMotionStart => "robot moves",
-        EventKind::RobotPress => "robot press",
-        EventKind::Transition => "transition",
-        EventKind::EpisodeEnd => "episode end",
-        EventKind::Shown => "shown",
-        EventKind::Aborted => "aborted",
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-    use aware_core::rules::Event;
     use aware_interfaces::messages::Vector;
 
     fn estimate(seq: u64, task: &TaskGraph, at: usize) -> BeliefEstimateMsg {
