@@ -477,6 +477,85 @@ fn softmax_by_count(values: [f64; 4], per: f64, extra: f64, counts: &[f64], beta
     out
 }
 
+/// Presses that land next to the button meant on the board: a motor slip, or a colour
+/// recalled as its neighbour's. How often this person does it is learnt online: a Beta
+/// posterior fed, at every press, how probably that press was a slip.
+#[derive(Debug, Clone, Copy)]
+struct Slips {
+    /// The board neighbours (up, down, left, right) of each colour.
+    near: [[u8; 4]; 9],
+    n_near: [u8; 9],
+    slips: f64,
+    presses: f64,
+}
+
+impl Slips {
+    /// The prior: half a slip in twenty presses.
+    const PRIOR_SLIPS: f64 = 0.5;
+    const PRIOR_PRESSES: f64 = 20.0;
+
+    fn new() -> Slips {
+        Slips {
+            near: [[0; 4]; 9],
+            n_near: [0; 9],
+            slips: 0.0,
+            presses: 0.0,
+        }
+    }
+
+    fn rate(&self) -> f64 {
+        (Slips::PRIOR_SLIPS + self.slips) / (Slips::PRIOR_PRESSES + self.presses)
+    }
+
+    fn set_board(&mut self, board: &crate::task::BoardLayout) {
+        for (i, &c) in board.buttons.iter().enumerate() {
+            let (r, col) = (i / 3, i % 3);
+            let mut n = 0;
+            for (dr, dc) in [(-1i32, 0i32), (1, 0), (0, -1), (0, 1)] {
+                let (rr, cc) = (r as i32 + dr, col as i32 + dc);
+                if (0..3).contains(&rr) && (0..3).contains(&cc) {
+                    self.near[c.index()][n] = board.buttons[(rr * 3 + cc) as usize].index() as u8;
+                    n += 1;
+                }
+            }
+            self.n_near[c.index()] = n as u8;
+        }
+    }
+
+    /// What reaches colour `c` from its neighbours when the presses meant are `q`.
+    fn arriving(&self, q: &[f64; HumanAction::COUNT], c: usize) -> f64 {
+        self.near[c][..usize::from(self.n_near[c])]
+            .iter()
+            .map(|&n| q[usize::from(n)] / f64::from(self.n_near[usize::from(n)].max(1)))
+            .sum()
+    }
+
+    /// The probability of action `a` when the presses meant are `q`.
+    fn at(&self, q: &[f64; HumanAction::COUNT], a: usize) -> f64 {
+        if a >= 9 {
+            return q[a];
+        }
+        let s = self.rate();
+        (1.0 - s) * q[a] + s * self.arriving(q, a)
+    }
+
+    /// `q` with this person's slips.
+    fn apply(&self, q: &[f64; HumanAction::COUNT]) -> [f64; HumanAction::COUNT] {
+        std::array::from_fn(|a| self.at(q, a))
+    }
+
+    /// A press of colour `c` where `q` was meant: how probably it was a slip.
+    fn learn(&mut self, q: &[f64; HumanAction::COUNT], c: usize) {
+        let s = self.rate();
+        let slip = s * self.arriving(q, c);
+        let total = (1.0 - s) * q[c] + slip;
+        if total > 0.0 {
+            self.slips += slip / total;
+        }
+        self.presses += 1.0;
+    }
+}
+
 /// The kinds of action the model-free component tells apart.
 const KINDS: usize = 4;
 /// Its coarse contexts: whose turn it truly is (3) × just after the robot's press (2); its
@@ -625,6 +704,9 @@ pub struct AdaptiveFilter {
     /// prediction (before the model-free component).
     context: (usize, usize),
     model: [f64; HumanAction::COUNT],
+    /// The model's prediction before slips, and this person's slips.
+    intended: [f64; HumanAction::COUNT],
+    slips: Slips,
     after_robot: bool,
     last_was_gather: bool,
     /// A mistake this episode.
@@ -669,6 +751,8 @@ impl AdaptiveFilter {
             table: Vec::with_capacity(k * cap),
             context: (0, 0),
             model: [0.0; HumanAction::COUNT],
+            intended: [0.0; HumanAction::COUNT],
+            slips: Slips::new(),
             after_robot: false,
             last_was_gather: false,
             mistaken: false,
@@ -792,6 +876,7 @@ impl AdaptiveFilter {
         self.people += 1;
         self.person.clone_from(&self.prior);
         self.habits = Habits::new();
+        self.slips = Slips::new();
         self.episodes = 0;
         self.choice = Choice::default();
     }
@@ -810,12 +895,16 @@ impl AdaptiveFilter {
         }
         self.episodes += 1;
         self.structure.start_episode(task);
+        self.slips.set_board(task.human_board());
         self.reach = reachability(task);
         self.edge_features = choice_features(task);
         self.presses = task.own_presses();
         self.topo = vec![0; task.n_states()];
         for (i, s) in task.topological_order().iter().enumerate() {
             self.topo[s.index()] = i;
+        }
+        if self.episodes > 1 {
+            self.choice.temper();
         }
         self.choice_p = vec![1.0; task.edges().len()];
         self.choice
@@ -894,6 +983,7 @@ impl AdaptiveFilter {
         if let Some(a) = action {
             self.learn_habit(a);
             if let HumanAction::Press(c) = a {
+                self.slips.learn(&self.intended, c.index());
                 self.learn_path_choice(c);
             }
         }
@@ -901,6 +991,7 @@ impl AdaptiveFilter {
             person: &mut self.person,
             active: &self.active,
             table: &self.table,
+            slips: &self.slips,
             scratch: &mut self.scratch,
         };
         self.structure.update_with(t_ns, event, Some(&mut weigh));
@@ -1059,8 +1150,7 @@ impl AdaptiveFilter {
         if out.len() < 2 {
             return;
         }
-        self.choice
-            .learn(out, e, &self.edge_features, &self.choice_p);
+        self.choice.learn(out, e, &self.edge_features);
         self.choice
             .probabilities(task, &self.edge_features, &mut self.choice_p);
         self.structure.set_choice(&self.choice_p);
@@ -1116,67 +1206,140 @@ impl AdaptiveFilter {
         let fine = ((coarse * 3 + know) * 2 + usize::from(self.last_was_gather)) * 2
             + usize::from(self.mistaken);
         self.context = (coarse, fine);
-        self.model = self.model_prediction();
+        self.intended = self.model_prediction();
+        self.model = self.slips.apply(&self.intended);
     }
 }
 
 /// Features of an edge as a choice among the edges of its branch: on a path with the fewest
-/// own presses; the first and the last in colour order; its button's row and column.
+/// own presses; the lowest and the highest colour there; its button's row and column.
 const CHOICE_FEATURES: usize = 5;
 
-/// How a person chooses among branches: a conditional logit over [`choice_features`], its
-/// weights learnt online from the branches it took (a gradient step on the log-likelihood of
-/// each choice, with a Gaussian prior that pulls towards choosing at random).
-#[derive(Debug, Clone, Default)]
+/// How a person chooses among branches: by a rule of thumb, held as a posterior over a
+/// few rules — at random; the way with the fewest own presses; the lowest or the highest
+/// colour; the top, bottom, left or right button on the board —
+/// each followed strictly or loosely (the rest at random), updated by Bayes from every
+/// branch it took and tempered at each episode start so that it follows a person who
+/// changes its way.
+#[derive(Debug, Clone)]
 struct Choice {
-    theta: [f64; CHOICE_FEATURES],
+    weight: [f64; Choice::VARIANTS],
+}
+
+impl Default for Choice {
+    fn default() -> Choice {
+        Choice {
+            weight: Choice::prior(),
+        }
+    }
 }
 
 impl Choice {
-    const RATE: f64 = 0.6;
-    const PRIOR: f64 = 0.05;
+    /// The rules: the first at random; then (feature of [`choice_features`], the highest
+    /// wins?) for the others.
+    const RULES: [(usize, bool); 8] = [
+        (0, true),
+        (0, true),
+        (1, true),
+        (2, true),
+        (3, false),
+        (3, true),
+        (4, false),
+        (4, true),
+    ];
+    /// How loosely each rule is followed: this share of choices at random.
+    const LOOSE: [f64; 2] = [0.04, 0.3];
+    const VARIANTS: usize = 1 + (Choice::RULES.len() - 1) * 2;
+    /// The prior share of choosing at random.
+    const RANDOM: f64 = 0.3;
+    const TEMPER: f64 = 0.9;
+
+    fn prior() -> [f64; Choice::VARIANTS] {
+        let rest = (1.0 - Choice::RANDOM) / (Choice::VARIANTS - 1) as f64;
+        std::array::from_fn(|v| if v == 0 { Choice::RANDOM } else { rest })
+    }
+
+    /// What rule variant `v` makes of `edges`: how loosely it is followed, the best key
+    /// among them and how many share it, and the key of an edge.
+    fn rule(
+        v: usize,
+        edges: &[crate::task::EdgeId],
+        x: &[[f64; CHOICE_FEATURES]],
+    ) -> (f64, f64, f64, impl Fn(crate::task::EdgeId) -> f64) {
+        let (k, high) = Choice::RULES[1 + (v - 1) / 2];
+        let loose = Choice::LOOSE[(v - 1) % 2];
+        let sign = if high { 1.0 } else { -1.0 };
+        let key = move |e: crate::task::EdgeId| sign * x[e.index()][k];
+        let best = edges
+            .iter()
+            .map(|&e| key(e))
+            .fold(f64::NEG_INFINITY, f64::max);
+        let ties = edges.iter().filter(|&&e| key(e) >= best - 1e-9).count() as f64;
+        (loose, best, ties, key)
+    }
+
+    /// The probability that rule variant `v` takes `e` among `edges`.
+    fn rule_p(
+        v: usize,
+        edges: &[crate::task::EdgeId],
+        e: crate::task::EdgeId,
+        x: &[[f64; CHOICE_FEATURES]],
+    ) -> f64 {
+        let n = edges.len() as f64;
+        if v == 0 {
+            return 1.0 / n;
+        }
+        let (loose, best, ties, key) = Choice::rule(v, edges, x);
+        let picked = f64::from(u8::from(key(e) >= best - 1e-9));
+        (1.0 - loose) * picked / ties + loose / n
+    }
 
     /// For every edge at a branch, the probability that it is taken there (1 elsewhere).
     fn probabilities(&self, task: &TaskGraph, x: &[[f64; CHOICE_FEATURES]], out: &mut [f64]) {
         for s in 0..task.n_states() {
             let edges = task.outgoing(StateId(s as u16));
+            let n = edges.len() as f64;
+            for &e in edges {
+                out[e.index()] = if edges.len() < 2 {
+                    1.0
+                } else {
+                    self.weight[0] / n
+                };
+            }
             if edges.len() < 2 {
-                for e in edges {
-                    out[e.index()] = 1.0;
-                }
                 continue;
             }
-            let score = |e: &crate::task::EdgeId| -> f64 {
-                x[e.index()]
-                    .iter()
-                    .zip(&self.theta)
-                    .map(|(a, b)| a * b)
-                    .sum()
-            };
-            let max = edges.iter().map(score).fold(f64::NEG_INFINITY, f64::max);
-            let total: f64 = edges.iter().map(|e| (score(e) - max).exp()).sum();
-            for e in edges {
-                out[e.index()] = (score(e) - max).exp() / total;
+            for v in 1..Choice::VARIANTS {
+                let (loose, best, ties, key) = Choice::rule(v, edges, x);
+                let w = self.weight[v];
+                for &e in edges {
+                    let picked = f64::from(u8::from(key(e) >= best - 1e-9));
+                    out[e.index()] += w * ((1.0 - loose) * picked / ties + loose / n);
+                }
             }
         }
     }
 
-    /// One observed choice of `chosen` among `edges`.
+    /// One observed choice of `chosen` among `edges` (Bayes).
     fn learn(
         &mut self,
         edges: &[crate::task::EdgeId],
         chosen: crate::task::EdgeId,
         x: &[[f64; CHOICE_FEATURES]],
-        p: &[f64],
     ) {
-        let total: f64 = edges.iter().map(|e| p[e.index()]).sum();
-        for (k, theta) in self.theta.iter_mut().enumerate() {
-            let expected: f64 = edges
-                .iter()
-                .map(|e| p[e.index()] / total * x[e.index()][k])
-                .sum();
-            *theta += Choice::RATE * (x[chosen.index()][k] - expected) - Choice::PRIOR * *theta;
+        for (v, w) in self.weight.iter_mut().enumerate() {
+            *w *= Choice::rule_p(v, edges, chosen, x);
         }
+        normalise(&mut self.weight);
+    }
+
+    /// An episode begins: what was learnt fades a little towards the prior.
+    fn temper(&mut self) {
+        let prior = Choice::prior();
+        for (w, p) in self.weight.iter_mut().zip(prior) {
+            *w = w.max(1e-300).powf(Choice::TEMPER) * p.powf(1.0 - Choice::TEMPER);
+        }
+        normalise(&mut self.weight);
     }
 }
 
@@ -1210,6 +1373,7 @@ struct Weigh<'a> {
     /// last refresh computed it (row-major: a row of hypotheses per active profile).
     active: &'a [usize],
     table: &'a [[f64; HumanAction::COUNT]],
+    slips: &'a Slips,
     scratch: &'a mut Vec<f64>,
 }
 
@@ -1222,8 +1386,8 @@ impl ActionEvidence for Weigh<'_> {
         }
         let stride = self.table.len() / rows;
         let m = stride.min(hyps.len());
-        let table = self.table;
-        let l = |r: usize, i: usize| table[r * stride + i][a];
+        let (table, slips) = (self.table, self.slips);
+        let l = |r: usize, i: usize| slips.at(&table[r * stride + i], a);
         // The person's likelihoods use the hypotheses' weights before this action, the
         // hypotheses' the person's: both marginals of the joint.
         self.scratch.clear();
@@ -1430,4 +1594,107 @@ fn features(
         && scene.robot_target.is_some()
         && !h.robot_known;
     f
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::task::{BoardLayout, EdgeId};
+
+    /// The mixture's probability that `e` is taken among `edges`.
+    fn p_of(c: &Choice, edges: &[EdgeId], e: EdgeId, x: &[[f64; CHOICE_FEATURES]]) -> f64 {
+        (0..Choice::VARIANTS)
+            .map(|v| c.weight[v] * Choice::rule_p(v, edges, e, x))
+            .sum()
+    }
+
+    /// Branches of two or three ways, with the lowest colour at a different place each time
+    /// and the other features mixed.
+    fn branches() -> Vec<(Vec<EdgeId>, Vec<[f64; CHOICE_FEATURES]>, usize)> {
+        (0..12)
+            .map(|i| {
+                let n = 2 + i % 2;
+                let lowest = (i * 7) % n;
+                let x = (0..n)
+                    .map(|j| {
+                        let short = f64::from(u8::from((i + j) % 2 == 0));
+                        let lo = f64::from(u8::from(j == lowest));
+                        let hi = f64::from(u8::from(j == (lowest + 1) % n));
+                        [
+                            short,
+                            lo,
+                            hi,
+                            ((i + j) % 3) as f64 / 2.0,
+                            (j % 3) as f64 / 2.0,
+                        ]
+                    })
+                    .collect();
+                ((0..n as u16).map(EdgeId).collect(), x, lowest)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn a_person_who_always_takes_the_lowest_colour_is_learnt_in_a_few_branches() {
+        let mut c = Choice::default();
+        let b = branches();
+        for (edges, x, lowest) in &b[..6] {
+            c.learn(edges, edges[*lowest], x);
+        }
+        for (edges, x, lowest) in &b[6..] {
+            let p = p_of(&c, edges, edges[*lowest], x);
+            assert!(p > 0.9, "p(lowest colour) = {p} after six branches");
+        }
+        // Probabilities of one branch sum to one.
+        let (edges, x, _) = &b[5];
+        let total: f64 = edges.iter().map(|&e| p_of(&c, edges, e, x)).sum();
+        assert!((total - 1.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn a_person_who_chooses_at_random_keeps_the_ways_near_even() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let mut c = Choice::default();
+        let b = branches();
+        for _ in 0..3 {
+            for (edges, x, _) in &b {
+                let pick = edges[rng.random_range(0..edges.len())];
+                c.learn(edges, pick, x);
+            }
+        }
+        assert!(c.weight[0] > 0.5, "at random: weight {}", c.weight[0]);
+        for (edges, x, _) in &b {
+            let even = 1.0 / edges.len() as f64;
+            for &e in edges {
+                let p = p_of(&c, edges, e, x);
+                assert!((p - even).abs() < 0.2, "p = {p} against {even}");
+            }
+        }
+    }
+
+    #[test]
+    fn slips_land_next_to_the_button_meant_and_their_rate_is_learnt() {
+        let mut s = Slips::new();
+        s.set_board(&BoardLayout::CANONICAL);
+        // Meant: red (top left), whose neighbours are orange and green.
+        let mut q = [0.0; HumanAction::COUNT];
+        q[0] = 0.8;
+        q[10] = 0.2;
+        let p = s.apply(&q);
+        assert!((p.iter().sum::<f64>() - 1.0).abs() < 1e-12);
+        assert_eq!(p[10], 0.2);
+        assert!(p[1] > 0.0 && (p[1] - p[3]).abs() < 1e-12);
+        assert_eq!(p[8], 0.0, "brown is not next to red");
+        let prior = s.rate();
+        let mut careless = s;
+        for _ in 0..20 {
+            careless.learn(&q, 1);
+        }
+        for _ in 0..20 {
+            s.learn(&q, 0);
+        }
+        assert!(careless.rate() > 0.4, "{}", careless.rate());
+        assert!(s.rate() < prior * 0.6, "{} against {prior}", s.rate());
+    }
 }
