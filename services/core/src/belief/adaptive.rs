@@ -718,6 +718,10 @@ pub struct AdaptiveFilter {
     /// How this person chooses among branches, and for each edge of this episode's task its
     /// choice features and how probably it is taken at its branch.
     choice: Choice,
+    /// And how it picks on the spot, at a branch it did not plan (from the buttons it knows,
+    /// say a state display's), with its probabilities.
+    spot: Choice,
+    spot_p: Vec<f64>,
     edge_features: Vec<[f64; CHOICE_FEATURES]>,
     choice_p: Vec<f64>,
     /// The fewest own presses from each state to the goal, and each state's place in the
@@ -759,6 +763,8 @@ impl AdaptiveFilter {
             last_step_ns: None,
             episodes: 0,
             choice: Choice::default(),
+            spot: Choice::default(),
+            spot_p: Vec::new(),
             edge_features: Vec::new(),
             choice_p: Vec::new(),
             presses: Vec::new(),
@@ -879,6 +885,7 @@ impl AdaptiveFilter {
         self.slips = Slips::new();
         self.episodes = 0;
         self.choice = Choice::default();
+        self.spot = Choice::default();
     }
 
     /// Begins an episode of `task`. What was learnt of the person is carried over, tempered.
@@ -905,10 +912,14 @@ impl AdaptiveFilter {
         }
         if self.episodes > 1 {
             self.choice.temper();
+            self.spot.temper();
         }
         self.choice_p = vec![1.0; task.edges().len()];
+        self.spot_p = vec![1.0; task.edges().len()];
         self.choice
             .probabilities(task, &self.edge_features, &mut self.choice_p);
+        self.spot
+            .probabilities(task, &self.edge_features, &mut self.spot_p);
         self.structure.set_choice(&self.choice_p);
         self.after_robot = false;
         self.mistaken = false;
@@ -1150,9 +1161,25 @@ impl AdaptiveFilter {
         if out.len() < 2 {
             return;
         }
-        self.choice.learn(out, e, &self.edge_features);
+        // Was it following a plan here? The weight of the hypotheses that hold a planned
+        // button out of this state: each way of choosing learns by that share of the choice.
+        let (mut planned, mut total) = (0.0, 0.0);
+        for h in self.structure.hyps() {
+            total += h.weight;
+            if h.known
+                .items()
+                .any(|(k, _, tag)| source::on_path(tag) && task.edge(k).from == scene.true_state)
+            {
+                planned += h.weight;
+            }
+        }
+        let planned = if total > 0.0 { planned / total } else { 0.0 };
+        self.choice.learn(out, e, &self.edge_features, planned);
+        self.spot.learn(out, e, &self.edge_features, 1.0 - planned);
         self.choice
             .probabilities(task, &self.edge_features, &mut self.choice_p);
+        self.spot
+            .probabilities(task, &self.edge_features, &mut self.spot_p);
         self.structure.set_choice(&self.choice_p);
     }
 
@@ -1168,7 +1195,7 @@ impl AdaptiveFilter {
             let f = features(
                 &scene,
                 &self.reach,
-                &self.choice_p,
+                &self.spot_p,
                 &self.presses,
                 &self.topo,
                 self.last_step_ns,
@@ -1212,8 +1239,9 @@ impl AdaptiveFilter {
 }
 
 /// Features of an edge as a choice among the edges of its branch: on a path with the fewest
-/// own presses; the lowest and the highest colour there; its button's row and column.
-const CHOICE_FEATURES: usize = 5;
+/// own presses; the lowest and the highest colour there; its button's row and column; the
+/// first of them listed (the order a display shows them in).
+const CHOICE_FEATURES: usize = 6;
 
 /// How a person chooses among branches: by a rule of thumb, held as a posterior over a
 /// few rules — at random; the way with the fewest own presses; the lowest or the highest
@@ -1237,7 +1265,7 @@ impl Default for Choice {
 impl Choice {
     /// The rules: the first at random; then (feature of [`choice_features`], the highest
     /// wins?) for the others.
-    const RULES: [(usize, bool); 8] = [
+    const RULES: [(usize, bool); 9] = [
         (0, true),
         (0, true),
         (1, true),
@@ -1246,6 +1274,7 @@ impl Choice {
         (3, true),
         (4, false),
         (4, true),
+        (5, true),
     ];
     /// How loosely each rule is followed: this share of choices at random.
     const LOOSE: [f64; 2] = [0.04, 0.3];
@@ -1320,15 +1349,17 @@ impl Choice {
         }
     }
 
-    /// One observed choice of `chosen` among `edges` (Bayes).
+    /// One observed choice of `chosen` among `edges` (Bayes), counted as `share` of one
+    /// (the probability that this way of choosing made it).
     fn learn(
         &mut self,
         edges: &[crate::task::EdgeId],
         chosen: crate::task::EdgeId,
         x: &[[f64; CHOICE_FEATURES]],
+        share: f64,
     ) {
         for (v, w) in self.weight.iter_mut().enumerate() {
-            *w *= Choice::rule_p(v, edges, chosen, x);
+            *w *= Choice::rule_p(v, edges, chosen, x).powf(share);
         }
         normalise(&mut self.weight);
     }
@@ -1348,7 +1379,8 @@ fn choice_features(task: &TaskGraph) -> Vec<[f64; CHOICE_FEATURES]> {
     let presses = task.own_presses();
     task.edges()
         .iter()
-        .map(|e| {
+        .enumerate()
+        .map(|(id, e)| {
             let own = usize::from(e.actor == Actor::Human);
             let short = presses[e.to.index()].saturating_add(own) == presses[e.from.index()];
             let siblings = task.outgoing(e.from);
@@ -1361,6 +1393,7 @@ fn choice_features(task: &TaskGraph) -> Vec<[f64; CHOICE_FEATURES]> {
                 f64::from(u8::from(Some(e.colour.index()) == hi)),
                 row as f64 / 2.0,
                 col as f64 / 2.0,
+                f64::from(u8::from(siblings.first().map(|x| x.index()) == Some(id))),
             ]
         })
         .collect()
@@ -1626,6 +1659,7 @@ mod tests {
                             hi,
                             ((i + j) % 3) as f64 / 2.0,
                             (j % 3) as f64 / 2.0,
+                            f64::from(u8::from(j == (lowest + n - 1) % n)),
                         ]
                     })
                     .collect();
@@ -1639,7 +1673,7 @@ mod tests {
         let mut c = Choice::default();
         let b = branches();
         for (edges, x, lowest) in &b[..6] {
-            c.learn(edges, edges[*lowest], x);
+            c.learn(edges, edges[*lowest], x, 1.0);
         }
         for (edges, x, lowest) in &b[6..] {
             let p = p_of(&c, edges, edges[*lowest], x);
@@ -1660,7 +1694,7 @@ mod tests {
         for _ in 0..3 {
             for (edges, x, _) in &b {
                 let pick = edges[rng.random_range(0..edges.len())];
-                c.learn(edges, pick, x);
+                c.learn(edges, pick, x, 1.0);
             }
         }
         assert!(c.weight[0] > 0.5, "at random: weight {}", c.weight[0]);
@@ -1670,6 +1704,17 @@ mod tests {
                 let p = p_of(&c, edges, e, x);
                 assert!((p - even).abs() < 0.2, "p = {p} against {even}");
             }
+        }
+    }
+
+    #[test]
+    fn a_choice_another_way_of_choosing_made_teaches_nothing() {
+        let mut c = Choice::default();
+        for (edges, x, lowest) in &branches() {
+            c.learn(edges, edges[*lowest], x, 0.0);
+        }
+        for (a, b) in c.weight.iter().zip(Choice::prior()) {
+            assert!((a - b).abs() < 1e-12);
         }
     }
 
