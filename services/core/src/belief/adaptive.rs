@@ -47,7 +47,7 @@ const AHEAD: usize = 8;
 const NEXT: usize = 4;
 
 /// The coordinates of a profile in the unit cube.
-pub const DIMS: usize = 14;
+pub const DIMS: usize = 15;
 
 /// One person, as the filter's model of the human sees it. Costs and values are in mistakes.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
@@ -78,6 +78,9 @@ pub struct Profile {
     /// How much a press refreshes the memory of the next button of the path (priming of a
     /// learnt sequence): 0, none; 1, as if just learnt.
     pub chain: f64,
+    /// Looking time a display of the task needs per button learnt from it, along the way
+    /// (s): a look of 3 s holds three buttons at 1 s each.
+    pub encode_s: f64,
 }
 
 impl Profile {
@@ -100,6 +103,7 @@ impl Profile {
             learn_preview: lin(u[11], 0.3, 1.0),
             learn_task: lin(u[12], 0.5, 1.0),
             chain: u[13],
+            encode_s: log(u[14], 0.1, 2.5),
         }
     }
 
@@ -125,13 +129,14 @@ impl Profile {
             lin(self.learn_preview, 0.3, 1.0),
             lin(self.learn_task, 0.5, 1.0),
             self.chain.clamp(0.0, 1.0),
+            log(self.encode_s, 0.1, 2.5),
         ]
     }
 
     /// The design: `n` points of a Halton sequence in the unit cube of the parameters, so
     /// that any region of it is near some profile. The same `n` gives the same design.
     pub fn design_points(n: usize) -> Vec<[f64; DIMS]> {
-        const PRIMES: [u64; DIMS] = [2, 3, 5, 7, 11, 13, 17, 19, 23, 29, 31, 37, 41, 43];
+        const PRIMES: [u64; DIMS] = [2, 3, 5, 7, 11, 13, 17, 19, 23, 29, 31, 37, 41, 43, 47];
         (1..=n as u64)
             .map(|i| {
                 let mut u = [0.0; DIMS];
@@ -269,6 +274,9 @@ struct Item {
     /// (the next button of the path after a step along it; else the same).
     decay: [f64; 3],
     primed: [f64; 3],
+    /// How long the display it was learnt from was looked at so far (s; infinite where
+    /// the time does not limit it).
+    looked_s: f64,
 }
 
 impl Item {
@@ -276,8 +284,15 @@ impl Item {
         if usize::from(self.rank) >= p.n_mem {
             return 0.0;
         }
+        // The look held this many buttons along the way: the next ones were not learnt.
+        let held = self.looked_s / p.encode_s - f64::from(source::position(self.tag));
+        if held <= 0.0 {
+            return 0.0;
+        }
         let c = p.half_life;
-        p.learnt(self.tag) * (self.decay[c] + p.chain * (self.primed[c] - self.decay[c]))
+        held.min(1.0)
+            * p.learnt(self.tag)
+            * (self.decay[c] + p.chain * (self.primed[c] - self.decay[c]))
     }
 }
 
@@ -713,6 +728,8 @@ pub struct AdaptiveFilter {
     mistaken: bool,
     /// When the human's last press took it on (for the priming of the next button).
     last_step_ns: Option<u64>,
+    /// The looks at the task this episode.
+    looks: Looks,
     /// How many episodes of this person it has seen.
     episodes: u32,
     /// How this person chooses among branches, and for each edge of this episode's task its
@@ -761,6 +778,7 @@ impl AdaptiveFilter {
             last_was_gather: false,
             mistaken: false,
             last_step_ns: None,
+            looks: Looks::default(),
             episodes: 0,
             choice: Choice::default(),
             spot: Choice::default(),
@@ -924,6 +942,7 @@ impl AdaptiveFilter {
         self.after_robot = false;
         self.mistaken = false;
         self.last_step_ns = None;
+        self.looks.clear();
         self.refresh();
     }
 
@@ -1018,12 +1037,23 @@ impl AdaptiveFilter {
             Event::HumanPress { .. } | Event::PreviewStart => {
                 self.after_robot = false;
                 self.last_was_gather = false;
+                if matches!(event, Event::PreviewStart) {
+                    self.looks.preview_start = Some(t_ns);
+                }
             }
             Event::GatherStart { .. } => {
                 self.after_robot = false;
                 self.last_was_gather = true;
             }
             Event::Mistake { .. } => self.mistaken = true,
+            Event::PreviewEnd => {
+                let lasted = self.looks.preview_start.map(|s| t_ns.saturating_sub(s));
+                self.looks.push(t_ns, lasted);
+            }
+            Event::GatherDisplay {
+                kind: crate::rules::GatherKind::Task,
+            } => self.looks.push(t_ns, None),
+            Event::GatherEnd { .. } => self.looks.end(t_ns),
             Event::Transition {
                 actor: Actor::Human,
                 ..
@@ -1111,7 +1141,7 @@ impl AdaptiveFilter {
         };
         let mut out = vec![0.0; scene.task.edges().len()];
         for h in self.structure.hyps() {
-            let learnt = Learnt::of(h, scene.t_ns);
+            let learnt = Learnt::of(h, scene.t_ns, &self.looks);
             for (e, _, _) in h.known.items() {
                 out[e.index()] += h.weight * self.recall_of(h, &learnt, e);
             }
@@ -1139,7 +1169,7 @@ impl AdaptiveFilter {
     fn knowledge(&self) -> ([f64; 3], f64) {
         let t_ns = self.structure.scene().map_or(0, |s| s.t_ns);
         self.structure.knowledge(&|h, next| {
-            let learnt = Learnt::of(h, t_ns);
+            let learnt = Learnt::of(h, t_ns, &self.looks);
             // It knows one of them: one minus the chance that it recalls none.
             1.0 - next
                 .iter()
@@ -1199,6 +1229,7 @@ impl AdaptiveFilter {
                 &self.presses,
                 &self.topo,
                 self.last_step_ns,
+                &self.looks,
                 h,
             );
             if f.turn == Turn::Human {
@@ -1504,22 +1535,75 @@ fn reaches(reach: &[Vec<u64>], from: StateId, to: StateId) -> bool {
     from == to || reach[from.index()][t / 64] & (1 << (t % 64)) != 0
 }
 
+/// The looks at the task this episode (the preview and each task display): when what it
+/// taught counts as learnt, and how long it lasted (`None`: still on).
+#[derive(Debug, Clone, Default)]
+struct Looks {
+    list: Vec<(u64, Option<u64>)>,
+    preview_start: Option<u64>,
+}
+
+impl Looks {
+    /// The most looks kept (the oldest go first; what they taught is then not limited).
+    const CAP: usize = 32;
+
+    fn clear(&mut self) {
+        self.list.clear();
+        self.list.reserve(Looks::CAP);
+        self.preview_start = None;
+    }
+
+    fn push(&mut self, since: u64, lasted: Option<u64>) {
+        if self.list.len() >= Looks::CAP {
+            self.list.remove(0);
+        }
+        self.list.push((since, lasted));
+    }
+
+    /// The last look ends at `t_ns`, if it is still on.
+    fn end(&mut self, t_ns: u64) {
+        if let Some((since, lasted @ None)) = self.list.last_mut() {
+            *lasted = Some(t_ns.saturating_sub(*since));
+        }
+    }
+
+    /// How long the look that taught a button (learnt at `since` from `tag`'s source) had
+    /// lasted by `t_ns` (s); infinite for other sources and for looks it does not know.
+    fn looked_s(&self, since: u64, tag: u8, t_ns: u64) -> f64 {
+        let from = source::of(tag);
+        if from != source::PREVIEW && from != source::TASK {
+            return f64::INFINITY;
+        }
+        match self.list.iter().rev().find(|x| x.0 == since) {
+            Some(&(_, Some(lasted))) => lasted as f64 * 1e-9,
+            Some(&(s, None)) => t_ns.saturating_sub(s) as f64 * 1e-9,
+            None => f64::INFINITY,
+        }
+    }
+}
+
 /// What a hypothesis says the human learnt, as the person model reads it.
-struct Learnt {
+struct Learnt<'a> {
     items: [(u16, u64, u8); super::MAX_MEM],
     n: usize,
     t_ns: u64,
+    looks: &'a Looks,
 }
 
-impl Learnt {
-    fn of(h: &Hypothesis, t_ns: u64) -> Learnt {
+impl Learnt<'_> {
+    fn of<'a>(h: &Hypothesis, t_ns: u64, looks: &'a Looks) -> Learnt<'a> {
         let mut items = [(0, 0, 0); super::MAX_MEM];
         let mut n = 0;
         for (e, since, tag) in h.known.items() {
             items[n] = (e.0, since, tag);
             n += 1;
         }
-        Learnt { items, n, t_ns }
+        Learnt {
+            items,
+            n,
+            t_ns,
+            looks,
+        }
     }
 
     fn find(&self, e: u16) -> Option<usize> {
@@ -1546,6 +1630,7 @@ impl Learnt {
         Item {
             tag,
             rank,
+            looked_s: self.looks.looked_s(since, tag, self.t_ns),
             decay: d,
             primed: match primed_at {
                 Some(t) if t > since && source::on_path(tag) => self.decay(t),
@@ -1563,6 +1648,7 @@ fn features(
     presses: &[usize],
     topo: &[usize],
     last_step_ns: Option<u64>,
+    looks: &Looks,
     h: &Hypothesis,
 ) -> Features {
     let task = scene.task;
@@ -1575,7 +1661,7 @@ fn features(
         alpha: h.alpha_s,
         ..Features::default()
     };
-    let learnt = Learnt::of(h, scene.t_ns);
+    let learnt = Learnt::of(h, scene.t_ns, looks);
     let (items, n) = (&learnt.items, learnt.n);
     let item = |i: usize, primed_at: Option<u64>| learnt.item(i, primed_at);
     let find = |e: u16| learnt.find(e);
@@ -1716,6 +1802,42 @@ mod tests {
         for (a, b) in c.weight.iter().zip(Choice::prior()) {
             assert!((a - b).abs() < 1e-12);
         }
+    }
+
+    #[test]
+    fn a_short_look_teaches_only_the_first_buttons_of_the_way() {
+        let mut looks = Looks::default();
+        looks.clear();
+        let s = 1_000_000_000;
+        looks.preview_start = Some(0);
+        looks.push(3 * s, Some(3 * s)); // the preview: 3 s
+        looks.push(10 * s, None); // a task display, still on
+        let preview = source::tag(source::PREVIEW, 2) | source::ON_PATH;
+        let task = source::tag(source::TASK, 2) | source::ON_PATH;
+        assert_eq!(looks.looked_s(3 * s, preview, 20 * s), 3.0);
+        assert_eq!(looks.looked_s(10 * s, task, 11 * s), 1.0);
+        assert_eq!(
+            looks.looked_s(10 * s, source::tag(source::STATE, 0), 11 * s),
+            f64::INFINITY
+        );
+        looks.end(12 * s);
+        assert_eq!(looks.looked_s(10 * s, task, 30 * s), 2.0);
+        let p = Profile {
+            encode_s: 1.0,
+            ..Profile::at(&[0.5; DIMS])
+        };
+        let item = |tag: u8, looked_s: f64| Item {
+            tag,
+            rank: 0,
+            decay: [1.0; 3],
+            primed: [1.0; 3],
+            looked_s,
+        };
+        // Two seconds at a second a button: the third of the way (position 2) was not learnt.
+        assert_eq!(item(task, 2.0).recall(&p), 0.0);
+        let first = source::tag(source::TASK, 0) | source::ON_PATH;
+        assert!(item(first, 2.0).recall(&p) > 0.5);
+        assert!(item(task, 2.5).recall(&p) < item(task, 3.0).recall(&p));
     }
 
     #[test]
