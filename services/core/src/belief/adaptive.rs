@@ -1221,17 +1221,16 @@ impl AdaptiveFilter {
         };
         let mut p_know_next = 0.0;
         let top = self.person.iter().copied().fold(0.0, f64::max);
+        let course = Course {
+            reach: &self.reach,
+            choice_p: &self.spot_p,
+            presses: &self.presses,
+            topo: &self.topo,
+            last_step_ns: self.last_step_ns,
+            looks: &self.looks,
+        };
         for h in self.structure.hyps() {
-            let f = features(
-                &scene,
-                &self.reach,
-                &self.spot_p,
-                &self.presses,
-                &self.topo,
-                self.last_step_ns,
-                &self.looks,
-                h,
-            );
+            let f = features(&scene, &course, h);
             if f.turn == Turn::Human {
                 let mut k = 0.0;
                 for (p, &w) in self.profiles.iter().zip(&self.person) {
@@ -1640,17 +1639,29 @@ impl Learnt<'_> {
     }
 }
 
-/// The features of hypothesis `h` in `scene`.
-fn features(
-    scene: &Scene<'_>,
-    reach: &[Vec<u64>],
-    choice_p: &[f64],
-    presses: &[usize],
-    topo: &[usize],
+/// What the features of a hypothesis read of the episode beside the scene: which states
+/// reach which, how probably each edge is picked on the spot, the fewest own presses from
+/// each state, the topological order, the last step along the way, the looks at the task.
+#[derive(Clone, Copy)]
+struct Course<'a> {
+    reach: &'a [Vec<u64>],
+    choice_p: &'a [f64],
+    presses: &'a [usize],
+    topo: &'a [usize],
     last_step_ns: Option<u64>,
-    looks: &Looks,
-    h: &Hypothesis,
-) -> Features {
+    looks: &'a Looks,
+}
+
+/// The features of hypothesis `h` in `scene`.
+fn features(scene: &Scene<'_>, course: &Course<'_>, h: &Hypothesis) -> Features {
+    let Course {
+        reach,
+        choice_p,
+        presses,
+        topo,
+        last_step_ns,
+        looks,
+    } = *course;
     let task = scene.task;
     let mut f = Features {
         turn: match task.actor_at(h.mu_s) {
