@@ -79,7 +79,7 @@ pub struct Profile {
     /// learnt sequence): 0, none; 1, as if just learnt.
     pub chain: f64,
     /// Looking time a display of the task needs per button learnt from it, along the way
-    /// (s): a look of 3 s holds three buttons at 1 s each.
+    /// (s): a look of 3 s holds three buttons at 1 s each; 0, the time does not limit it.
     pub encode_s: f64,
 }
 
@@ -103,7 +103,12 @@ impl Profile {
             learn_preview: lin(u[11], 0.3, 1.0),
             learn_task: lin(u[12], 0.5, 1.0),
             chain: u[13],
-            encode_s: log(u[14], 0.1, 2.5),
+            // Half of the cube: the time does not limit what a look teaches.
+            encode_s: if u[14] < 0.5 {
+                0.0
+            } else {
+                log((u[14] - 0.5) * 2.0, 0.2, 2.5)
+            },
         }
     }
 
@@ -129,7 +134,11 @@ impl Profile {
             lin(self.learn_preview, 0.3, 1.0),
             lin(self.learn_task, 0.5, 1.0),
             self.chain.clamp(0.0, 1.0),
-            log(self.encode_s, 0.1, 2.5),
+            if self.encode_s <= 0.0 {
+                0.25
+            } else {
+                0.5 + 0.5 * log(self.encode_s, 0.2, 2.5)
+            },
         ]
     }
 
@@ -285,7 +294,11 @@ impl Item {
             return 0.0;
         }
         // The look held this many buttons along the way: the next ones were not learnt.
-        let held = self.looked_s / p.encode_s - f64::from(source::position(self.tag));
+        let held = if p.encode_s > 0.0 {
+            self.looked_s / p.encode_s - f64::from(source::position(self.tag))
+        } else {
+            f64::INFINITY
+        };
         if held <= 0.0 {
             return 0.0;
         }
@@ -1849,6 +1862,11 @@ mod tests {
         let first = source::tag(source::TASK, 0) | source::ON_PATH;
         assert!(item(first, 2.0).recall(&p) > 0.5);
         assert!(item(task, 2.5).recall(&p) < item(task, 3.0).recall(&p));
+        // One whose looking time does not limit what it learns.
+        let unlimited = Profile { encode_s: 0.0, ..p };
+        assert_eq!(unlimited.coords()[DIMS - 1], 0.25);
+        assert_eq!(Profile::at(&unlimited.coords()).encode_s, 0.0);
+        assert!(item(task, 0.1).recall(&unlimited) > 0.5);
     }
 
     #[test]
