@@ -7,8 +7,8 @@
 //! press outcomes. Across episodes, a posterior over *person-level* parameters — a
 //! [`Profile`]: the cost of each gathering kind, the value of planning ahead, of tracking
 //! the robot and of certainty while waiting, rationality, lapses, how many buttons it holds,
-//! how long they last and how reliably a display is learnt — kept as weights over a fixed
-//! design of profiles that spans the plausible range. Both are updated by every human action
+//! how long they last, how reliably a display is learnt and how long a look takes per
+//! button — kept as weights over a design of profiles that spans the plausible range. Both are updated by every human action
 //! (assumed-density filtering: the joint of person and hypothesis after an action is projected
 //! back onto the product of its two marginals, the KL-closest product).
 //!
@@ -25,7 +25,9 @@
 //! in `aware eval`). **Wrong models degrade gracefully**: a model-free component (per person,
 //! the frequency of each kind of action in a few contexts of the stream, with the model's own
 //! choice of colour) is mixed in with a weight learnt online, and lapses put a floor under
-//! every colour.
+//! every colour. Beside the profiles, per person: how it picks its way at branches (rules of
+//! thumb, for ways planned and ways picked on the spot) and how often a press slips onto a
+//! neighbouring button.
 //!
 //! Pure function of the stream: no clock, no randomness; the same events give the same
 //! outputs bit for bit. Nothing allocates per update once an episode has begun.
@@ -144,6 +146,9 @@ impl Profile {
 
     /// The design: `n` points of a Halton sequence in the unit cube of the parameters, so
     /// that any region of it is near some profile. The same `n` gives the same design.
+    /// (Its first points rise together in the largest primes — i/41, i/43, i/47 — so that a
+    /// small design ties those parameters; a digit-scrambled sequence was measured and did
+    /// no better, within the noise of the evaluation.)
     pub fn design_points(n: usize) -> Vec<[f64; DIMS]> {
         const PRIMES: [u64; DIMS] = [2, 3, 5, 7, 11, 13, 17, 19, 23, 29, 31, 37, 41, 43, 47];
         (1..=n as u64)
@@ -315,7 +320,7 @@ struct Features {
     turn: Turn,
     alpha: f64,
     /// The human edges out of μ_s: colour, the learnt button if it is one, and how probably
-    /// this person takes it (by its way of choosing among branches).
+    /// this person takes it when it picks on the spot among buttons it knows.
     next: [(u8, Option<Item>, f64); NEXT],
     n_next: u8,
     /// Learnt buttons further ahead.
@@ -529,6 +534,12 @@ impl Slips {
             slips: 0.0,
             presses: 0.0,
         }
+    }
+
+    /// A new person: what was learnt of the last one goes (the board stays).
+    fn forget(&mut self) {
+        self.slips = 0.0;
+        self.presses = 0.0;
     }
 
     fn rate(&self) -> f64 {
@@ -745,8 +756,8 @@ pub struct AdaptiveFilter {
     looks: Looks,
     /// How many episodes of this person it has seen.
     episodes: u32,
-    /// How this person chooses among branches, and for each edge of this episode's task its
-    /// choice features and how probably it is taken at its branch.
+    /// How this person chooses the way it plans from a task display, and for each edge of
+    /// this episode's task its choice features and how probably it is planned at its branch.
     choice: Choice,
     /// And how it picks on the spot, at a branch it did not plan (from the buttons it knows,
     /// say a state display's), with its probabilities.
@@ -913,7 +924,7 @@ impl AdaptiveFilter {
         self.people += 1;
         self.person.clone_from(&self.prior);
         self.habits = Habits::new();
-        self.slips = Slips::new();
+        self.slips.forget();
         self.episodes = 0;
         self.choice = Choice::default();
         self.spot = Choice::default();
@@ -1026,7 +1037,6 @@ impl AdaptiveFilter {
         if let Some(a) = action {
             self.learn_habit(a);
             if let HumanAction::Press(c) = a {
-                self.slips.learn(&self.intended, c.index());
                 self.learn_path_choice(c);
             }
         }
@@ -1038,6 +1048,15 @@ impl AdaptiveFilter {
             scratch: &mut self.scratch,
         };
         self.structure.update_with(t_ns, event, Some(&mut weigh));
+        // The slips learn from the press after it weighed the hypotheses with the rate the
+        // prediction used (`intended` is still the prediction before it).
+        if let Some(HumanAction::Press(c)) = action {
+            self.slips.learn(&self.intended, c.index());
+        }
+        // A look at the task shown unasked lasts until the human acts.
+        if action.is_some() {
+            self.looks.end_unasked(t_ns);
+        }
         match event {
             Event::Transition {
                 actor: Actor::Robot,
@@ -1060,13 +1079,23 @@ impl AdaptiveFilter {
             }
             Event::Mistake { .. } => self.mistaken = true,
             Event::PreviewEnd => {
-                let lasted = self.looks.preview_start.map(|s| t_ns.saturating_sub(s));
-                self.looks.push(t_ns, lasted);
+                // A preview it did not see begin (joined mid-stream): not limited.
+                let lasted = self
+                    .looks
+                    .preview_start
+                    .take()
+                    .map_or(u64::MAX, |s| t_ns.saturating_sub(s));
+                self.looks.push(t_ns, Some(lasted), false);
             }
             Event::GatherDisplay {
                 kind: crate::rules::GatherKind::Task,
-            } => self.looks.push(t_ns, None),
-            Event::GatherEnd { .. } => self.looks.end(t_ns),
+            } => self.looks.push(t_ns, None, false),
+            Event::Shown {
+                kind: crate::rules::GatherKind::Task,
+            } => self.looks.push(t_ns, None, true),
+            Event::GatherEnd {
+                kind: crate::rules::GatherKind::Task,
+            } => self.looks.end(t_ns),
             Event::Transition {
                 actor: Actor::Human,
                 ..
@@ -1204,8 +1233,10 @@ impl AdaptiveFilter {
         if out.len() < 2 {
             return;
         }
-        // Was it following a plan here? The weight of the hypotheses that hold a planned
-        // button out of this state: each way of choosing learns by that share of the choice.
+        // Was it following a plan here? The weight of the hypotheses that hold a plan out of
+        // this state (a way chosen, whether or not its button is still recalled: a person
+        // who lost the button of its way looks it up and goes on along it): each way of
+        // choosing learns by that share of the choice.
         let (mut planned, mut total) = (0.0, 0.0);
         for h in self.structure.hyps() {
             total += h.weight;
@@ -1288,10 +1319,11 @@ const CHOICE_FEATURES: usize = 6;
 
 /// How a person chooses among branches: by a rule of thumb, held as a posterior over a
 /// few rules — at random; the way with the fewest own presses; the lowest or the highest
-/// colour; the top, bottom, left or right button on the board —
-/// each followed strictly or loosely (the rest at random), updated by Bayes from every
-/// branch it took and tempered at each episode start so that it follows a person who
-/// changes its way.
+/// colour; the top, bottom, left or right button on the board; the button listed first —
+/// each followed strictly or loosely (the rest at random), updated by Bayes from the
+/// branches it took (each counted by the share this way of choosing made it: the filter
+/// keeps one for ways planned and one for ways picked on the spot) and tempered at each
+/// episode start so that it follows a person who changes its way.
 #[derive(Debug, Clone)]
 struct Choice {
     weight: [f64; Choice::VARIANTS],
@@ -1338,6 +1370,7 @@ impl Choice {
         edges: &[crate::task::EdgeId],
         x: &[[f64; CHOICE_FEATURES]],
     ) -> (f64, f64, f64, impl Fn(crate::task::EdgeId) -> f64) {
+        debug_assert!(v > 0, "variant 0 is the random rule");
         let (k, high) = Choice::RULES[1 + (v - 1) / 2];
         let loose = Choice::LOOSE[(v - 1) % 2];
         let sign = if high { 1.0 } else { -1.0 };
@@ -1547,11 +1580,15 @@ fn reaches(reach: &[Vec<u64>], from: StateId, to: StateId) -> bool {
     from == to || reach[from.index()][t / 64] & (1 << (t % 64)) != 0
 }
 
-/// The looks at the task this episode (the preview and each task display): when what it
-/// taught counts as learnt, and how long it lasted (`None`: still on).
+/// The looks at the task this episode (the preview, each task display asked for and each
+/// shown unasked): when what it taught counts as learnt, and how long it lasted (`None`:
+/// still on). A display asked for lasts until its button is released, one shown unasked
+/// until the human's next action.
 #[derive(Debug, Clone, Default)]
 struct Looks {
     list: Vec<(u64, Option<u64>)>,
+    /// The look still on was shown unasked.
+    unasked: bool,
     preview_start: Option<u64>,
 }
 
@@ -1562,20 +1599,32 @@ impl Looks {
     fn clear(&mut self) {
         self.list.clear();
         self.list.reserve(Looks::CAP);
+        self.unasked = false;
         self.preview_start = None;
     }
 
-    fn push(&mut self, since: u64, lasted: Option<u64>) {
+    fn push(&mut self, since: u64, lasted: Option<u64>, unasked: bool) {
+        // One look at a time: a new one ends the last.
+        self.end(since);
         if self.list.len() >= Looks::CAP {
             self.list.remove(0);
         }
         self.list.push((since, lasted));
+        self.unasked = unasked;
     }
 
     /// The last look ends at `t_ns`, if it is still on.
     fn end(&mut self, t_ns: u64) {
         if let Some((since, lasted @ None)) = self.list.last_mut() {
             *lasted = Some(t_ns.saturating_sub(*since));
+        }
+        self.unasked = false;
+    }
+
+    /// The human acts: a look shown unasked is over.
+    fn end_unasked(&mut self, t_ns: u64) {
+        if self.unasked {
+            self.end(t_ns);
         }
     }
 
@@ -1587,6 +1636,7 @@ impl Looks {
             return f64::INFINITY;
         }
         match self.list.iter().rev().find(|x| x.0 == since) {
+            Some(&(_, Some(u64::MAX))) => f64::INFINITY,
             Some(&(_, Some(lasted))) => lasted as f64 * 1e-9,
             Some(&(s, None)) => t_ns.saturating_sub(s) as f64 * 1e-9,
             None => f64::INFINITY,
@@ -1834,8 +1884,8 @@ mod tests {
         looks.clear();
         let s = 1_000_000_000;
         looks.preview_start = Some(0);
-        looks.push(3 * s, Some(3 * s)); // the preview: 3 s
-        looks.push(10 * s, None); // a task display, still on
+        looks.push(3 * s, Some(3 * s), false); // the preview: 3 s
+        looks.push(10 * s, None, false); // a task display, still on
         let preview = source::tag(source::PREVIEW, 2) | source::ON_PATH;
         let task = source::tag(source::TASK, 2) | source::ON_PATH;
         assert_eq!(looks.looked_s(3 * s, preview, 20 * s), 3.0);
@@ -1846,6 +1896,22 @@ mod tests {
         );
         looks.end(12 * s);
         assert_eq!(looks.looked_s(10 * s, task, 30 * s), 2.0);
+        // Shown unasked: until the human acts; a new look ends the last.
+        looks.push(40 * s, None, true);
+        looks.end_unasked(41 * s);
+        assert_eq!(looks.looked_s(40 * s, task, 50 * s), 1.0);
+        looks.push(60 * s, None, false);
+        looks.end_unasked(61 * s);
+        assert_eq!(
+            looks.looked_s(60 * s, task, 62 * s),
+            2.0,
+            "asked for: on until released"
+        );
+        looks.push(70 * s, None, false);
+        assert_eq!(looks.looked_s(60 * s, task, 80 * s), 10.0);
+        // A preview it did not see begin is not limited.
+        looks.push(90 * s, Some(u64::MAX), false);
+        assert_eq!(looks.looked_s(90 * s, preview, 91 * s), f64::INFINITY);
         let p = Profile {
             encode_s: 1.0,
             ..Profile::at(&[0.5; DIMS])
