@@ -599,10 +599,10 @@ impl Slips {
 const KINDS: usize = 4;
 /// Its coarse contexts: whose turn it truly is (3) × just after the robot's press (2); its
 /// fine ones also whether the model thinks the human knows its next button (below 0.3, to
-/// 0.7, above: 3) × whether its last action was a gathering (2) × whether it made a mistake
-/// this episode (2).
+/// 0.7, above: 3) × the kind of its last action this episode (none yet, a press, each
+/// gathering: 5) × whether it made a mistake this episode (2).
 const COARSE: usize = 6;
-const FINE: usize = 72;
+const FINE: usize = 180;
 
 fn kind_of_index(i: usize) -> usize {
     i.saturating_sub(8)
@@ -747,7 +747,9 @@ pub struct AdaptiveFilter {
     intended: [f64; HumanAction::COUNT],
     slips: Slips,
     after_robot: bool,
-    last_was_gather: bool,
+    /// The kind of the human's last action this episode (0: none yet; 1 a press; 2, 3, 4
+    /// a task, state, robot gathering).
+    last_kind: u8,
     /// A mistake this episode.
     mistaken: bool,
     /// When the human's last press took it on (for the priming of the next button).
@@ -799,7 +801,7 @@ impl AdaptiveFilter {
             intended: [0.0; HumanAction::COUNT],
             slips: Slips::new(),
             after_robot: false,
-            last_was_gather: false,
+            last_kind: 0,
             mistaken: false,
             last_step_ns: None,
             looks: Looks::default(),
@@ -1068,14 +1070,14 @@ impl AdaptiveFilter {
             Event::RobotPress { .. } => self.after_robot = true,
             Event::HumanPress { .. } | Event::PreviewStart => {
                 self.after_robot = false;
-                self.last_was_gather = false;
+                self.last_kind = u8::from(matches!(event, Event::HumanPress { .. }));
                 if matches!(event, Event::PreviewStart) {
                     self.looks.preview_start = Some(t_ns);
                 }
             }
-            Event::GatherStart { .. } => {
+            Event::GatherStart { kind } => {
                 self.after_robot = false;
-                self.last_was_gather = true;
+                self.last_kind = 1 + HumanAction::Gather(*kind).index() as u8 - 8;
             }
             Event::Mistake { .. } => self.mistaken = true,
             Event::PreviewEnd => {
@@ -1304,7 +1306,7 @@ impl AdaptiveFilter {
         } else {
             2
         };
-        let fine = ((coarse * 3 + know) * 2 + usize::from(self.last_was_gather)) * 2
+        let fine = ((coarse * 3 + know) * 5 + usize::from(self.last_kind)) * 2
             + usize::from(self.mistaken);
         self.context = (coarse, fine);
         self.intended = self.model_prediction();
