@@ -434,22 +434,6 @@ impl Habitual {
         self.traces.push(Trace::new(edge, colour, offset, t_ns));
     }
 
-    /// The colour of a button next to `colour`'s on `board` (up, down, left, right), by `u`.
-    fn neighbours(task: &TaskGraph, colour: Colour) -> ([Colour; 4], usize) {
-        let board = task.human_board();
-        let (r, c) = board.position(colour);
-        let mut out = [colour; 4];
-        let mut n = 0;
-        for (dr, dc) in [(-1i32, 0i32), (1, 0), (0, -1), (0, 1)] {
-            let (rr, cc) = (r as i32 + dr, c as i32 + dc);
-            if (0..3).contains(&rr) && (0..3).contains(&cc) {
-                out[n] = board.buttons[(rr * 3 + cc) as usize];
-                n += 1;
-            }
-        }
-        (out, n)
-    }
-
     /// Adds `p` for a press meant for `colour`: mostly that button, sometimes a neighbour.
     fn add_press(
         task: &TaskGraph,
@@ -458,7 +442,7 @@ impl Habitual {
         p: f64,
         slip: f64,
     ) {
-        let (near, n) = Habitual::neighbours(task, colour);
+        let (near, n) = task.human_board().neighbours(colour);
         joint[colour.index()] += p * (1.0 - slip);
         for c in &near[..n] {
             joint[c.index()] += p * slip / n as f64;
@@ -517,7 +501,7 @@ impl Habitual {
         match recalled {
             Some((colour, r)) => {
                 // A recalled colour may be a neighbour's.
-                let (near, n) = Habitual::neighbours(task, colour);
+                let (near, n) = task.human_board().neighbours(colour);
                 Habitual::add_press(
                     task,
                     joint,

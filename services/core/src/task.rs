@@ -174,6 +174,22 @@ impl BoardLayout {
         (i / 3, i % 3)
     }
 
+    /// The colours of the buttons next to `colour`'s (up, down, left, right; corners have
+    /// two, edges three, the middle four): the first `n` of the array.
+    pub fn neighbours(&self, colour: Colour) -> ([Colour; 4], usize) {
+        let (r, c) = self.position(colour);
+        let mut out = [colour; 4];
+        let mut n = 0;
+        for (dr, dc) in [(-1i32, 0i32), (1, 0), (0, -1), (0, 1)] {
+            let (rr, cc) = (r as i32 + dr, c as i32 + dc);
+            if (0..3).contains(&rr) && (0..3).contains(&cc) {
+                out[n] = self.buttons[(rr * 3 + cc) as usize];
+                n += 1;
+            }
+        }
+        (out, n)
+    }
+
     fn check(&self, board: Actor) -> Result<(), TaskError> {
         // A missing colour says more than the duplicate that must then exist.
         if let Some(colour) = Colour::ALL.into_iter().find(|c| !self.buttons.contains(c)) {

@@ -547,15 +547,10 @@ impl Slips {
     }
 
     fn set_board(&mut self, board: &crate::task::BoardLayout) {
-        for (i, &c) in board.buttons.iter().enumerate() {
-            let (r, col) = (i / 3, i % 3);
-            let mut n = 0;
-            for (dr, dc) in [(-1i32, 0i32), (1, 0), (0, -1), (0, 1)] {
-                let (rr, cc) = (r as i32 + dr, col as i32 + dc);
-                if (0..3).contains(&rr) && (0..3).contains(&cc) {
-                    self.near[c.index()][n] = board.buttons[(rr * 3 + cc) as usize].index() as u8;
-                    n += 1;
-                }
+        for c in crate::task::Colour::ALL {
+            let (near, n) = board.neighbours(c);
+            for (slot, x) in self.near[c.index()].iter_mut().zip(&near[..n]) {
+                *slot = x.index() as u8;
             }
             self.n_near[c.index()] = n as u8;
         }
@@ -569,18 +564,19 @@ impl Slips {
             .sum()
     }
 
-    /// The probability of action `a` when the presses meant are `q`.
-    fn at(&self, q: &[f64; HumanAction::COUNT], a: usize) -> f64 {
+    /// The probability of action `a` when the presses meant are `q` and a share `s` of
+    /// them slips ([`Slips::rate`], computed once by the caller).
+    fn at(&self, q: &[f64; HumanAction::COUNT], a: usize, s: f64) -> f64 {
         if a >= 9 {
             return q[a];
         }
-        let s = self.rate();
         (1.0 - s) * q[a] + s * self.arriving(q, a)
     }
 
     /// `q` with this person's slips.
     fn apply(&self, q: &[f64; HumanAction::COUNT]) -> [f64; HumanAction::COUNT] {
-        std::array::from_fn(|a| self.at(q, a))
+        let s = self.rate();
+        std::array::from_fn(|a| self.at(q, a, s))
     }
 
     /// A press of colour `c` where `q` was meant: how probably it was a slip.
@@ -1497,8 +1493,8 @@ impl ActionEvidence for Weigh<'_> {
         }
         let stride = self.table.len() / rows;
         let m = stride.min(hyps.len());
-        let (table, slips) = (self.table, self.slips);
-        let l = |r: usize, i: usize| slips.at(&table[r * stride + i], a);
+        let (table, slips, rate) = (self.table, self.slips, self.slips.rate());
+        let l = |r: usize, i: usize| slips.at(&table[r * stride + i], a, rate);
         // The person's likelihoods use the hypotheses' weights before this action, the
         // hypotheses' the person's: both marginals of the joint.
         self.scratch.clear();
