@@ -204,6 +204,46 @@ fn learnt_costs(eps: &[EpisodeRecord]) -> (f64, f64) {
     (mean(|p| p.cost_task), mean(|p| p.cost_state))
 }
 
+/// The memory posterior's mass on looks that need 1.1 s or more a button.
+fn slow_looks(eps: &[EpisodeRecord]) -> f64 {
+    let mut f = AdaptiveFilter::new(AdaptiveConfig::default());
+    let _ = online_predictions(eps, &mut f);
+    f.memory_posterior()
+        .filter(|(m, _)| m.encode_s >= 1.1)
+        .map(|(_, w)| w)
+        .sum()
+}
+
+#[test]
+fn the_memory_posterior_recovers_who_needs_long_looks() {
+    use aware_core::habitual::HabitParams;
+    let config = SessionConfig::default();
+    let person = |encode_ms: f64| {
+        vec![ParticipantSpec {
+            id: 1,
+            params: PersonParams::Habitual(HabitParams {
+                encode_ms,
+                span: 5,
+                ..HabitParams::sequencer()
+            }),
+        }]
+    };
+    let mut right = 0;
+    let mut seen = Vec::new();
+    for seed in 1..=4u64 {
+        let slow = slow_looks(&session(&person(1600.0), &config, seed, None));
+        let fast = slow_looks(&session(&person(300.0), &config, seed, None));
+        seen.push((slow, fast));
+        if slow > fast + 0.2 {
+            right += 1;
+        }
+    }
+    assert!(
+        right >= 3,
+        "mass on slow looks (slow, fast person): {seen:?}"
+    );
+}
+
 #[test]
 fn the_person_posterior_recovers_who_plans_and_who_checks() {
     let config = SessionConfig::default();

@@ -6,11 +6,14 @@
 //! in [`PaperFilter`]: the same structure, task displays, state displays, the robot's sound,
 //! press outcomes. Across episodes, a posterior over *person-level* parameters — a
 //! [`Profile`]: the cost of each gathering kind, the value of planning ahead, of tracking
-//! the robot and of certainty while waiting, rationality, lapses, how many buttons it holds,
-//! how long they last, how reliably a display is learnt and how long a look takes per
-//! button — kept as weights over a design of profiles that spans the plausible range. Both are updated by every human action
-//! (assumed-density filtering: the joint of person and hypothesis after an action is projected
-//! back onto the product of its two marginals, the KL-closest product).
+//! the robot and of certainty while waiting, rationality, lapses, how reliably a display is
+//! learnt — kept as weights over a design of profiles that spans
+//! the plausible range; and apart from them, exactly, a posterior over the person's
+//! [`Memory`] (how many buttons it holds, how long they last, how long a look takes per
+//! button) on a small grid, whose every point is weighed by every action. All are updated
+//! by every human action (assumed-density filtering: the joint of profile, memory and
+//! hypothesis after an action is projected back onto the product of its marginals, the
+//! KL-closest product).
 //!
 //! **Action values** come from the believed task with the person's costs: pressing risks a
 //! mistake by what it does not know (its state, the button), each gathering costs the
@@ -42,14 +45,70 @@ pub const HALF_LIVES_S: [f64; 3] = [8.0, 20.0, 60.0];
 
 /// The most profiles the prediction mixes (the heaviest); the others are too light to count.
 const ACTIVE: usize = 12;
+/// The most memories it mixes, and the most (profile, memory) pairs.
+const ACTIVE_MEMORY: usize = 2;
+const PAIRS: usize = 24;
 
 /// The most buttons a hypothesis's feature table holds ahead of the human.
 const AHEAD: usize = 8;
 /// The most next buttons from one state.
 const NEXT: usize = 4;
 
-/// The coordinates of a profile in the unit cube.
-pub const DIMS: usize = 15;
+/// The coordinates of a profile in the unit cube (its memory apart).
+pub const DIMS: usize = 12;
+
+/// The looking times per button of the memory grid (s; 0: the time does not limit it).
+pub const ENCODE_S: [f64; 4] = [0.0, 0.7, 1.1, 1.6];
+
+/// How a person's memory works, as the filter's model reads it: how many buttons it holds,
+/// how long they last, how long a look takes per button. The filter holds a posterior over
+/// every memory of [`Memory::grid`] exactly, apart from the profiles: what a person can
+/// hold is what decides whether it presses or looks, and a small exact grid settles on it
+/// within a few episodes where a design of profiles over every parameter at once does not.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct Memory {
+    /// Buttons it holds.
+    pub n_mem: usize,
+    /// Index into [`HALF_LIVES_S`].
+    pub half_life: usize,
+    /// Looking time per button learnt along the way (s; 0, not limited): [`Profile::encode_s`].
+    pub encode_s: f64,
+}
+
+impl Default for Memory {
+    fn default() -> Self {
+        Memory {
+            n_mem: 4,
+            half_life: 1,
+            encode_s: 0.0,
+        }
+    }
+}
+
+impl Memory {
+    /// Every memory the filter considers: 3, 4 or 5 buttons × each half-life × each looking
+    /// time of [`ENCODE_S`], in an order where neighbours differ in every parameter (the
+    /// prediction evaluates the heaviest first, ties in this order).
+    pub fn grid() -> Vec<Memory> {
+        let mut all = Vec::new();
+        for n_mem in 3..=5 {
+            for half_life in 0..HALF_LIVES_S.len() {
+                for encode_s in ENCODE_S {
+                    all.push(Memory {
+                        n_mem,
+                        half_life,
+                        encode_s,
+                    });
+                }
+            }
+        }
+        let n = all.len() as u64;
+        let mut order: Vec<usize> = (0..all.len()).collect();
+        // A stride coprime with the size walks the cross product across all of its factors.
+        order.sort_by_key(|&i| (i as u64 * 7) % n);
+        order.iter().map(|&i| all[i]).collect()
+    }
+}
 
 /// One person, as the filter's model of the human sees it. Costs and values are in mistakes.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
@@ -86,10 +145,12 @@ pub struct Profile {
 }
 
 impl Profile {
-    /// The profile at a point `u` of the unit cube.
+    /// The profile at a point `u` of the unit cube, with the memory `Memory::default()` (the
+    /// filter holds a person's memory apart: [`Memory`]).
     pub fn at(u: &[f64; DIMS]) -> Profile {
         let lin = |x: f64, a: f64, b: f64| a + (b - a) * x;
         let log = |x: f64, a: f64, b: f64| (a.ln() + (b.ln() - a.ln()) * x).exp();
+        let m = Memory::default();
         Profile {
             cost_task: lin(u[0], 0.0, 1.2),
             cost_state: lin(u[1], 0.0, 1.2),
@@ -100,22 +161,36 @@ impl Profile {
             wait_factor: lin(u[6], 0.1, 1.0),
             beta: log(u[7], 2.0, 30.0),
             lapse: log(u[8], 0.003, 0.12),
-            n_mem: 3 + ((u[9] * 3.0) as usize).min(2),
-            half_life: ((u[10] * 3.0) as usize).min(2),
-            learn_preview: lin(u[11], 0.3, 1.0),
-            learn_task: lin(u[12], 0.5, 1.0),
-            chain: u[13],
-            // Half of the cube: the time does not limit what a look teaches.
-            encode_s: if u[14] < 0.5 {
-                0.0
-            } else {
-                log((u[14] - 0.5) * 2.0, 0.2, 2.5)
-            },
+            learn_preview: lin(u[9], 0.3, 1.0),
+            learn_task: lin(u[10], 0.5, 1.0),
+            chain: u[11],
+            n_mem: m.n_mem,
+            half_life: m.half_life,
+            encode_s: m.encode_s,
         }
     }
 
-    /// Where the profile lies in the unit cube ([`Profile::at`] inverted; the discrete
-    /// parameters at the middle of their cells).
+    /// This profile with memory `m`.
+    pub fn with(self, m: Memory) -> Profile {
+        Profile {
+            n_mem: m.n_mem,
+            half_life: m.half_life,
+            encode_s: m.encode_s,
+            ..self
+        }
+    }
+
+    /// Its memory.
+    pub fn memory(&self) -> Memory {
+        Memory {
+            n_mem: self.n_mem,
+            half_life: self.half_life,
+            encode_s: self.encode_s,
+        }
+    }
+
+    /// Where the profile lies in the unit cube ([`Profile::at`] inverted; its memory is
+    /// not in the cube).
     pub fn coords(&self) -> [f64; DIMS] {
         let lin = |v: f64, a: f64, b: f64| ((v - a) / (b - a)).clamp(0.0, 1.0);
         let log = |v: f64, a: f64, b: f64| {
@@ -131,26 +206,19 @@ impl Profile {
             lin(self.wait_factor, 0.1, 1.0),
             log(self.beta, 2.0, 30.0),
             log(self.lapse, 0.003, 0.12),
-            ((self.n_mem.clamp(3, 5) - 3) as f64 + 0.5) / 3.0,
-            (self.half_life.min(2) as f64 + 0.5) / 3.0,
             lin(self.learn_preview, 0.3, 1.0),
             lin(self.learn_task, 0.5, 1.0),
             self.chain.clamp(0.0, 1.0),
-            if self.encode_s <= 0.0 {
-                0.25
-            } else {
-                0.5 + 0.5 * log(self.encode_s, 0.2, 2.5)
-            },
         ]
     }
 
     /// The design: `n` points of a Halton sequence in the unit cube of the parameters, so
     /// that any region of it is near some profile. The same `n` gives the same design.
-    /// (Its first points rise together in the largest primes — i/41, i/43, i/47 — so that a
-    /// small design ties those parameters; a digit-scrambled sequence was measured and did
-    /// no better, within the noise of the evaluation.)
+    /// (Its first points rise together in the largest primes — i/31, i/37 — so that a small
+    /// design ties those parameters; a digit-scrambled sequence was measured and did no
+    /// better, within the noise of the evaluation.)
     pub fn design_points(n: usize) -> Vec<[f64; DIMS]> {
-        const PRIMES: [u64; DIMS] = [2, 3, 5, 7, 11, 13, 17, 19, 23, 29, 31, 37, 41, 43, 47];
+        const PRIMES: [u64; DIMS] = [2, 3, 5, 7, 11, 13, 17, 19, 23, 29, 31, 37];
         (1..=n as u64)
             .map(|i| {
                 let mut u = [0.0; DIMS];
@@ -333,18 +401,96 @@ struct Features {
     track: bool,
 }
 
-/// The person model's distribution over the 12 actions under `f` for profile `p`.
-fn policy(p: &Profile, f: &Features) -> [f64; HumanAction::COUNT] {
+/// What the person model's policy under `f` takes of a profile beside its memory, computed
+/// once for all the memories it is mixed with: the exponentials of its choices.
+#[derive(Debug, Clone, Copy)]
+enum Prepared {
+    /// Knowing the next button, and not knowing it.
+    Human {
+        know: Odds,
+        unknown: Odds,
+    },
+    Robot(Odds),
+    /// Nothing depends on the memory.
+    Goal([f64; HumanAction::COUNT]),
+}
+
+impl Prepared {
+    fn new(p: &Profile, f: &Features) -> Prepared {
+        let a = f.alpha;
+        match f.turn {
+            Turn::Human => {
+                let c_task = p.cost_task + (1.0 - a);
+                Prepared::Human {
+                    // Knowing it: press, or look further ahead.
+                    know: Odds::new(
+                        [-(1.0 - a), -c_task, -p.cost_state, -p.cost_robot - 1.0],
+                        p.beta,
+                    ),
+                    // Not knowing it: a blind press risks a mistake; each display reveals it.
+                    unknown: Odds::new(
+                        [
+                            -(1.0 - a / 9.0),
+                            -c_task,
+                            -p.cost_state,
+                            -p.cost_robot - 1.0,
+                        ],
+                        p.beta,
+                    ),
+                }
+            }
+            // Given that it acts while the robot acts.
+            Turn::Robot => {
+                let w = p.wait_factor;
+                Prepared::Robot(Odds::new(
+                    [
+                        -1.5,
+                        -w * p.cost_task,
+                        p.value_state * (1.0 - a) - w * p.cost_state,
+                        if f.track { p.value_track } else { 0.0 } - w * p.cost_robot - 0.3,
+                    ],
+                    p.beta,
+                ))
+            }
+            Turn::Goal => {
+                // It thinks it is done: if it acts, it looks.
+                let share = crate::stats::softmax(
+                    &[
+                        -1.5,
+                        -p.cost_task - 0.5,
+                        -p.cost_state * 0.3,
+                        -p.cost_robot - 0.5,
+                    ],
+                    p.beta,
+                );
+                let mut out = [0.0; HumanAction::COUNT];
+                spread(&mut out, [share[0], share[1], share[2], share[3]], 1.0);
+                lapses(&mut out, p.lapse);
+                Prepared::Goal(out)
+            }
+        }
+    }
+}
+
+/// The person model's policy for profile `p` (with its memory) under `f`, given what
+/// [`Prepared::new`] computed for the profile.
+fn policy_with(p: &Profile, prep: &Prepared, f: &Features) -> [f64; HumanAction::COUNT] {
     let mut out = [0.0; HumanAction::COUNT];
-    let a = f.alpha;
-    let n = p.n_mem as f64;
     // How many of the buttons it could hold ahead it does not know, as a distribution: a
-    // display of the task is worth more the more of them it lacks.
-    let (counts, window) = unknown_ahead(p, f);
-    let counts = &counts[..=window];
-    let plan = p.value_plan / n;
-    match f.turn {
-        Turn::Human => {
+    // display of the task is worth more the more of them it lacks, by this much each.
+    let plan = p.value_plan / p.n_mem as f64;
+    match prep {
+        Prepared::Goal(out) => return *out,
+        Prepared::Robot(share) => {
+            let (counts, window) = unknown_ahead(p, f);
+            let gain = (p.beta * plan).exp();
+            let share = share.by_count(gain, 1.0, &counts[..=window]);
+            spread(&mut out, share, 1.0);
+        }
+        Prepared::Human { know, unknown } => {
+            let (counts, window) = unknown_ahead(p, f);
+            let counts = &counts[..=window];
+            let gain = (p.beta * plan).exp();
             // The button it means to press: the one on the path it chose, else one it knows,
             // picked as it picks paths; and how surely it knows it.
             let next = &f.next[..usize::from(f.n_next)];
@@ -375,86 +521,44 @@ fn policy(p: &Profile, f: &Features) -> [f64; HumanAction::COUNT] {
                 }
             }
             let r: f64 = intend.iter().sum();
-            let c_task = p.cost_task + (1.0 - a);
-            // Knowing it: press, or look further ahead.
-            let know = softmax_by_count(
-                [-(1.0 - a), -c_task, -p.cost_state, -p.cost_robot - 1.0],
-                plan,
-                0.0,
-                counts,
-                p.beta,
-            );
-            // Not knowing it: a blind press risks a mistake; each display reveals it.
-            let unknown = softmax_by_count(
-                [
-                    -(1.0 - a / 9.0),
-                    -c_task,
-                    -p.cost_state,
-                    -p.cost_robot - 1.0,
-                ],
-                plan,
-                plan,
-                counts,
-                p.beta,
-            );
+            let know = know.by_count(gain, 1.0, counts);
+            // A display of the task also reveals the next button it lacks.
+            let unknown = unknown.by_count(gain, gain, counts);
             for (j, (c, _, _)) in next.iter().enumerate() {
                 out[usize::from(*c)] += intend[j] * know[0];
             }
-            for v in out[..9].iter_mut() {
-                *v += (1.0 - r) * unknown[0] / 9.0;
-            }
-            out[9] = r * know[1] + (1.0 - r) * unknown[1];
-            out[10] = r * know[2] + (1.0 - r) * unknown[2];
-            out[11] = r * know[3] + (1.0 - r) * unknown[3];
-        }
-        Turn::Robot => {
-            // Given that it acts while the robot acts.
-            let w = p.wait_factor;
-            let share = softmax_by_count(
-                [
-                    -1.5,
-                    -w * p.cost_task,
-                    p.value_state * (1.0 - a) - w * p.cost_state,
-                    if f.track { p.value_track } else { 0.0 } - w * p.cost_robot - 0.3,
-                ],
-                plan,
-                0.0,
-                counts,
-                p.beta,
+            let mixed: [f64; 4] = std::array::from_fn(|k| r * know[k] + (1.0 - r) * unknown[k]);
+            // A blind press is a random colour.
+            spread(
+                &mut out,
+                [(1.0 - r) * unknown[0], mixed[1], mixed[2], mixed[3]],
+                1.0,
             );
-            for v in out[..9].iter_mut() {
-                *v = share[0] / 9.0;
-            }
-            out[9] = share[1];
-            out[10] = share[2];
-            out[11] = share[3];
-        }
-        Turn::Goal => {
-            // It thinks it is done: if it acts, it looks.
-            let share = crate::stats::softmax(
-                &[
-                    -1.5,
-                    -p.cost_task - 0.5,
-                    -p.cost_state * 0.3,
-                    -p.cost_robot - 0.5,
-                ],
-                p.beta,
-            );
-            for v in out[..9].iter_mut() {
-                *v = share[0] / 9.0;
-            }
-            out[9] = share[1];
-            out[10] = share[2];
-            out[11] = share[3];
         }
     }
+    lapses(&mut out, p.lapse);
+    out
+}
+
+/// Adds a share of four options to `out`: the press (`press_share` of it as a random colour;
+/// the rest is the caller's) and the three gatherings, set.
+fn spread(out: &mut [f64; HumanAction::COUNT], share: [f64; 4], press_share: f64) {
     for v in out[..9].iter_mut() {
-        *v = (1.0 - p.lapse) * *v + p.lapse / 9.0;
+        *v += press_share * share[0] / 9.0;
+    }
+    out[9] = share[1];
+    out[10] = share[2];
+    out[11] = share[3];
+}
+
+/// A press is a random colour with probability `lapse`.
+fn lapses(out: &mut [f64; HumanAction::COUNT], lapse: f64) {
+    for v in out[..9].iter_mut() {
+        *v = (1.0 - lapse) * *v + lapse / 9.0;
     }
     for v in out[9..].iter_mut() {
-        *v *= 1.0 - p.lapse;
+        *v *= 1.0 - lapse;
     }
-    out
 }
 
 /// The distribution of how many of the own buttons it could hold ahead (its window: the
@@ -484,30 +588,46 @@ fn unknown_ahead(p: &Profile, f: &Features) -> ([f64; AHEAD + 1], usize) {
     (dist, window)
 }
 
-/// A softmax over four options whose second (task gathering) gains `per` for every button
-/// ahead it lacks plus `extra`, averaged over the distribution `counts` of that number.
-fn softmax_by_count(values: [f64; 4], per: f64, extra: f64, counts: &[f64], beta: f64) -> [f64; 4] {
-    let top_task = values[1] + extra + per * (counts.len().saturating_sub(1)) as f64;
-    let m = values[0].max(values[2]).max(values[3]).max(top_task);
-    let rest = [
-        (beta * (values[0] - m)).exp(),
-        (beta * (values[2] - m)).exp(),
-        (beta * (values[3] - m)).exp(),
-    ];
-    let z_rest = rest[0] + rest[1] + rest[2];
-    let mut out = [0.0; 4];
-    for (c, &pc) in counts.iter().enumerate() {
-        if pc <= 0.0 {
-            continue;
+/// A softmax over four options (press, task, state, robot gathering) whose second, task
+/// gathering, gains for every button ahead it lacks: the exponentials of the values, so
+/// that the distribution over that number can be averaged over by multiplications.
+#[derive(Debug, Clone, Copy)]
+struct Odds {
+    /// exp(β·(value − max)) of the press, the state and the robot gathering; and of the task
+    /// gathering lacking nothing.
+    rest: [f64; 3],
+    task: f64,
+}
+
+impl Odds {
+    fn new(values: [f64; 4], beta: f64) -> Odds {
+        let m = values.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        let e = |v: f64| (beta * (v - m)).exp();
+        Odds {
+            rest: [e(values[0]), e(values[2]), e(values[3])],
+            task: e(values[1]),
         }
-        let task = (beta * (values[1] + extra + per * c as f64 - m)).exp();
-        let z = z_rest + task;
-        out[0] += pc * rest[0] / z;
-        out[1] += pc * task / z;
-        out[2] += pc * rest[1] / z;
-        out[3] += pc * rest[2] / z;
     }
-    out
+
+    /// The softmax averaged over the distribution `counts` of how many buttons ahead it
+    /// lacks, the task gathering's exponential multiplied by `gain` for each of them (e^(β ·
+    /// the value of one)) and by `extra` once.
+    fn by_count(&self, gain: f64, extra: f64, counts: &[f64]) -> [f64; 4] {
+        let z_rest = self.rest[0] + self.rest[1] + self.rest[2];
+        let mut task = self.task * extra;
+        let mut out = [0.0; 4];
+        for &pc in counts {
+            if pc > 0.0 {
+                let z = z_rest + task;
+                out[0] += pc * self.rest[0] / z;
+                out[1] += pc * task / z;
+                out[2] += pc * self.rest[1] / z;
+                out[3] += pc * self.rest[2] / z;
+            }
+            task *= gain;
+        }
+        out
+    }
 }
 
 /// Presses that land next to the button meant on the board: a motor slip, or a colour
@@ -709,6 +829,15 @@ impl Habits {
     }
 }
 
+/// A person's posterior as it ended (for the population prior of the next).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct PersonPosterior {
+    /// Points of the unit cube of the profiles, with their weights.
+    pub points: Vec<([f64; DIMS], f64)>,
+    /// The weight of each memory of [`Memory::grid`].
+    pub memory: Vec<f64>,
+}
+
 /// The adaptive filter. Feed it sessions: [`AdaptiveFilter::start_participant`], then per
 /// episode [`AdaptiveFilter::start_episode`] and [`AdaptiveFilter::update`] for its events.
 #[derive(Debug, Clone)]
@@ -725,15 +854,25 @@ pub struct AdaptiveFilter {
     /// The person posterior (sums to 1) and the prior it is tempered towards.
     person: Vec<f64>,
     prior: Vec<f64>,
+    /// Apart from it, the posterior over the person's memory (over [`Memory::grid`]), and
+    /// its prior.
+    memories: Vec<Memory>,
+    memory: Vec<f64>,
+    memory_prior: Vec<f64>,
     habits: Habits,
     /// For each state, the states reachable from it (bit sets).
     reach: Vec<Vec<u64>>,
     // Per event: features of each hypothesis, and the person model's policy of each
     // (profile, hypothesis) pair.
     features: Vec<Features>,
-    /// The profiles heavy enough to count now, and the person model's policy of each under
-    /// each hypothesis (a row per active profile).
+    /// The profiles and the memories heavy enough to count now (ascending), each active
+    /// profile with each active memory (a row: profile-major), and the person model's
+    /// policy of each row under each hypothesis (a row of hypotheses per row).
     active: Vec<usize>,
+    active_memory: Vec<usize>,
+    rows: Vec<Profile>,
+    /// The heaviest profile (every memory's likelihood is taken with it).
+    lead: usize,
     table: Vec<[f64; HumanAction::COUNT]>,
     /// The context of the model-free component now (coarse, fine), and the model's own
     /// prediction (before the model-free component).
@@ -776,13 +915,18 @@ impl AdaptiveFilter {
         let points = Profile::design_points(config.profiles.max(1));
         let profiles: Vec<Profile> = points.iter().map(Profile::at).collect();
         let k = profiles.len();
+        let memories = Memory::grid();
+        let m = memories.len();
         let structure = PaperFilter::new(config.structure());
         let cap = config.max_hypotheses.max(1) * 4 + 64;
-        let scratch = (k + 1) * cap;
+        let scratch = (k + m + PAIRS) * 2;
         AdaptiveFilter {
             habits: Habits::new(),
             person: vec![1.0 / k as f64; k],
             prior: vec![1.0 / k as f64; k],
+            memory: vec![1.0 / m as f64; m],
+            memory_prior: vec![1.0 / m as f64; m],
+            memories,
             profiles,
             start_points: points.clone(),
             points,
@@ -791,7 +935,10 @@ impl AdaptiveFilter {
             reach: Vec::new(),
             features: Vec::with_capacity(cap),
             active: Vec::with_capacity(k),
-            table: Vec::with_capacity(k * cap),
+            active_memory: Vec::with_capacity(m),
+            rows: Vec::with_capacity(PAIRS),
+            lead: 0,
+            table: Vec::with_capacity(PAIRS * cap),
             context: (0, 0),
             model: [0.0; HumanAction::COUNT],
             intended: [0.0; HumanAction::COUNT],
@@ -812,20 +959,6 @@ impl AdaptiveFilter {
             scratch: Vec::with_capacity(scratch),
             config,
         }
-    }
-
-    /// An adaptive filter over the given design of profiles instead of the Halton one.
-    pub fn with_profiles(config: AdaptiveConfig, profiles: Vec<Profile>) -> AdaptiveFilter {
-        let mut f = AdaptiveFilter::new(AdaptiveConfig {
-            profiles: profiles.len().max(1),
-            ..config
-        });
-        if !profiles.is_empty() {
-            f.points = profiles.iter().map(Profile::coords).collect();
-            f.start_points = f.points.clone();
-            f.profiles = profiles;
-        }
-        f
     }
 
     pub fn config(&self) -> &AdaptiveConfig {
@@ -868,25 +1001,40 @@ impl AdaptiveFilter {
             .collect();
     }
 
-    /// The person posterior as points of the unit cube with their weights (for a population
-    /// prior of other people: [`AdaptiveFilter::set_population`]).
-    pub fn posterior_points(&self) -> Vec<([f64; DIMS], f64)> {
-        self.points
+    /// The person posterior as points of the unit cube with their weights, and the memory
+    /// posterior (for a population prior of other people: [`AdaptiveFilter::set_population`]).
+    pub fn posterior_points(&self) -> PersonPosterior {
+        PersonPosterior {
+            points: self
+                .points
+                .iter()
+                .copied()
+                .zip(self.person.iter().copied())
+                .collect(),
+            memory: self.memory.clone(),
+        }
+    }
+
+    /// The memory posterior over [`Memory::grid`].
+    pub fn memory_posterior(&self) -> impl Iterator<Item = (Memory, f64)> + '_ {
+        self.memories
             .iter()
             .copied()
-            .zip(self.person.iter().copied())
-            .collect()
+            .zip(self.memory.iter().copied())
     }
 
     /// The population prior a new person starts from: the posteriors of other people (each
     /// person alike), resampled to the design's size, with a quarter of the design kept so
-    /// that nobody is ruled out. Nothing given: the design alone.
-    pub fn set_population(&mut self, people: &[Vec<([f64; DIMS], f64)>]) {
+    /// that nobody is ruled out; and their memories' mean, with a quarter of the uniform
+    /// prior. Nothing given: the design alone.
+    pub fn set_population(&mut self, people: &[PersonPosterior]) {
         use rand::{Rng, SeedableRng};
         let k = self.points.len();
         let design = Profile::design_points(k);
-        let people: Vec<&Vec<([f64; DIMS], f64)>> =
-            people.iter().filter(|p| !p.is_empty()).collect();
+        let m = self.memories.len();
+        self.memory_prior = vec![1.0 / m as f64; m];
+        let people: Vec<&PersonPosterior> =
+            people.iter().filter(|p| !p.points.is_empty()).collect();
         if people.is_empty() {
             self.start_points = design;
             return;
@@ -895,7 +1043,7 @@ impl AdaptiveFilter {
         let keep = k / 4;
         let mut points = design[..keep].to_vec();
         while points.len() < k {
-            let who = people[points.len() % people.len()];
+            let who = &people[points.len() % people.len()].points;
             // One draw from that person's posterior.
             let total: f64 = who.iter().map(|x| x.1).sum();
             let mut u = rng.random::<f64>() * total;
@@ -911,6 +1059,16 @@ impl AdaptiveFilter {
         }
         self.start_points = points;
         self.prior = vec![1.0 / k as f64; k];
+        let share = 0.75 / people.len() as f64;
+        for w in self.memory_prior.iter_mut() {
+            *w *= 0.25;
+        }
+        for who in people.iter().filter(|p| p.memory.len() == m) {
+            for (w, x) in self.memory_prior.iter_mut().zip(&who.memory) {
+                *w += share * x;
+            }
+        }
+        normalise(&mut self.memory_prior);
     }
 
     /// A new person's session begins: the person posterior starts from the prior.
@@ -921,6 +1079,7 @@ impl AdaptiveFilter {
         }
         self.people += 1;
         self.person.clone_from(&self.prior);
+        self.memory.clone_from(&self.memory_prior);
         self.habits = Habits::new();
         self.slips.forget();
         self.episodes = 0;
@@ -934,11 +1093,10 @@ impl AdaptiveFilter {
         if self.episodes > 0 && ess < self.config.rejuvenate_below * self.person.len() as f64 {
             self.rejuvenate();
         } else if self.episodes > 0 {
-            let (t, s) = (self.config.tempering, self.config.prior_share);
-            for (w, p) in self.person.iter_mut().zip(&self.prior) {
-                *w = (1.0 - s) * w.max(1e-300).powf(t) * p.max(1e-300).powf(1.0 - t) + s * p;
-            }
-            normalise(&mut self.person);
+            temper(&mut self.person, &self.prior, &self.config);
+        }
+        if self.episodes > 0 {
+            temper(&mut self.memory, &self.memory_prior, &self.config);
         }
         self.episodes += 1;
         self.structure.start_episode(task);
@@ -1040,7 +1198,12 @@ impl AdaptiveFilter {
         }
         let mut weigh = Weigh {
             person: &mut self.person,
+            memory: &mut self.memory,
             active: &self.active,
+            active_memory: &self.active_memory,
+            lead: self.profiles[self.lead],
+            memories: &self.memories,
+            features: &self.features,
             table: &self.table,
             slips: &self.slips,
             scratch: &mut self.scratch,
@@ -1111,37 +1274,61 @@ impl AdaptiveFilter {
         self.habits.predict(&self.model, self.context)
     }
 
+    /// Chooses the profiles and memories that count now: the heaviest that hold all but
+    /// `negligible` of each posterior, at most [`ACTIVE_MEMORY`] memories and [`ACTIVE`]
+    /// profiles, and at most [`PAIRS`] of them together; and builds the rows.
+    fn choose_active(&mut self) {
+        let negligible = self.config.negligible;
+        let km = heaviest(
+            &self.memory,
+            negligible,
+            ACTIVE_MEMORY,
+            &mut self.active_memory,
+        );
+        let most = (PAIRS / km.max(1)).clamp(1, ACTIVE);
+        heaviest(&self.person, negligible, most, &mut self.active);
+        self.lead = (0..self.person.len())
+            .max_by(|&a, &b| self.person[a].total_cmp(&self.person[b]).then(b.cmp(&a)))
+            .unwrap_or(0);
+        self.rows.clear();
+        for &j in &self.active {
+            for &m in &self.active_memory {
+                self.rows.push(self.profiles[j].with(self.memories[m]));
+            }
+        }
+    }
+
+    /// The weight of each row (profile and memory, each over its active mass).
+    fn row_weights(&self) -> impl Iterator<Item = f64> + '_ {
+        let mp: f64 = self.active.iter().map(|&j| self.person[j]).sum();
+        let mm: f64 = self.active_memory.iter().map(|&m| self.memory[m]).sum();
+        let (mp, mm) = (mp.max(1e-300), mm.max(1e-300));
+        self.active.iter().flat_map(move |&j| {
+            self.active_memory
+                .iter()
+                .map(move |&m| self.person[j] / mp * self.memory[m] / mm)
+        })
+    }
+
     /// The person model's prediction: the mixture over persons and hypotheses.
     fn model_prediction(&mut self) -> [f64; HumanAction::COUNT] {
         let hyps = self.structure.hyps();
-        // The heaviest profiles that hold all but `negligible` of the posterior (at most
-        // `ACTIVE` of them), in the order of the design.
-        self.active.clear();
-        self.active.extend(0..self.person.len());
-        let person = &self.person;
-        self.active
-            .sort_unstable_by(|&a, &b| person[b].total_cmp(&person[a]).then(a.cmp(&b)));
-        let mut mass = 0.0;
-        let mut keep = 0;
-        for &j in &self.active {
-            if keep >= ACTIVE || mass >= 1.0 - self.config.negligible {
-                break;
-            }
-            mass += person[j];
-            keep += 1;
-        }
-        self.active.truncate(keep.max(1));
-        self.active.sort_unstable();
+        let stride = self.features.len();
+        let km = self.active_memory.len();
         self.table.clear();
-        for &j in &self.active {
-            for f in &self.features {
-                self.table.push(policy(&self.profiles[j], f));
+        self.table
+            .resize(self.rows.len() * stride, [0.0; HumanAction::COUNT]);
+        // What the policy takes of a profile beside its memory, once for all its memories.
+        for (r0, profile) in self.rows.chunks(km).enumerate() {
+            for (i, f) in self.features.iter().enumerate() {
+                let prep = Prepared::new(&profile[0], f);
+                for (k, p) in profile.iter().enumerate() {
+                    self.table[(r0 * km + k) * stride + i] = policy_with(p, &prep, f);
+                }
             }
         }
         let mut model = [0.0; HumanAction::COUNT];
-        let stride = self.features.len();
-        for (r, &j) in self.active.iter().enumerate() {
-            let w = self.person[j];
+        for (r, w) in self.row_weights().enumerate() {
             for (i, h) in hyps.iter().enumerate().take(stride) {
                 for (o, v) in model.iter_mut().zip(self.table[r * stride + i]) {
                     *o += w * h.weight * v;
@@ -1160,16 +1347,16 @@ impl AdaptiveFilter {
         }
     }
 
-    /// How probably the human recalls `edge` under hypothesis `h`, over the person posterior.
-    fn recall_of(&self, h: &Hypothesis, learnt: &Learnt, edge: crate::task::EdgeId) -> f64 {
+    /// How probably the human recalls `edge` as a hypothesis's `learnt` says, over the
+    /// person posterior (the profiles and memories that count).
+    fn recall_of(&self, learnt: &Learnt, edge: crate::task::EdgeId) -> f64 {
         let Some(i) = learnt.find(edge.0) else {
             return 0.0;
         };
         let item = learnt.item(i, self.last_step_ns);
-        let _ = h;
-        self.profiles
+        self.rows
             .iter()
-            .zip(&self.person)
+            .zip(self.row_weights())
             .map(|(p, w)| w * item.recall(p))
             .sum()
     }
@@ -1183,7 +1370,7 @@ impl AdaptiveFilter {
         for h in self.structure.hyps() {
             let learnt = Learnt::of(h, scene.t_ns, &self.looks);
             for (e, _, _) in h.known.items() {
-                out[e.index()] += h.weight * self.recall_of(h, &learnt, e);
+                out[e.index()] += h.weight * self.recall_of(&learnt, e);
             }
         }
         out
@@ -1213,7 +1400,7 @@ impl AdaptiveFilter {
             // It knows one of them: one minus the chance that it recalls none.
             1.0 - next
                 .iter()
-                .map(|&e| 1.0 - self.recall_of(h, &learnt, e))
+                .map(|&e| 1.0 - self.recall_of(&learnt, e))
                 .product::<f64>()
         })
     }
@@ -1238,10 +1425,7 @@ impl AdaptiveFilter {
         let (mut planned, mut total) = (0.0, 0.0);
         for h in self.structure.hyps() {
             total += h.weight;
-            if h.known
-                .items()
-                .any(|(k, _, tag)| source::on_path(tag) && task.edge(k).from == scene.true_state)
-            {
+            if on_way(task, &self.reach, h, scene.true_state) {
                 planned += h.weight;
             }
         }
@@ -1258,14 +1442,15 @@ impl AdaptiveFilter {
     /// Recomputes the features of every hypothesis and the model-free context.
     fn refresh(&mut self) {
         self.features.clear();
+        self.choose_active();
         let Some(scene) = self.structure.scene() else {
             return;
         };
         let mut p_know_next = 0.0;
-        let top = self.person.iter().copied().fold(0.0, f64::max);
         let course = Course {
             reach: &self.reach,
             choice_p: &self.spot_p,
+            plan_p: &self.choice_p,
             presses: &self.presses,
             topo: &self.topo,
             last_step_ns: self.last_step_ns,
@@ -1275,10 +1460,7 @@ impl AdaptiveFilter {
             let f = features(&scene, &course, h);
             if f.turn == Turn::Human {
                 let mut k = 0.0;
-                for (p, &w) in self.profiles.iter().zip(&self.person) {
-                    if w < top * 0.01 {
-                        continue;
-                    }
+                for (p, w) in self.rows.iter().zip(self.row_weights()) {
                     let best = f.next[..usize::from(f.n_next)]
                         .iter()
                         .map(|(_, i, _)| i.map_or(0.0, |i| i.recall(p)))
@@ -1354,7 +1536,8 @@ impl Choice {
     const VARIANTS: usize = 1 + (Choice::RULES.len() - 1) * 2;
     /// The prior share of choosing at random.
     const RANDOM: f64 = 0.3;
-    const TEMPER: f64 = 0.9;
+    /// A rule of thumb is a habit: it fades slowly (0.9 was measured worse, 0.97–1 alike).
+    const TEMPER: f64 = 0.97;
 
     fn prior() -> [f64; Choice::VARIANTS] {
         let rest = (1.0 - Choice::RANDOM) / (Choice::VARIANTS - 1) as f64;
@@ -1473,13 +1656,22 @@ fn choice_features(task: &TaskGraph) -> Vec<[f64; CHOICE_FEATURES]> {
         .collect()
 }
 
-/// The ADF weighing of the hypotheses and the person posterior by one action.
+/// The ADF weighing of the hypotheses, the person posterior and the memory posterior by one
+/// action.
 struct Weigh<'a> {
     person: &'a mut Vec<f64>,
-    /// The profiles that count (ascending), and their policy under each hypothesis as the
-    /// last refresh computed it (row-major: a row of hypotheses per active profile).
+    memory: &'a mut Vec<f64>,
+    /// The profiles and memories that count (ascending), and the policy of each row (each
+    /// active profile with each active memory, profile-major) under each hypothesis as the
+    /// last refresh computed it (a row of hypotheses per row).
     active: &'a [usize],
+    active_memory: &'a [usize],
     table: &'a [[f64; HumanAction::COUNT]],
+    /// For every memory's likelihood: the heaviest profile, the memories, the features of
+    /// each hypothesis.
+    lead: Profile,
+    memories: &'a [Memory],
+    features: &'a [Features],
     slips: &'a Slips,
     scratch: &'a mut Vec<f64>,
 }
@@ -1487,7 +1679,8 @@ struct Weigh<'a> {
 impl ActionEvidence for Weigh<'_> {
     fn weigh(&mut self, _scene: &Scene<'_>, hyps: &mut [Hypothesis], action: HumanAction) {
         let a = action.index();
-        let rows = self.active.len();
+        let (kp, km) = (self.active.len(), self.active_memory.len());
+        let rows = kp * km;
         if rows == 0 {
             return;
         }
@@ -1495,47 +1688,63 @@ impl ActionEvidence for Weigh<'_> {
         let m = stride.min(hyps.len());
         let (table, slips, rate) = (self.table, self.slips, self.slips.rate());
         let l = |r: usize, i: usize| slips.at(&table[r * stride + i], a, rate);
-        // The person's likelihoods use the hypotheses' weights before this action, the
-        // hypotheses' the person's: both marginals of the joint.
-        self.scratch.clear();
-        let (mut mass, mut overall) = (0.0, 0.0);
-        for (r, &j) in self.active.iter().enumerate() {
-            let lik: f64 = (0..m).map(|i| l(r, i) * hyps[i].weight).sum();
-            self.scratch.push(lik);
-            mass += self.person[j];
-            overall += self.person[j] * lik;
+        // Each active profile's and memory's weight within the active mass.
+        let mp: f64 = self.active.iter().map(|&j| self.person[j]).sum();
+        let mm: f64 = self.active_memory.iter().map(|&k| self.memory[k]).sum();
+        let (mp, mm) = (mp.max(1e-300), mm.max(1e-300));
+        let mut wp = [0.0; ACTIVE];
+        for (w, &j) in wp.iter_mut().zip(self.active) {
+            *w = self.person[j] / mp;
         }
-        let mass = mass.max(1e-300);
+        let mut wm = [0.0; ACTIVE_MEMORY];
+        for (w, &k) in wm.iter_mut().zip(self.active_memory) {
+            *w = self.memory[k] / mm;
+        }
+        // The likelihood of each row uses the hypotheses' weights before this action, the
+        // hypotheses' the rows': the marginals of the joint.
+        self.scratch.clear();
+        self.scratch.resize(kp + self.memories.len(), 0.0);
+        let mut overall = 0.0;
+        for r in 0..rows {
+            let lik: f64 = (0..m).map(|i| l(r, i) * hyps[i].weight).sum();
+            let (p, k) = (r / km, r % km);
+            // A profile's likelihood is over the memories that count.
+            self.scratch[p] += wm[k] * lik;
+            overall += wp[p] * wm[k] * lik;
+        }
+        // Every memory's likelihood, with the heaviest profile: a memory the prediction does
+        // not mix yet must still gain on what it explains, or the posterior never finds it.
+        // (Hypotheses below a thousandth of the heaviest change nothing here.)
+        let (lead, memories) = (self.lead, self.memories);
+        let top = hyps[..m].iter().map(|h| h.weight).fold(0.0, f64::max);
+        for (i, f) in self.features.iter().enumerate().take(m) {
+            let w = hyps[i].weight;
+            if w < top * 1e-3 {
+                continue;
+            }
+            let prep = Prepared::new(&lead, f);
+            for (k, &memory) in memories.iter().enumerate() {
+                let q = policy_with(&lead.with(memory), &prep, f);
+                self.scratch[kp + k] += w * slips.at(&q, a, rate);
+            }
+        }
         for (i, h) in hyps.iter_mut().enumerate().take(m) {
-            let lik: f64 = self
-                .active
-                .iter()
-                .enumerate()
-                .map(|(r, &j)| self.person[j] * l(r, i))
-                .sum();
-            h.weight *= lik / mass;
+            let lik: f64 = (0..rows).map(|r| wp[r / km] * wm[r % km] * l(r, i)).sum();
+            h.weight *= lik;
         }
         // Profiles too light to count take the mixture's likelihood: they neither gain nor
         // lose on what nobody asked them about.
-        let overall = overall / mass;
-        let mut r = 0;
-        let mut total = 0.0;
-        for (j, w) in self.person.iter_mut().enumerate() {
-            if r < rows && self.active[r] == j {
-                *w *= self.scratch[r];
-                r += 1;
-            } else {
-                *w *= overall;
-            }
-            total += *w;
+        let (profile_lik, memory_lik) = self.scratch.split_at(kp);
+        reweigh(self.person, self.active, profile_lik, overall);
+        for (w, l) in self.memory.iter_mut().zip(memory_lik) {
+            *w *= l;
         }
+        let total: f64 = self.memory.iter().sum();
         if total > 0.0 && total.is_finite() {
-            for w in self.person.iter_mut() {
-                *w /= total;
-            }
+            normalise(self.memory);
         } else {
-            let n = self.person.len() as f64;
-            self.person.fill(1.0 / n);
+            let n = self.memory.len() as f64;
+            self.memory.fill(1.0 / n);
         }
         if hyps.iter().all(|h| h.weight <= 0.0) {
             for h in hyps.iter_mut() {
@@ -1543,6 +1752,60 @@ impl ActionEvidence for Weigh<'_> {
             }
         }
     }
+}
+
+/// Multiplies the weights of `active` by their likelihoods and the others by `overall`, and
+/// normalises (to the uniform if nothing is left).
+fn reweigh(weights: &mut [f64], active: &[usize], lik: &[f64], overall: f64) {
+    let mut r = 0;
+    for (j, w) in weights.iter_mut().enumerate() {
+        if r < active.len() && active[r] == j {
+            *w *= lik[r];
+            r += 1;
+        } else {
+            *w *= overall;
+        }
+    }
+    let total: f64 = weights.iter().sum();
+    if total > 0.0 && total.is_finite() {
+        for w in weights.iter_mut() {
+            *w /= total;
+        }
+    } else {
+        let n = weights.len() as f64;
+        weights.fill(1.0 / n);
+    }
+}
+
+/// A posterior raised to the power `tempering` towards its prior, with `prior_share` of
+/// the prior mixed back in.
+fn temper(posterior: &mut [f64], prior: &[f64], config: &AdaptiveConfig) {
+    let (t, s) = (config.tempering, config.prior_share);
+    for (w, p) in posterior.iter_mut().zip(prior) {
+        *w = (1.0 - s) * w.max(1e-300).powf(t) * p.max(1e-300).powf(1.0 - t) + s * p;
+    }
+    normalise(posterior);
+}
+
+/// The indices of the heaviest weights that hold all but `negligible` of them, at most
+/// `most` (at least one), into `out` in ascending order; ties go to the lower index. Returns
+/// how many.
+fn heaviest(weights: &[f64], negligible: f64, most: usize, out: &mut Vec<usize>) -> usize {
+    out.clear();
+    out.extend(0..weights.len());
+    out.sort_unstable_by(|&a, &b| weights[b].total_cmp(&weights[a]).then(a.cmp(&b)));
+    let mut mass = 0.0;
+    let mut keep = 0;
+    for &j in out.iter() {
+        if keep >= most || mass >= 1.0 - negligible {
+            break;
+        }
+        mass += weights[j];
+        keep += 1;
+    }
+    out.truncate(keep.max(1));
+    out.sort_unstable();
+    out.len()
 }
 
 fn normalise(v: &mut [f64]) {
@@ -1707,10 +1970,21 @@ impl Learnt<'_> {
 struct Course<'a> {
     reach: &'a [Vec<u64>],
     choice_p: &'a [f64],
+    plan_p: &'a [f64],
     presses: &'a [usize],
     topo: &'a [usize],
     last_step_ns: Option<u64>,
     looks: &'a Looks,
+}
+
+/// Whether hypothesis `h` holds a way it chose from a display of the task that goes through
+/// `state`: a button of it out of `state`, or one before `state` (the way goes on from there
+/// to the goal, chosen the same way at every branch).
+fn on_way(task: &TaskGraph, reach: &[Vec<u64>], h: &Hypothesis, state: StateId) -> bool {
+    h.known.items().any(|(e, _, tag)| {
+        let edge = task.edge(e);
+        source::on_path(tag) && (edge.from == state || reaches(reach, edge.to, state))
+    })
 }
 
 /// The features of hypothesis `h` in `scene`.
@@ -1718,6 +1992,7 @@ fn features(scene: &Scene<'_>, course: &Course<'_>, h: &Hypothesis) -> Features 
     let Course {
         reach,
         choice_p,
+        plan_p,
         presses,
         topo,
         last_step_ns,
@@ -1738,11 +2013,18 @@ fn features(scene: &Scene<'_>, course: &Course<'_>, h: &Hypothesis) -> Features 
     let item = |i: usize, primed_at: Option<u64>| learnt.item(i, primed_at);
     let find = |e: u16| learnt.find(e);
     if f.turn == Turn::Human {
+        // On a way it chose from a display of the task, it picks among the buttons it knows
+        // as it plans; off any, as it picks on the spot.
+        let pick = if on_way(task, reach, h, h.mu_s) {
+            plan_p
+        } else {
+            choice_p
+        };
         for &e in task.outgoing(h.mu_s) {
             if usize::from(f.n_next) < NEXT {
                 let c = task.edge(e).colour.index() as u8;
                 let it = find(e.0).map(|i| item(i, last_step_ns));
-                f.next[usize::from(f.n_next)] = (c, it, choice_p[e.index()]);
+                f.next[usize::from(f.n_next)] = (c, it, pick[e.index()]);
                 f.n_next += 1;
             }
         }
@@ -1927,10 +2209,83 @@ mod tests {
         assert!(item(first, 2.0).recall(&p) > 0.5);
         assert!(item(task, 2.5).recall(&p) < item(task, 3.0).recall(&p));
         // One whose looking time does not limit what it learns.
-        let unlimited = Profile { encode_s: 0.0, ..p };
-        assert_eq!(unlimited.coords()[DIMS - 1], 0.25);
-        assert_eq!(Profile::at(&unlimited.coords()).encode_s, 0.0);
+        let unlimited = p.with(Memory {
+            encode_s: 0.0,
+            ..p.memory()
+        });
         assert!(item(task, 0.1).recall(&unlimited) > 0.5);
+    }
+
+    #[test]
+    fn the_memory_grid_holds_every_memory_once_and_neighbours_differ() {
+        let grid = Memory::grid();
+        assert_eq!(grid.len(), 3 * HALF_LIVES_S.len() * ENCODE_S.len());
+        for (i, a) in grid.iter().enumerate() {
+            assert!(grid[i + 1..].iter().all(|b| b != a), "{a:?} twice");
+        }
+        for w in grid.windows(2) {
+            assert!(w[0].n_mem != w[1].n_mem || w[0].encode_s != w[1].encode_s);
+        }
+        // The first few (the ones a new person's prediction mixes first) span each factor.
+        let first = &grid[..4];
+        let distinct = |f: fn(&Memory) -> f64| {
+            let mut v: Vec<f64> = first.iter().map(f).collect();
+            v.sort_by(f64::total_cmp);
+            v.dedup();
+            v.len()
+        };
+        assert!(distinct(|m| m.n_mem as f64) >= 2);
+        assert!(distinct(|m| m.half_life as f64) >= 2);
+        assert!(distinct(|m| m.encode_s) >= 3);
+        // A profile keeps its costs with another memory.
+        let p = Profile::at(&[0.3; DIMS]);
+        let q = p.with(grid[1]);
+        assert_eq!(q.memory(), grid[1]);
+        assert_eq!(q.coords(), p.coords());
+    }
+
+    #[test]
+    fn the_odds_average_the_softmax_over_how_many_buttons_it_lacks() {
+        let values = [-0.4, -0.9, -0.2, -1.3];
+        let beta = 7.0;
+        let plain = crate::stats::softmax(&values, beta);
+        let once = Odds::new(values, beta).by_count(2.0, 1.0, &[1.0]);
+        for (a, b) in once.iter().zip(&plain) {
+            assert!((a - b).abs() < 1e-12, "{once:?} against {plain:?}");
+        }
+        // Lacking one or three buttons, a quarter and three quarters: each worth `per`.
+        let per = 0.3;
+        let lacking = |c: f64| {
+            let mut v = values;
+            v[1] += per * c;
+            crate::stats::softmax(&v, beta)
+        };
+        let (one, three) = (lacking(1.0), lacking(3.0));
+        let gain = (beta * per).exp();
+        let mixed = Odds::new(values, beta).by_count(gain, 1.0, &[0.0, 0.25, 0.0, 0.75]);
+        for k in 0..4 {
+            let want = 0.25 * one[k] + 0.75 * three[k];
+            assert!(
+                (mixed[k] - want).abs() < 1e-12,
+                "{k}: {} against {want}",
+                mixed[k]
+            );
+        }
+        assert!((mixed.iter().sum::<f64>() - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_heaviest_hold_all_but_the_negligible_share() {
+        let w = [0.05, 0.5, 0.3, 0.15, 0.0];
+        let mut out = Vec::new();
+        assert_eq!(heaviest(&w, 0.1, 10, &mut out), 3);
+        assert_eq!(out, [1, 2, 3], "ascending, the heaviest first in mass");
+        assert_eq!(heaviest(&w, 0.0, 2, &mut out), 2);
+        assert_eq!(out, [1, 2]);
+        // Ties go to the lower index; never fewer than one.
+        assert_eq!(heaviest(&[0.25; 4], 0.5, 10, &mut out), 2);
+        assert_eq!(out, [0, 1]);
+        assert_eq!(heaviest(&[0.0; 3], 0.0, 0, &mut out), 1);
     }
 
     #[test]

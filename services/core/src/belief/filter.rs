@@ -6,7 +6,7 @@
 
 use nalgebra::DMatrix;
 
-use super::adaptive::{AdaptiveFilter, DIMS};
+use super::adaptive::{AdaptiveFilter, PersonPosterior};
 use super::{BeliefEstimate, FilterConfig, FilterModel, PaperFilter, RegretReport};
 use crate::rules::{Event, GatherKind, HumanAction};
 use crate::task::{Colour, StateId, TaskGraph};
@@ -27,7 +27,7 @@ pub struct BeliefFilter {
     participant: Option<u32>,
     /// What each person it followed before turned out to be (the adaptive filter's
     /// posterior at the end of that person's session).
-    population: Vec<Vec<([f64; DIMS], f64)>>,
+    population: Vec<PersonPosterior>,
 }
 
 impl BeliefFilter {
