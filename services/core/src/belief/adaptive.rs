@@ -1714,9 +1714,12 @@ impl ActionEvidence for Weigh<'_> {
         }
         // Every memory's likelihood, with the heaviest profile: a memory the prediction does
         // not mix yet must still gain on what it explains, or the posterior never finds it.
-        // (Hypotheses below a thousandth of the heaviest change nothing here.)
+        // (Hypotheses below a thousandth of the heaviest change nothing here; memories below
+        // a hundredth of the heaviest take the others' mixture likelihood, as light profiles
+        // do.)
         let (lead, memories) = (self.lead, self.memories);
         let top = hyps[..m].iter().map(|h| h.weight).fold(0.0, f64::max);
+        let heavy = self.memory.iter().copied().fold(0.0, f64::max) * 1e-2;
         for (i, f) in self.features.iter().enumerate().take(m) {
             let w = hyps[i].weight;
             if w < top * 1e-3 {
@@ -1724,8 +1727,23 @@ impl ActionEvidence for Weigh<'_> {
             }
             let prep = Prepared::new(&lead, f);
             for (k, &memory) in memories.iter().enumerate() {
-                let q = policy_with(&lead.with(memory), &prep, f);
-                self.scratch[kp + k] += w * slips.at(&q, a, rate);
+                if self.memory[k] >= heavy {
+                    let q = policy_with(&lead.with(memory), &prep, f);
+                    self.scratch[kp + k] += w * slips.at(&q, a, rate);
+                }
+            }
+        }
+        let (mut mass, mut mixed) = (0.0, 0.0);
+        for (k, &w) in self.memory.iter().enumerate() {
+            if w >= heavy {
+                mass += w;
+                mixed += w * self.scratch[kp + k];
+            }
+        }
+        let mixed = mixed / mass.max(1e-300);
+        for (k, &w) in self.memory.iter().enumerate() {
+            if w < heavy {
+                self.scratch[kp + k] = mixed;
             }
         }
         for (i, h) in hyps.iter_mut().enumerate().take(m) {
