@@ -128,7 +128,8 @@ pub struct Profile {
     pub beta: f64,
     /// A press is a random colour.
     pub lapse: f64,
-    /// Buttons it holds.
+    /// Buttons it holds. (This, `half_life` and `encode_s` are the profile's [`Memory`]: the
+    /// filter mixes each profile with the memories of their own posterior, [`Profile::with`].)
     pub n_mem: usize,
     /// Index into [`HALF_LIVES_S`].
     pub half_life: usize,
@@ -274,7 +275,9 @@ pub struct AdaptiveConfig {
     /// Past this many hypotheses, only the heaviest are kept.
     pub max_hypotheses: usize,
     /// The prediction mixes the heaviest profiles that hold all but this share of the person
-    /// posterior (at most twelve); the others take the mixture's likelihood of each action.
+    /// posterior (at most twelve), each with the heaviest memories that hold all but this
+    /// share of theirs (at most two); the other profiles take the mixture's likelihood of
+    /// each action.
     pub negligible: f64,
     /// Move the profiles towards where the posterior is (resample and jitter, Liu–West)
     /// at an episode start when the effective number of profiles has fallen below this share.
