@@ -482,18 +482,16 @@ fn policy_with(p: &Profile, prep: &Prepared, f: &Features) -> [f64; HumanAction:
     // How many of the buttons it could hold ahead it does not know, as a distribution: a
     // display of the task is worth more the more of them it lacks, by this much each.
     let plan = p.value_plan / p.n_mem as f64;
+    if let Prepared::Goal(out) = prep {
+        return *out;
+    }
+    let (counts, window) = unknown_ahead(p, f);
+    let counts = &counts[..=window];
+    let gain = (p.beta * plan).exp();
     match prep {
-        Prepared::Goal(out) => return *out,
-        Prepared::Robot(share) => {
-            let (counts, window) = unknown_ahead(p, f);
-            let gain = (p.beta * plan).exp();
-            let share = share.by_count(gain, 1.0, &counts[..=window]);
-            spread(&mut out, share, 1.0);
-        }
+        Prepared::Goal(_) => {}
+        Prepared::Robot(share) => spread(&mut out, share.by_count(gain, 1.0, counts), 1.0),
         Prepared::Human { know, unknown } => {
-            let (counts, window) = unknown_ahead(p, f);
-            let counts = &counts[..=window];
-            let gain = (p.beta * plan).exp();
             // The button it means to press: the one on the path it chose, else one it knows,
             // picked as it picks paths; and how surely it knows it.
             let next = &f.next[..usize::from(f.n_next)];
@@ -874,6 +872,10 @@ pub struct AdaptiveFilter {
     active: Vec<usize>,
     active_memory: Vec<usize>,
     rows: Vec<Profile>,
+    /// The weight of each active profile and memory within the active mass, and of each row.
+    profile_w: [f64; ACTIVE],
+    memory_w: [f64; ACTIVE_MEMORY],
+    row_w: Vec<f64>,
     /// The heaviest profile (every memory's likelihood is taken with it).
     lead: usize,
     table: Vec<[f64; HumanAction::COUNT]>,
@@ -940,6 +942,9 @@ impl AdaptiveFilter {
             active: Vec::with_capacity(k),
             active_memory: Vec::with_capacity(m),
             rows: Vec::with_capacity(PAIRS),
+            profile_w: [0.0; ACTIVE],
+            memory_w: [0.0; ACTIVE_MEMORY],
+            row_w: Vec::with_capacity(PAIRS),
             lead: 0,
             table: Vec::with_capacity(PAIRS * cap),
             context: (0, 0),
@@ -1204,6 +1209,8 @@ impl AdaptiveFilter {
             memory: &mut self.memory,
             active: &self.active,
             active_memory: &self.active_memory,
+            profile_w: &self.profile_w,
+            memory_w: &self.memory_w,
             lead: self.profiles[self.lead],
             memories: &self.memories,
             features: &self.features,
@@ -1293,24 +1300,24 @@ impl AdaptiveFilter {
         self.lead = (0..self.person.len())
             .max_by(|&a, &b| self.person[a].total_cmp(&self.person[b]).then(b.cmp(&a)))
             .unwrap_or(0);
-        self.rows.clear();
-        for &j in &self.active {
-            for &m in &self.active_memory {
-                self.rows.push(self.profiles[j].with(self.memories[m]));
-            }
-        }
-    }
-
-    /// The weight of each row (profile and memory, each over its active mass).
-    fn row_weights(&self) -> impl Iterator<Item = f64> + '_ {
+        // Each one's weight within the active mass, and each row's.
         let mp: f64 = self.active.iter().map(|&j| self.person[j]).sum();
         let mm: f64 = self.active_memory.iter().map(|&m| self.memory[m]).sum();
         let (mp, mm) = (mp.max(1e-300), mm.max(1e-300));
-        self.active.iter().flat_map(move |&j| {
-            self.active_memory
-                .iter()
-                .map(move |&m| self.person[j] / mp * self.memory[m] / mm)
-        })
+        for (w, &j) in self.profile_w.iter_mut().zip(&self.active) {
+            *w = self.person[j] / mp;
+        }
+        for (w, &m) in self.memory_w.iter_mut().zip(&self.active_memory) {
+            *w = self.memory[m] / mm;
+        }
+        self.rows.clear();
+        self.row_w.clear();
+        for &j in &self.active {
+            for &m in &self.active_memory {
+                self.rows.push(self.profiles[j].with(self.memories[m]));
+                self.row_w.push(self.person[j] / mp * self.memory[m] / mm);
+            }
+        }
     }
 
     /// The person model's prediction: the mixture over persons and hypotheses.
@@ -1331,7 +1338,7 @@ impl AdaptiveFilter {
             }
         }
         let mut model = [0.0; HumanAction::COUNT];
-        for (r, w) in self.row_weights().enumerate() {
+        for (r, &w) in self.row_w.iter().enumerate() {
             for (i, h) in hyps.iter().enumerate().take(stride) {
                 for (o, v) in model.iter_mut().zip(self.table[r * stride + i]) {
                     *o += w * h.weight * v;
@@ -1359,7 +1366,7 @@ impl AdaptiveFilter {
         let item = learnt.item(i, self.last_step_ns);
         self.rows
             .iter()
-            .zip(self.row_weights())
+            .zip(&self.row_w)
             .map(|(p, w)| w * item.recall(p))
             .sum()
     }
@@ -1463,7 +1470,7 @@ impl AdaptiveFilter {
             let f = features(&scene, &course, h);
             if f.turn == Turn::Human {
                 let mut k = 0.0;
-                for (p, w) in self.rows.iter().zip(self.row_weights()) {
+                for (p, w) in self.rows.iter().zip(&self.row_w) {
                     let best = f.next[..usize::from(f.n_next)]
                         .iter()
                         .map(|(_, i, _)| i.map_or(0.0, |i| i.recall(p)))
@@ -1670,6 +1677,10 @@ struct Weigh<'a> {
     active: &'a [usize],
     active_memory: &'a [usize],
     table: &'a [[f64; HumanAction::COUNT]],
+    /// Each active profile's and memory's weight within the active mass (as the refresh
+    /// computed them).
+    profile_w: &'a [f64; ACTIVE],
+    memory_w: &'a [f64; ACTIVE_MEMORY],
     /// For every memory's likelihood: the heaviest profile, the memories, the features of
     /// each hypothesis.
     lead: Profile,
@@ -1691,18 +1702,7 @@ impl ActionEvidence for Weigh<'_> {
         let m = stride.min(hyps.len());
         let (table, slips, rate) = (self.table, self.slips, self.slips.rate());
         let l = |r: usize, i: usize| slips.at(&table[r * stride + i], a, rate);
-        // Each active profile's and memory's weight within the active mass.
-        let mp: f64 = self.active.iter().map(|&j| self.person[j]).sum();
-        let mm: f64 = self.active_memory.iter().map(|&k| self.memory[k]).sum();
-        let (mp, mm) = (mp.max(1e-300), mm.max(1e-300));
-        let mut wp = [0.0; ACTIVE];
-        for (w, &j) in wp.iter_mut().zip(self.active) {
-            *w = self.person[j] / mp;
-        }
-        let mut wm = [0.0; ACTIVE_MEMORY];
-        for (w, &k) in wm.iter_mut().zip(self.active_memory) {
-            *w = self.memory[k] / mm;
-        }
+        let (wp, wm) = (self.profile_w, self.memory_w);
         // The likelihood of each row uses the hypotheses' weights before this action, the
         // hypotheses' the rows': the marginals of the joint.
         self.scratch.clear();
