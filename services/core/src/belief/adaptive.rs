@@ -712,6 +712,59 @@ impl Slips {
     }
 }
 
+/// A ritual: looking at the state display first thing after the robot's press, whatever the
+/// person believes (the paper's participants 2–4 did). How often this person does it is
+/// learnt online, as slips are: a Beta posterior fed, at every first action of the human's
+/// turn after the robot's press, how probably that action was the ritual; between episodes
+/// it fades, for a person whose habits change.
+#[derive(Debug, Clone, Copy)]
+struct Ritual {
+    checks: f64,
+    chances: f64,
+}
+
+impl Ritual {
+    /// The prior: half a ritual in five chances.
+    const PRIOR_CHECKS: f64 = 0.5;
+    const PRIOR_CHANCES: f64 = 5.0;
+    /// The state display in [`HumanAction`] order.
+    const STATE: usize = 10;
+
+    fn new() -> Ritual {
+        Ritual {
+            checks: 0.0,
+            chances: 0.0,
+        }
+    }
+
+    fn rate(&self) -> f64 {
+        (Ritual::PRIOR_CHECKS + self.checks) / (Ritual::PRIOR_CHANCES + self.chances)
+    }
+
+    fn fade(&mut self, keep: f64) {
+        self.checks *= keep;
+        self.chances *= keep;
+    }
+
+    /// The probability of action `a` when the person model gives `q` and the ritual, at
+    /// rate `r` (0 out of its moment), comes first.
+    fn at(q: f64, a: usize, r: f64) -> f64 {
+        (1.0 - r) * q + if a == Ritual::STATE { r } else { 0.0 }
+    }
+
+    /// Action `a` at the ritual's moment, where the person model gave it `q`.
+    fn learn(&mut self, q: f64, a: usize) {
+        let r = self.rate();
+        if a == Ritual::STATE {
+            let total = r + (1.0 - r) * q;
+            if total > 0.0 {
+                self.checks += r / total;
+            }
+        }
+        self.chances += 1.0;
+    }
+}
+
 /// The kinds of action the model-free component tells apart.
 const KINDS: usize = 4;
 /// Its coarse contexts: whose turn it truly is (3) × just after the robot's press (2); its
@@ -886,6 +939,10 @@ pub struct AdaptiveFilter {
     /// The model's prediction before slips, and this person's slips.
     intended: [f64; HumanAction::COUNT],
     slips: Slips,
+    /// This person's ritual, and its rate now (0 out of its moment: the first action of the
+    /// human's turn after the robot's press).
+    ritual: Ritual,
+    ritual_now: f64,
     after_robot: bool,
     /// The kind of the human's last action this episode (0: none yet; 1 a press; 2, 3, 4
     /// a task, state, robot gathering).
@@ -951,6 +1008,8 @@ impl AdaptiveFilter {
             model: [0.0; HumanAction::COUNT],
             intended: [0.0; HumanAction::COUNT],
             slips: Slips::new(),
+            ritual: Ritual::new(),
+            ritual_now: 0.0,
             after_robot: false,
             last_kind: 0,
             mistaken: false,
@@ -1090,6 +1149,7 @@ impl AdaptiveFilter {
         self.memory.clone_from(&self.memory_prior);
         self.habits = Habits::new();
         self.slips.forget();
+        self.ritual = Ritual::new();
         self.episodes = 0;
         self.choice = Choice::default();
         self.spot = Choice::default();
@@ -1105,6 +1165,7 @@ impl AdaptiveFilter {
         }
         if self.episodes > 0 {
             temper(&mut self.memory, &self.memory_prior, &self.config);
+            self.ritual.fade(self.config.tempering);
         }
         self.episodes += 1;
         self.structure.start_episode(task);
@@ -1199,6 +1260,10 @@ impl AdaptiveFilter {
             _ => None,
         };
         if let Some(a) = action {
+            if self.ritual_now > 0.0 {
+                self.ritual
+                    .learn(self.model_free_of_ritual(a.index()), a.index());
+            }
             self.learn_habit(a);
             if let HumanAction::Press(c) = a {
                 self.learn_path_choice(c);
@@ -1216,6 +1281,7 @@ impl AdaptiveFilter {
             features: &self.features,
             table: &self.table,
             slips: &self.slips,
+            ritual: self.ritual_now,
             scratch: &mut self.scratch,
         };
         self.structure.update_with(t_ns, event, Some(&mut weigh));
@@ -1349,6 +1415,13 @@ impl AdaptiveFilter {
         model
     }
 
+    /// The model's probability of action `a` now but for the ritual.
+    fn model_free_of_ritual(&self, a: usize) -> f64 {
+        let r = self.ritual_now;
+        let ritual = if a == Ritual::STATE { r } else { 0.0 };
+        ((self.model[a] - ritual) / (1.0 - r).max(1e-12)).clamp(0.0, 1.0)
+    }
+
     /// The model-free component learns from the action in its context.
     fn learn_habit(&mut self, a: HumanAction) {
         if self.config.habits {
@@ -1452,6 +1525,7 @@ impl AdaptiveFilter {
     /// Recomputes the features of every hypothesis and the model-free context.
     fn refresh(&mut self) {
         self.features.clear();
+        self.ritual_now = 0.0;
         self.choose_active();
         let Some(scene) = self.structure.scene() else {
             return;
@@ -1499,6 +1573,15 @@ impl AdaptiveFilter {
         self.context = (coarse, fine);
         self.intended = self.model_prediction();
         self.model = self.slips.apply(&self.intended);
+        self.ritual_now = if turn == 0 && self.after_robot {
+            self.ritual.rate()
+        } else {
+            0.0
+        };
+        let r = self.ritual_now;
+        for (a, v) in self.model.iter_mut().enumerate() {
+            *v = Ritual::at(*v, a, r);
+        }
     }
 }
 
@@ -1687,6 +1770,8 @@ struct Weigh<'a> {
     memories: &'a [Memory],
     features: &'a [Features],
     slips: &'a Slips,
+    /// The ritual's rate at this action (0 out of its moment).
+    ritual: f64,
     scratch: &'a mut Vec<f64>,
 }
 
@@ -1700,8 +1785,9 @@ impl ActionEvidence for Weigh<'_> {
         }
         let stride = self.table.len() / rows;
         let m = stride.min(hyps.len());
-        let (table, slips, rate) = (self.table, self.slips, self.slips.rate());
-        let l = |r: usize, i: usize| slips.at(&table[r * stride + i], a, rate);
+        let (table, slips, rate, ritual) = (self.table, self.slips, self.slips.rate(), self.ritual);
+        let l =
+            |r: usize, i: usize| Ritual::at(slips.at(&table[r * stride + i], a, rate), a, ritual);
         let (wp, wm) = (self.profile_w, self.memory_w);
         // The likelihood of each row uses the hypotheses' weights before this action, the
         // hypotheses' the rows': the marginals of the joint.
@@ -1732,7 +1818,7 @@ impl ActionEvidence for Weigh<'_> {
             for (k, &memory) in memories.iter().enumerate() {
                 if self.memory[k] >= heavy {
                     let q = policy_with(&lead.with(memory), &prep, f);
-                    self.scratch[kp + k] += w * slips.at(&q, a, rate);
+                    self.scratch[kp + k] += w * Ritual::at(slips.at(&q, a, rate), a, ritual);
                 }
             }
         }
@@ -2332,5 +2418,43 @@ mod tests {
         }
         assert!(careless.rate() > 0.4, "{}", careless.rate());
         assert!(s.rate() < prior * 0.6, "{} against {prior}", s.rate());
+    }
+
+    #[test]
+    fn a_ritual_check_after_the_robot_is_learnt_and_explains_only_what_the_model_does_not() {
+        let prior = Ritual::new().rate();
+        // The model gives the state display 0.1 at the moment; one person always looks.
+        let (mut checker, mut presser, mut expected) =
+            (Ritual::new(), Ritual::new(), Ritual::new());
+        for _ in 0..20 {
+            checker.learn(0.1, Ritual::STATE);
+            presser.learn(0.1, 0);
+            // Where the model itself expects the look, the look is hardly a ritual.
+            expected.learn(0.95, Ritual::STATE);
+        }
+        assert!(checker.rate() > 0.6, "{}", checker.rate());
+        assert!(
+            presser.rate() < prior * 0.5,
+            "{} against {prior}",
+            presser.rate()
+        );
+        assert!(
+            expected.rate() < checker.rate() * 0.6,
+            "{}",
+            expected.rate()
+        );
+        // Out of its moment it changes nothing; at it, the probabilities still sum to one.
+        assert_eq!(Ritual::at(0.3, 0, 0.0), 0.3);
+        let r = checker.rate();
+        let q = [0.5, 0.2, 0.3];
+        let total =
+            Ritual::at(q[0], 0, r) + Ritual::at(q[1], 9, r) + Ritual::at(q[2], Ritual::STATE, r);
+        assert!((total - 1.0).abs() < 1e-12);
+        // It fades between episodes towards the prior.
+        let mut faded = checker;
+        for _ in 0..30 {
+            faded.fade(0.9);
+        }
+        assert!((faded.rate() - prior).abs() < (checker.rate() - prior).abs() * 0.2);
     }
 }
