@@ -29,8 +29,9 @@
 //! the frequency of each kind of action in a few contexts of the stream, with the model's own
 //! choice of colour) is mixed in with a weight learnt online, and lapses put a floor under
 //! every colour. Beside the profiles, per person: how it picks its way at branches (rules of
-//! thumb, for ways planned and ways picked on the spot) and how often a press slips onto a
-//! neighbouring button.
+//! thumb, for ways planned and ways picked on the spot), how often a press slips onto a
+//! neighbouring button, and how often it looks at the state first thing after the robot's
+//! press whatever the model says (a ritual, mixed in before the model-free component).
 //!
 //! Pure function of the stream: no clock, no randomness; the same events give the same
 //! outputs bit for bit. Nothing allocates per update once an episode has begun.
