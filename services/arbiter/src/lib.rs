@@ -17,7 +17,7 @@ use aware_interfaces::services::{
 };
 use aware_runtime::{
     Exit, Next, Ports, Process, ProcessDef, ProcessError, RuntimeError, ServiceArgs, ServiceFile,
-    StreamItem, announce_ready, run_loop,
+    StreamItem, after_consumers, announce_ready, run_loop,
 };
 
 /// The arbiter in the process table.
@@ -162,6 +162,16 @@ impl Assessor {
                 .then(|| filter_outputs(&self.filter, seq, t_ns)),
         }
     }
+
+    /// The work the filter left for when the outputs are out (changes no output).
+    pub fn settle(&mut self) {
+        self.filter.settle();
+    }
+
+    /// Whether [`Assessor::settle`] has work to do.
+    pub fn unsettled(&self) -> bool {
+        self.filter.unsettled()
+    }
 }
 
 /// Runs the arbiter until a signal arrives.
@@ -207,6 +217,9 @@ pub fn run(args: &ServiceArgs, settings: &Settings) -> Result<Exit, RuntimeError
         if let Some((predictions, estimates)) = &filter_out {
             predictions.flush()?;
             estimates.flush()?;
+        }
+        if assessor.unsettled() {
+            after_consumers(|| assessor.settle());
         }
         Ok(Next::Wait(None))
     })

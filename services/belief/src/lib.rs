@@ -10,7 +10,7 @@ use aware_interfaces::messages::*;
 use aware_interfaces::services::{BELIEF_ESTIMATE, BELIEF_PREDICTION, TASK_EVENTS, TASK_GRAPH};
 use aware_runtime::{
     Exit, Next, Ports, Process, ProcessDef, ProcessError, RuntimeError, ServiceArgs, ServiceFile,
-    StreamItem, announce_ready, run_loop,
+    StreamItem, after_consumers, announce_ready, run_loop,
 };
 
 /// The belief filter in the process table.
@@ -62,6 +62,16 @@ impl Filter {
         self.filter.update(item.t_ns, &item.event);
         filter_outputs(&self.filter, item.seq, item.t_ns)
     }
+
+    /// The work the filter left for when its outputs are out (changes no output).
+    pub fn settle(&mut self) {
+        self.filter.settle();
+    }
+
+    /// Whether [`Filter::settle`] has work to do.
+    pub fn unsettled(&self) -> bool {
+        self.filter.unsettled()
+    }
 }
 
 /// Runs the filter until a signal arrives.
@@ -88,6 +98,9 @@ pub fn run(args: &ServiceArgs, config: FilterConfig) -> Result<Exit, RuntimeErro
         })?;
         predictions.flush()?;
         estimates.flush()?;
+        if filter.unsettled() {
+            after_consumers(|| filter.settle());
+        }
         Ok(Next::Wait(None))
     })
 }

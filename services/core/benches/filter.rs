@@ -1,7 +1,8 @@
 //! Belief filter speed: one update (the event and the new prediction) of the adaptive filter
 //! (the default, with its person-level mixture) and of the paper's filter, for tasks of 8, 64,
 //! 256 and 1024 states; the accuracy of the paper filter's bound against its exact self; and
-//! the SA assessment after an update (what the arbiter adds per event).
+//! the SA assessment after an update (what the arbiter adds per event); and the adaptive
+//! filter's hot path (the update and its prediction, without what it leaves for after).
 //!
 //! `cargo bench -p aware-core --bench filter`; criterion reports the time per event.
 #![allow(clippy::expect_used)] // a benchmark with bad input may panic
@@ -37,6 +38,23 @@ fn run(filter: &mut BeliefFilter, episodes: &[EpisodeRecord]) -> f64 {
         }
     }
     acc
+}
+
+/// The time of `episodes`' updates with their predictions alone, the work each leaves for
+/// after its outputs are out (`settle`, as the services do) done untimed.
+fn hot_path(filter: &mut BeliefFilter, episodes: &[EpisodeRecord]) -> std::time::Duration {
+    let mut timed = std::time::Duration::ZERO;
+    for ep in episodes {
+        filter.start_episode_of(ep.participant, &ep.task);
+        for e in &ep.events {
+            let t = std::time::Instant::now();
+            filter.update(e.t_ns, &e.event);
+            black_box(filter.predict());
+            timed += t.elapsed();
+            filter.settle();
+        }
+    }
+    timed
 }
 
 /// Mean total-variation distance and argmax agreement of `bounded` against `exact`.
@@ -123,6 +141,26 @@ fn bench(c: &mut Criterion) {
         }
         group.finish();
     }
+
+    // What waits for the prediction: the update and the prediction, without the weighing
+    // the services do after their outputs are out.
+    let mut group = c.benchmark_group("adaptive_hot_path");
+    group.sample_size(20);
+    for n in [8usize, 1024] {
+        let eps = episodes(n, if n == 8 { 10 } else { 1 });
+        let events: usize = eps.iter().map(|e| e.events.len()).sum();
+        let mut config = FilterConfig::default();
+        if n > 8 {
+            config.adaptive.max_hypotheses = 64;
+        }
+        let mut filter = BeliefFilter::new(config);
+        run(&mut filter, &eps);
+        group.throughput(Throughput::Elements(events as u64));
+        group.bench_with_input(BenchmarkId::from_parameter(n), &eps, |b, eps| {
+            b.iter_custom(|iters| (0..iters).map(|_| hot_path(&mut filter, eps)).sum())
+        });
+    }
+    group.finish();
 
     let mut group = c.benchmark_group("sa_assess");
     group.sample_size(20);

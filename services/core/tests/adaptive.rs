@@ -277,23 +277,33 @@ fn the_adaptive_filter_is_a_pure_function_of_the_stream() {
         ..Default::default()
     };
     let eps = simulate(&aware_core::default_population()[..3], &config, 11).unwrap();
-    let run = || {
+    // `settle` after every event, as the services do once their outputs are out, or never.
+    let run = |settle: bool| {
         let mut f = BeliefFilter::new(FilterConfig::default());
         let mut out: Vec<u64> = Vec::new();
         for ep in &eps {
             f.start_episode_of(ep.participant, &ep.task);
+            let memory = f.adaptive().unwrap().memory_posterior();
+            out.extend(memory.map(|(_, w)| w.to_bits()));
             for e in &ep.events {
                 f.update(e.t_ns, &e.event);
                 out.extend(f.predict().iter().map(|x| x.to_bits()));
                 out.extend(f.estimate().p_edge_known.iter().map(|x| x.to_bits()));
                 out.push(f.p_aware().to_bits());
+                if settle {
+                    f.settle();
+                }
             }
         }
         out
     };
-    let (a, b) = (run(), run());
+    let (a, b, c) = (run(false), run(false), run(true));
     assert!(a.len() > 1000);
     assert!(a == b, "two runs over the same stream differ");
+    assert!(
+        a == c,
+        "settling the deferred weighing early changed an output"
+    );
     // And the offline evaluation's predictions are those of the same stream.
     let offline = filter_predictions(&eps, &FilterConfig::default());
     assert!(!offline.is_empty());

@@ -785,6 +785,15 @@ pub enum Exit {
     Signal,
 }
 
+/// Work that can wait until the consumers of what a step just published have run: gives the
+/// core to whoever the step woke (a yield: on one core a woken consumer would otherwise wait
+/// for the work), then does `work`. For what changes no output, such as
+/// `BeliefFilter::settle`.
+pub fn after_consumers(work: impl FnOnce()) {
+    std::thread::yield_now();
+    work();
+}
+
 /// Runs `step` once, then again after every wake-up (an input has data, or the timeout it
 /// asked for passed), until it stops or a termination signal arrives. Every listener's
 /// notifications are consumed before `step` runs, so the step only drains its subscribers.

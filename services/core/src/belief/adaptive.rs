@@ -970,6 +970,7 @@ pub struct AdaptiveFilter {
     presses: Vec<usize>,
     topo: Vec<usize>,
     scratch: Vec<f64>,
+    deferred: Deferred,
 }
 
 impl AdaptiveFilter {
@@ -1025,6 +1026,14 @@ impl AdaptiveFilter {
             presses: Vec::new(),
             topo: Vec::new(),
             scratch: Vec::with_capacity(scratch),
+            deferred: Deferred {
+                weights: Vec::with_capacity(cap),
+                features: Vec::with_capacity(cap),
+                before: Vec::with_capacity(m),
+                outside: Vec::with_capacity(m),
+                factors: Vec::with_capacity(m),
+                ..Deferred::default()
+            },
             config,
         }
     }
@@ -1141,6 +1150,7 @@ impl AdaptiveFilter {
 
     /// A new person's session begins: the person posterior starts from the prior.
     pub fn start_participant(&mut self) {
+        self.apply_deferred();
         self.points.clone_from(&self.start_points);
         for (p, u) in self.profiles.iter_mut().zip(&self.points) {
             *p = Profile::at(u);
@@ -1158,6 +1168,7 @@ impl AdaptiveFilter {
 
     /// Begins an episode of `task`. What was learnt of the person is carried over, tempered.
     pub fn start_episode(&mut self, task: &TaskGraph) {
+        self.apply_deferred();
         let ess = 1.0 / self.person.iter().map(|w| w * w).sum::<f64>().max(1e-300);
         if self.episodes > 0 && ess < self.config.rejuvenate_below * self.person.len() as f64 {
             self.rejuvenate();
@@ -1253,6 +1264,71 @@ impl AdaptiveFilter {
         self.person.fill(step);
     }
 
+    /// Does the weighing of the memories outside the prediction that the last action left
+    /// for later ([`Deferred`]), if any: call it when there is time, after the prediction is
+    /// out. Whether and when it is called changes no output; what it leaves undone the next
+    /// action does first.
+    pub fn settle(&mut self) {
+        let d = &mut self.deferred;
+        if !d.pending || d.settled {
+            return;
+        }
+        let Some(lead) = d.lead else {
+            return;
+        };
+        let (a, rate, ritual) = (d.action, d.rate, d.ritual);
+        d.factors.clear();
+        d.factors.resize(self.memories.len(), 1.0);
+        let (mut mass, mut mixed) = (d.mass, d.mixed);
+        for &k in &d.outside {
+            let (memory, w) = (self.memories[k], d.before[k]);
+            let mut lik = 0.0;
+            for (&h, f) in d.weights.iter().zip(&d.features) {
+                if h > 0.0 {
+                    let prep = Prepared::new(&lead, f);
+                    let q = policy_with(&lead.with(memory), &prep, f);
+                    lik += h * Ritual::at(self.slips.at(&q, a, rate), a, ritual);
+                }
+            }
+            d.factors[k] = lik / d.provisional;
+            mass += w;
+            mixed += w * lik;
+        }
+        let light = mixed / mass.max(1e-300) / d.provisional;
+        for (f, &w) in d.factors.iter_mut().zip(&d.before) {
+            if w < d.heavy {
+                *f = light;
+            }
+        }
+        d.settled = true;
+    }
+
+    /// Whether [`AdaptiveFilter::settle`] has work to do.
+    pub fn unsettled(&self) -> bool {
+        self.deferred.pending && !self.deferred.settled
+    }
+
+    /// Applies the deferred weighing to the memory posterior (settling it first).
+    fn apply_deferred(&mut self) {
+        if !self.deferred.pending {
+            return;
+        }
+        self.settle();
+        let d = &mut self.deferred;
+        for (w, f) in self.memory.iter_mut().zip(&d.factors) {
+            *w *= f;
+        }
+        let total: f64 = self.memory.iter().sum();
+        if total > 0.0 && total.is_finite() {
+            normalise(&mut self.memory);
+        } else {
+            let n = self.memory.len() as f64;
+            self.memory.fill(1.0 / n);
+        }
+        d.pending = false;
+        d.settled = false;
+    }
+
     /// Applies one event of the stream.
     pub fn update(&mut self, t_ns: u64, event: &Event) {
         let action = match *event {
@@ -1260,6 +1336,9 @@ impl AdaptiveFilter {
             Event::GatherStart { kind } => Some(HumanAction::Gather(kind)),
             _ => None,
         };
+        if action.is_some() || matches!(event, Event::EpisodeEnd { .. } | Event::Aborted { .. }) {
+            self.apply_deferred();
+        }
         if let Some(a) = action {
             if self.ritual_now > 0.0 {
                 self.ritual
@@ -1284,8 +1363,14 @@ impl AdaptiveFilter {
             slips: &self.slips,
             ritual: self.ritual_now,
             scratch: &mut self.scratch,
+            deferred: &mut self.deferred,
         };
         self.structure.update_with(t_ns, event, Some(&mut weigh));
+        // What the deferred weighing needs of this action's features, before the refresh
+        // replaces them (a weighing left by this action: the one before was applied).
+        if action.is_some() && self.deferred.pending {
+            std::mem::swap(&mut self.features, &mut self.deferred.features);
+        }
         // The slips learn from the press after it weighed the hypotheses with the rate the
         // prediction used (`intended` is still the prediction before it).
         if let Some(HumanAction::Press(c)) = action {
@@ -1774,6 +1859,43 @@ struct Weigh<'a> {
     /// The ritual's rate at this action (0 out of its moment).
     ritual: f64,
     scratch: &'a mut Vec<f64>,
+    /// What the weighing of the memories outside the prediction needs, for later.
+    deferred: &'a mut Deferred,
+}
+
+/// The weighing of the heavy memories the prediction does not mix, deferred from an action
+/// to when the filter has time ([`AdaptiveFilter::settle`]) and applied to the memory
+/// posterior before the next action, or at the episode's end, whichever comes first; so
+/// that the prediction after a press does not wait for it. Till then those memories, and the
+/// light ones, take the active memories' likelihood; once applied the posterior is what
+/// weighing every memory at once gives (to rounding). The outputs do not depend on when
+/// `settle` is called: a memory that would overtake an active one enters the prediction at
+/// the next action, not at this one.
+#[derive(Debug, Clone, Default)]
+struct Deferred {
+    /// A weighing waits to be applied; and its factors are computed.
+    pending: bool,
+    settled: bool,
+    /// The action, the heaviest profile, the slips' rate and the ritual's it was weighed
+    /// with; the hypotheses' weights (0 for those too light to count) and their features.
+    action: usize,
+    lead: Option<Profile>,
+    rate: f64,
+    ritual: f64,
+    weights: Vec<f64>,
+    features: Vec<Features>,
+    /// The memory posterior before the action, the threshold of a heavy memory, the active
+    /// heavy memories' mass and their weighted likelihood, and the likelihood the others
+    /// took meanwhile.
+    before: Vec<f64>,
+    heavy: f64,
+    mass: f64,
+    mixed: f64,
+    provisional: f64,
+    /// The heavy memories outside the prediction, and per memory what its weight is to be
+    /// multiplied by when applied.
+    outside: Vec<usize>,
+    factors: Vec<f64>,
 }
 
 impl ActionEvidence for Weigh<'_> {
@@ -1806,34 +1928,72 @@ impl ActionEvidence for Weigh<'_> {
         // not mix yet must still gain on what it explains, or the posterior never finds it.
         // (Hypotheses below a thousandth of the heaviest change nothing here; memories below
         // a hundredth of the heaviest take the others' mixture likelihood, as light profiles
-        // do.)
+        // do.) The active memories are weighed now; the other heavy ones after the prediction
+        // is out ([`Deferred`]), the others taking the active ones' likelihood till then.
         let (lead, memories) = (self.lead, self.memories);
         let top = hyps[..m].iter().map(|h| h.weight).fold(0.0, f64::max);
         let heavy = self.memory.iter().copied().fold(0.0, f64::max) * 1e-2;
+        let later = &mut *self.deferred;
+        later.weights.clear();
         for (i, f) in self.features.iter().enumerate().take(m) {
             let w = hyps[i].weight;
             if w < top * 1e-3 {
+                later.weights.push(0.0);
                 continue;
             }
+            later.weights.push(w);
             let prep = Prepared::new(&lead, f);
-            for (k, &memory) in memories.iter().enumerate() {
+            for &k in self.active_memory {
                 if self.memory[k] >= heavy {
-                    let q = policy_with(&lead.with(memory), &prep, f);
+                    let q = policy_with(&lead.with(memories[k]), &prep, f);
                     self.scratch[kp + k] += w * Ritual::at(slips.at(&q, a, rate), a, ritual);
                 }
             }
         }
         let (mut mass, mut mixed) = (0.0, 0.0);
-        for (k, &w) in self.memory.iter().enumerate() {
+        for &k in self.active_memory {
+            let w = self.memory[k];
             if w >= heavy {
                 mass += w;
                 mixed += w * self.scratch[kp + k];
             }
         }
-        let mixed = mixed / mass.max(1e-300);
+        let now = mixed / mass.max(1e-300);
+        // Till then: a share the normalisation can carry (none if the active memories
+        // explain nothing).
+        let provisional = if now > 1e-300 && now.is_finite() {
+            now
+        } else {
+            1.0
+        };
+        later.before.clone_from(self.memory);
+        later.heavy = heavy;
+        later.mass = mass;
+        later.mixed = mixed;
+        later.provisional = provisional;
+        later.lead = Some(lead);
+        later.action = a;
+        later.rate = rate;
+        later.ritual = ritual;
+        later.settled = false;
+        later.outside.clear();
         for (k, &w) in self.memory.iter().enumerate() {
-            if w < heavy {
-                self.scratch[kp + k] = mixed;
+            let active = self.active_memory.contains(&k);
+            if !(active && w >= heavy) {
+                self.scratch[kp + k] = provisional;
+            }
+            if !active && w >= heavy {
+                later.outside.push(k);
+            }
+        }
+        later.pending = !later.outside.is_empty();
+        // Nothing heavy outside the prediction: the light ones' share is already the
+        // mixture's.
+        if !later.pending {
+            for (k, &w) in self.memory.iter().enumerate() {
+                if w < heavy {
+                    self.scratch[kp + k] = now;
+                }
             }
         }
         for (i, h) in hyps.iter_mut().enumerate().take(m) {
@@ -2457,5 +2617,67 @@ mod tests {
             faded.fade(0.9);
         }
         assert!((faded.rate() - prior).abs() < (checker.rate() - prior).abs() * 0.2);
+    }
+    #[test]
+    fn the_deferred_weighing_once_applied_is_every_memory_weighed_at_once() {
+        use crate::experiment::SessionConfig;
+        let config = SessionConfig {
+            habituation_episodes: 1,
+            episodes: 5,
+            task: crate::TaskGenConfig::default(),
+            ..Default::default()
+        };
+        let eps = crate::sim::simulate(&crate::default_population()[..1], &config, 5).unwrap();
+        let mut f = AdaptiveFilter::new(AdaptiveConfig::default());
+        f.start_participant();
+        let (mut checked, mut worst) = (0, 0.0_f64);
+        for ep in &eps {
+            f.start_episode(&ep.task);
+            for e in &ep.events {
+                f.update(e.t_ns, &e.event);
+                if !f.deferred.pending {
+                    continue;
+                }
+                // Every memory weighed at once, from what the weighing was given.
+                let d = f.deferred.clone();
+                let lead = d.lead.unwrap();
+                let lik = |k: usize| -> f64 {
+                    d.weights
+                        .iter()
+                        .zip(&d.features)
+                        .filter(|(w, _)| **w > 0.0)
+                        .map(|(w, x)| {
+                            let q =
+                                policy_with(&lead.with(f.memories[k]), &Prepared::new(&lead, x), x);
+                            w * Ritual::at(f.slips.at(&q, d.action, d.rate), d.action, d.ritual)
+                        })
+                        .sum()
+                };
+                let heavy: Vec<usize> = (0..d.before.len())
+                    .filter(|&k| d.before[k] >= d.heavy)
+                    .collect();
+                let liks: Vec<f64> = heavy.iter().map(|&k| lik(k)).collect();
+                let mass: f64 = heavy.iter().map(|&k| d.before[k]).sum();
+                let mixed = heavy
+                    .iter()
+                    .zip(&liks)
+                    .map(|(&k, l)| d.before[k] * l)
+                    .sum::<f64>()
+                    / mass;
+                let mut expected: Vec<f64> = d.before.iter().map(|w| w * mixed).collect();
+                for (&k, l) in heavy.iter().zip(&liks) {
+                    expected[k] = d.before[k] * l;
+                }
+                normalise(&mut expected);
+                assert!(!d.outside.is_empty());
+                f.apply_deferred();
+                for (got, want) in f.memory.iter().zip(&expected) {
+                    worst = worst.max((got - want).abs() / want.max(1e-12));
+                }
+                checked += 1;
+            }
+        }
+        assert!(checked > 20, "only {checked} deferred weighings");
+        assert!(worst < 1e-9, "relative error {worst}");
     }
 }

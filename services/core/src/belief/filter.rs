@@ -100,6 +100,23 @@ impl BeliefFilter {
         }
     }
 
+    /// Does now the work the last update could leave for later (the adaptive filter's
+    /// weighing of the memories outside its prediction): call it once the outputs are out.
+    /// Whether and when it is called changes no output.
+    pub fn settle(&mut self) {
+        if let Inner::Adaptive(a) = &mut self.inner {
+            a.settle();
+        }
+    }
+
+    /// Whether [`BeliefFilter::settle`] has work to do.
+    pub fn unsettled(&self) -> bool {
+        match &self.inner {
+            Inner::Adaptive(a) => a.unsettled(),
+            Inner::Paper(_) => false,
+        }
+    }
+
     /// The predicted distribution over the 12 human actions (in [`HumanAction`] order).
     pub fn predict(&self) -> [f64; HumanAction::COUNT] {
         match &self.inner {
