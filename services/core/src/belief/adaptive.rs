@@ -1276,29 +1276,34 @@ impl AdaptiveFilter {
         let Some(lead) = d.lead else {
             return;
         };
-        let (a, rate, ritual) = (d.action, d.rate, d.ritual);
+        // The likelihoods first, then each as its factor.
         d.factors.clear();
-        d.factors.resize(self.memories.len(), 1.0);
+        d.factors.resize(self.memories.len(), 0.0);
+        memory_likelihoods(
+            &lead,
+            &self.memories,
+            &d.outside,
+            &d.weights,
+            &d.features,
+            &self.slips,
+            (d.action, d.rate, d.ritual),
+            &mut d.factors,
+        );
         let (mut mass, mut mixed) = (d.mass, d.mixed);
         for &k in &d.outside {
-            let (memory, w) = (self.memories[k], d.before[k]);
-            let mut lik = 0.0;
-            for (&h, f) in d.weights.iter().zip(&d.features) {
-                if h > 0.0 {
-                    let prep = Prepared::new(&lead, f);
-                    let q = policy_with(&lead.with(memory), &prep, f);
-                    lik += h * Ritual::at(self.slips.at(&q, a, rate), a, ritual);
-                }
-            }
-            d.factors[k] = lik / d.provisional;
-            mass += w;
-            mixed += w * lik;
+            mass += d.before[k];
+            mixed += d.before[k] * d.factors[k];
         }
         let light = mixed / mass.max(1e-300) / d.provisional;
-        for (f, &w) in d.factors.iter_mut().zip(&d.before) {
-            if w < d.heavy {
-                *f = light;
-            }
+        // The active heavy memories were weighed at the action already (`outside` ascends).
+        for (k, f) in d.factors.iter_mut().enumerate() {
+            *f = if d.before[k] < d.heavy {
+                light
+            } else if d.outside.binary_search(&k).is_ok() {
+                *f / d.provisional
+            } else {
+                1.0
+            };
         }
         d.settled = true;
     }
@@ -1318,13 +1323,7 @@ impl AdaptiveFilter {
         for (w, f) in self.memory.iter_mut().zip(&d.factors) {
             *w *= f;
         }
-        let total: f64 = self.memory.iter().sum();
-        if total > 0.0 && total.is_finite() {
-            normalise(&mut self.memory);
-        } else {
-            let n = self.memory.len() as f64;
-            self.memory.fill(1.0 / n);
-        }
+        normalise_or_uniform(&mut self.memory);
         d.pending = false;
         d.settled = false;
     }
@@ -1935,28 +1934,37 @@ impl ActionEvidence for Weigh<'_> {
         let heavy = self.memory.iter().copied().fold(0.0, f64::max) * 1e-2;
         let later = &mut *self.deferred;
         later.weights.clear();
-        for (i, f) in self.features.iter().enumerate().take(m) {
-            let w = hyps[i].weight;
-            if w < top * 1e-3 {
-                later.weights.push(0.0);
-                continue;
-            }
-            later.weights.push(w);
-            let prep = Prepared::new(&lead, f);
-            for &k in self.active_memory {
-                if self.memory[k] >= heavy {
-                    let q = policy_with(&lead.with(memories[k]), &prep, f);
-                    self.scratch[kp + k] += w * Ritual::at(slips.at(&q, a, rate), a, ritual);
-                }
-            }
+        later.weights.extend(
+            hyps[..m]
+                .iter()
+                .map(|h| if h.weight < top * 1e-3 { 0.0 } else { h.weight }),
+        );
+        // The active heavy memories, weighed now.
+        let (mut now_set, mut n_now) = ([0; ACTIVE_MEMORY], 0);
+        for &k in self
+            .active_memory
+            .iter()
+            .filter(|&&k| self.memory[k] >= heavy)
+        {
+            now_set[n_now] = k;
+            n_now += 1;
         }
+        let now_set = &now_set[..n_now];
+        memory_likelihoods(
+            &lead,
+            memories,
+            now_set,
+            &later.weights,
+            &self.features[..m],
+            slips,
+            (a, rate, ritual),
+            &mut self.scratch[kp..],
+        );
         let (mut mass, mut mixed) = (0.0, 0.0);
-        for &k in self.active_memory {
+        for &k in now_set {
             let w = self.memory[k];
-            if w >= heavy {
-                mass += w;
-                mixed += w * self.scratch[kp + k];
-            }
+            mass += w;
+            mixed += w * self.scratch[kp + k];
         }
         let now = mixed / mass.max(1e-300);
         // Till then: a share the normalisation can carry (none if the active memories
@@ -2007,17 +2015,38 @@ impl ActionEvidence for Weigh<'_> {
         for (w, l) in self.memory.iter_mut().zip(memory_lik) {
             *w *= l;
         }
-        let total: f64 = self.memory.iter().sum();
-        if total > 0.0 && total.is_finite() {
-            normalise(self.memory);
-        } else {
-            let n = self.memory.len() as f64;
-            self.memory.fill(1.0 / n);
-        }
+        normalise_or_uniform(self.memory);
         if hyps.iter().all(|h| h.weight <= 0.0) {
             for h in hyps.iter_mut() {
                 h.weight = 1.0;
             }
+        }
+    }
+}
+
+/// Adds to `out[k]`, for each memory `k` of `which`, its likelihood of action `a` under the
+/// heaviest profile `lead`: the hypotheses' `weights` (0: too light to count) times the
+/// policy under their `features`, with the slips' `rate` and the ritual's. What the policy
+/// takes of the profile beside its memory is computed once per hypothesis.
+#[allow(clippy::too_many_arguments)]
+fn memory_likelihoods(
+    lead: &Profile,
+    memories: &[Memory],
+    which: &[usize],
+    weights: &[f64],
+    features: &[Features],
+    slips: &Slips,
+    (a, rate, ritual): (usize, f64, f64),
+    out: &mut [f64],
+) {
+    for (&w, f) in weights.iter().zip(features) {
+        if w <= 0.0 {
+            continue;
+        }
+        let prep = Prepared::new(lead, f);
+        for &k in which {
+            let q = policy_with(&lead.with(memories[k]), &prep, f);
+            out[k] += w * Ritual::at(slips.at(&q, a, rate), a, ritual);
         }
     }
 }
@@ -2034,15 +2063,7 @@ fn reweigh(weights: &mut [f64], active: &[usize], lik: &[f64], overall: f64) {
             *w *= overall;
         }
     }
-    let total: f64 = weights.iter().sum();
-    if total > 0.0 && total.is_finite() {
-        for w in weights.iter_mut() {
-            *w /= total;
-        }
-    } else {
-        let n = weights.len() as f64;
-        weights.fill(1.0 / n);
-    }
+    normalise_or_uniform(weights);
 }
 
 /// A posterior raised to the power `tempering` towards its prior, with `prior_share` of
@@ -2082,6 +2103,17 @@ fn normalise(v: &mut [f64]) {
         for x in v.iter_mut() {
             *x /= total;
         }
+    }
+}
+
+/// [`normalise`], or the uniform if nothing (or no finite mass) is left.
+fn normalise_or_uniform(v: &mut [f64]) {
+    let total: f64 = v.iter().sum();
+    if total > 0.0 && total.is_finite() {
+        normalise(v);
+    } else {
+        let n = v.len() as f64;
+        v.fill(1.0 / n);
     }
 }
 
