@@ -3,7 +3,9 @@
 //! the missing piece) and publishes the assessment; with `interventions = true` it also tells
 //! the human the missing piece when that pays (an intervention message, which the task server
 //! sequences as a `shown` event). It runs its own copy of the filter on the same stream (a
-//! pure function of it), which saves a hop on the hot path.
+//! pure function of it), which saves a hop on the hot path; and as the assessment reads only
+//! the belief over the hypotheses, it updates that first (`BeliefFilter::update_belief`) and
+//! the rest once its outputs are out and the processes they woke have run (`when_idle`).
 //!
 //! [`Assessor`] is the step (filter, arbiter and what the stream says of the screen, without
 //! ports); [`run`] its glue.
@@ -16,8 +18,8 @@ use aware_interfaces::services::{
     BELIEF_ESTIMATE, BELIEF_PREDICTION, SA_ASSESSMENT, SA_INTERVENTION, TASK_EVENTS, TASK_GRAPH,
 };
 use aware_runtime::{
-    Exit, Next, Ports, Process, ProcessDef, ProcessError, RuntimeError, ServiceArgs, ServiceFile,
-    StreamItem, after_consumers, announce_ready, run_loop,
+    Exit, Ports, Process, ProcessDef, ProcessError, RuntimeError, ServiceArgs, ServiceFile,
+    StreamItem, announce_ready, run_loop, when_idle,
 };
 
 /// The arbiter in the process table.
@@ -146,7 +148,14 @@ impl Assessor {
             Event::EpisodeEnd { .. } | Event::Aborted { .. } => self.running = false,
             _ => {}
         }
-        self.filter.update(item.t_ns, &item.event);
+        // The assessment reads only the belief over the hypotheses: the rest of the update
+        // waits till the outputs are out ([`Assessor::settle`]), unless they include the
+        // filter's prediction.
+        if self.publish_filter {
+            self.filter.update(item.t_ns, &item.event);
+        } else {
+            self.filter.update_belief(item.t_ns, &item.event);
+        }
         let busy = self.holding.is_some() || !self.running;
         let (a, show) = self.arbiter.step(&self.filter, item.t_ns, busy);
         let (seq, t_ns) = (item.seq, item.t_ns);
@@ -195,7 +204,9 @@ pub fn run(args: &ServiceArgs, settings: &Settings) -> Result<Exit, RuntimeError
     let mut assessor = Assessor::new(settings);
     let listeners = [graphs.listener(), events.listener()];
     run_loop(&listeners, || {
+        let mut fed = false;
         stream.feed(&graphs, &events, |item| {
+            fed = true;
             let assessed = assessor.on_event(&item);
             // What came before a restart is caught up on, not answered.
             if item.past {
@@ -218,10 +229,8 @@ pub fn run(args: &ServiceArgs, settings: &Settings) -> Result<Exit, RuntimeError
             predictions.flush()?;
             estimates.flush()?;
         }
-        if assessor.unsettled() {
-            after_consumers(|| assessor.settle());
-        }
-        Ok(Next::Wait(None))
+        let pending = assessor.unsettled();
+        Ok(when_idle(fed, pending, || assessor.settle()))
     })
 }
 
@@ -259,5 +268,46 @@ mod tests {
         }
         let quiet = Assessor::new(&Settings::default()).on_event(&item(0, 0, Event::PreviewStart));
         assert_eq!(quiet.filter, None, "the filter's outputs only when asked");
+    }
+
+    #[test]
+    fn the_assessment_is_the_same_whether_the_filter_updates_in_full_or_leaves_the_rest() {
+        use aware_core::experiment::SessionConfig;
+        let config = SessionConfig {
+            habituation_episodes: 1,
+            episodes: 2,
+            ..Default::default()
+        };
+        let eps =
+            aware_core::sim::simulate(&aware_core::default_population()[..2], &config, 7).unwrap();
+        // In full (the prediction published too), and belief only with the rest settled now
+        // and then, as the service does when it has time.
+        let full = Settings {
+            publish_filter: true,
+            ..Default::default()
+        };
+        let (mut a, mut b) = (Assessor::new(&full), Assessor::new(&Settings::default()));
+        let mut n = 0;
+        for (k, ep) in eps.iter().enumerate() {
+            for (seq, e) in ep.events.iter().enumerate() {
+                let item = StreamItem::new(
+                    (ep.participant, k as u32),
+                    &ep.task,
+                    seq as u64,
+                    e.t_ns,
+                    e.event,
+                );
+                let (x, y) = (a.on_event(&item), b.on_event(&item));
+                assert_eq!(x.assessment, y.assessment, "event {seq} of episode {k}");
+                assert_eq!(x.intervention, y.intervention);
+                assert!(b.unsettled(), "the rest of the update is left");
+                if seq % 3 == 0 {
+                    b.settle();
+                    assert!(!b.unsettled());
+                }
+                n += 1;
+            }
+        }
+        assert!(n > 100, "{n} events");
     }
 }

@@ -9,8 +9,8 @@ use aware_core::rules::Event;
 use aware_interfaces::messages::*;
 use aware_interfaces::services::{BELIEF_ESTIMATE, BELIEF_PREDICTION, TASK_EVENTS, TASK_GRAPH};
 use aware_runtime::{
-    Exit, Next, Ports, Process, ProcessDef, ProcessError, RuntimeError, ServiceArgs, ServiceFile,
-    StreamItem, after_consumers, announce_ready, run_loop,
+    Exit, Ports, Process, ProcessDef, ProcessError, RuntimeError, ServiceArgs, ServiceFile,
+    StreamItem, announce_ready, run_loop, when_idle,
 };
 
 /// The belief filter in the process table.
@@ -87,7 +87,9 @@ pub fn run(args: &ServiceArgs, config: FilterConfig) -> Result<Exit, RuntimeErro
     let mut filter = Filter::new(config);
     let listeners = [graphs.listener(), events.listener()];
     run_loop(&listeners, || {
+        let mut fed = false;
         stream.feed(&graphs, &events, |item| {
+            fed = true;
             let (prediction, estimate) = filter.on_event(&item);
             // What came before a restart is caught up on, not answered.
             if item.past {
@@ -98,10 +100,8 @@ pub fn run(args: &ServiceArgs, config: FilterConfig) -> Result<Exit, RuntimeErro
         })?;
         predictions.flush()?;
         estimates.flush()?;
-        if filter.unsettled() {
-            after_consumers(|| filter.settle());
-        }
-        Ok(Next::Wait(None))
+        let pending = filter.unsettled();
+        Ok(when_idle(fed, pending, || filter.settle()))
     })
 }
 

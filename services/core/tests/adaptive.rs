@@ -277,8 +277,9 @@ fn the_adaptive_filter_is_a_pure_function_of_the_stream() {
         ..Default::default()
     };
     let eps = simulate(&aware_core::default_population()[..3], &config, 11).unwrap();
-    // `settle` after every event, as the services do once their outputs are out, or never.
-    let run = |settle: bool| {
+    // `settle` after every event, as the services do once their outputs are out, or never;
+    // or the belief alone first (as the arbiter does), the regret read, then `settle`.
+    let run = |settle: bool, belief_first: bool| {
         let mut f = BeliefFilter::new(FilterConfig::default());
         let mut out: Vec<u64> = Vec::new();
         for ep in &eps {
@@ -286,7 +287,17 @@ fn the_adaptive_filter_is_a_pure_function_of_the_stream() {
             let memory = f.adaptive().unwrap().memory_posterior();
             out.extend(memory.map(|(_, w)| w.to_bits()));
             for e in &ep.events {
-                f.update(e.t_ns, &e.event);
+                if belief_first {
+                    f.update_belief(e.t_ns, &e.event);
+                } else {
+                    f.update(e.t_ns, &e.event);
+                }
+                let regret = f.regret_report(aware_core::sa::PIECES);
+                out.push(regret.regret.to_bits());
+                out.push(regret.p_no_regret.to_bits());
+                if belief_first {
+                    f.settle();
+                }
                 out.extend(f.predict().iter().map(|x| x.to_bits()));
                 out.extend(f.estimate().p_edge_known.iter().map(|x| x.to_bits()));
                 out.push(f.p_aware().to_bits());
@@ -297,12 +308,16 @@ fn the_adaptive_filter_is_a_pure_function_of_the_stream() {
         }
         out
     };
-    let (a, b, c) = (run(false), run(false), run(true));
+    let (a, b, c) = (run(false, false), run(false, false), run(true, false));
     assert!(a.len() > 1000);
     assert!(a == b, "two runs over the same stream differ");
     assert!(
         a == c,
         "settling the deferred weighing early changed an output"
+    );
+    assert!(
+        a == run(false, true),
+        "the belief first and the rest after changed an output"
     );
     // And the offline evaluation's predictions are those of the same stream.
     let offline = filter_predictions(&eps, &FilterConfig::default());

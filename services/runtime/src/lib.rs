@@ -785,13 +785,26 @@ pub enum Exit {
     Signal,
 }
 
-/// Work that can wait until the consumers of what a step just published have run: gives the
-/// core to whoever the step woke (a yield: on one core a woken consumer would otherwise wait
-/// for the work), then does `work`. For what changes no output, such as
-/// `BeliefFilter::settle`.
-pub fn after_consumers(work: impl FnOnce()) {
-    std::thread::yield_now();
+/// How long a process with work left for when it is idle ([`when_idle`]) waits for more input
+/// before it does the work: long enough for every process its outputs woke, and any other on
+/// its core (a filter's prediction, ~50 µs), to run first, whatever their priorities.
+pub const IDLE_GRACE: Duration = Duration::from_micros(500);
+
+/// The loop's wait after a step that may leave work for when its process is idle (work that
+/// changes no output, such as `BeliefFilter::settle`): with work `pending`, a wake-up after
+/// [`IDLE_GRACE`] unless an input comes first; once a wake-up brought no input (`fed` false:
+/// the grace passed) it does `work` and waits for input. Input first: the step does the work
+/// itself before the input, as a filter's update does. A yield would not do: a process of
+/// higher real-time priority keeps the core through it.
+pub fn when_idle(fed: bool, pending: bool, work: impl FnOnce()) -> Next {
+    if !pending {
+        return Next::Wait(None);
+    }
+    if fed {
+        return Next::Wait(Some(IDLE_GRACE));
+    }
     work();
+    Next::Wait(None)
 }
 
 /// Runs `step` once, then again after every wake-up (an input has data, or the timeout it
@@ -1208,6 +1221,24 @@ mod tests {
 
     const A: Topic<Probe> = Topic::new("aware/test/a");
     const B: Topic<Probe> = Topic::new("aware/test/b");
+
+    #[test]
+    fn idle_work_waits_out_the_grace_and_is_done_once_a_wake_up_brings_nothing() {
+        let mut done = 0;
+        // Input came: the work waits for a quiet grace.
+        assert_eq!(
+            when_idle(true, true, || done += 1),
+            Next::Wait(Some(IDLE_GRACE))
+        );
+        assert_eq!(done, 0);
+        // The grace passed with nothing: now.
+        assert_eq!(when_idle(false, true, || done += 1), Next::Wait(None));
+        assert_eq!(done, 1);
+        // Nothing left: wait for input, whatever came.
+        assert_eq!(when_idle(true, false, || done += 1), Next::Wait(None));
+        assert_eq!(when_idle(false, false, || done += 1), Next::Wait(None));
+        assert_eq!(done, 1);
+    }
 
     /// A domain of this test alone, removed when dropped.
     struct Domain(String);

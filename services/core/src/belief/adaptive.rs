@@ -971,6 +971,9 @@ pub struct AdaptiveFilter {
     topo: Vec<usize>,
     scratch: Vec<f64>,
     deferred: Deferred,
+    /// The refresh after the last event is due ([`AdaptiveFilter::update_belief`]): done by
+    /// [`AdaptiveFilter::settle`], else first thing at the next event.
+    stale: bool,
 }
 
 impl AdaptiveFilter {
@@ -1034,6 +1037,7 @@ impl AdaptiveFilter {
                 factors: Vec::with_capacity(m),
                 ..Deferred::default()
             },
+            stale: false,
             config,
         }
     }
@@ -1269,6 +1273,7 @@ impl AdaptiveFilter {
     /// out. Whether and when it is called changes no output; what it leaves undone the next
     /// action does first.
     pub fn settle(&mut self) {
+        self.fresh();
         let d = &mut self.deferred;
         if !d.pending || d.settled {
             return;
@@ -1310,7 +1315,14 @@ impl AdaptiveFilter {
 
     /// Whether [`AdaptiveFilter::settle`] has work to do.
     pub fn unsettled(&self) -> bool {
-        self.deferred.pending && !self.deferred.settled
+        self.stale || (self.deferred.pending && !self.deferred.settled)
+    }
+
+    /// Does the refresh [`AdaptiveFilter::update_belief`] left, if any.
+    fn fresh(&mut self) {
+        if self.stale {
+            self.refresh();
+        }
     }
 
     /// Applies the deferred weighing to the memory posterior (settling it first).
@@ -1330,6 +1342,26 @@ impl AdaptiveFilter {
 
     /// Applies one event of the stream.
     pub fn update(&mut self, t_ns: u64, event: &Event) {
+        self.apply(t_ns, event);
+        self.refresh();
+    }
+
+    /// Applies one event to the belief the hypotheses carry (what
+    /// [`PaperFilter::regret_report`] reads of [`AdaptiveFilter::structure`]) and leaves the
+    /// rest — the person model's policies under the new belief, which the prediction, the
+    /// knowledge and the weighing of the next action read — for [`AdaptiveFilter::settle`],
+    /// or the next event, whichever comes first. Call `settle` before reading those
+    /// ([`AdaptiveFilter::predict`], [`AdaptiveFilter::p_knows`] ...). The outputs are those
+    /// of [`AdaptiveFilter::update`], bit for bit: the refresh reads only the state the
+    /// event left, which nothing changes till then.
+    pub fn update_belief(&mut self, t_ns: u64, event: &Event) {
+        self.apply(t_ns, event);
+        self.stale = true;
+    }
+
+    /// Applies one event but the refresh after it.
+    fn apply(&mut self, t_ns: u64, event: &Event) {
+        self.fresh();
         let action = match *event {
             Event::HumanPress { colour } => Some(HumanAction::Press(colour)),
             Event::GatherStart { kind } => Some(HumanAction::Gather(kind)),
@@ -1356,6 +1388,7 @@ impl AdaptiveFilter {
             profile_w: &self.profile_w,
             memory_w: &self.memory_w,
             lead: self.profiles[self.lead],
+            lead_active: self.active.iter().position(|&j| j == self.lead),
             memories: &self.memories,
             features: &self.features,
             table: &self.table,
@@ -1424,11 +1457,14 @@ impl AdaptiveFilter {
             } => self.last_step_ns = Some(t_ns),
             _ => {}
         }
-        self.refresh();
     }
 
     /// The predicted distribution over the 12 human actions (in [`HumanAction`] order).
     pub fn predict(&self) -> [f64; HumanAction::COUNT] {
+        debug_assert!(
+            !self.stale,
+            "update_belief left the refresh: settle() before reading"
+        );
         if !self.config.habits {
             return self.model;
         }
@@ -1531,6 +1567,10 @@ impl AdaptiveFilter {
 
     /// For every edge, the probability that the human knows its button.
     pub fn p_edge_known(&self) -> Vec<f64> {
+        debug_assert!(
+            !self.stale,
+            "update_belief left the refresh: settle() before reading"
+        );
         let Some(scene) = self.structure.scene() else {
             return Vec::new();
         };
@@ -1562,6 +1602,10 @@ impl AdaptiveFilter {
     }
 
     fn knowledge(&self) -> ([f64; 3], f64) {
+        debug_assert!(
+            !self.stale,
+            "update_belief left the refresh: settle() before reading"
+        );
         let t_ns = self.structure.scene().map_or(0, |s| s.t_ns);
         self.structure.knowledge(&|h, next| {
             let learnt = Learnt::of(h, t_ns, &self.looks);
@@ -1609,6 +1653,7 @@ impl AdaptiveFilter {
 
     /// Recomputes the features of every hypothesis and the model-free context.
     fn refresh(&mut self) {
+        self.stale = false;
         self.features.clear();
         self.ritual_now = 0.0;
         self.choose_active();
@@ -1852,6 +1897,8 @@ struct Weigh<'a> {
     /// For every memory's likelihood: the heaviest profile, the memories, the features of
     /// each hypothesis.
     lead: Profile,
+    /// Its place among the active profiles (the heaviest is one of them).
+    lead_active: Option<usize>,
     memories: &'a [Memory],
     features: &'a [Features],
     slips: &'a Slips,
@@ -1950,16 +1997,33 @@ impl ActionEvidence for Weigh<'_> {
             n_now += 1;
         }
         let now_set = &now_set[..n_now];
-        memory_likelihoods(
-            &lead,
-            memories,
-            now_set,
-            &later.weights,
-            &self.features[..m],
-            slips,
-            (a, rate, ritual),
-            &mut self.scratch[kp..],
-        );
+        if let Some(p) = self.lead_active {
+            // The lead's rows of the table are its policy with each active memory: what
+            // `memory_likelihoods` would compute, summed in its order.
+            for &k in now_set {
+                let Some(j) = self.active_memory.iter().position(|&x| x == k) else {
+                    continue;
+                };
+                let r = p * km + j;
+                let out = &mut self.scratch[kp + k];
+                for (i, &w) in later.weights.iter().enumerate() {
+                    if w > 0.0 {
+                        *out += w * l(r, i);
+                    }
+                }
+            }
+        } else {
+            memory_likelihoods(
+                &lead,
+                memories,
+                now_set,
+                &later.weights,
+                &self.features[..m],
+                slips,
+                (a, rate, ritual),
+                &mut self.scratch[kp..],
+            );
+        }
         let (mut mass, mut mixed) = (0.0, 0.0);
         for &k in now_set {
             let w = self.memory[k];

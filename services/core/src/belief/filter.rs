@@ -100,6 +100,19 @@ impl BeliefFilter {
         }
     }
 
+    /// Applies one event to the belief over the hypotheses — what
+    /// [`BeliefFilter::regret_report`] and the arbiter's assessment read — and leaves the
+    /// rest of the update (the adaptive filter's person model under the new belief) for
+    /// [`BeliefFilter::settle`] or the next event: call `settle` before reading the
+    /// prediction, the estimate or the knowledge. Every output is that of
+    /// [`BeliefFilter::update`], bit for bit. (The paper's filter: its update.)
+    pub fn update_belief(&mut self, t_ns: u64, event: &Event) {
+        match &mut self.inner {
+            Inner::Paper(p) => p.update(t_ns, event),
+            Inner::Adaptive(a) => a.update_belief(t_ns, event),
+        }
+    }
+
     /// Does now the work the last update could leave for later (the adaptive filter's
     /// weighing of the memories outside its prediction): call it once the outputs are out.
     /// Whether and when it is called changes no output.
