@@ -368,6 +368,9 @@ fn eval_on_the_default_population_beats_every_baseline() {
     // The ideal observer and the participant's own policy bound every predictor.
     assert!(hit("oracle") > hit("ideal") && hit("ideal") > hit("filter"));
     assert!(lik("oracle") > lik("ideal") && lik("ideal") > lik("filter"));
+    // The filter with the participants' true parameters fixed lies between.
+    assert!(lik("ideal") > lik("filter_known"), "{}", v["predictors"]);
+    assert!(v["predictors"]["filter_known"]["overall"]["n"].as_u64() == Some(n));
     assert!(v["predictors"]["paper_q_cost_to_go"]["overall"]["n"].as_u64() == Some(n));
     let confusion: u64 = v["confusion"]["rows_actual_columns_predicted"]
         .as_array()
@@ -458,6 +461,9 @@ fn eval_without_a_file_scores_both_simulated_populations_and_draws_the_learning_
             let sum: f64 = names.map(|a| p(a)).sum();
             assert!((sum - 1.0).abs() < 1e-4, "{r:?}");
             assert!((p(r[col("actual")]) - p("p_actual")).abs() < 1e-9, "{r:?}");
+            // A predictor of the other population only: its cells are empty here.
+            let known = r[col("filter_known.p_actual")];
+            assert_eq!(known.is_empty(), key == "habitual", "{r:?}");
         }
     }
     for (name, p) in pops {

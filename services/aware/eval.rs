@@ -18,7 +18,8 @@ use aware_core::QModel;
 use aware_core::belief::{FilterConfig, FilterModel};
 use aware_core::eval::{
     ActionKind, Moment, PressAt, Score, adaptive_predictions_lopo, confusion, filter_predictions,
-    frequency_predictions, ideal_predictions, moments, rule_predictions, score,
+    frequency_predictions, ideal_predictions, known_params_predictions, moments, rule_predictions,
+    score,
 };
 use aware_core::experiment::{PopulationModel, SessionConfig, population};
 use aware_core::habitual::HabitParams;
@@ -211,15 +212,21 @@ pub fn all_predictors(
                 .flatten()
         });
         let lopo = s.spawn(|| {
-            (adaptive && lopo).then(|| adaptive_predictions_lopo(episodes, &config.adaptive))
+            let lopo =
+                (adaptive && lopo).then(|| adaptive_predictions_lopo(episodes, &config.adaptive));
+            let known = adaptive
+                .then(|| known_params_predictions(episodes, params, &config.adaptive))
+                .flatten();
+            (lopo, known)
         });
         let filter = filter_predictions(episodes, config);
         (
             filter,
-            lopo.join().ok().flatten(),
+            lopo.join().unwrap_or_default(),
             ideal.join().ok().flatten(),
         )
     });
+    let (lopo, known) = lopo;
     let mut list = vec![Predictor {
         name: "filter",
         what: if adaptive {
@@ -233,6 +240,13 @@ pub fn all_predictors(
         list.push(Predictor {
             name: "filter_lopo",
             what: "the adaptive filter, each person's prior fitted to the other people (leave-one-participant-out)",
+            predictions: p,
+        });
+    }
+    if let Some(p) = known {
+        list.push(Predictor {
+            name: "filter_known",
+            what: "the adaptive filter with each participant's true parameters fixed (where its person model can express them): the gap to the ideal left to the model",
             predictions: p,
         });
     }
@@ -472,10 +486,15 @@ fn write_predictions(evaluated: &[Evaluated], path: &Path) -> Result<()> {
     use std::io::Write;
     let file = File::create(path).with_context(|| format!("cannot create {}", path.display()))?;
     let mut w = std::io::BufWriter::new(file);
-    let names: Vec<&str> = evaluated
-        .first()
-        .map(|e| e.all.iter().map(|p| p.name).collect())
-        .unwrap_or_default();
+    // Every predictor of any population (one may have a predictor another has not, as
+    // `filter_known`): where a population lacks one, its cells are empty.
+    let mut names: Vec<&str> = Vec::new();
+    for p in evaluated.iter().flat_map(|e| &e.all) {
+        if !names.contains(&p.name) {
+            names.push(p.name);
+        }
+    }
+    let width = HumanAction::COUNT + 3;
     let mut header = vec![
         "population".to_string(),
         "participant".into(),
@@ -511,7 +530,11 @@ fn write_predictions(evaluated: &[Evaluated], path: &Path) -> Result<()> {
                 m.actual.name().to_string(),
                 ActionKind::of(m.actual).name().replace(' ', "_"),
             ];
-            for p in &e.all {
+            for name in &names {
+                let Some(p) = e.all.iter().find(|p| p.name == *name) else {
+                    row.extend(std::iter::repeat_n(String::new(), width));
+                    continue;
+                };
                 let q = &p.predictions[k];
                 row.extend(q.iter().map(|v| format!("{v:.6}")));
                 let best = aware_core::stats::argmax(q);

@@ -288,6 +288,89 @@ pub fn adaptive_predictions_lopo(
     out
 }
 
+/// The adaptive filter's profile of a simulated participant whose model it can express (the
+/// memory-limited generator's, `participant.rs`): its costs, values, rationality, lapses,
+/// learning, memory and the half-life class nearest its own; `None` for another model.
+pub fn known_profile(
+    params: &crate::people::PersonParams,
+) -> Option<crate::belief::adaptive::Profile> {
+    use crate::belief::adaptive::{HALF_LIVES_S, Memory, Profile};
+    let crate::people::PersonParams::MemoryLimited(t) = params else {
+        return None;
+    };
+    let half_life = (0..HALF_LIVES_S.len())
+        .min_by(|&a, &b| {
+            let d = |i: usize| (HALF_LIVES_S[i] - t.memory_half_life_s).abs();
+            d(a).total_cmp(&d(b))
+        })
+        .unwrap_or(0);
+    let p = Profile {
+        cost_task: t.cost_task,
+        cost_state: t.cost_state,
+        cost_robot: t.cost_robot,
+        value_plan: t.plan_value,
+        value_track: t.track_value,
+        value_state: t.state_value,
+        wait_factor: t.wait_cost_factor,
+        beta: t.beta,
+        lapse: t.lapse_p,
+        learn_preview: t.preview_encode_p,
+        learn_task: t.task_encode_p,
+        chain: 0.0,
+        ..Profile::at(&[0.5; crate::belief::adaptive::DIMS])
+    };
+    Some(p.with(Memory {
+        n_mem: t.n_mem,
+        half_life,
+        encode_s: 0.0,
+    }))
+}
+
+/// The adaptive filter with each participant's true parameters fixed
+/// ([`AdaptiveFilter::pin`], [`known_profile`]) over `episodes`: what is left of its gap to
+/// the ideal observer is its person model's, not its learning's. `None` if a participant's
+/// model is not one it can express.
+///
+/// [`AdaptiveFilter::pin`]: crate::belief::adaptive::AdaptiveFilter::pin
+pub fn known_params_predictions(
+    episodes: &[EpisodeRecord],
+    params: &std::collections::BTreeMap<u32, crate::people::PersonParams>,
+    config: &crate::belief::adaptive::AdaptiveConfig,
+) -> Option<Vec<[f64; HumanAction::COUNT]>> {
+    use crate::belief::adaptive::{AdaptiveFilter, Profile};
+    struct Known {
+        filter: AdaptiveFilter,
+        profiles: std::collections::BTreeMap<u32, Profile>,
+    }
+    impl OnlinePredictor for Known {
+        fn start_participant(&mut self, participant: u32) {
+            self.filter.start_participant();
+            if let Some(p) = self.profiles.get(&participant) {
+                self.filter.pin(*p);
+            }
+        }
+        fn start_episode(&mut self, task: &crate::task::TaskGraph) {
+            self.filter.start_episode(task);
+        }
+        fn update(&mut self, t_ns: u64, event: &Event) {
+            self.filter.update(t_ns, event);
+        }
+        fn predict(&self) -> [f64; HumanAction::COUNT] {
+            self.filter.predict()
+        }
+    }
+    let mut profiles = std::collections::BTreeMap::new();
+    for ep in episodes {
+        let p = known_profile(params.get(&ep.participant)?)?;
+        profiles.insert(ep.participant, p);
+    }
+    let mut known = Known {
+        filter: AdaptiveFilter::new(config.clone()),
+        profiles,
+    };
+    Some(online_predictions(episodes, &mut known))
+}
+
 /// A hand-written rule predictor, the non-filter baseline a careful person would write down:
 /// at the human's turn, after it looked at the task or the state (or at an episode's start
 /// with few buttons to go) it presses the next button of a shortest way on, else it looks

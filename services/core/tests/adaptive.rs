@@ -323,3 +323,50 @@ fn the_adaptive_filter_is_a_pure_function_of_the_stream() {
     let offline = filter_predictions(&eps, &FilterConfig::default());
     assert!(!offline.is_empty());
 }
+
+#[test]
+fn with_the_true_parameters_fixed_the_person_model_predicts_better_than_learning_them() {
+    let people = vec![
+        ParticipantSpec {
+            id: 1,
+            params: PersonParams::MemoryLimited(ParticipantParams::planner()),
+        },
+        ParticipantSpec {
+            id: 2,
+            params: PersonParams::MemoryLimited(ParticipantParams::state_checker()),
+        },
+    ];
+    let eps = simulate(&people, &SessionConfig::default(), 4).unwrap();
+    let params: BTreeMap<u32, PersonParams> =
+        people.iter().map(|p| (p.id, p.params.clone())).collect();
+    let config = AdaptiveConfig::default();
+    let known = aware_core::eval::known_params_predictions(&eps, &params, &config).unwrap();
+    let mut f = AdaptiveFilter::new(config.clone());
+    let learnt = online_predictions(&eps, &mut f);
+    let ms = moments(&eps);
+    let (k, l) = (
+        score(&ms, &known, |_| true, 0, 1),
+        score(&ms, &learnt, |_| true, 0, 1),
+    );
+    assert!(
+        k.log_loss < l.log_loss && k.likelihood > l.likelihood,
+        "known {k:?} learnt {l:?}"
+    );
+    // The pinned filter's person posterior stays where it was put.
+    let p = aware_core::eval::known_profile(&params[&1]).unwrap();
+    let mut pinned = AdaptiveFilter::new(config);
+    pinned.start_participant();
+    pinned.pin(p);
+    let _ = online_predictions(&eps[..3], &mut pinned);
+    for (u, _) in pinned.posterior_points().points {
+        assert_eq!(u, p.coords());
+    }
+    let (memory, w) = pinned
+        .memory_posterior()
+        .max_by(|a, b| a.1.total_cmp(&b.1))
+        .unwrap();
+    assert_eq!((memory.n_mem, w), (4, 1.0));
+    // A model it cannot express has no known parameters.
+    let habitual = PersonParams::Habitual(aware_core::habitual::HabitParams::guesser());
+    assert!(aware_core::eval::known_profile(&habitual).is_none());
+}

@@ -1096,6 +1096,43 @@ impl AdaptiveFilter {
         }
     }
 
+    /// Fixes what the filter learns of the person on `p`: every profile of the design at
+    /// it (a new person's too) and the memory posterior on its memory, or the nearest one
+    /// of the grid. The rest — the belief, the model-free component, slips, the ritual, how
+    /// it chooses ways — is learnt as always. For measuring what is left of the gap to the
+    /// ideal observer once the person's parameters are known (`aware eval`'s
+    /// `filter_known`): the person model itself. Call it after
+    /// [`AdaptiveFilter::set_population`] and [`AdaptiveFilter::start_participant`].
+    pub fn pin(&mut self, p: Profile) {
+        let u = p.coords();
+        for x in self.points.iter_mut().chain(self.start_points.iter_mut()) {
+            *x = u;
+        }
+        let at = Profile::at(&u);
+        for q in self.profiles.iter_mut() {
+            *q = at;
+        }
+        let k = self.person.len();
+        self.person.fill(1.0 / k as f64);
+        self.prior.clone_from(&self.person);
+        let m = p.memory();
+        let near = |q: &Memory| {
+            let dn = q.n_mem.abs_diff(m.n_mem) as f64;
+            let dh = q.half_life.abs_diff(m.half_life) as f64;
+            (dn * 100.0 + dh * 10.0 + (q.encode_s - m.encode_s).abs(), *q)
+        };
+        let best = self
+            .memories
+            .iter()
+            .map(near)
+            .min_by(|a, b| a.0.total_cmp(&b.0))
+            .map(|x| x.1);
+        for (w, q) in self.memory_prior.iter_mut().zip(&self.memories) {
+            *w = f64::from(u8::from(Some(*q) == best));
+        }
+        self.memory.clone_from(&self.memory_prior);
+    }
+
     /// The memory posterior over [`Memory::grid`].
     pub fn memory_posterior(&self) -> impl Iterator<Item = (Memory, f64)> + '_ {
         self.memories
