@@ -336,6 +336,7 @@ impl AdaptiveConfig {
             n_mem: super::MAX_MEM,
             max_hypotheses: self.max_hypotheses,
             doubt_after_mistake: true,
+            narrow_after_mistake: true,
             ..FilterConfig::default()
         }
     }

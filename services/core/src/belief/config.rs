@@ -53,6 +53,12 @@ pub struct FilterConfig {
     /// buttons out of its state (the memory that led it astray: even odds against a slip that
     /// leaves the memory as it was); off: it keeps them (paper).
     pub doubt_after_mistake: bool,
+    /// After the buzz of a press that would have worked where the human thought it was, a
+    /// human unsure which way the robot had gone (its state one branch of a robot's choice,
+    /// the true state another) narrows its belief to the other branches where the press
+    /// fails, as a person crossing off a candidate does; off: it is lost, its certainty
+    /// 1/(n − 1) at the state it thought (paper).
+    pub narrow_after_mistake: bool,
     /// Median time a remembered button lasts; `None`: buttons are never forgotten (paper).
     pub memory_half_life_s: Option<f64>,
     /// Past this many hypotheses, only the heaviest are kept.
@@ -84,6 +90,7 @@ impl Default for FilterConfig {
             sound_evidence: true,
             press_feedback: true,
             doubt_after_mistake: false,
+            narrow_after_mistake: false,
             memory_half_life_s: None,
             max_hypotheses: 512,
             ignore_gathering: false,

@@ -749,6 +749,28 @@ impl PaperFilter {
                         // The press would have worked at μ_s: the human learns μ_s is wrong
                         // and mistrusts that button.
                         g.known.remove(e);
+                        // Unsure which way the robot went: the other ways where the press
+                        // fails are what it is left with.
+                        if self.config.narrow_after_mistake
+                            && let Some(r) = self.branch_of(task, h.mu_s, self.true_state)
+                        {
+                            let left = |s: StateId| {
+                                s != h.mu_s && self.tables.human_edge[s.index()][c].is_none()
+                            };
+                            let out = task.outgoing(r);
+                            let k = out.iter().filter(|&&x| left(task.edge(x).to)).count();
+                            for &x in out {
+                                let to = task.edge(x).to;
+                                if left(to) {
+                                    let mut left_with = g;
+                                    left_with.weight /= k as f64;
+                                    left_with.mu_s = to;
+                                    left_with.alpha_s = 1.0 / k as f64;
+                                    self.scratch.push(left_with);
+                                }
+                            }
+                            continue;
+                        }
                         g.alpha_s = if n > 1 { 1.0 / (n - 1) as f64 } else { 1.0 };
                         self.scratch.push(g);
                     }
@@ -756,6 +778,21 @@ impl PaperFilter {
             }
         }
         std::mem::swap(&mut self.hyps, &mut self.scratch);
+    }
+
+    /// A robot state with a way to `a` and another to `b` (`a` ≠ `b`): the branch whose ways
+    /// a human who did not see the robot's choice holds possible.
+    fn branch_of(&self, task: &TaskGraph, a: StateId, b: StateId) -> Option<StateId> {
+        if a == b {
+            return None;
+        }
+        (0..task.n_states()).map(|i| StateId(i as u16)).find(|&r| {
+            task.actor_at(r) == Some(Actor::Robot) && {
+                let out = task.outgoing(r);
+                out.iter().any(|&x| task.edge(x).to == a)
+                    && out.iter().any(|&x| task.edge(x).to == b)
+            }
+        })
     }
 
     /// Normalises, merges equal hypotheses, drops negligible ones and bounds their number.

@@ -446,3 +446,66 @@ fn regret_after_an_unseen_robot_press_and_after_state_gathering() {
     let a = assess(&f, 0.25);
     assert!(a.aware && a.regret < 1e-9, "{a:?}");
 }
+
+#[test]
+fn a_buzz_where_it_guessed_the_robots_way_narrows_the_belief_to_the_other_way() {
+    let t = fig4();
+    // The robot takes rose (to 3) unseen; the human presses purple, the button of the other
+    // way (2), and it buzzes.
+    let mut events = vec![(3 * S, Event::PreviewEnd)];
+    events.extend(purple());
+    events.extend([
+        (
+            6 * S,
+            Event::RobotPress {
+                colour: Colour::Rose,
+            },
+        ),
+        (
+            6 * S,
+            Event::Transition {
+                edge: EdgeId(2),
+                from: StateId(1),
+                to: StateId(3),
+                actor: Actor::Robot,
+            },
+        ),
+        (
+            7 * S,
+            Event::HumanPress {
+                colour: Colour::Purple,
+            },
+        ),
+        (
+            7 * S,
+            Event::Mistake {
+                state: StateId(3),
+                colour: Colour::Purple,
+            },
+        ),
+    ]);
+    let run = |narrow: bool| {
+        let mut f = PaperFilter::new(FilterConfig {
+            narrow_after_mistake: narrow,
+            ..FilterConfig::default()
+        });
+        f.start_episode(&t);
+        for (t_ns, e) in &events {
+            f.update(*t_ns, e);
+        }
+        f.estimate()
+    };
+    // Crossing off the way it guessed, it is left with the other: certain, and right.
+    let narrowed = run(true);
+    assert!(narrowed.p_state[3] > 0.99, "{:?}", narrowed.p_state);
+    // (Those that had guessed rose all along hold what the buzz says of their own guess.)
+    assert!(narrowed.alpha_s_mean > 0.85, "{}", narrowed.alpha_s_mean);
+    // The paper's reading: lost where it thought it was.
+    let lost = run(false);
+    assert!(lost.p_state[2] > 0.5, "{:?}", lost.p_state);
+    assert!(
+        lost.alpha_s_mean < narrowed.alpha_s_mean - 0.3,
+        "{}",
+        lost.alpha_s_mean
+    );
+}
