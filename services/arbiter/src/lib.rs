@@ -204,9 +204,7 @@ pub fn run(args: &ServiceArgs, settings: &Settings) -> Result<Exit, RuntimeError
     let mut assessor = Assessor::new(settings);
     let listeners = [graphs.listener(), events.listener()];
     run_loop(&listeners, || {
-        let mut fed = false;
-        stream.feed(&graphs, &events, |item| {
-            fed = true;
+        let fed = stream.feed(&graphs, &events, |item| {
             let assessed = assessor.on_event(&item);
             // What came before a restart is caught up on, not answered.
             if item.past {
@@ -230,7 +228,7 @@ pub fn run(args: &ServiceArgs, settings: &Settings) -> Result<Exit, RuntimeError
             estimates.flush()?;
         }
         let pending = assessor.unsettled();
-        Ok(when_idle(fed, pending, || assessor.settle()))
+        Ok(when_idle(fed > 0, pending, || assessor.settle()))
     })
 }
 

@@ -87,9 +87,7 @@ pub fn run(args: &ServiceArgs, config: FilterConfig) -> Result<Exit, RuntimeErro
     let mut filter = Filter::new(config);
     let listeners = [graphs.listener(), events.listener()];
     run_loop(&listeners, || {
-        let mut fed = false;
-        stream.feed(&graphs, &events, |item| {
-            fed = true;
+        let fed = stream.feed(&graphs, &events, |item| {
             let (prediction, estimate) = filter.on_event(&item);
             // What came before a restart is caught up on, not answered.
             if item.past {
@@ -101,7 +99,7 @@ pub fn run(args: &ServiceArgs, config: FilterConfig) -> Result<Exit, RuntimeErro
         predictions.flush()?;
         estimates.flush()?;
         let pending = filter.unsettled();
-        Ok(when_idle(fed, pending, || filter.settle()))
+        Ok(when_idle(fed > 0, pending, || filter.settle()))
     })
 }
 

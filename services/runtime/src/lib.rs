@@ -1100,8 +1100,8 @@ impl EpisodeStream {
         std::mem::take(&mut self.caught_up)
     }
 
-    /// Reads what has arrived on the two services and hands each event to `f`, in order; the
-    /// first error of `f` ends the feed and is returned.
+    /// Reads what has arrived on the two services and hands each event to `f`, in order, and
+    /// says how many it handed; the first error of `f` ends the feed and is returned.
     ///
     /// The publisher sends each task before its events, so once an event is read, its task is
     /// there to read: events are read first, then tasks. An event whose task never came is one
@@ -1111,13 +1111,18 @@ impl EpisodeStream {
         &mut self,
         graphs: &Sub<aware_interfaces::messages::TaskGraphMsg>,
         events: &Sub<aware_interfaces::messages::TaskEventMsg>,
-        f: impl FnMut(StreamItem<'_>) -> Result<(), RuntimeError>,
-    ) -> Result<(), RuntimeError> {
+        mut f: impl FnMut(StreamItem<'_>) -> Result<(), RuntimeError>,
+    ) -> Result<usize, RuntimeError> {
         let mut arrived = Vec::new();
         events.drain(|e| arrived.push(*e))?;
         let mut tasks = Vec::new();
         graphs.drain(|g| tasks.push(g.clone()))?;
-        self.take(graphs.service(), tasks, events.service(), arrived, f)
+        let mut fed = 0;
+        self.take(graphs.service(), tasks, events.service(), arrived, |item| {
+            fed += 1;
+            f(item)
+        })?;
+        Ok(fed)
     }
 
     /// [`EpisodeStream::feed`] on what was read: `tasks` from service `graphs`, then `arrived`

@@ -2038,10 +2038,11 @@ impl ActionEvidence for Weigh<'_> {
         if let Some(p) = self.lead_active {
             // The lead's rows of the table are its policy with each active memory: what
             // `memory_likelihoods` would compute, summed in its order.
-            for &k in now_set {
-                let Some(j) = self.active_memory.iter().position(|&x| x == k) else {
+            // (The active memories in their order, the light ones left out: the row of each.)
+            for (j, &k) in self.active_memory.iter().enumerate() {
+                if self.memory[k] < heavy {
                     continue;
-                };
+                }
                 let r = p * km + j;
                 let out = &mut self.scratch[kp + k];
                 for (i, &w) in later.weights.iter().enumerate() {
