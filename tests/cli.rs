@@ -392,9 +392,13 @@ fn eval_on_the_default_population_beats_every_baseline() {
     );
     assert_eq!(v["paper_real_people"][0]["value"], 0.56);
 
-    let table = aware(&["eval", p(&log), "--bootstrap", "0"]);
+    let table = aware(&["eval", p(&log), "--bootstrap", "0", "--slices"]);
     let table = text(&table.stdout);
     assert!(table.contains("measured on 9 real people"), "{table}");
+    assert!(
+        table.contains("where the filter loses most to the ideal"),
+        "{table}"
+    );
     assert!(table.contains("lesion_knows_state"), "{table}");
     assert!(table.contains("learning curve"), "{table}");
     assert!(
@@ -419,11 +423,45 @@ fn eval_without_a_file_scores_both_simulated_populations_and_draws_the_learning_
         p(&curve),
         "--predictions",
         p(&csv),
+        "--slices",
+        "5",
     ]);
     assert!(out.status.success(), "{}", text(&out.stderr));
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let pops = v["populations"].as_object().unwrap();
     assert_eq!(pops.len(), 2, "{:?}", pops.keys());
+    // Where the filter loses to the ideal: the slices' excess adds up to the difference of
+    // the log-losses, the five heaviest first.
+    for (name, pop) in pops {
+        let slices = &pop["slices"];
+        assert_eq!(slices["reference"], "ideal", "{name}");
+        let n = pop["predictions"].as_f64().unwrap();
+        let loss = |k: &str| {
+            pop["predictors"][k]["overall"]["log_loss"]
+                .as_f64()
+                .unwrap()
+        };
+        let gap = (loss("filter") - loss("ideal")) * n;
+        let total = slices["excess_nats"].as_f64().unwrap();
+        assert!(
+            (total - gap).abs() < 1e-6 * gap.abs().max(1.0),
+            "{name}: {total} vs {gap}"
+        );
+        let rows = slices["rows"].as_array().unwrap();
+        assert_eq!(rows.len(), 5, "{name}");
+        let excess: Vec<f64> = rows
+            .iter()
+            .map(|r| r["excess_nats"].as_f64().unwrap())
+            .collect();
+        assert!(excess.windows(2).all(|w| w[0] >= w[1]), "{excess:?}");
+        for r in rows {
+            let m = &r["mean_nats"];
+            let d = (m["filter"].as_f64().unwrap() - m["ideal"].as_f64().unwrap())
+                * r["n"].as_f64().unwrap();
+            assert!((d - r["excess_nats"].as_f64().unwrap()).abs() < 1e-6, "{r}");
+            assert!(r["slice"].as_str().unwrap().contains('→'), "{r}");
+        }
+    }
     // The per-action table agrees with the scores: every action a row, each predictor's
     // probabilities a distribution whose argmax and p(actual) the row states.
     let table = std::fs::read_to_string(&csv).unwrap();

@@ -17,9 +17,9 @@ use aware_core::EpisodeRecord;
 use aware_core::QModel;
 use aware_core::belief::{FilterConfig, FilterModel};
 use aware_core::eval::{
-    ActionKind, Moment, PressAt, Score, adaptive_predictions_lopo, confusion, filter_predictions,
-    frequency_predictions, ideal_predictions, known_params_predictions, moments, rule_predictions,
-    score,
+    ActionKind, Moment, PressAt, Score, Slice, adaptive_predictions_lopo, confusion,
+    filter_predictions, frequency_predictions, ideal_predictions, known_params_predictions,
+    moments, rule_predictions, score, slice_nats,
 };
 use aware_core::experiment::{PopulationModel, SessionConfig, population};
 use aware_core::habitual::HabitParams;
@@ -68,6 +68,11 @@ pub struct Args {
     /// per action (habituation included, marked), as CSV for pandas or R
     #[arg(long, value_name = "FILE.csv")]
     predictions: Option<PathBuf>,
+    /// Also show where the filter loses most to the ideal observer (to the rule predictor
+    /// where there is no ideal): the N slices of the actions (previous action → this one,
+    /// who moved last) with the most excess nats, each predictor's mean nats in them
+    #[arg(long, value_name = "N", num_args = 0..=1, default_missing_value = "12")]
+    slices: Option<usize>,
 }
 
 /// Reads a filter config file (TOML, unknown keys refused) and validates it.
@@ -441,7 +446,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
     }
     let reports: Vec<Report> = evaluated
         .iter()
-        .map(|e| Report::new(e, args.bootstrap, seed))
+        .map(|e| Report::new(e, args.bootstrap, seed, args.slices))
         .collect();
     if args.json {
         let mut out = if reports.len() == 1 {
@@ -598,10 +603,93 @@ struct Report<'a> {
     overall: Vec<Score>,
     bootstrap: usize,
     seed: u64,
+    slices: Option<Slices>,
+}
+
+/// Where the filter loses most: the slices with the most excess nats over a reference.
+struct Slices {
+    /// The predictors compared: the filter first, the reference last.
+    names: Vec<&'static str>,
+    /// (slice, actions, summed nats per predictor), most excess first, at most the N asked.
+    rows: Vec<(Slice, usize, Vec<f64>)>,
+    /// The filter's whole excess over the reference, in nats.
+    excess: f64,
+}
+
+impl Slices {
+    fn new(e: &Evaluated, top: usize) -> Option<Slices> {
+        let reference = ["ideal", "rules"]
+            .into_iter()
+            .find(|n| e.predictors.iter().any(|p| p.name == *n))?;
+        let names: Vec<&'static str> = ["filter", "filter_known", reference]
+            .into_iter()
+            .filter_map(|n| e.predictors.iter().find(|p| p.name == n).map(|p| p.name))
+            .collect();
+        let predictions: Vec<&[[f64; HumanAction::COUNT]]> = names
+            .iter()
+            .filter_map(|n| e.predictors.iter().find(|p| p.name == *n))
+            .map(|p| p.predictions.as_slice())
+            .collect();
+        let last = names.len() - 1;
+        let mut rows = slice_nats(&e.ms, &predictions, |_| true);
+        let excess = rows.iter().map(|r| r.2[0] - r.2[last]).sum();
+        rows.sort_by(|a, b| (b.2[0] - b.2[last]).total_cmp(&(a.2[0] - a.2[last])));
+        rows.truncate(top);
+        Some(Slices {
+            names,
+            rows,
+            excess,
+        })
+    }
+
+    fn print(&self) {
+        let last = self.names.len() - 1;
+        println!(
+            "
+where the filter loses most to the {} ({:.0} excess nats in all; mean nats per action):",
+            self.names[last], self.excess
+        );
+        print!(
+            "  {:<58} {:>5}",
+            "previous → this action, who moved last", "n"
+        );
+        for name in &self.names {
+            print!(" {name:>12}");
+        }
+        println!(" {:>8} {:>6}", "excess", "share");
+        for (slice, n, nats) in &self.rows {
+            print!("  {:<58} {n:>5}", slice.describe());
+            for v in nats {
+                print!(" {:>12.3}", v / *n as f64);
+            }
+            let excess = nats[0] - nats[last];
+            println!(
+                " {excess:>8.1} {:>5.1}%",
+                100.0 * excess / self.excess.max(f64::MIN_POSITIVE)
+            );
+        }
+    }
+
+    fn json(&self) -> serde_json::Value {
+        let last = self.names.len() - 1;
+        json!({
+            "reference": self.names[last],
+            "excess_nats": self.excess,
+            "rows": self.rows.iter().map(|(slice, n, nats)| json!({
+                "slice": slice.describe(),
+                "previous": slice.previous.map(|k| k.name()),
+                "kind": slice.kind.name(),
+                "last_mover": slice.last_mover.map(|a| format!("{a:?}").to_lowercase()),
+                "n": n,
+                "mean_nats": self.names.iter().zip(nats).map(|(name, v)| (name.to_string(), json!(v / *n as f64))).collect::<serde_json::Map<_, _>>(),
+                "excess_nats": nats[0] - nats[last],
+            })).collect::<Vec<_>>(),
+        })
+    }
 }
 
 impl<'a> Report<'a> {
-    fn new(e: &'a Evaluated, bootstrap: usize, seed: u64) -> Self {
+    fn new(e: &'a Evaluated, bootstrap: usize, seed: u64, slices: Option<usize>) -> Self {
         let overall = e
             .predictors
             .iter()
@@ -612,6 +700,7 @@ impl<'a> Report<'a> {
             overall,
             bootstrap,
             seed,
+            slices: slices.and_then(|top| Slices::new(e, top)),
         }
     }
 
@@ -833,6 +922,9 @@ impl<'a> Report<'a> {
             }
             println!();
         }
+        if let Some(slices) = &self.slices {
+            slices.print();
+        }
     }
 
     fn json(&self, config: &FilterConfig) -> serde_json::Value {
@@ -904,7 +996,7 @@ impl<'a> Report<'a> {
             })
             .collect();
         let kinds: Vec<&str> = ActionKind::ALL.iter().map(|k| k.name()).collect();
-        json!({
+        let mut out = json!({
             "session": e.name,
             "predictions": e.ms.len(),
             "episodes": e.episodes,
@@ -915,7 +1007,11 @@ impl<'a> Report<'a> {
             "confusion": { "kinds": kinds, "rows_actual_columns_predicted": confusion(&e.ms, &e.predictors[0].predictions) },
             "paper_real_people": PAPER.iter().map(|(k, v)| json!({"figure": k, "value": v})).collect::<Vec<_>>(),
             "bootstrap": { "resamples": self.bootstrap, "unit": "episode", "seed": self.seed },
-        })
+        });
+        if let Some(slices) = &self.slices {
+            out["slices"] = slices.json();
+        }
+        out
     }
 }
 

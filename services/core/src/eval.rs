@@ -121,6 +121,10 @@ pub struct Moment {
     pub own_alpha_s: Option<f64>,
     /// For a press: where it was made.
     pub press_at: Option<PressAt>,
+    /// The kind of the person's previous action in the episode (`None` for its first).
+    pub previous: Option<ActionKind>,
+    /// Who made the episode's last move before this action (`None` before any).
+    pub last_mover: Option<Actor>,
 }
 
 /// Runs `config`'s filter over `episodes` and returns, for every human action, the filter's
@@ -458,6 +462,8 @@ pub fn moments(episodes: &[EpisodeRecord]) -> Vec<Moment> {
     let mut out = Vec::new();
     for (i, ep) in episodes.iter().enumerate() {
         let mut state = ep.task.start();
+        let mut previous = None;
+        let mut last_mover = None;
         for e in &ep.events {
             if let Some(actual) = action_of(&e.event) {
                 out.push(Moment {
@@ -478,10 +484,14 @@ pub fn moments(episodes: &[EpisodeRecord]) -> Vec<Moment> {
                         HumanAction::Press(c) => Some(PressAt::of(&ep.task, state, c)),
                         HumanAction::Gather(_) => None,
                     },
+                    previous,
+                    last_mover,
                 });
+                previous = Some(ActionKind::of(actual));
             }
-            if let Event::Transition { to, .. } = e.event {
+            if let Event::Transition { to, actor, .. } = e.event {
                 state = to;
+                last_mover = Some(actor);
             }
         }
     }
@@ -569,6 +579,63 @@ pub fn score(
         hit_rate_ci,
         likelihood_ci,
     }
+}
+
+/// A slice of the actions, for finding where a predictor loses to another: the kind of the
+/// person's previous action, the kind of this one, and who moved last.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct Slice {
+    pub previous: Option<ActionKind>,
+    pub kind: ActionKind,
+    pub last_mover: Option<Actor>,
+}
+
+impl Slice {
+    pub fn of(m: &Moment) -> Slice {
+        Slice {
+            previous: m.previous,
+            kind: ActionKind::of(m.actual),
+            last_mover: m.last_mover,
+        }
+    }
+
+    /// E.g. `task gathering → task press, after the robot`.
+    pub fn describe(self) -> String {
+        let after = match self.last_mover {
+            None => "before any move",
+            Some(Actor::Human) => "after the person's move",
+            Some(Actor::Robot) => "after the robot's move",
+        };
+        format!(
+            "{} → {}, {after}",
+            self.previous.map_or("start", ActionKind::name),
+            self.kind.name()
+        )
+    }
+}
+
+/// Per slice of the moments `include` keeps: the number of actions and each predictor's
+/// summed −ln p(actual) (floored as in [`score`]). `predictions[j]` is predictor j's, aligned
+/// with `moments`. Sorted by slice.
+pub fn slice_nats(
+    moments: &[Moment],
+    predictions: &[&[[f64; HumanAction::COUNT]]],
+    include: impl Fn(&Moment) -> bool,
+) -> Vec<(Slice, usize, Vec<f64>)> {
+    let mut by: std::collections::BTreeMap<Slice, (usize, Vec<f64>)> = Default::default();
+    for (i, m) in moments.iter().enumerate() {
+        if !include(m) {
+            continue;
+        }
+        let (n, nats) = by
+            .entry(Slice::of(m))
+            .or_insert_with(|| (0, vec![0.0; predictions.len()]));
+        *n += 1;
+        for (sum, p) in nats.iter_mut().zip(predictions) {
+            *sum -= p[i][m.actual.index()].max(1e-12).ln();
+        }
+    }
+    by.into_iter().map(|(s, (n, nats))| (s, n, nats)).collect()
 }
 
 /// Counts of (actual kind, predicted kind) of the argmax prediction.
@@ -680,5 +747,43 @@ mod tests {
             .unwrap();
         let s = score(&ms, &f, |_| true, 0, 1);
         assert!((s.hit_rate - counts[top] as f64 / ms.len() as f64).abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_slices_split_the_log_loss_by_the_previous_action_and_the_last_mover() {
+        let config = SessionConfig {
+            habituation_episodes: 0,
+            episodes: 3,
+            ..Default::default()
+        };
+        let eps = simulate(&default_population(), &config, 2).unwrap();
+        let ms = moments(&eps);
+        // Each episode's first action has no previous one; a move of the person's own comes
+        // after a press of it.
+        for (i, m) in ms.iter().enumerate() {
+            let first = i == 0 || ms[i - 1].episode != m.episode;
+            assert_eq!(m.previous.is_none(), first);
+            if !first {
+                assert_eq!(m.previous, Some(ActionKind::of(ms[i - 1].actual)));
+            }
+            if m.last_mover == Some(Actor::Human) {
+                assert!(!first);
+            }
+        }
+        assert!(ms.iter().any(|m| m.last_mover == Some(Actor::Robot)));
+        let uniform = vec![[1.0 / 12.0; 12]; ms.len()];
+        let f = frequency_predictions(&ms, true);
+        let slices = slice_nats(&ms, &[&uniform, &f], |_| true);
+        // The slices partition the actions, and their nats sum to the whole log-loss.
+        let n: usize = slices.iter().map(|s| s.1).sum();
+        assert_eq!(n, ms.len());
+        let whole = score(&ms, &f, |_| true, 0, 1).log_loss * ms.len() as f64;
+        let summed: f64 = slices.iter().map(|s| s.2[1]).sum();
+        assert!((whole - summed).abs() < 1e-6 * whole, "{whole} vs {summed}");
+        for (slice, n, nats) in &slices {
+            assert!((nats[0] - *n as f64 * 12f64.ln()).abs() < 1e-9);
+            assert!(!slice.describe().is_empty());
+        }
+        assert!(slices.windows(2).all(|w| w[0].0 < w[1].0));
     }
 }

@@ -90,7 +90,7 @@ impl fmt::Display for Colour {
 }
 
 /// Who presses a button.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub enum Actor {
     Robot,
     Human,
