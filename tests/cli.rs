@@ -490,6 +490,24 @@ fn eval_without_a_file_scores_both_simulated_populations_and_draws_the_learning_
             .as_f64()
             .unwrap();
         assert!((hits as f64 / n as f64 - hit_rate).abs() < 1e-9, "{key}");
+        // And so does a log-loss computed from it (tiny probabilities are not rounded away).
+        for predictor in ["filter", "ideal"] {
+            let loss: f64 = scored
+                .iter()
+                .map(|r| {
+                    let p: f64 = r[col(&format!("{predictor}.p_actual"))].parse().unwrap();
+                    -p.max(1e-12).ln()
+                })
+                .sum::<f64>()
+                / n as f64;
+            let want = pop["predictors"][predictor]["overall"]["log_loss"]
+                .as_f64()
+                .unwrap();
+            assert!(
+                (loss - want).abs() < 1e-4 * want,
+                "{key} {predictor}: {loss} vs {want}"
+            );
+        }
         for r in &scored {
             let p = |a: &str| r[col(&format!("filter.{a}"))].parse::<f64>().unwrap();
             let names =

@@ -482,6 +482,16 @@ pub fn run(args: Args) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
+/// A probability for the CSV: six decimals, or six significant digits where that would round
+/// it away, so that a log-loss computed from the file is `aware eval`'s.
+fn probability(v: f64) -> String {
+    if v == 0.0 || v >= 1e-3 {
+        format!("{v:.6}")
+    } else {
+        format!("{v:.5e}")
+    }
+}
+
 /// Every action of every evaluated population, one CSV row each: where it happened (the
 /// population, participant, episode of the session, habituation or not, time), whose turn it
 /// truly was, the participant's own certainty where a simulator logged it, the action and its
@@ -541,10 +551,10 @@ fn write_predictions(evaluated: &[Evaluated], path: &Path) -> Result<()> {
                     continue;
                 };
                 let q = &p.predictions[k];
-                row.extend(q.iter().map(|v| format!("{v:.6}")));
+                row.extend(q.iter().map(|&v| probability(v)));
                 let best = aware_core::stats::argmax(q);
                 let actual = m.actual.index();
-                row.push(format!("{:.6}", q[actual]));
+                row.push(probability(q[actual]));
                 row.push(
                     HumanAction::from_index(best)
                         .map_or("", HumanAction::name)
