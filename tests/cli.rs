@@ -425,6 +425,8 @@ fn eval_without_a_file_scores_both_simulated_populations_and_draws_the_learning_
         p(&csv),
         "--slices",
         "5",
+        "--best-fixed",
+        "2",
     ]);
     assert!(out.status.success(), "{}", text(&out.stderr));
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
@@ -435,6 +437,13 @@ fn eval_without_a_file_scores_both_simulated_populations_and_draws_the_learning_
     for (name, pop) in pops {
         let slices = &pop["slices"];
         assert_eq!(slices["reference"], "ideal", "{name}");
+        // The best fixed profile's bound is there for either population, in the slices too.
+        let best = &pop["predictors"]["filter_best_fixed"]["overall"];
+        assert_eq!(best["n"], pop["predictions"], "{name}");
+        assert!(
+            slices["rows"][0]["mean_nats"]["filter_best_fixed"].is_f64(),
+            "{name}"
+        );
         let n = pop["predictions"].as_f64().unwrap();
         let loss = |k: &str| {
             pop["predictors"][k]["overall"]["log_loss"]

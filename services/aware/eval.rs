@@ -17,9 +17,9 @@ use aware_core::EpisodeRecord;
 use aware_core::QModel;
 use aware_core::belief::{FilterConfig, FilterModel};
 use aware_core::eval::{
-    ActionKind, Moment, PressAt, Score, Slice, adaptive_predictions_lopo, confusion,
-    filter_predictions, frequency_predictions, ideal_predictions, known_params_predictions,
-    moments, rule_predictions, score, slice_nats,
+    ActionKind, Moment, PressAt, Score, Slice, adaptive_predictions_lopo, best_fixed_predictions,
+    confusion, filter_predictions, frequency_predictions, ideal_predictions,
+    known_params_predictions, moments, rule_predictions, score, slice_nats,
 };
 use aware_core::experiment::{PopulationModel, SessionConfig, population};
 use aware_core::habitual::HabitParams;
@@ -73,6 +73,11 @@ pub struct Args {
     /// who moved last) with the most excess nats, each predictor's mean nats in them
     #[arg(long, value_name = "N", num_args = 0..=1, default_missing_value = "12")]
     slices: Option<usize>,
+    /// Also pin the adaptive filter on each person's best of N fixed profiles, chosen on that
+    /// person's own scored actions (`filter_best_fixed`: in-sample, an optimistic bound of
+    /// what learning could reach with the person model; slow, N runs per person)
+    #[arg(long, value_name = "N", num_args = 0..=1, default_missing_value = "200", default_value_t = 0)]
+    best_fixed: usize,
 }
 
 /// Reads a filter config file (TOML, unknown keys refused) and validates it.
@@ -189,7 +194,8 @@ pub fn all_predictors(
     config: &FilterConfig,
     particles: usize,
     lopo: bool,
-    scored: &dyn Fn(&Moment) -> bool,
+    best_fixed: usize,
+    scored: &(dyn Fn(&Moment) -> bool + Sync),
 ) -> Vec<Predictor> {
     let ms = moments(episodes);
     let paper = config.paper();
@@ -222,7 +228,12 @@ pub fn all_predictors(
             let known = adaptive
                 .then(|| known_params_predictions(episodes, params, &config.adaptive))
                 .flatten();
-            (lopo, known)
+            let best = (adaptive && best_fixed > 0).then(|| {
+                best_fixed_predictions(episodes, &config.adaptive, best_fixed, scored, &|id, n| {
+                    eprintln!("best fixed profile: participant {id}, {n} profiles tried")
+                })
+            });
+            (lopo, known, best)
         });
         let filter = filter_predictions(episodes, config);
         (
@@ -231,7 +242,7 @@ pub fn all_predictors(
             ideal.join().ok().flatten(),
         )
     });
-    let (lopo, known) = lopo;
+    let (lopo, known, best) = lopo;
     let mut list = vec![Predictor {
         name: "filter",
         what: if adaptive {
@@ -252,6 +263,13 @@ pub fn all_predictors(
         list.push(Predictor {
             name: "filter_known",
             what: "the adaptive filter with each participant's true parameters fixed (where its person model can express them): the gap to the ideal left to the model",
+            predictions: p,
+        });
+    }
+    if let Some(p) = best {
+        list.push(Predictor {
+            name: "filter_best_fixed",
+            what: "the adaptive filter pinned on each person's best fixed profile of those tried, chosen on that person's own scored actions (in-sample: an optimistic bound of what learning could reach)",
             predictions: p,
         });
     }
@@ -363,6 +381,7 @@ impl Evaluated {
             config,
             args.particles,
             args.lopo,
+            args.best_fixed,
             &scored,
         );
         let keep: Vec<bool> = all_ms.iter().map(scored).collect();
@@ -631,7 +650,7 @@ impl Slices {
         let reference = ["ideal", "rules"]
             .into_iter()
             .find(|n| e.predictors.iter().any(|p| p.name == *n))?;
-        let names: Vec<&'static str> = ["filter", "filter_known", reference]
+        let names: Vec<&'static str> = ["filter", "filter_known", "filter_best_fixed", reference]
             .into_iter()
             .filter_map(|n| e.predictors.iter().find(|p| p.name == n).map(|p| p.name))
             .collect();

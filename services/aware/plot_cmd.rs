@@ -60,6 +60,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
         &config,
         256,
         false,
+        0,
         &recorded,
     )
     .into_iter()

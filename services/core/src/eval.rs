@@ -341,12 +341,29 @@ pub fn known_params_predictions(
     params: &std::collections::BTreeMap<u32, crate::people::PersonParams>,
     config: &crate::belief::adaptive::AdaptiveConfig,
 ) -> Option<Vec<[f64; HumanAction::COUNT]>> {
+    let mut profiles = std::collections::BTreeMap::new();
+    for ep in episodes {
+        let p = known_profile(params.get(&ep.participant)?)?;
+        profiles.insert(ep.participant, p);
+    }
+    Some(pinned_predictions(episodes, config, profiles))
+}
+
+/// The adaptive filter over `episodes` with each participant's profile fixed on the one
+/// `profiles` names ([`AdaptiveFilter::pin`]; learnt as always where it names none).
+///
+/// [`AdaptiveFilter::pin`]: crate::belief::adaptive::AdaptiveFilter::pin
+fn pinned_predictions(
+    episodes: &[EpisodeRecord],
+    config: &crate::belief::adaptive::AdaptiveConfig,
+    profiles: std::collections::BTreeMap<u32, crate::belief::adaptive::Profile>,
+) -> Vec<[f64; HumanAction::COUNT]> {
     use crate::belief::adaptive::{AdaptiveFilter, Profile};
-    struct Known {
+    struct Pinned {
         filter: AdaptiveFilter,
         profiles: std::collections::BTreeMap<u32, Profile>,
     }
-    impl OnlinePredictor for Known {
+    impl OnlinePredictor for Pinned {
         fn start_participant(&mut self, participant: u32) {
             self.filter.start_participant();
             if let Some(p) = self.profiles.get(&participant) {
@@ -363,16 +380,57 @@ pub fn known_params_predictions(
             self.filter.predict()
         }
     }
-    let mut profiles = std::collections::BTreeMap::new();
-    for ep in episodes {
-        let p = known_profile(params.get(&ep.participant)?)?;
-        profiles.insert(ep.participant, p);
-    }
-    let mut known = Known {
+    let mut pinned = Pinned {
         filter: AdaptiveFilter::new(config.clone()),
         profiles,
     };
-    Some(online_predictions(episodes, &mut known))
+    online_predictions(episodes, &mut pinned)
+}
+
+/// For each participant of `episodes`, the adaptive filter pinned on the best of `n` fixed
+/// profiles (the points of a design of `n` over the unit cube, each with a memory of the grid
+/// in turn), best by the log-loss of that participant's own actions that
+/// `scored` keeps: chosen in-sample, so an optimistic bound of what learning the person
+/// could reach with this person model, for any population (no true parameters needed).
+/// What separates it from the filter is the learning's; from the ideal observer, the
+/// model's. `tried` is told each participant's number and the candidates' count as it goes.
+pub fn best_fixed_predictions(
+    episodes: &[EpisodeRecord],
+    config: &crate::belief::adaptive::AdaptiveConfig,
+    n: usize,
+    scored: &dyn Fn(&Moment) -> bool,
+    tried: &dyn Fn(u32, usize),
+) -> Vec<[f64; HumanAction::COUNT]> {
+    let mut ids: Vec<u32> = episodes.iter().map(|e| e.participant).collect();
+    ids.dedup();
+    let points = crate::belief::adaptive::Profile::design_points(n.max(1));
+    let grid = crate::belief::adaptive::Memory::grid();
+    let mut out = Vec::new();
+    for id in ids {
+        let eps: Vec<EpisodeRecord> = episodes
+            .iter()
+            .filter(|e| e.participant == id)
+            .cloned()
+            .collect();
+        let ms = moments(&eps);
+        let mut best: Option<(f64, Vec<[f64; HumanAction::COUNT]>)> = None;
+        for (i, u) in points.iter().enumerate() {
+            let p = crate::belief::adaptive::Profile::at(u).with(grid[i % grid.len()]);
+            let preds = pinned_predictions(&eps, config, [(id, p)].into());
+            let loss: f64 = ms
+                .iter()
+                .zip(&preds)
+                .filter(|(m, _)| scored(m))
+                .map(|(m, q)| -q[m.actual.index()].max(1e-12).ln())
+                .sum();
+            if best.as_ref().is_none_or(|b| loss < b.0) {
+                best = Some((loss, preds));
+            }
+        }
+        tried(id, points.len());
+        out.extend(best.map_or_else(|| vec![[0.0; HumanAction::COUNT]; ms.len()], |b| b.1));
+    }
+    out
 }
 
 /// A hand-written rule predictor, the non-filter baseline a careful person would write down:
@@ -785,5 +843,46 @@ mod tests {
             assert!(!slice.describe().is_empty());
         }
         assert!(slices.windows(2).all(|w| w[0].0 < w[1].0));
+    }
+
+    #[test]
+    fn the_best_fixed_profile_is_the_one_of_those_tried_that_predicted_the_person_best() {
+        use crate::belief::adaptive::{AdaptiveConfig, Memory, Profile};
+        let config = SessionConfig {
+            habituation_episodes: 1,
+            episodes: 2,
+            ..Default::default()
+        };
+        let people = &default_population()[..2];
+        let eps = simulate(people, &config, 4).unwrap();
+        let scored = |m: &Moment| !m.habituation;
+        let adaptive = AdaptiveConfig::default();
+        let best = best_fixed_predictions(&eps, &adaptive, 3, &scored, &|_, _| {});
+        let ms = moments(&eps);
+        assert_eq!(best.len(), ms.len());
+        let loss = |preds: &[[f64; 12]], id: u32| -> f64 {
+            ms.iter()
+                .zip(preds)
+                .filter(|(m, _)| m.participant == id && scored(m))
+                .map(|(m, q)| -q[m.actual.index()].max(1e-12).ln())
+                .sum()
+        };
+        let points = Profile::design_points(3);
+        let grid = Memory::grid();
+        for spec in people {
+            let tried: Vec<f64> = (0..3)
+                .map(|i| {
+                    let p = Profile::at(&points[i]).with(grid[i % grid.len()]);
+                    loss(
+                        &pinned_predictions(&eps, &adaptive, [(spec.id, p)].into()),
+                        spec.id,
+                    )
+                })
+                .collect();
+            let least = tried.iter().copied().fold(f64::INFINITY, f64::min);
+            assert_eq!(loss(&best, spec.id), least, "{tried:?}");
+            // The candidates differ: the choice is a real one.
+            assert!(tried.iter().any(|&l| l != least), "{tried:?}");
+        }
     }
 }
