@@ -650,15 +650,13 @@ impl Slices {
         let reference = ["ideal", "rules"]
             .into_iter()
             .find(|n| e.predictors.iter().any(|p| p.name == *n))?;
-        let names: Vec<&'static str> = ["filter", "filter_known", "filter_best_fixed", reference]
+        let compared: Vec<&Predictor> = ["filter", "filter_known", "filter_best_fixed", reference]
             .into_iter()
-            .filter_map(|n| e.predictors.iter().find(|p| p.name == n).map(|p| p.name))
+            .filter_map(|n| e.predictors.iter().find(|p| p.name == n))
             .collect();
-        let predictions: Vec<&[[f64; HumanAction::COUNT]]> = names
-            .iter()
-            .filter_map(|n| e.predictors.iter().find(|p| p.name == *n))
-            .map(|p| p.predictions.as_slice())
-            .collect();
+        let names: Vec<&'static str> = compared.iter().map(|p| p.name).collect();
+        let predictions: Vec<&[[f64; HumanAction::COUNT]]> =
+            compared.iter().map(|p| p.predictions.as_slice()).collect();
         let last = names.len() - 1;
         let mut rows = slice_nats(&e.ms, &predictions, |_| true);
         let excess = rows.iter().map(|r| r.2[0] - r.2[last]).sum();

@@ -246,18 +246,12 @@ impl OnlinePredictor for crate::belief::adaptive::AdaptiveFilter {
     }
 }
 
-/// The adaptive filter's predictions over `episodes`, each participant starting from a
-/// population prior fitted to the *other* participants (leave-one-participant-out: their
-/// posteriors at the end of their sessions, each run from the design prior first).
-pub fn adaptive_predictions_lopo(
-    episodes: &[EpisodeRecord],
-    config: &crate::belief::adaptive::AdaptiveConfig,
-) -> Vec<[f64; HumanAction::COUNT]> {
-    use crate::belief::adaptive::AdaptiveFilter;
+/// Each participant's session of `episodes` (its episodes in order), the participants in the
+/// order they come.
+fn sessions(episodes: &[EpisodeRecord]) -> Vec<(u32, Vec<EpisodeRecord>)> {
     let mut ids: Vec<u32> = episodes.iter().map(|e| e.participant).collect();
     ids.dedup();
-    let sessions: Vec<(u32, Vec<EpisodeRecord>)> = ids
-        .iter()
+    ids.iter()
         .map(|&id| {
             let eps = episodes
                 .iter()
@@ -266,7 +260,23 @@ pub fn adaptive_predictions_lopo(
                 .collect();
             (id, eps)
         })
-        .collect();
+        .collect()
+}
+
+/// −ln p, with p floored at 1e-12: what an action costs a predictor that gave it `p`.
+pub fn nats(p: f64) -> f64 {
+    -p.max(1e-12).ln()
+}
+
+/// The adaptive filter's predictions over `episodes`, each participant starting from a
+/// population prior fitted to the *other* participants (leave-one-participant-out: their
+/// posteriors at the end of their sessions, each run from the design prior first).
+pub fn adaptive_predictions_lopo(
+    episodes: &[EpisodeRecord],
+    config: &crate::belief::adaptive::AdaptiveConfig,
+) -> Vec<[f64; HumanAction::COUNT]> {
+    use crate::belief::adaptive::AdaptiveFilter;
+    let sessions = sessions(episodes);
     // Pass 1: everybody from the design prior; keep where each ended.
     let ends: Vec<_> = sessions
         .iter()
@@ -401,32 +411,27 @@ pub fn best_fixed_predictions(
     scored: &dyn Fn(&Moment) -> bool,
     tried: &dyn Fn(u32, usize),
 ) -> Vec<[f64; HumanAction::COUNT]> {
-    let mut ids: Vec<u32> = episodes.iter().map(|e| e.participant).collect();
-    ids.dedup();
     let points = crate::belief::adaptive::Profile::design_points(n.max(1));
     let grid = crate::belief::adaptive::Memory::grid();
     let mut out = Vec::new();
-    for id in ids {
-        let eps: Vec<EpisodeRecord> = episodes
-            .iter()
-            .filter(|e| e.participant == id)
-            .cloned()
-            .collect();
+    for (id, eps) in sessions(episodes) {
         let ms = moments(&eps);
-        let mut best: Option<(f64, Vec<[f64; HumanAction::COUNT]>)> = None;
-        for (i, u) in points.iter().enumerate() {
-            let p = crate::belief::adaptive::Profile::at(u).with(grid[i % grid.len()]);
-            let preds = pinned_predictions(&eps, config, [(id, p)].into());
-            let loss: f64 = ms
-                .iter()
-                .zip(&preds)
-                .filter(|(m, _)| scored(m))
-                .map(|(m, q)| -q[m.actual.index()].max(1e-12).ln())
-                .sum();
-            if best.as_ref().is_none_or(|b| loss < b.0) {
-                best = Some((loss, preds));
-            }
-        }
+        // The first of the least, as the points are listed.
+        let best = points
+            .iter()
+            .enumerate()
+            .map(|(i, u)| {
+                let p = crate::belief::adaptive::Profile::at(u).with(grid[i % grid.len()]);
+                let preds = pinned_predictions(&eps, config, [(id, p)].into());
+                let loss: f64 = ms
+                    .iter()
+                    .zip(&preds)
+                    .filter(|(m, _)| scored(m))
+                    .map(|(m, q)| nats(q[m.actual.index()]))
+                    .sum();
+                (loss, preds)
+            })
+            .min_by(|a, b| a.0.total_cmp(&b.0));
         tried(id, points.len());
         out.extend(best.map_or_else(|| vec![[0.0; HumanAction::COUNT]; ms.len()], |b| b.1));
     }
@@ -619,7 +624,7 @@ pub fn score(
         let hit = f64::from(u8::from(argmax(p) == a));
         h += hit;
         l += p[a];
-        ll -= p[a].max(1e-12).ln();
+        ll += nats(p[a]);
         n += 1;
         hits[m.episode] += hit;
         lik[m.episode] += p[a];
@@ -685,15 +690,15 @@ pub fn slice_nats(
         if !include(m) {
             continue;
         }
-        let (n, nats) = by
+        let (n, sums) = by
             .entry(Slice::of(m))
             .or_insert_with(|| (0, vec![0.0; predictions.len()]));
         *n += 1;
-        for (sum, p) in nats.iter_mut().zip(predictions) {
-            *sum -= p[i][m.actual.index()].max(1e-12).ln();
+        for (sum, p) in sums.iter_mut().zip(predictions) {
+            *sum += nats(p[i][m.actual.index()]);
         }
     }
-    by.into_iter().map(|(s, (n, nats))| (s, n, nats)).collect()
+    by.into_iter().map(|(s, (n, sums))| (s, n, sums)).collect()
 }
 
 /// Counts of (actual kind, predicted kind) of the argmax prediction.
@@ -864,7 +869,7 @@ mod tests {
             ms.iter()
                 .zip(preds)
                 .filter(|(m, _)| m.participant == id && scored(m))
-                .map(|(m, q)| -q[m.actual.index()].max(1e-12).ln())
+                .map(|(m, q)| nats(q[m.actual.index()]))
                 .sum()
         };
         let points = Profile::design_points(3);
