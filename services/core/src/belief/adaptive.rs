@@ -793,6 +793,10 @@ fn kind_of_index(i: usize) -> usize {
 struct Habits {
     coarse: [[f64; KINDS]; COARSE],
     fine: [[f64; KINDS]; FINE],
+    /// Where unused biases fade to: the population's ([`Habits::population`]; none for a
+    /// first person).
+    home_coarse: [[f64; KINDS]; COARSE],
+    home_fine: [[f64; KINDS]; FINE],
     counts: [[f64; KINDS]; COARSE],
     weight: f64,
 }
@@ -805,9 +809,45 @@ impl Habits {
         Habits {
             coarse: [[0.0; KINDS]; COARSE],
             fine: [[0.0; KINDS]; FINE],
+            home_coarse: [[0.0; KINDS]; COARSE],
+            home_fine: [[0.0; KINDS]; FINE],
             counts: [[0.5; KINDS]; COARSE],
             weight: Habits::FLOOR,
         }
+    }
+
+    /// The biases, flat: the coarse contexts, then the fine ones, [`KINDS`] each.
+    fn biases(&self) -> Vec<f64> {
+        self.coarse
+            .iter()
+            .chain(self.fine.iter())
+            .flat_map(|b| b.iter().copied())
+            .collect()
+    }
+
+    /// A new person's start: the mean of the biases other people ended their sessions with
+    /// (those of the right size; none, no biases), which their biases also fade back to.
+    /// What the person model gets wrong of everybody in a population is then corrected from
+    /// the first action on, and what is this person's own is learnt on top.
+    fn population(people: &[&PersonPosterior]) -> Habits {
+        let mut h = Habits::new();
+        let ended: Vec<&[f64]> = people
+            .iter()
+            .map(|p| p.habits.as_slice())
+            .filter(|b| b.len() == (COARSE + FINE) * KINDS)
+            .collect();
+        let share = 1.0 / ended.len().max(1) as f64;
+        for b in ended {
+            let rows = h.home_coarse.iter_mut().chain(h.home_fine.iter_mut());
+            for (row, from) in rows.zip(b.chunks_exact(KINDS)) {
+                for (x, v) in row.iter_mut().zip(from) {
+                    *x += share * v;
+                }
+            }
+        }
+        h.coarse = h.home_coarse;
+        h.fine = h.home_fine;
+        h
     }
 
     /// The frequencies' prediction in coarse context `c`, the colour of a press by `model`.
@@ -879,8 +919,10 @@ impl Habits {
         let actual = kind_of_index(a.index());
         for (k, qk) in q.iter().enumerate() {
             let g = f64::from(u8::from(k == actual)) - qk;
-            self.coarse[ctx.0][k] += 0.5 * rate * g - fade * self.coarse[ctx.0][k];
-            self.fine[ctx.1][k] += rate * g - fade * self.fine[ctx.1][k];
+            let (coarse, home) = (&mut self.coarse[ctx.0][k], self.home_coarse[ctx.0][k]);
+            *coarse += 0.5 * rate * g - fade * (*coarse - home);
+            let (fine, home) = (&mut self.fine[ctx.1][k], self.home_fine[ctx.1][k]);
+            *fine += rate * g - fade * (*fine - home);
         }
     }
 }
@@ -892,6 +934,11 @@ pub struct PersonPosterior {
     pub points: Vec<([f64; DIMS], f64)>,
     /// The weight of each memory of [`Memory::grid`].
     pub memory: Vec<f64>,
+    /// The model-free component's biases as they ended (opaque: for
+    /// [`AdaptiveFilter::set_population`]; empty, none).
+    pub habits: Vec<f64>,
+    /// How the person chose its ways, planned and on the spot (opaque, as `habits`).
+    pub choice: Vec<f64>,
 }
 
 /// The adaptive filter. Feed it sessions: [`AdaptiveFilter::start_participant`], then per
@@ -916,6 +963,10 @@ pub struct AdaptiveFilter {
     memory: Vec<f64>,
     memory_prior: Vec<f64>,
     habits: Habits,
+    /// What a new person's model-free component starts from: the population's.
+    habits_start: Habits,
+    choice_start: Choice,
+    spot_start: Choice,
     /// For each state, the states reachable from it (bit sets).
     reach: Vec<Vec<u64>>,
     // Per event: features of each hypothesis, and the person model's policy of each
@@ -990,6 +1041,9 @@ impl AdaptiveFilter {
         let scratch = (k + m + PAIRS) * 2;
         AdaptiveFilter {
             habits: Habits::new(),
+            habits_start: Habits::new(),
+            choice_start: Choice::default(),
+            spot_start: Choice::default(),
             person: vec![1.0 / k as f64; k],
             prior: vec![1.0 / k as f64; k],
             memory: vec![1.0 / m as f64; m],
@@ -1094,6 +1148,14 @@ impl AdaptiveFilter {
                 .zip(self.person.iter().copied())
                 .collect(),
             memory: self.memory.clone(),
+            habits: self.habits.biases(),
+            choice: self
+                .choice
+                .weight
+                .iter()
+                .chain(&self.spot.weight)
+                .copied()
+                .collect(),
         }
     }
 
@@ -1177,6 +1239,9 @@ impl AdaptiveFilter {
             points.push(pick);
         }
         self.start_points = points;
+        self.habits_start = Habits::population(&people);
+        self.choice_start = Choice::population(&people, 0);
+        self.spot_start = Choice::population(&people, Choice::VARIANTS);
         self.prior = vec![1.0 / k as f64; k];
         let share = 0.75 / people.len() as f64;
         for w in self.memory_prior.iter_mut() {
@@ -1200,12 +1265,12 @@ impl AdaptiveFilter {
         self.people += 1;
         self.person.clone_from(&self.prior);
         self.memory.clone_from(&self.memory_prior);
-        self.habits = Habits::new();
+        self.habits.clone_from(&self.habits_start);
         self.slips.forget();
         self.ritual = Ritual::new();
         self.episodes = 0;
-        self.choice = Choice::default();
-        self.spot = Choice::default();
+        self.choice = self.choice_start.clone();
+        self.spot = self.spot_start.clone();
     }
 
     /// Begins an episode of `task`. What was learnt of the person is carried over, tempered.
@@ -1764,16 +1829,20 @@ const CHOICE_FEATURES: usize = 6;
 /// each followed strictly or loosely (the rest at random), updated by Bayes from the
 /// branches it took (each counted by the share this way of choosing made it: the filter
 /// keeps one for ways planned and one for ways picked on the spot) and tempered at each
-/// episode start so that it follows a person who changes its way.
+/// episode start so that it follows a person who changes its way. A new person starts from
+/// the population's: [`Choice::population`].
 #[derive(Debug, Clone)]
 struct Choice {
     weight: [f64; Choice::VARIANTS],
+    /// What it fades towards: the prior, or the population's.
+    home: [f64; Choice::VARIANTS],
 }
 
 impl Default for Choice {
     fn default() -> Choice {
         Choice {
             weight: Choice::prior(),
+            home: Choice::prior(),
         }
     }
 }
@@ -1799,6 +1868,36 @@ impl Choice {
     const RANDOM: f64 = 0.3;
     /// A rule of thumb is a habit: it fades slowly (0.9 was measured worse, 0.97–1 alike).
     const TEMPER: f64 = 0.97;
+    /// The prior's share in a population's start (0.1 and 0.2 measured alike, 0.02 and 0.5
+    /// worse).
+    const PRIOR_SHARE: f64 = 0.2;
+
+    /// A new person's start: the mean of the weights other people ended with (from `at` in
+    /// their flat `choice`: 0 for the planned ways, [`Choice::VARIANTS`] for the spot's),
+    /// with [`Choice::PRIOR_SHARE`] of the prior so that no rule is ruled out; it fades back
+    /// to this, not to the prior. Nobody before: the prior.
+    fn population(people: &[&PersonPosterior], at: usize) -> Choice {
+        let (prior, share) = (Choice::prior(), Choice::PRIOR_SHARE);
+        let ended: Vec<&[f64]> = people
+            .iter()
+            .filter_map(|p| p.choice.get(at..at + Choice::VARIANTS))
+            .collect();
+        if ended.is_empty() {
+            return Choice::default();
+        }
+        let n = ended.len() as f64;
+        let mut weight: [f64; Choice::VARIANTS] = std::array::from_fn(|v| share * prior[v]);
+        for w in ended {
+            for (x, v) in weight.iter_mut().zip(w) {
+                *x += (1.0 - share) * v / n;
+            }
+        }
+        normalise(&mut weight);
+        Choice {
+            weight,
+            home: weight,
+        }
+    }
 
     fn prior() -> [f64; Choice::VARIANTS] {
         let rest = (1.0 - Choice::RANDOM) / (Choice::VARIANTS - 1) as f64;
@@ -1882,10 +1981,10 @@ impl Choice {
         normalise(&mut self.weight);
     }
 
-    /// An episode begins: what was learnt fades a little towards the prior.
+    /// An episode begins: what was learnt fades a little towards the start (the prior, or
+    /// the population's).
     fn temper(&mut self) {
-        let prior = Choice::prior();
-        for (w, p) in self.weight.iter_mut().zip(prior) {
+        for (w, p) in self.weight.iter_mut().zip(self.home) {
             *w = w.max(1e-300).powf(Choice::TEMPER) * p.powf(1.0 - Choice::TEMPER);
         }
         normalise(&mut self.weight);
@@ -2475,7 +2574,8 @@ fn features(scene: &Scene<'_>, course: &Course<'_>, h: &Hypothesis) -> Features 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::task::{BoardLayout, EdgeId};
+    use crate::rules::GatherKind;
+    use crate::task::{BoardLayout, Colour, EdgeId};
 
     /// The mixture's probability that `e` is taken among `edges`.
     fn p_of(c: &Choice, edges: &[EdgeId], e: EdgeId, x: &[[f64; CHOICE_FEATURES]]) -> f64 {
@@ -2559,6 +2659,118 @@ mod tests {
         for (a, b) in c.weight.iter().zip(Choice::prior()) {
             assert!((a - b).abs() < 1e-12);
         }
+    }
+
+    /// A person's end as the population prior reads it: `choice` planned, the prior on the
+    /// spot, and `habits`' biases.
+    fn ended(choice: &Choice, habits: &Habits) -> PersonPosterior {
+        PersonPosterior {
+            habits: habits.biases(),
+            choice: choice
+                .weight
+                .iter()
+                .chain(&Choice::prior())
+                .copied()
+                .collect(),
+            ..PersonPosterior::default()
+        }
+    }
+
+    #[test]
+    fn a_population_of_lowest_colour_choosers_starts_a_new_person_there_and_it_stays_home() {
+        let b = branches();
+        let mut taught = Choice::default();
+        for (edges, x, lowest) in &b[..6] {
+            taught.learn(edges, edges[*lowest], x, 1.0);
+        }
+        let people = [
+            ended(&taught, &Habits::new()),
+            ended(&taught, &Habits::new()),
+        ];
+        let refs: Vec<&PersonPosterior> = people.iter().collect();
+        let start = Choice::population(&refs, 0);
+        let fresh = Choice::default();
+        for (edges, x, lowest) in &b[6..] {
+            let (p, p0) = (
+                p_of(&start, edges, edges[*lowest], x),
+                p_of(&fresh, edges, edges[*lowest], x),
+            );
+            assert!(
+                p > 0.7 && p0 < 0.6,
+                "lowest colour: {p} from the population, {p0} fresh"
+            );
+        }
+        // The prior keeps a share: the random rule is not ruled out.
+        assert!(start.weight[0] >= Choice::PRIOR_SHARE * Choice::RANDOM - 1e-12);
+        // On the spot nobody learnt anything: the prior.
+        let spot = Choice::population(&refs, Choice::VARIANTS);
+        for (a, p) in spot.weight.iter().zip(Choice::prior()) {
+            assert!((a - p).abs() < 1e-12);
+        }
+        // It fades back to the population's start, not to the prior.
+        let mut c = start.clone();
+        for (edges, x, lowest) in &b {
+            c.learn(edges, edges[(lowest + 1) % edges.len()], x, 1.0);
+        }
+        for _ in 0..400 {
+            c.temper();
+        }
+        for (a, s) in c.weight.iter().zip(start.weight) {
+            assert!((a - s).abs() < 1e-3, "{a} against the start's {s}");
+        }
+        // Nobody before, or people without a record of their ways: the prior.
+        let bare = [PersonPosterior::default()];
+        for who in [&[][..], &bare[..]] {
+            let refs: Vec<&PersonPosterior> = who.iter().collect();
+            assert_eq!(Choice::population(&refs, 0).weight, Choice::prior());
+        }
+    }
+
+    #[test]
+    fn a_new_persons_habits_start_from_the_mean_of_other_peoples_and_fade_back_to_it() {
+        // One person who looked at the state where the model said a press: a bias.
+        let mut looker = Habits::new();
+        let mut model = [0.0; HumanAction::COUNT];
+        model[0] = 0.9;
+        model[10] = 0.1;
+        for _ in 0..30 {
+            looker.learn(
+                &model,
+                (1, 7),
+                HumanAction::Gather(GatherKind::State),
+                0.3,
+                0.0,
+            );
+        }
+        let (coarse, fine) = (looker.coarse[1][2], looker.fine[7][2]);
+        assert!(
+            coarse > 0.5 && fine > 1.0,
+            "the biases learnt: {coarse}, {fine}"
+        );
+        let people = [
+            ended(&Choice::default(), &looker),
+            ended(&Choice::default(), &Habits::new()),
+            // A record of another size (another build's) is left out.
+            PersonPosterior {
+                habits: vec![9.0; 3],
+                ..PersonPosterior::default()
+            },
+        ];
+        let refs: Vec<&PersonPosterior> = people.iter().collect();
+        let mut h = Habits::population(&refs);
+        assert!((h.coarse[1][2] - coarse / 2.0).abs() < 1e-12);
+        assert!((h.fine[7][2] - fine / 2.0).abs() < 1e-12);
+        assert_eq!(h.fine[8], [0.0; KINDS]);
+        // The start predicts the look more than the model does.
+        let p = h.apply(&model, (1, 7));
+        assert!(p[10] > 0.2, "p(state) = {}", p[10]);
+        // Unused, the biases fade to that start, not to none.
+        for _ in 0..200 {
+            h.learn(&model, (1, 7), HumanAction::Press(Colour::ALL[0]), 0.0, 0.1);
+        }
+        assert!((h.fine[7][2] - fine / 2.0).abs() < 1e-9);
+        // Nobody before: no biases.
+        assert_eq!(Habits::population(&[]).biases(), Habits::new().biases());
     }
 
     #[test]
