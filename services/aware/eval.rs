@@ -17,9 +17,10 @@ use aware_core::EpisodeRecord;
 use aware_core::QModel;
 use aware_core::belief::{FilterConfig, FilterModel};
 use aware_core::eval::{
-    ActionKind, Moment, PressAt, Score, Slice, adaptive_predictions_lopo, best_fixed_predictions,
-    confusion, filter_predictions, frequency_predictions, ideal_predictions,
-    known_params_predictions, moments, rule_predictions, score, slice_nats,
+    ActionKind, Ends, Moment, PressAt, Score, Slice, adaptive_predictions_lopo,
+    best_fixed_predictions, confusion, filter_predictions, frequency_predictions,
+    ideal_predictions, known_params_predictions, known_profile, moments, rule_predictions, score,
+    slice_nats,
 };
 use aware_core::experiment::{PopulationModel, SessionConfig, population};
 use aware_core::habitual::HabitParams;
@@ -223,15 +224,32 @@ pub fn all_predictors(
                 .flatten()
         });
         let lopo = s.spawn(|| {
-            let lopo =
-                (adaptive && lopo).then(|| adaptive_predictions_lopo(episodes, &config.adaptive));
+            // What each person turned out to be alone: the others' population prior.
+            let pinnable = episodes.iter().all(|ep| {
+                params
+                    .get(&ep.participant)
+                    .and_then(known_profile)
+                    .is_some()
+            });
+            let ends = (adaptive && (lopo || pinnable || best_fixed > 0))
+                .then(|| Ends::of(episodes, &config.adaptive))
+                .unwrap_or_default();
+            let lopo = (adaptive && lopo)
+                .then(|| adaptive_predictions_lopo(episodes, &config.adaptive, &ends));
             let known = adaptive
-                .then(|| known_params_predictions(episodes, params, &config.adaptive))
+                .then(|| known_params_predictions(episodes, params, &config.adaptive, &ends))
                 .flatten();
             let best = (adaptive && best_fixed > 0).then(|| {
-                best_fixed_predictions(episodes, &config.adaptive, best_fixed, scored, &|id, n| {
-                    eprintln!("best fixed profile: participant {id}, {n} profiles tried")
-                })
+                let tried =
+                    |id, n| eprintln!("best fixed profile: participant {id}, {n} profiles tried");
+                best_fixed_predictions(
+                    episodes,
+                    &config.adaptive,
+                    &ends,
+                    best_fixed,
+                    scored,
+                    &tried,
+                )
             });
             (lopo, known, best)
         });

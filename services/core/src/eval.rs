@@ -268,36 +268,57 @@ pub fn nats(p: f64) -> f64 {
     -p.max(1e-12).ln()
 }
 
+/// What each participant of some episodes turned out to be, to the adaptive filter that
+/// followed it from the design prior alone: its posterior, model-free component and ways of
+/// choosing at the end of its session. From these, a population prior for a participant is
+/// fitted to the *other* participants (leave-one-participant-out).
+#[derive(Debug, Clone, Default)]
+pub struct Ends {
+    ends: Vec<(u32, crate::belief::adaptive::PersonPosterior)>,
+}
+
+impl Ends {
+    /// Follows every participant of `episodes` with a fresh filter of `config`.
+    pub fn of(
+        episodes: &[EpisodeRecord],
+        config: &crate::belief::adaptive::AdaptiveConfig,
+    ) -> Ends {
+        use crate::belief::adaptive::AdaptiveFilter;
+        let ends = sessions(episodes)
+            .iter()
+            .map(|(id, eps)| {
+                let mut f = AdaptiveFilter::new(config.clone());
+                let _ = online_predictions(eps, &mut f);
+                (*id, f.posterior_points())
+            })
+            .collect();
+        Ends { ends }
+    }
+
+    /// Everybody's but `participant`'s.
+    pub fn others(&self, participant: u32) -> Vec<crate::belief::adaptive::PersonPosterior> {
+        self.ends
+            .iter()
+            .filter(|(id, _)| *id != participant)
+            .map(|(_, e)| e.clone())
+            .collect()
+    }
+}
+
 /// The adaptive filter's predictions over `episodes`, each participant starting from a
 /// population prior fitted to the *other* participants (leave-one-participant-out: their
-/// posteriors at the end of their sessions, each run from the design prior first).
+/// [`Ends`]).
 pub fn adaptive_predictions_lopo(
     episodes: &[EpisodeRecord],
     config: &crate::belief::adaptive::AdaptiveConfig,
+    ends: &Ends,
 ) -> Vec<[f64; HumanAction::COUNT]> {
     use crate::belief::adaptive::AdaptiveFilter;
-    let sessions = sessions(episodes);
-    // Pass 1: everybody from the design prior; keep where each ended.
-    let ends: Vec<_> = sessions
-        .iter()
-        .map(|(_, eps)| {
-            let mut f = AdaptiveFilter::new(config.clone());
-            let _ = online_predictions(eps, &mut f);
-            f.posterior_points()
-        })
-        .collect();
-    // Pass 2: each from the others.
     let mut out = Vec::new();
-    for (i, (_, eps)) in sessions.iter().enumerate() {
-        let others: Vec<_> = ends
-            .iter()
-            .enumerate()
-            .filter(|(j, _)| *j != i)
-            .map(|(_, e)| e.clone())
-            .collect();
+    for (id, eps) in sessions(episodes) {
         let mut f = AdaptiveFilter::new(config.clone());
-        f.set_population(&others);
-        out.extend(online_predictions(eps, &mut f));
+        f.set_population(&ends.others(id));
+        out.extend(online_predictions(&eps, &mut f));
     }
     out
 }
@@ -342,39 +363,45 @@ pub fn known_profile(
 
 /// The adaptive filter with each participant's true parameters fixed
 /// ([`AdaptiveFilter::pin`], [`known_profile`]) over `episodes`: what is left of its gap to
-/// the ideal observer is its person model's, not its learning's. `None` if a participant's
-/// model is not one it can express.
+/// the ideal observer is its person model's, not its learning's. The rest starts from the
+/// other participants' [`Ends`], as [`adaptive_predictions_lopo`] does. `None` if a
+/// participant's model is not one it can express.
 ///
 /// [`AdaptiveFilter::pin`]: crate::belief::adaptive::AdaptiveFilter::pin
 pub fn known_params_predictions(
     episodes: &[EpisodeRecord],
     params: &std::collections::BTreeMap<u32, crate::people::PersonParams>,
     config: &crate::belief::adaptive::AdaptiveConfig,
+    ends: &Ends,
 ) -> Option<Vec<[f64; HumanAction::COUNT]>> {
     let mut profiles = std::collections::BTreeMap::new();
     for ep in episodes {
         let p = known_profile(params.get(&ep.participant)?)?;
         profiles.insert(ep.participant, p);
     }
-    Some(pinned_predictions(episodes, config, profiles))
+    Some(pinned_predictions(episodes, config, profiles, ends))
 }
 
 /// The adaptive filter over `episodes` with each participant's profile fixed on the one
-/// `profiles` names ([`AdaptiveFilter::pin`]; learnt as always where it names none).
+/// `profiles` names ([`AdaptiveFilter::pin`]; learnt as always where it names none), each
+/// participant's population prior fitted to the others' `ends`.
 ///
 /// [`AdaptiveFilter::pin`]: crate::belief::adaptive::AdaptiveFilter::pin
 fn pinned_predictions(
     episodes: &[EpisodeRecord],
     config: &crate::belief::adaptive::AdaptiveConfig,
     profiles: std::collections::BTreeMap<u32, crate::belief::adaptive::Profile>,
+    ends: &Ends,
 ) -> Vec<[f64; HumanAction::COUNT]> {
     use crate::belief::adaptive::{AdaptiveFilter, Profile};
-    struct Pinned {
+    struct Pinned<'a> {
         filter: AdaptiveFilter,
         profiles: std::collections::BTreeMap<u32, Profile>,
+        ends: &'a Ends,
     }
-    impl OnlinePredictor for Pinned {
+    impl OnlinePredictor for Pinned<'_> {
         fn start_participant(&mut self, participant: u32) {
+            self.filter.set_population(&self.ends.others(participant));
             self.filter.start_participant();
             if let Some(p) = self.profiles.get(&participant) {
                 self.filter.pin(*p);
@@ -393,6 +420,7 @@ fn pinned_predictions(
     let mut pinned = Pinned {
         filter: AdaptiveFilter::new(config.clone()),
         profiles,
+        ends,
     };
     online_predictions(episodes, &mut pinned)
 }
@@ -403,10 +431,12 @@ fn pinned_predictions(
 /// `scored` keeps: chosen in-sample, so an optimistic bound of what learning the person
 /// could reach with this person model, for any population (no true parameters needed).
 /// What separates it from the filter is the learning's; from the ideal observer, the
-/// model's. `tried` is told each participant's number and the candidates' count as it goes.
+/// model's. The rest starts from the other participants' [`Ends`]. `tried` is told each
+/// participant's number and the candidates' count as it goes.
 pub fn best_fixed_predictions(
     episodes: &[EpisodeRecord],
     config: &crate::belief::adaptive::AdaptiveConfig,
+    ends: &Ends,
     n: usize,
     scored: &dyn Fn(&Moment) -> bool,
     tried: &dyn Fn(u32, usize),
@@ -422,7 +452,7 @@ pub fn best_fixed_predictions(
             .enumerate()
             .map(|(i, u)| {
                 let p = crate::belief::adaptive::Profile::at(u).with(grid[i % grid.len()]);
-                let preds = pinned_predictions(&eps, config, [(id, p)].into());
+                let preds = pinned_predictions(&eps, config, [(id, p)].into(), ends);
                 let loss: f64 = ms
                     .iter()
                     .zip(&preds)
@@ -862,7 +892,21 @@ mod tests {
         let eps = simulate(people, &config, 4).unwrap();
         let scored = |m: &Moment| !m.habituation;
         let adaptive = AdaptiveConfig::default();
-        let best = best_fixed_predictions(&eps, &adaptive, 3, &scored, &|_, _| {});
+        let ends = Ends::of(&eps, &adaptive);
+        // The population prior of a participant leaves it out: the other one's end alone,
+        // as a fresh filter of that one alone ends.
+        let (first, second) = (people[0].id, people[1].id);
+        let alone: Vec<EpisodeRecord> = eps
+            .iter()
+            .filter(|e| e.participant == second)
+            .cloned()
+            .collect();
+        let mut f = crate::belief::adaptive::AdaptiveFilter::new(adaptive.clone());
+        let _ = online_predictions(&alone, &mut f);
+        assert_eq!(ends.others(first), vec![f.posterior_points()]);
+        assert_eq!(ends.others(second).len(), 1);
+        assert_ne!(ends.others(second), ends.others(first));
+        let best = best_fixed_predictions(&eps, &adaptive, &ends, 3, &scored, &|_, _| {});
         let ms = moments(&eps);
         assert_eq!(best.len(), ms.len());
         let loss = |preds: &[[f64; 12]], id: u32| -> f64 {
@@ -879,7 +923,7 @@ mod tests {
                 .map(|i| {
                     let p = Profile::at(&points[i]).with(grid[i % grid.len()]);
                     loss(
-                        &pinned_predictions(&eps, &adaptive, [(spec.id, p)].into()),
+                        &pinned_predictions(&eps, &adaptive, [(spec.id, p)].into(), &ends),
                         spec.id,
                     )
                 })

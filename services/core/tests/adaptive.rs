@@ -7,7 +7,7 @@ use std::collections::BTreeMap;
 use aware_core::belief::adaptive::{AdaptiveConfig, AdaptiveFilter, Profile};
 use aware_core::belief::{BeliefFilter, FilterConfig};
 use aware_core::eval::{
-    Moment, filter_predictions, ideal_predictions, moments, online_predictions, score,
+    Ends, Moment, filter_predictions, ideal_predictions, moments, online_predictions, score,
 };
 use aware_core::experiment::{ParticipantSpec, SessionConfig};
 use aware_core::ideal::IdealConfig;
@@ -340,7 +340,9 @@ fn with_the_true_parameters_fixed_the_person_model_predicts_better_than_learning
     let params: BTreeMap<u32, PersonParams> =
         people.iter().map(|p| (p.id, p.params.clone())).collect();
     let config = AdaptiveConfig::default();
-    let known = aware_core::eval::known_params_predictions(&eps, &params, &config).unwrap();
+    let known =
+        aware_core::eval::known_params_predictions(&eps, &params, &config, &Ends::default())
+            .unwrap();
     let mut f = AdaptiveFilter::new(config.clone());
     let learnt = online_predictions(&eps, &mut f);
     let ms = moments(&eps);

@@ -1216,6 +1216,9 @@ impl AdaptiveFilter {
         self.memory_prior = vec![1.0 / m as f64; m];
         let people: Vec<&PersonPosterior> =
             people.iter().filter(|p| !p.points.is_empty()).collect();
+        self.habits_start = Habits::population(&people);
+        self.choice_start = Choice::population(&people, 0);
+        self.spot_start = Choice::population(&people, Choice::VARIANTS);
         if people.is_empty() {
             self.start_points = design;
             return;
@@ -1239,9 +1242,6 @@ impl AdaptiveFilter {
             points.push(pick);
         }
         self.start_points = points;
-        self.habits_start = Habits::population(&people);
-        self.choice_start = Choice::population(&people, 0);
-        self.spot_start = Choice::population(&people, Choice::VARIANTS);
         self.prior = vec![1.0 / k as f64; k];
         let share = 0.75 / people.len() as f64;
         for w in self.memory_prior.iter_mut() {
