@@ -231,9 +231,11 @@ pub fn all_predictors(
                     .and_then(known_profile)
                     .is_some()
             });
-            let ends = (adaptive && (lopo || pinnable || best_fixed > 0))
-                .then(|| Ends::of(episodes, &config.adaptive))
-                .unwrap_or_default();
+            let ends = if adaptive && (lopo || pinnable || best_fixed > 0) {
+                Ends::of(episodes, &config.adaptive)
+            } else {
+                Ends::default()
+            };
             let lopo = (adaptive && lopo)
                 .then(|| adaptive_predictions_lopo(episodes, &config.adaptive, &ends));
             let known = adaptive
