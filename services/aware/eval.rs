@@ -19,7 +19,7 @@ use aware_core::belief::{FilterConfig, FilterModel};
 use aware_core::eval::{
     ActionKind, Ends, Moment, PressAt, Score, Slice, adaptive_predictions_lopo,
     best_fixed_predictions, confusion, filter_predictions, frequency_predictions,
-    ideal_predictions, known_params_predictions, known_profile, moments, rule_predictions, score,
+    ideal_predictions, known_params_predictions, known_profiles, moments, rule_predictions, score,
     slice_nats,
 };
 use aware_core::experiment::{PopulationModel, SessionConfig, population};
@@ -225,12 +225,7 @@ pub fn all_predictors(
         });
         let lopo = s.spawn(|| {
             // What each person turned out to be alone: the others' population prior.
-            let pinnable = episodes.iter().all(|ep| {
-                params
-                    .get(&ep.participant)
-                    .and_then(known_profile)
-                    .is_some()
-            });
+            let pinnable = known_profiles(episodes, params).is_some();
             let ends = if adaptive && (lopo || pinnable || best_fixed > 0) {
                 Ends::of(episodes, &config.adaptive)
             } else {

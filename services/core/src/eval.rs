@@ -374,12 +374,22 @@ pub fn known_params_predictions(
     config: &crate::belief::adaptive::AdaptiveConfig,
     ends: &Ends,
 ) -> Option<Vec<[f64; HumanAction::COUNT]>> {
+    let profiles = known_profiles(episodes, params)?;
+    Some(pinned_predictions(episodes, config, profiles, ends))
+}
+
+/// Every participant's [`known_profile`]; `None` if one's model is not one the filter can
+/// express (or its parameters are not known).
+pub fn known_profiles(
+    episodes: &[EpisodeRecord],
+    params: &std::collections::BTreeMap<u32, crate::people::PersonParams>,
+) -> Option<std::collections::BTreeMap<u32, crate::belief::adaptive::Profile>> {
     let mut profiles = std::collections::BTreeMap::new();
     for ep in episodes {
         let p = known_profile(params.get(&ep.participant)?)?;
         profiles.insert(ep.participant, p);
     }
-    Some(pinned_predictions(episodes, config, profiles, ends))
+    Some(profiles)
 }
 
 /// The adaptive filter over `episodes` with each participant's profile fixed on the one
