@@ -1171,7 +1171,15 @@ fn split_halves_over_zenoh_play_whole_episodes_and_a_python_client_reads_the_bel
     let dir = tempfile::tempdir().unwrap();
     let port = free_port();
     let site = format!("t{}split", std::process::id());
-    let (board_file, robot_file) = split_files(dir.path(), &site, port, |s| s);
+    // The robot's side also waits for the Python reader, so that it reads from the session's
+    // first estimate however long Python takes to start on a loaded machine; only the board
+    // is required (the reader leaves once it has read enough).
+    let (board_file, robot_file) = split_files(dir.path(), &site, port, |s| {
+        s.replace(
+            "wait_for = [\"board\"]",
+            "wait_for = [\"board\", \"python\"]\nrequired = [\"board\"]",
+        )
+    });
     let opts = [
         "--participants",
         "1",
@@ -1217,7 +1225,7 @@ fn split_halves_over_zenoh_play_whole_episodes_and_a_python_client_reads_the_bel
     // The link came back, the board's side took the running episode again; whole episodes,
     // every event answered, the live filter equal to the offline one.
     for (err, needle) in [
-        (&robot_err, "linked to [\"board\"]"),
+        (&robot_err, "linked to [\"board\", \"python\"]"),
         (&robot_err, "lost the link to board"),
         (&robot_err, "the link to board is back after"),
         (&board_err, "zenoh died (signal 9); restarting"),
