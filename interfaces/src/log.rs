@@ -835,12 +835,14 @@ fn check_event(
             for (name, &v) in policy {
                 let a = HumanAction::from_name(name)
                     .ok_or_else(|| format!("policy names unknown action {name:?}"))?;
-                if !(0.0..=1.0).contains(&v) {
+                // A writer's rounding (1 − p_wait below the one action's share) is not an
+                // error: within 1e-9 of [0, 1] is taken as its end.
+                if !(-1e-9..=1.0 + 1e-9).contains(&v) {
                     return Err(format!(
                         "policy probability of {name} is {v}, outside [0, 1]"
                     ));
                 }
-                p[a.index()] = v;
+                p[a.index()] = v.clamp(0.0, 1.0);
             }
             let total: f64 = p.iter().sum();
             if (total - 1.0).abs() > 1e-6 {
@@ -1023,6 +1025,41 @@ mod tests {
             log.problems
         );
         assert_eq!(log.skipped.len(), 1);
+    }
+
+    #[test]
+    fn a_policy_a_rounding_above_one_is_read_as_one_and_more_is_refused() {
+        let (header, episodes) = sample();
+        let written = text(&header, &episodes[..1]);
+        let with = |v: f64| {
+            let mut lines: Vec<serde_json::Value> = written
+                .lines()
+                .map(|l| serde_json::from_str(l).unwrap())
+                .collect();
+            let i = lines.iter().position(|l| l["policy"].is_object()).unwrap();
+            let policy = lines[i]["policy"].as_object_mut().unwrap();
+            for (name, p) in policy.iter_mut() {
+                *p = serde_json::json!(if name == "gather_state" { v } else { 0.0 });
+            }
+            read_log(join(&lines).as_bytes()).unwrap()
+        };
+        let log = with(1.0000000000000002);
+        assert!(log.problems.is_empty(), "{:?}", log.problems);
+        let first = log.episodes[0]
+            .events
+            .iter()
+            .find_map(|e| e.decision.as_ref())
+            .unwrap();
+        assert_eq!(
+            first.policy[HumanAction::Gather(GatherKind::State).index()],
+            1.0
+        );
+        let log = with(1.01);
+        assert!(
+            log.problems[0].message.contains("outside [0, 1]"),
+            "{:?}",
+            log.problems
+        );
     }
 
     #[test]

@@ -114,7 +114,8 @@ impl ActionPolicy {
         let mut out = [0.0; HumanAction::COUNT];
         if acting > 0.0 {
             for (o, j) in out.iter_mut().zip(self.joint.iter()) {
-                *o = j / acting;
+                // 1 − p_wait may round below the only action's share: never above one.
+                *o = (j / acting).min(1.0);
             }
         }
         out
@@ -197,4 +198,26 @@ pub trait Person {
 /// A uniform draw in [0, 1) from `rng` (the one way every model draws its decisions).
 pub(crate) fn uniform(rng: &mut impl Rng) -> f64 {
     rng.random()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_policy_given_acting_never_exceeds_one() {
+        // 1 − (1 − look) rounds below look for many looks: the one action's share stays 1.
+        for i in 1..1000 {
+            let look = f64::from(i) / 1000.0 * 0.37;
+            let mut joint = [0.0; HumanAction::COUNT];
+            joint[HumanAction::Gather(GatherKind::State).index()] = look;
+            let p = ActionPolicy {
+                joint,
+                p_wait: 1.0 - look,
+            }
+            .given_acting();
+            assert!(p.iter().all(|&x| (0.0..=1.0).contains(&x)), "{look}: {p:?}");
+            assert!((p.iter().sum::<f64>() - 1.0).abs() < 1e-12);
+        }
+    }
 }
