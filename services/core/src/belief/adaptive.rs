@@ -941,6 +941,23 @@ pub struct PersonPosterior {
     pub choice: Vec<f64>,
 }
 
+impl PersonPosterior {
+    /// The posterior mean of the profiles' points (the centre of the cube if none weigh).
+    pub fn mean_point(&self) -> [f64; DIMS] {
+        let total: f64 = self.points.iter().map(|x| x.1).sum();
+        if !total.is_finite() || total <= 0.0 {
+            return [0.5; DIMS];
+        }
+        let mut mean = [0.0; DIMS];
+        for (u, w) in &self.points {
+            for (m, x) in mean.iter_mut().zip(u) {
+                *m += x * w / total;
+            }
+        }
+        mean
+    }
+}
+
 /// The adaptive filter. Feed it sessions: [`AdaptiveFilter::start_participant`], then per
 /// episode [`AdaptiveFilter::start_episode`] and [`AdaptiveFilter::update`] for its events.
 #[derive(Debug, Clone)]
@@ -1205,9 +1222,10 @@ impl AdaptiveFilter {
     }
 
     /// The population prior a new person starts from: the posteriors of other people (each
-    /// person alike), resampled to the design's size, with a quarter of the design kept so
-    /// that nobody is ruled out; and their memories' mean, with a quarter of the uniform
-    /// prior. Nothing given: the design alone.
+    /// person alike) — each person's posterior mean first, then draws from their posteriors
+    /// in turn, to the design's size — with a quarter of the design kept so that nobody is
+    /// ruled out; and their memories' mean, with a quarter of the uniform prior. Nothing
+    /// given: the design alone.
     pub fn set_population(&mut self, people: &[PersonPosterior]) {
         use rand::{Rng, SeedableRng};
         let k = self.points.len();
@@ -1226,6 +1244,9 @@ impl AdaptiveFilter {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0x9091);
         let keep = k / 4;
         let mut points = design[..keep].to_vec();
+        // A person's best single guess, which a draw from its (tempered, broad) posterior
+        // seldom lands near.
+        points.extend(people.iter().map(|p| p.mean_point()).take(k - keep));
         while points.len() < k {
             let who = &people[points.len() % people.len()].points;
             // One draw from that person's posterior.
@@ -2724,6 +2745,46 @@ mod tests {
             let refs: Vec<&PersonPosterior> = who.iter().collect();
             assert_eq!(Choice::population(&refs, 0).weight, Choice::prior());
         }
+    }
+
+    #[test]
+    fn a_new_person_starts_with_each_earlier_persons_posterior_mean_among_its_profiles() {
+        // Two people whose posteriors are spread: no draw from them lies at their means.
+        let spread = |a: f64, b: f64| PersonPosterior {
+            points: vec![([a; DIMS], 1.0), ([b; DIMS], 3.0)],
+            ..PersonPosterior::default()
+        };
+        let people = [spread(0.1, 0.5), spread(0.9, 0.3)];
+        let means = [[0.4; DIMS], [0.45; DIMS]];
+        for (p, m) in people.iter().zip(&means) {
+            assert!(
+                p.mean_point()
+                    .iter()
+                    .zip(m)
+                    .all(|(x, y)| (x - y).abs() < 1e-12)
+            );
+        }
+        let mut f = AdaptiveFilter::new(AdaptiveConfig::default());
+        f.set_population(&people);
+        f.start_participant();
+        let k = f.profiles().len();
+        let near = |p: &Profile, m: &[f64; DIMS]| {
+            p.coords().iter().zip(m).all(|(x, y)| (x - y).abs() < 1e-9)
+        };
+        for m in &means {
+            assert_eq!(
+                f.profiles().iter().filter(|p| near(p, m)).count(),
+                1,
+                "{m:?}"
+            );
+        }
+        // The design's quarter stays; the rest are draws from the two posteriors.
+        let design = Profile::design(k);
+        assert_eq!(f.profiles()[..k / 4], design[..k / 4]);
+        let drawn = [0.1, 0.5, 0.9, 0.3].map(|x| Profile::at(&[x; DIMS]));
+        assert!(f.profiles()[k / 4 + 2..].iter().all(|p| drawn.contains(p)));
+        // Nobody weighs: the centre of the cube.
+        assert_eq!(PersonPosterior::default().mean_point(), [0.5; DIMS]);
     }
 
     #[test]
