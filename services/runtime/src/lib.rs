@@ -93,18 +93,40 @@ pub fn domain_config(domain: &str) -> Result<iceoryx2::config::Config, RuntimeEr
 }
 
 /// Removes what crashed processes of `domain` left in shared memory. Returns how many dead
-/// nodes were cleaned.
+/// nodes were cleaned. A node that looks dead but whose process lives is left alone: iceoryx2
+/// can see a node that another process is creating that very moment as dead, and removing
+/// its files then breaks that process ("the static storage was already removed"), which is
+/// how one of a graph's processes starting beside the others failed to come up.
 pub fn clean_stale(config: &iceoryx2::config::Config) -> usize {
+    use iceoryx2::node::NodeView;
     let mut cleaned = 0;
     let _ = Node::<ipc::Service>::list(config, |state| {
-        if let NodeState::Dead(view) = state
-            && view.try_remove_stale_resources().is_ok()
-        {
-            cleaned += 1;
+        if let NodeState::Dead(view) = state {
+            let pid = view
+                .id()
+                .pid::<ipc::Service>()
+                .map_or(0, |p| p.value() as u32);
+            if !process_lives(pid) && view.try_remove_stale_resources().is_ok() {
+                cleaned += 1;
+            }
         }
         CallbackProgression::Continue
     });
     cleaned
+}
+
+/// Whether process `pid` runs on this machine (0: unknown, and a zombie: gone).
+fn process_lives(pid: u32) -> bool {
+    if pid == 0 {
+        return false;
+    }
+    let Ok(stat) = std::fs::read_to_string(format!("/proc/{pid}/stat")) else {
+        return false;
+    };
+    // "pid (name) S ...": the state follows the last parenthesis.
+    stat.rsplit_once(')')
+        .and_then(|(_, rest)| rest.trim_start().chars().next())
+        .is_some_and(|state| state != 'Z' && state != 'X')
 }
 
 /// Where iceoryx2 keeps the files of a domain: shared memory, and its root directory (event
@@ -1226,6 +1248,30 @@ mod tests {
 
     const A: Topic<Probe> = Topic::new("aware/test/a");
     const B: Topic<Probe> = Topic::new("aware/test/b");
+
+    #[test]
+    fn a_process_lives_while_it_runs_and_not_once_it_is_reaped_or_a_zombie() {
+        assert!(process_lives(std::process::id()));
+        assert!(!process_lives(0));
+        let mut child = std::process::Command::new("sleep")
+            .arg("30")
+            .spawn()
+            .unwrap();
+        let pid = child.id();
+        assert!(process_lives(pid));
+        child.kill().unwrap();
+        // Killed, not yet reaped: a zombie, gone for the cleanup.
+        let deadline = std::time::Instant::now() + std::time::Duration::from_secs(10);
+        while process_lives(pid) && std::time::Instant::now() < deadline {
+            std::thread::sleep(std::time::Duration::from_millis(5));
+        }
+        assert!(
+            !process_lives(pid),
+            "a killed child is a zombie until reaped"
+        );
+        child.wait().unwrap();
+        assert!(!process_lives(pid));
+    }
 
     #[test]
     fn idle_work_waits_out_the_grace_and_is_done_once_a_wake_up_brings_nothing() {
