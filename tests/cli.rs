@@ -68,6 +68,65 @@ fn every_line_of_a_simulated_log_validates_against_the_json_schema() {
 }
 
 #[test]
+fn drawn_people_are_simulated_and_evaluated_with_their_truth_and_draw_is_refused_elsewhere() {
+    let dir = tmp();
+    let run = |name: &str, extra: &[&str]| {
+        let path = dir.path().join(name);
+        let mut args = vec![
+            "simulate",
+            "--participants",
+            "2",
+            "--episodes",
+            "2",
+            "--habituation",
+            "1",
+            "-o",
+            p(&path),
+        ];
+        args.extend(extra);
+        let out = aware(&args);
+        assert!(out.status.success(), "{}", text(&out.stderr));
+        std::fs::read_to_string(path).unwrap()
+    };
+    let participants = |log: &str| -> Vec<String> {
+        log.lines()
+            .filter(|l| l.contains("\"type\":\"participant\""))
+            .map(String::from)
+            .collect()
+    };
+    let nine = run("nine.jsonl", &[]);
+    let drawn = run("drawn.jsonl", &["--draw", "--seed", "4"]);
+    assert_eq!(participants(&drawn).len(), 2);
+    assert_ne!(participants(&drawn), participants(&nine));
+    assert_eq!(drawn, run("again.jsonl", &["--draw", "--seed", "4"]));
+    // aware eval reads their truth: the ideal observer and the filter with it pinned.
+    let out = aware(&[
+        "eval",
+        p(&dir.path().join("drawn.jsonl")),
+        "--json",
+        "--bootstrap",
+        "0",
+        "--particles",
+        "16",
+    ]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    for k in ["filter", "filter_known", "ideal"] {
+        assert!(
+            v["predictors"][k]["overall"]["hit_rate"].is_number(),
+            "{k}: {v}"
+        );
+    }
+    let err = aware(&["simulate", "--draw", "--model", "habitual"]);
+    assert!(!err.status.success());
+    assert!(
+        text(&err.stderr).contains("--draw is for the memory-limited model"),
+        "{}",
+        text(&err.stderr)
+    );
+}
+
+#[test]
 fn the_same_seed_gives_the_same_log_byte_for_byte() {
     let dir = tmp();
     let run = |name: &str, seed: &str| {

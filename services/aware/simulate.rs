@@ -8,7 +8,9 @@ use std::process::ExitCode;
 use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
-use aware_core::experiment::{ParticipantSpec, PopulationModel, SessionConfig, population};
+use aware_core::experiment::{
+    ParticipantSpec, PopulationModel, SessionConfig, drawn_population, population,
+};
 use aware_core::habitual::HabitParams;
 use aware_core::participant::ParticipantParams;
 use aware_core::people::PersonParams;
@@ -28,6 +30,11 @@ pub struct Args {
     /// second model written apart from the first, its people drawn anew for every seed)
     #[arg(long, default_value = "memory_limited", value_parser = parse_model)]
     model: PopulationModel,
+    /// Draw the memory-limited people anew from the seed, each around one of the default
+    /// nine (its costs, values, rationality, lapses, memory and learning varied): people the
+    /// filter was not tuned on, for held-out evaluation (`aware eval` of the log)
+    #[arg(long)]
+    draw: bool,
     /// Recorded episodes per participant
     #[arg(long)]
     episodes: Option<usize>,
@@ -175,7 +182,20 @@ pub fn run(args: Args) -> Result<ExitCode> {
     }
     let seed = args.seed.or(file.seed).unwrap_or(1);
     let people = if file.participants.is_empty() {
-        population(args.model, args.participants, seed)
+        match (args.draw, args.model) {
+            (true, PopulationModel::MemoryLimited) => drawn_population(args.participants, seed),
+            (true, PopulationModel::Habitual) => {
+                bail!(
+                    "--draw is for the memory-limited model: the habitual people are drawn from the seed anyway"
+                )
+            }
+            (false, model) => population(model, args.participants, seed),
+        }
+    } else if args.draw {
+        bail!(
+            "--draw draws the memory-limited people, but {} names its own participants",
+            args.config.as_deref().unwrap_or(Path::new("?")).display()
+        );
     } else {
         let path = args.config.as_deref().unwrap_or(Path::new("?"));
         file.participants

@@ -170,6 +170,46 @@ pub fn default_population() -> Vec<ParticipantSpec> {
         .collect()
 }
 
+/// `n` people of the memory-limited model drawn anew from `seed`, each around the default
+/// nine's `i`-th (repeated in turn): its costs, values, rationality, lapses, memory and
+/// learning varied so that no seed's people are the nine the filter is tuned on — held-out
+/// people for `aware simulate --draw`. The same seed gives the same people.
+pub fn drawn_population(n: u32, seed: u64) -> Vec<ParticipantSpec> {
+    use rand::{Rng, SeedableRng};
+    let base = default_population();
+    (0..n as usize)
+        .map(|i| {
+            let PersonParams::MemoryLimited(mut p) = base[i % base.len()].params.clone() else {
+                unreachable!("the default population is memory-limited")
+            };
+            let mut rng =
+                rand_chacha::ChaCha8Rng::seed_from_u64(derive_seed(seed, TAG_DRAWN, i as u64, 0));
+            // x times a factor between lo and hi, even on a log scale.
+            let mut scale = |x: f64, lo: f64, hi: f64| {
+                x * (lo.ln() + (hi.ln() - lo.ln()) * rng.random::<f64>()).exp()
+            };
+            p.cost_task = scale(p.cost_task, 0.5, 2.0);
+            p.cost_state = scale(p.cost_state, 0.5, 2.0);
+            p.cost_robot = scale(p.cost_robot, 0.5, 2.0);
+            p.plan_value = scale(p.plan_value, 0.7, 1.4);
+            p.track_value = scale(p.track_value, 0.7, 1.4);
+            p.state_value = scale(p.state_value, 0.7, 1.4);
+            p.beta = scale(p.beta, 0.5, 1.5);
+            p.lapse_p = scale(p.lapse_p, 0.5, 3.0).min(0.1);
+            p.confuse_p = scale(p.confuse_p, 0.25, 2.0).min(0.12);
+            p.memory_half_life_s = scale(p.memory_half_life_s, 0.5, 2.5);
+            p.preview_encode_p = scale(p.preview_encode_p, 0.7, 1.4).min(0.95);
+            p.task_encode_p = scale(p.task_encode_p, 0.8, 1.2).min(1.0);
+            let shift = rng.random_range(0..3usize); // one less, the same, one more
+            p.n_mem = (p.n_mem + shift).saturating_sub(1).clamp(3, 6);
+            ParticipantSpec {
+                id: i as u32 + 1,
+                params: PersonParams::MemoryLimited(p),
+            }
+        })
+        .collect()
+}
+
 /// Half planner, half state checker (the paper's participant 5).
 fn mixed() -> ParticipantParams {
     let p = ParticipantParams::planner();
@@ -210,6 +250,7 @@ const TAG_TASK: u64 = 1;
 const TAG_PARTICIPANT: u64 = 2;
 const TAG_ROBOT: u64 = 3;
 const TAG_PEOPLE: u64 = 4;
+const TAG_DRAWN: u64 = 5;
 
 /// The seed of the task of episode `episode` in a run with `seed`.
 pub fn task_seed(seed: u64, episode: usize) -> u64 {
@@ -249,5 +290,51 @@ mod tests {
         assert_eq!(derive_seed(1, 1, 0, 0), derive_seed(1, 1, 0, 0));
         assert_ne!(derive_seed(1, 1, 0, 0), derive_seed(1, 1, 1, 0));
         assert_ne!(derive_seed(1, 1, 0, 0), derive_seed(2, 1, 0, 0));
+    }
+
+    #[test]
+    fn drawn_people_are_the_seeds_own_around_the_nine_and_in_range() {
+        let params = |seed: u64| -> Vec<ParticipantParams> {
+            drawn_population(18, seed)
+                .into_iter()
+                .map(|p| match p.params {
+                    PersonParams::MemoryLimited(p) => p,
+                    other => panic!("{other:?}"),
+                })
+                .collect()
+        };
+        let a = params(7);
+        assert_eq!(a, params(7), "the same seed, the same people");
+        let b = params(8);
+        let base = default_population();
+        for (i, (x, y)) in a.iter().zip(&b).enumerate() {
+            assert_ne!(x, y, "person {i}: each seed its own");
+            let PersonParams::MemoryLimited(nine) = &base[i % 9].params else {
+                unreachable!()
+            };
+            assert_ne!(x, nine, "person {i} is not one of the nine");
+            assert_eq!(x.strategy, nine.strategy);
+            assert!((3..=6).contains(&x.n_mem), "{}", x.n_mem);
+            assert!(x.n_mem.abs_diff(nine.n_mem) <= 1);
+            let ratio = x.cost_task / nine.cost_task;
+            assert!((0.5..=2.0).contains(&ratio), "{ratio}");
+            assert!(x.lapse_p <= 0.1 && x.confuse_p <= 0.12 && x.task_encode_p <= 1.0);
+            assert!(x.preview_encode_p <= 0.95 && x.beta > 0.0);
+        }
+        // Repeated in turn: the tenth is drawn around the first, not the same as it.
+        assert_eq!(a[9].strategy, a[0].strategy);
+        assert_ne!(a[9], a[0]);
+        // Spread: the costs of the 18 are not all on one side of the nine's.
+        let above = a
+            .iter()
+            .enumerate()
+            .filter(|(i, x)| {
+                let PersonParams::MemoryLimited(nine) = &base[i % 9].params else {
+                    unreachable!()
+                };
+                x.cost_state > nine.cost_state
+            })
+            .count();
+        assert!((3..=15).contains(&above), "{above} of 18 above");
     }
 }
