@@ -181,6 +181,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
         config.task.n_states = n;
     }
     let seed = args.seed.or(file.seed).unwrap_or(1);
+    let path = args.config.as_deref().unwrap_or(Path::new("?"));
     let people = if file.participants.is_empty() {
         match (args.draw, args.model) {
             (true, PopulationModel::MemoryLimited) => drawn_population(args.participants, seed),
@@ -194,10 +195,9 @@ pub fn run(args: Args) -> Result<ExitCode> {
     } else if args.draw {
         bail!(
             "--draw draws the memory-limited people, but {} names its own participants",
-            args.config.as_deref().unwrap_or(Path::new("?")).display()
+            path.display()
         );
     } else {
-        let path = args.config.as_deref().unwrap_or(Path::new("?"));
         file.participants
             .into_iter()
             .enumerate()

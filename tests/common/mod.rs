@@ -331,16 +331,8 @@ pub fn pids_in(stderr: &str) -> Vec<(String, u32)> {
         .collect()
 }
 
-/// Whether `pid` lives (a zombie does not).
-pub fn alive(pid: u32) -> bool {
-    match std::fs::read_to_string(format!("/proc/{pid}/stat")) {
-        Ok(stat) => !stat
-            .rsplit(')')
-            .next()
-            .is_some_and(|rest| rest.trim_start().starts_with('Z')),
-        Err(_) => false,
-    }
-}
+/// Whether `pid` lives (a zombie does not): the runtime's own check.
+pub use aware_runtime::process_lives as alive;
 
 /// Waits until none of `pids` lives.
 pub fn wait_all_gone(pids: &[(String, u32)], timeout: Duration) {

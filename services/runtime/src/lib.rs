@@ -101,22 +101,24 @@ pub fn clean_stale(config: &iceoryx2::config::Config) -> usize {
     use iceoryx2::node::NodeView;
     let mut cleaned = 0;
     let _ = Node::<ipc::Service>::list(config, |state| {
-        if let NodeState::Dead(view) = state {
-            let pid = view
-                .id()
-                .pid::<ipc::Service>()
-                .map_or(0, |p| p.value() as u32);
-            if !process_lives(pid) && view.try_remove_stale_resources().is_ok() {
-                cleaned += 1;
-            }
+        if let NodeState::Dead(view) = state
+            && !process_lives(node_pid(view.id()))
+            && view.try_remove_stale_resources().is_ok()
+        {
+            cleaned += 1;
         }
         CallbackProgression::Continue
     });
     cleaned
 }
 
+/// The pid of the process that made node `id` (0 if unknown).
+fn node_pid(id: &iceoryx2::identifiers::UniqueNodeId) -> u32 {
+    id.pid::<ipc::Service>().map_or(0, |p| p.value() as u32)
+}
+
 /// Whether process `pid` runs on this machine (0: unknown, and a zombie: gone).
-fn process_lives(pid: u32) -> bool {
+pub fn process_lives(pid: u32) -> bool {
     if pid == 0 {
         return false;
     }
@@ -315,11 +317,7 @@ pub(crate) fn live_node_list(
                 .details()
                 .as_ref()
                 .map_or_else(String::new, |d| d.name().to_string());
-            let pid = view
-                .id()
-                .pid::<ipc::Service>()
-                .map_or(0, |p| p.value() as u32);
-            alive.push((*view.id(), name, pid));
+            alive.push((*view.id(), name, node_pid(view.id())));
         }
         CallbackProgression::Continue
     });
