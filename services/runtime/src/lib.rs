@@ -89,6 +89,13 @@ pub fn domain_config(domain: &str) -> Result<iceoryx2::config::Config, RuntimeEr
     let prefix = format!("aware_{domain}_");
     config.global.prefix =
         FileName::new(prefix.as_bytes()).map_err(|_| RuntimeError::Domain(domain.to_string()))?;
+    // iceoryx2 cleans up dead nodes by itself whenever a node is created or dropped and a
+    // service is opened, and it can take a node that another process is creating that very
+    // moment for dead; removing its files then breaks that process. Only `clean_stale`, which
+    // spares a node whose process runs, cleans: every process calls it as it joins.
+    config.global.node.cleanup_dead_nodes_on_creation = false;
+    config.global.node.cleanup_dead_nodes_on_destruction = false;
+    config.global.service.cleanup_dead_nodes_on_open = false;
     Ok(config)
 }
 
@@ -96,7 +103,8 @@ pub fn domain_config(domain: &str) -> Result<iceoryx2::config::Config, RuntimeEr
 /// nodes were cleaned. A node that looks dead but whose process lives is left alone: iceoryx2
 /// can see a node that another process is creating that very moment as dead, and removing
 /// its files then breaks that process ("the static storage was already removed"), which is
-/// how one of a graph's processes starting beside the others failed to come up.
+/// how one of a graph's processes starting beside the others failed to come up. (For the same
+/// reason [`domain_config`] turns iceoryx2's own unguarded cleanups off.)
 pub fn clean_stale(config: &iceoryx2::config::Config) -> usize {
     use iceoryx2::node::NodeView;
     let mut cleaned = 0;
@@ -1431,6 +1439,76 @@ mod tests {
                 (1, 4, false)
             ]
         );
+        Ok(())
+    }
+
+    /// Not a test of its own: the process `a_crashed_process_is_cleaned_by_the_next_to_join`
+    /// starts, which joins the domain it is given, publishes and waits to be killed.
+    #[test]
+    fn joins_and_waits_to_be_killed() -> Result<(), RuntimeError> {
+        let Ok(domain) = std::env::var("AWARE_TEST_JOIN") else {
+            return Ok(());
+        };
+        let rt = Runtime::new("doomed", &domain)?;
+        let _out = rt.publisher(A)?;
+        let _sub = rt.subscriber(B)?;
+        println!("joined");
+        std::thread::sleep(Duration::from_secs(60));
+        Ok(())
+    }
+
+    #[test]
+    fn a_crashed_process_is_cleaned_by_the_next_to_join_and_a_live_one_is_not()
+    -> Result<(), RuntimeError> {
+        use std::io::BufRead;
+        let d = Domain::new("crash");
+        let mut child = std::process::Command::new(std::env::current_exe().unwrap())
+            .args([
+                "--exact",
+                "tests::joins_and_waits_to_be_killed",
+                "--nocapture",
+            ])
+            .env("AWARE_TEST_JOIN", &d.0)
+            .stdout(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        let mut line = String::new();
+        let mut out = std::io::BufReader::new(child.stdout.take().unwrap());
+        while !line.contains("joined") {
+            line.clear();
+            if out.read_line(&mut line).unwrap() == 0 {
+                break;
+            }
+        }
+        // Alive: its node is kept by anyone joining.
+        let config = domain_config(&d.0);
+        let kept = config.as_ref().map(clean_stale).ok();
+        let alive = live_nodes(&d.0);
+        child.kill().unwrap();
+        child.wait().unwrap();
+        let config = config?;
+        assert_eq!((kept, alive), (Some(0), 1));
+        // Killed: iceoryx2's own cleanups are off, so a node made and dropped outside the
+        // runtime leaves it, and it stays until a process joins ...
+        assert_eq!(live_nodes(&d.0), 0);
+        let listed = || {
+            let mut nodes = 0;
+            let _ = Node::<ipc::Service>::list(&config, |_| {
+                nodes += 1;
+                CallbackProgression::Continue
+            });
+            nodes
+        };
+        drop(NodeBuilder::new().config(&config).create::<ipc::Service>());
+        assert_eq!(listed(), 1, "iceoryx2 cleaned the dead node by itself");
+        let rt = Runtime::new("next", &d.0)?;
+        // ... and the one who joined removed it: only the newcomer is left.
+        assert_eq!(clean_stale(&config), 0);
+        assert_eq!(live_nodes(&d.0), 1);
+        assert_eq!(listed(), 1, "the dead node is still listed");
+        // Its services are usable by the newcomer.
+        let _out = rt.publisher(B)?;
+        let _sub = rt.subscriber(A)?;
         Ok(())
     }
 
