@@ -43,11 +43,11 @@ impl DomainLock {
     pub fn take(domain: &str) -> Result<DomainLock, LaunchError> {
         use std::io::{Read, Write};
         use std::os::unix::fs::{MetadataExt, OpenOptionsExt};
-        let config = aware_runtime::domain_config(domain)?;
-        let dir = std::path::PathBuf::from(config.global.root_path().to_string());
-        let path = dir.join(format!("aware_{domain}_launcher.lock"));
+        let path = aware_runtime::launcher_lock_path(domain)?;
         let io = |what: &str| LaunchError::io(format!("{what} {}", path.display()));
-        std::fs::create_dir_all(&dir).map_err(io("cannot create the folder of"))?;
+        if let Some(dir) = path.parent() {
+            std::fs::create_dir_all(dir).map_err(io("cannot create the folder of"))?;
+        }
         loop {
             let mut file = std::fs::OpenOptions::new()
                 .read(true)

@@ -349,22 +349,41 @@ pub fn leave_domain(domain: &str) -> usize {
 /// killed) and whose files are older than `min_age` (a graph that is just starting has files
 /// before its first node): cleaned by the next launcher.
 pub fn abandoned_domains(min_age: Duration) -> Vec<String> {
-    let young = |f: &std::path::PathBuf| {
+    let age = |f: &std::path::Path| {
         std::fs::metadata(f)
             .and_then(|m| m.modified())
             .ok()
             .and_then(|t| t.elapsed().ok())
-            .is_none_or(|age| age < min_age)
     };
+    let young = |f: &std::path::PathBuf| age(f).is_none_or(|a| a < min_age);
+    // One listing for both: a domain whose first files appeared between two listings would
+    // have none young in the first and be taken for abandoned by the second.
     let files = aware_files();
     let recent: Vec<String> = files
         .iter()
         .filter(|f| young(f))
         .filter_map(|f| domain_of(f))
         .collect();
-    domains()
+    let mut listed: Vec<String> = files.iter().filter_map(|f| domain_of(f)).collect();
+    listed.sort();
+    listed.dedup();
+    listed
         .into_iter()
         .filter(|d| !recent.contains(d))
+        // A launcher holds it (it writes its pid into the lock as it takes it; a lock not
+        // yet written is a launcher taking it, unless it is old).
+        .filter(|d| {
+            let Ok(lock) = launcher_lock_path(d) else {
+                return true;
+            };
+            match std::fs::read_to_string(&lock) {
+                Err(_) => true,
+                Ok(pid) => match pid.trim().parse::<u32>() {
+                    Ok(pid) => !process_lives(pid),
+                    Err(_) => age(&lock).is_some_and(|a| a >= Duration::from_secs(30)),
+                },
+            }
+        })
         .filter(|d| {
             let Ok(config) = domain_config(d) else {
                 return false;
@@ -380,6 +399,13 @@ pub fn abandoned_domains(min_age: Duration) -> Vec<String> {
             !alive
         })
         .collect()
+}
+
+/// Where the launcher of `domain` keeps its lock (it holds the domain while it runs).
+pub fn launcher_lock_path(domain: &str) -> Result<std::path::PathBuf, RuntimeError> {
+    let config = domain_config(domain)?;
+    let dir = std::path::PathBuf::from(config.global.root_path().to_string());
+    Ok(dir.join(format!("aware_{domain}_launcher.lock")))
 }
 
 /// Whether the publish-subscribe service `name` exists in the domain of `config`.
@@ -1457,18 +1483,17 @@ mod tests {
         Ok(())
     }
 
-    #[test]
-    fn a_crashed_process_is_cleaned_by_the_next_to_join_and_a_live_one_is_not()
-    -> Result<(), RuntimeError> {
+    /// Runs a process that joins `domain` and publishes; calls `while_alive` while it runs,
+    /// then kills and reaps it. Returns what `while_alive` returned and the dead pid.
+    fn crashed_member<R>(domain: &str, while_alive: impl FnOnce() -> R) -> (R, u32) {
         use std::io::BufRead;
-        let d = Domain::new("crash");
         let mut child = std::process::Command::new(std::env::current_exe().unwrap())
             .args([
                 "--exact",
                 "tests::joins_and_waits_to_be_killed",
                 "--nocapture",
             ])
-            .env("AWARE_TEST_JOIN", &d.0)
+            .env("AWARE_TEST_JOIN", domain)
             .stdout(std::process::Stdio::piped())
             .spawn()
             .unwrap();
@@ -1480,14 +1505,21 @@ mod tests {
                 break;
             }
         }
-        // Alive: its node is kept by anyone joining.
-        let config = domain_config(&d.0);
-        let kept = config.as_ref().map(clean_stale).ok();
-        let alive = live_nodes(&d.0);
+        let r = while_alive();
+        let pid = child.id();
         child.kill().unwrap();
         child.wait().unwrap();
-        let config = config?;
-        assert_eq!((kept, alive), (Some(0), 1));
+        (r, pid)
+    }
+
+    #[test]
+    fn a_crashed_process_is_cleaned_by_the_next_to_join_and_a_live_one_is_not()
+    -> Result<(), RuntimeError> {
+        let d = Domain::new("crash");
+        let config = domain_config(&d.0)?;
+        // Alive: its node is kept by anyone joining.
+        let ((kept, alive), _) = crashed_member(&d.0, || (clean_stale(&config), live_nodes(&d.0)));
+        assert_eq!((kept, alive), (0, 1));
         // Killed: iceoryx2's own cleanups are off, so a node made and dropped outside the
         // runtime leaves it, and it stays until a process joins ...
         assert_eq!(live_nodes(&d.0), 0);
@@ -1510,6 +1542,28 @@ mod tests {
         let _out = rt.publisher(B)?;
         let _sub = rt.subscriber(A)?;
         Ok(())
+    }
+
+    #[test]
+    fn a_domain_whose_launcher_lives_is_not_abandoned_whatever_its_nodes() {
+        let d = Domain::new("held");
+        let ((), dead) = crashed_member(&d.0, || ());
+        assert_eq!(live_nodes(&d.0), 0);
+        assert!(
+            !domain_files(&d.0).is_empty(),
+            "the killed process left nothing"
+        );
+        // No launcher: what the crash left is abandoned.
+        assert!(abandoned_domains(Duration::ZERO).contains(&d.0));
+        // A launcher that lives holds it; one that is gone does not.
+        let lock = launcher_lock_path(&d.0).unwrap();
+        std::fs::write(&lock, std::process::id().to_string()).unwrap();
+        assert!(!abandoned_domains(Duration::ZERO).contains(&d.0));
+        std::fs::write(&lock, dead.to_string()).unwrap();
+        assert!(abandoned_domains(Duration::ZERO).contains(&d.0));
+        // A lock not yet written is a launcher taking the domain.
+        std::fs::write(&lock, "").unwrap();
+        assert!(!abandoned_domains(Duration::ZERO).contains(&d.0));
     }
 
     #[test]
