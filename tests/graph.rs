@@ -235,6 +235,46 @@ fn two_graphs_on_one_machine_do_not_see_each_other() {
 }
 
 #[test]
+fn aware_clean_beside_a_starting_graph_leaves_it_alone() {
+    // A clean of the domain while its graph starts (before any of its processes lives) used
+    // to remove the files the launcher had just made.
+    let d = domain("cleaned");
+    let sim = p(&repo().join("launch/sim.toml")).to_string();
+    let args = [
+        sim.as_str(),
+        "--domain",
+        &d,
+        "--participants",
+        "1",
+        "--episodes",
+        "2",
+        "--habituation",
+        "0",
+        "--speed",
+        "100",
+    ];
+    let done = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let cleaner = {
+        let (done, d) = (done.clone(), d.clone());
+        std::thread::spawn(move || {
+            let mut refused = 0;
+            while !done.load(std::sync::atomic::Ordering::Relaxed) {
+                let out = aware(&["clean", "--domain", &d]);
+                refused += usize::from(both(&out).contains("is held by"));
+            }
+            refused
+        })
+    };
+    let launch = Launch::start(&args);
+    let (code, stderr) = launch.finish(Duration::from_secs(60));
+    done.store(true, std::sync::atomic::Ordering::Relaxed);
+    let refused = cleaner.join().unwrap();
+    assert_eq!(code, Some(0), "{stderr}");
+    assert!(stderr.contains("session: 2 episodes"), "{stderr}");
+    assert!(refused > 0, "no clean ran while the graph held its domain");
+}
+
+#[test]
 fn bad_launch_files_are_refused_with_file_line_and_key_before_anything_starts() {
     let dir = tempfile::tempdir().unwrap();
     let cases = [

@@ -403,9 +403,18 @@ pub struct CleanArgs {
 
 /// `aware clean`: removes the shared memory and files of domains whose processes are all dead.
 pub fn clean(args: CleanArgs) -> Result<ExitCode> {
+    let explicit = args.domain.is_some();
     let domains = match args.domain {
         Some(d) => {
             aware_runtime::domain_config(&d)?;
+            if let Some(pid) = aware_runtime::launcher_holding(&d) {
+                let who = if pid == 0 {
+                    "a launcher that is taking it".to_string()
+                } else {
+                    format!("its launcher (pid {pid})")
+                };
+                bail!("domain {d} is held by {who}; stop its graph first");
+            }
             let alive = aware_runtime::live_nodes(&d);
             if alive > 0 {
                 bail!("domain {d} has {alive} live processes; stop its graph first");
@@ -415,7 +424,21 @@ pub fn clean(args: CleanArgs) -> Result<ExitCode> {
         None => aware_runtime::abandoned_domains(Duration::ZERO),
     };
     for d in &domains {
-        let removed = aware_runtime::remove_domain(d);
+        let removed = match aware_runtime::remove_domain_unheld(d) {
+            Ok(n) => n,
+            Err(pid) => {
+                let who = if pid == 0 {
+                    "one that is taking it".to_string()
+                } else {
+                    format!("pid {pid}")
+                };
+                if explicit {
+                    bail!("domain {d} is held by a launcher ({who}); stop its graph first");
+                }
+                println!("domain {d}: held by a launcher ({who}), left alone");
+                continue;
+            }
+        };
         println!(
             "domain {d}: removed {}",
             aware_launcher::counted(removed as u64, "file")

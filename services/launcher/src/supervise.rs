@@ -44,6 +44,7 @@ impl DomainLock {
         use std::io::{Read, Write};
         use std::os::unix::fs::{MetadataExt, OpenOptionsExt};
         let path = aware_runtime::launcher_lock_path(domain)?;
+        let cleaning_since = Instant::now();
         let io = |what: &str| LaunchError::io(format!("{what} {}", path.display()));
         if let Some(dir) = path.parent() {
             std::fs::create_dir_all(dir).map_err(io("cannot create the folder of"))?;
@@ -63,6 +64,11 @@ impl DomainLock {
                     let mut pid = String::new();
                     let _ = file.read_to_string(&mut pid);
                     let pid = pid.trim();
+                    // A clean holds it for a moment (`remove_domain_unheld`): wait for it.
+                    if pid == aware_runtime::CLEANING && cleaning_since.elapsed() < CLEAN_WAIT {
+                        std::thread::sleep(Duration::from_millis(5));
+                        continue;
+                    }
                     return Err(LaunchError::Failed(format!(
                         "domain {domain} is in use: its launcher runs as pid {}; stop it first, or pick another --domain",
                         if pid.is_empty() {
@@ -89,6 +95,9 @@ impl DomainLock {
         }
     }
 }
+
+/// The longest a launcher waits for a clean of its domain to finish.
+const CLEAN_WAIT: Duration = Duration::from_secs(5);
 
 /// What the supervisor subscribes to.
 pub const SUBSCRIBES: &[&str] = &[LAUNCH_READY.name(), LAUNCH_CONTROL.name()];
@@ -234,8 +243,9 @@ impl std::fmt::Debug for Graph<'_> {
 /// `keep`'s.
 pub fn clean_abandoned(keep: &str) {
     for d in aware_runtime::abandoned_domains(Duration::from_secs(30)) {
-        if d != keep {
-            let removed = aware_runtime::remove_domain(&d);
+        if d != keep
+            && let Ok(removed) = aware_runtime::remove_domain_unheld(&d)
+        {
             tracing::info!(domain = d, removed, "cleaned an abandoned domain");
         }
     }

@@ -370,20 +370,7 @@ pub fn abandoned_domains(min_age: Duration) -> Vec<String> {
     listed
         .into_iter()
         .filter(|d| !recent.contains(d))
-        // A launcher holds it (it writes its pid into the lock as it takes it; a lock not
-        // yet written is a launcher taking it, unless it is old).
-        .filter(|d| {
-            let Ok(lock) = launcher_lock_path(d) else {
-                return true;
-            };
-            match std::fs::read_to_string(&lock) {
-                Err(_) => true,
-                Ok(pid) => match pid.trim().parse::<u32>() {
-                    Ok(pid) => !process_lives(pid),
-                    Err(_) => age(&lock).is_some_and(|a| a >= Duration::from_secs(30)),
-                },
-            }
-        })
+        .filter(|d| launcher_holding(d).is_none())
         .filter(|d| {
             let Ok(config) = domain_config(d) else {
                 return false;
@@ -406,6 +393,66 @@ pub fn launcher_lock_path(domain: &str) -> Result<std::path::PathBuf, RuntimeErr
     let config = domain_config(domain)?;
     let dir = std::path::PathBuf::from(config.global.root_path().to_string());
     Ok(dir.join(format!("aware_{domain}_launcher.lock")))
+}
+
+/// Removes every file of `domain` unless a launcher holds it, holding the domain's lock
+/// meanwhile so that no launcher takes the domain between the check and the removal (a
+/// launcher that finds a clean at work waits for it). `Err` with the launcher's pid (0: one
+/// that is taking it) when it is held.
+pub fn remove_domain_unheld(domain: &str) -> Result<usize, u32> {
+    use std::io::{Read, Write};
+    use std::os::unix::fs::OpenOptionsExt;
+    let Ok(path) = launcher_lock_path(domain) else {
+        return Ok(0);
+    };
+    if let Some(dir) = path.parent() {
+        let _ = std::fs::create_dir_all(dir);
+    }
+    let existed = path.exists();
+    let Ok(mut file) = std::fs::OpenOptions::new()
+        .read(true)
+        .write(true)
+        .create(true)
+        .truncate(false)
+        .mode(0o600)
+        .open(&path)
+    else {
+        return Err(0);
+    };
+    match file.try_lock() {
+        Ok(()) => {}
+        Err(_) => {
+            let mut pid = String::new();
+            let _ = file.read_to_string(&mut pid);
+            return Err(pid.trim().parse().unwrap_or(0));
+        }
+    }
+    let _ = file.set_len(0);
+    let _ = write!(file, "{CLEANING}");
+    // The lock file goes with the rest; the lock is let go after.
+    let removed = remove_domain(domain);
+    drop(file);
+    // Not counted: a lock file only this made.
+    Ok(removed.saturating_sub(usize::from(!existed)))
+}
+
+/// What a clean writes into a domain's lock while it holds it.
+pub const CLEANING: &str = "clean";
+
+/// The launcher that holds `domain` now: its pid (0 while it is taking the lock, before it
+/// wrote its pid: a lock file younger than 30 s with no pid), or `None`.
+pub fn launcher_holding(domain: &str) -> Option<u32> {
+    let lock = launcher_lock_path(domain).ok()?;
+    let text = std::fs::read_to_string(&lock).ok()?;
+    match text.trim().parse::<u32>() {
+        Ok(pid) => process_lives(pid).then_some(pid),
+        Err(_) => std::fs::metadata(&lock)
+            .and_then(|m| m.modified())
+            .ok()
+            .and_then(|t| t.elapsed().ok())
+            .is_some_and(|a| a < Duration::from_secs(30))
+            .then_some(0),
+    }
 }
 
 /// Whether the publish-subscribe service `name` exists in the domain of `config`.
