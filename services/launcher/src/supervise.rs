@@ -42,22 +42,12 @@ impl DomainLock {
     /// Takes `domain`, or says which launcher has it.
     pub fn take(domain: &str) -> Result<DomainLock, LaunchError> {
         use std::io::{Read, Write};
-        use std::os::unix::fs::{MetadataExt, OpenOptionsExt};
+        use std::os::unix::fs::MetadataExt;
         let path = aware_runtime::launcher_lock_path(domain)?;
         let cleaning_since = Instant::now();
         let io = |what: &str| LaunchError::io(format!("{what} {}", path.display()));
-        if let Some(dir) = path.parent() {
-            std::fs::create_dir_all(dir).map_err(io("cannot create the folder of"))?;
-        }
         loop {
-            let mut file = std::fs::OpenOptions::new()
-                .read(true)
-                .write(true)
-                .create(true)
-                .truncate(false)
-                .mode(0o600)
-                .open(&path)
-                .map_err(io("cannot open"))?;
+            let mut file = aware_runtime::open_lock(&path).map_err(io("cannot open"))?;
             match file.try_lock() {
                 Ok(()) => {}
                 Err(std::fs::TryLockError::WouldBlock) => {

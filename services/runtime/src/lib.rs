@@ -401,22 +401,11 @@ pub fn launcher_lock_path(domain: &str) -> Result<std::path::PathBuf, RuntimeErr
 /// that is taking it) when it is held.
 pub fn remove_domain_unheld(domain: &str) -> Result<usize, u32> {
     use std::io::{Read, Write};
-    use std::os::unix::fs::OpenOptionsExt;
     let Ok(path) = launcher_lock_path(domain) else {
         return Ok(0);
     };
-    if let Some(dir) = path.parent() {
-        let _ = std::fs::create_dir_all(dir);
-    }
     let existed = path.exists();
-    let Ok(mut file) = std::fs::OpenOptions::new()
-        .read(true)
-        .write(true)
-        .create(true)
-        .truncate(false)
-        .mode(0o600)
-        .open(&path)
-    else {
+    let Ok(mut file) = open_lock(&path) else {
         return Err(0);
     };
     match file.try_lock() {
@@ -434,6 +423,21 @@ pub fn remove_domain_unheld(domain: &str) -> Result<usize, u32> {
     drop(file);
     // Not counted: a lock file only this made.
     Ok(removed.saturating_sub(usize::from(!existed)))
+}
+
+/// Opens (or makes, only for this user) the lock file at `path`, and its folder.
+pub fn open_lock(path: &std::path::Path) -> std::io::Result<std::fs::File> {
+    use std::os::unix::fs::OpenOptionsExt;
+    if let Some(dir) = path.parent() {
+        std::fs::create_dir_all(dir)?;
+    }
+    std::fs::OpenOptions::new()
+        .read(true)
+        .write(true)
+        .create(true)
+        .truncate(false)
+        .mode(0o600)
+        .open(path)
 }
 
 /// What a clean writes into a domain's lock while it holds it.
