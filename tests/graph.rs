@@ -203,23 +203,28 @@ fn a_required_process_that_cannot_be_kept_alive_stops_the_graph() {
     wait_all_gone(&pids_in(&stderr), Duration::from_secs(5));
 }
 
+/// `aware launch` arguments of a short simulated session in domain `d`: one participant, two
+/// episodes, no habituation, at a hundred times real time.
+fn short_session(d: &str) -> Vec<String> {
+    let sim = p(&repo().join("launch/sim.toml")).to_string();
+    [
+        sim.as_str(),
+        "--domain",
+        d,
+        "--participants",
+        "1",
+        "--episodes",
+        "2",
+    ]
+    .into_iter()
+    .chain(["--habituation", "0", "--speed", "100"])
+    .map(String::from)
+    .collect()
+}
+
 #[test]
 fn two_graphs_on_one_machine_do_not_see_each_other() {
-    let args = |d: &str| {
-        vec![
-            p(&repo().join("launch/sim.toml")).to_string(),
-            "--domain".into(),
-            d.to_string(),
-            "--participants".into(),
-            "1".into(),
-            "--episodes".into(),
-            "2".into(),
-            "--habituation".into(),
-            "0".into(),
-            "--speed".into(),
-            "100".into(),
-        ]
-    };
+    let args = short_session;
     let (a, b) = (domain("twin-a"), domain("twin-b"));
     let la = args(&a);
     let lb = args(&b);
@@ -239,20 +244,7 @@ fn aware_clean_beside_a_starting_graph_leaves_it_alone() {
     // A clean of the domain while its graph starts (before any of its processes lives) used
     // to remove the files the launcher had just made.
     let d = domain("cleaned");
-    let sim = p(&repo().join("launch/sim.toml")).to_string();
-    let args = [
-        sim.as_str(),
-        "--domain",
-        &d,
-        "--participants",
-        "1",
-        "--episodes",
-        "2",
-        "--habituation",
-        "0",
-        "--speed",
-        "100",
-    ];
+    let args = short_session(&d);
     let done = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
     let cleaner = {
         let (done, d) = (done.clone(), d.clone());
@@ -265,7 +257,7 @@ fn aware_clean_beside_a_starting_graph_leaves_it_alone() {
             refused
         })
     };
-    let launch = Launch::start(&args);
+    let launch = Launch::start(&args.iter().map(String::as_str).collect::<Vec<_>>());
     let (code, stderr) = launch.finish(Duration::from_secs(60));
     done.store(true, std::sync::atomic::Ordering::Relaxed);
     let refused = cleaner.join().unwrap();

@@ -401,6 +401,15 @@ pub struct CleanArgs {
     domain: Option<String>,
 }
 
+/// Who holds a domain: the launcher of pid `pid` (0: one taking it).
+fn holder(pid: u32) -> String {
+    if pid == 0 {
+        "a launcher that is taking it".to_string()
+    } else {
+        format!("its launcher (pid {pid})")
+    }
+}
+
 /// `aware clean`: removes the shared memory and files of domains whose processes are all dead.
 pub fn clean(args: CleanArgs) -> Result<ExitCode> {
     let explicit = args.domain.is_some();
@@ -408,12 +417,10 @@ pub fn clean(args: CleanArgs) -> Result<ExitCode> {
         Some(d) => {
             aware_runtime::domain_config(&d)?;
             if let Some(pid) = aware_runtime::launcher_holding(&d) {
-                let who = if pid == 0 {
-                    "a launcher that is taking it".to_string()
-                } else {
-                    format!("its launcher (pid {pid})")
-                };
-                bail!("domain {d} is held by {who}; stop its graph first");
+                bail!(
+                    "domain {d} is held by {}; stop its graph first",
+                    holder(pid)
+                );
             }
             let alive = aware_runtime::live_nodes(&d);
             if alive > 0 {
@@ -427,15 +434,13 @@ pub fn clean(args: CleanArgs) -> Result<ExitCode> {
         let removed = match aware_runtime::remove_domain_unheld(d) {
             Ok(n) => n,
             Err(pid) => {
-                let who = if pid == 0 {
-                    "one that is taking it".to_string()
-                } else {
-                    format!("pid {pid}")
-                };
                 if explicit {
-                    bail!("domain {d} is held by a launcher ({who}); stop its graph first");
+                    bail!(
+                        "domain {d} is held by {}; stop its graph first",
+                        holder(pid)
+                    );
                 }
-                println!("domain {d}: held by a launcher ({who}), left alone");
+                println!("domain {d}: held by {}, left alone", holder(pid));
                 continue;
             }
         };

@@ -188,10 +188,23 @@ fn domain_of(f: &std::path::Path) -> Option<String> {
 /// The domains that have files on this machine (running graphs, and what dead ones left),
 /// sorted.
 pub fn domains() -> Vec<String> {
-    let mut domains: Vec<String> = aware_files().iter().filter_map(|f| domain_of(f)).collect();
+    domains_of(&aware_files())
+}
+
+/// The domains `files` belong to, sorted.
+fn domains_of(files: &[std::path::PathBuf]) -> Vec<String> {
+    let mut domains: Vec<String> = files.iter().filter_map(|f| domain_of(f)).collect();
     domains.sort();
     domains.dedup();
     domains
+}
+
+/// How long ago `f` was last changed (`None` if it cannot be read).
+fn file_age(f: &std::path::Path) -> Option<Duration> {
+    std::fs::metadata(f)
+        .and_then(|m| m.modified())
+        .ok()
+        .and_then(|t| t.elapsed().ok())
 }
 
 /// The files of `domain` (shared memory, sockets, service and node records).
@@ -349,13 +362,7 @@ pub fn leave_domain(domain: &str) -> usize {
 /// killed) and whose files are older than `min_age` (a graph that is just starting has files
 /// before its first node): cleaned by the next launcher.
 pub fn abandoned_domains(min_age: Duration) -> Vec<String> {
-    let age = |f: &std::path::Path| {
-        std::fs::metadata(f)
-            .and_then(|m| m.modified())
-            .ok()
-            .and_then(|t| t.elapsed().ok())
-    };
-    let young = |f: &std::path::PathBuf| age(f).is_none_or(|a| a < min_age);
+    let young = |f: &std::path::PathBuf| file_age(f).is_none_or(|a| a < min_age);
     // One listing for both: a domain whose first files appeared between two listings would
     // have none young in the first and be taken for abandoned by the second.
     let files = aware_files();
@@ -364,10 +371,7 @@ pub fn abandoned_domains(min_age: Duration) -> Vec<String> {
         .filter(|f| young(f))
         .filter_map(|f| domain_of(f))
         .collect();
-    let mut listed: Vec<String> = files.iter().filter_map(|f| domain_of(f)).collect();
-    listed.sort();
-    listed.dedup();
-    listed
+    domains_of(&files)
         .into_iter()
         .filter(|d| !recent.contains(d))
         .filter(|d| launcher_holding(d).is_none())
@@ -450,10 +454,7 @@ pub fn launcher_holding(domain: &str) -> Option<u32> {
     let text = std::fs::read_to_string(&lock).ok()?;
     match text.trim().parse::<u32>() {
         Ok(pid) => process_lives(pid).then_some(pid),
-        Err(_) => std::fs::metadata(&lock)
-            .and_then(|m| m.modified())
-            .ok()
-            .and_then(|t| t.elapsed().ok())
+        Err(_) => file_age(&lock)
             .is_some_and(|a| a < Duration::from_secs(30))
             .then_some(0),
     }
