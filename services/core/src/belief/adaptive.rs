@@ -352,7 +352,7 @@ enum Turn {
 }
 
 /// One learnt button as the person model reads it.
-#[derive(Debug, Clone, Copy, Default)]
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
 struct Item {
     tag: u8,
     /// Its rank among what the hypothesis holds (0: the last learnt).
@@ -387,8 +387,10 @@ impl Item {
     }
 }
 
-/// What the person model needs of one hypothesis, computed once per event.
-#[derive(Debug, Clone, Copy, Default)]
+/// What the person model needs of one hypothesis, computed once per event. Hypotheses
+/// that differ only in what the person model does not read have equal features, and the
+/// policy is computed once for them all.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
 struct Features {
     turn: Turn,
     alpha: f64,
@@ -986,12 +988,15 @@ pub struct AdaptiveFilter {
     spot_start: Choice,
     /// For each state, the states reachable from it (bit sets).
     reach: Vec<Vec<u64>>,
-    // Per event: features of each hypothesis, and the person model's policy of each
-    // (profile, hypothesis) pair.
+    // Per event: features of each hypothesis; the column of the table each takes (one
+    // column per distinct features: hypotheses that differ only in what the person model
+    // does not read share one), and the hypothesis whose features each column holds.
     features: Vec<Features>,
+    column: Vec<usize>,
+    columns: Vec<usize>,
     /// The profiles and the memories heavy enough to count now (ascending), each active
     /// profile with each active memory (a row: profile-major), and the person model's
-    /// policy of each row under each hypothesis (a row of hypotheses per row).
+    /// policy of each row under each column's features (a row of columns per row).
     active: Vec<usize>,
     active_memory: Vec<usize>,
     rows: Vec<Profile>,
@@ -1039,6 +1044,8 @@ pub struct AdaptiveFilter {
     presses: Vec<usize>,
     topo: Vec<usize>,
     scratch: Vec<f64>,
+    /// Each row's likelihood of the action under each column (the weighing's).
+    liks: Vec<f64>,
     deferred: Deferred,
     /// The refresh after the last event is due ([`AdaptiveFilter::update_belief`]): done by
     /// [`AdaptiveFilter::settle`], else first thing at the next event.
@@ -1073,6 +1080,8 @@ impl AdaptiveFilter {
             structure,
             reach: Vec::new(),
             features: Vec::with_capacity(cap),
+            column: Vec::with_capacity(cap),
+            columns: Vec::with_capacity(cap),
             active: Vec::with_capacity(k),
             active_memory: Vec::with_capacity(m),
             rows: Vec::with_capacity(PAIRS),
@@ -1101,6 +1110,7 @@ impl AdaptiveFilter {
             presses: Vec::new(),
             topo: Vec::new(),
             scratch: Vec::with_capacity(scratch),
+            liks: Vec::with_capacity(PAIRS * cap),
             deferred: Deferred {
                 weights: Vec::with_capacity(cap),
                 features: Vec::with_capacity(cap),
@@ -1515,10 +1525,12 @@ impl AdaptiveFilter {
             lead_active: self.active.iter().position(|&j| j == self.lead),
             memories: &self.memories,
             features: &self.features,
+            column: &self.column,
             table: &self.table,
             slips: &self.slips,
             ritual: self.ritual_now,
             scratch: &mut self.scratch,
+            liks: &mut self.liks,
             deferred: &mut self.deferred,
         };
         self.structure.update_with(t_ns, event, Some(&mut weigh));
@@ -1634,14 +1646,15 @@ impl AdaptiveFilter {
     /// The person model's prediction: the mixture over persons and hypotheses.
     fn model_prediction(&mut self) -> [f64; HumanAction::COUNT] {
         let hyps = self.structure.hyps();
-        let stride = self.features.len();
+        let stride = self.columns.len();
         let km = self.active_memory.len();
         self.table.clear();
         self.table
             .resize(self.rows.len() * stride, [0.0; HumanAction::COUNT]);
         // What the policy takes of a profile beside its memory, once for all its memories.
         for (r0, profile) in self.rows.chunks(km).enumerate() {
-            for (i, f) in self.features.iter().enumerate() {
+            for (i, &h) in self.columns.iter().enumerate() {
+                let f = &self.features[h];
                 let prep = Prepared::new(&profile[0], f);
                 for (k, p) in profile.iter().enumerate() {
                     self.table[(r0 * km + k) * stride + i] = policy_with(p, &prep, f);
@@ -1650,7 +1663,7 @@ impl AdaptiveFilter {
         }
         let mut model = [0.0; HumanAction::COUNT];
         for (r, &w) in self.row_w.iter().enumerate() {
-            for (i, h) in hyps.iter().enumerate().take(stride) {
+            for (h, &i) in hyps.iter().zip(&self.column) {
                 for (o, v) in model.iter_mut().zip(self.table[r * stride + i]) {
                     *o += w * h.weight * v;
                 }
@@ -1779,6 +1792,8 @@ impl AdaptiveFilter {
     fn refresh(&mut self) {
         self.stale = false;
         self.features.clear();
+        self.column.clear();
+        self.columns.clear();
         self.ritual_now = 0.0;
         self.choose_active();
         let Some(scene) = self.structure.scene() else {
@@ -1794,19 +1809,31 @@ impl AdaptiveFilter {
             last_step_ns: self.last_step_ns,
             looks: &self.looks,
         };
+        // How surely each column's features know the next button.
+        let know_next = &mut self.scratch;
+        know_next.clear();
         for h in self.structure.hyps() {
             let f = features(&scene, &course, h);
-            if f.turn == Turn::Human {
+            let seen = self.columns.iter().position(|&c| self.features[c] == f);
+            let col = seen.unwrap_or_else(|| {
                 let mut k = 0.0;
-                for (p, w) in self.rows.iter().zip(&self.row_w) {
-                    let best = f.next[..usize::from(f.n_next)]
-                        .iter()
-                        .map(|(_, i, _)| i.map_or(0.0, |i| i.recall(p)))
-                        .fold(0.0, f64::max);
-                    k += w * best;
+                if f.turn == Turn::Human {
+                    for (p, w) in self.rows.iter().zip(&self.row_w) {
+                        let best = f.next[..usize::from(f.n_next)]
+                            .iter()
+                            .map(|(_, i, _)| i.map_or(0.0, |i| i.recall(p)))
+                            .fold(0.0, f64::max);
+                        k += w * best;
+                    }
                 }
-                p_know_next += h.weight * k;
+                know_next.push(k);
+                self.columns.push(self.features.len());
+                self.columns.len() - 1
+            });
+            if f.turn == Turn::Human {
+                p_know_next += h.weight * know_next[col];
             }
+            self.column.push(col);
             self.features.push(f);
         }
         let turn = match scene.task.actor_at(scene.true_state) {
@@ -2047,6 +2074,8 @@ struct Weigh<'a> {
     /// last refresh computed it (a row of hypotheses per row).
     active: &'a [usize],
     active_memory: &'a [usize],
+    /// Each hypothesis's column of the table.
+    column: &'a [usize],
     table: &'a [[f64; HumanAction::COUNT]],
     /// Each active profile's and memory's weight within the active mass (as the refresh
     /// computed them).
@@ -2063,6 +2092,7 @@ struct Weigh<'a> {
     /// The ritual's rate at this action (0 out of its moment).
     ritual: f64,
     scratch: &'a mut Vec<f64>,
+    liks: &'a mut Vec<f64>,
     /// What the weighing of the memories outside the prediction needs, for later.
     deferred: &'a mut Deferred,
 }
@@ -2111,10 +2141,17 @@ impl ActionEvidence for Weigh<'_> {
             return;
         }
         let stride = self.table.len() / rows;
-        let m = stride.min(hyps.len());
-        let (table, slips, rate, ritual) = (self.table, self.slips, self.slips.rate(), self.ritual);
-        let l =
-            |r: usize, i: usize| Ritual::at(slips.at(&table[r * stride + i], a, rate), a, ritual);
+        let m = self.column.len().min(hyps.len());
+        let (slips, rate, ritual) = (self.slips, self.slips.rate(), self.ritual);
+        // Each row's likelihood of the action under each column, and so each hypothesis's.
+        self.liks.clear();
+        self.liks.extend(
+            self.table
+                .iter()
+                .map(|q| Ritual::at(slips.at(q, a, rate), a, ritual)),
+        );
+        let (liks, column) = (&*self.liks, self.column);
+        let l = |r: usize, i: usize| liks[r * stride + column[i]];
         let (wp, wm) = (self.profile_w, self.memory_w);
         // The likelihood of each row uses the hypotheses' weights before this action, the
         // hypotheses' the rows': the marginals of the joint.
