@@ -422,43 +422,84 @@ enum Prepared {
     Goal([f64; HumanAction::COUNT]),
 }
 
+/// The exponentials of the values of a profile's choices that do not depend on the
+/// hypothesis (nor on its memory): e^(β·value) of each option, computed once per profile and
+/// event for all the hypotheses' features. (The softmax takes them unnormalised: β ≤ 30 and
+/// values within a few units keep them far from overflow and underflow.)
+#[derive(Debug, Clone, Copy)]
+struct Exps {
+    /// At the own turn: the task gathering before what the not-knowing adds, the state and
+    /// the robot gathering.
+    task: f64,
+    state: f64,
+    robot: f64,
+    /// While the robot acts: the press, the task and the state gathering before what the
+    /// state's uncertainty is worth, the robot gathering not tracking and tracking.
+    wait_press: f64,
+    wait_task: f64,
+    wait_state: f64,
+    wait_robot: f64,
+    wait_track: f64,
+}
+
+impl Exps {
+    fn of(p: &Profile) -> Exps {
+        let e = |v: f64| (p.beta * v).exp();
+        let w = p.wait_factor;
+        Exps {
+            task: e(-p.cost_task),
+            state: e(-p.cost_state),
+            robot: e(-p.cost_robot - 1.0),
+            wait_press: e(-1.5),
+            wait_task: e(-w * p.cost_task),
+            wait_state: e(-w * p.cost_state),
+            wait_robot: e(-w * p.cost_robot - 0.3),
+            wait_track: e(p.value_track - w * p.cost_robot - 0.3),
+        }
+    }
+}
+
 impl Prepared {
+    #[cfg(test)]
     fn new(p: &Profile, f: &Features) -> Prepared {
+        Prepared::with(p, &Exps::of(p), f)
+    }
+
+    /// What the policy under `f` takes of profile `p`, whose exponentials are `e`.
+    fn with(p: &Profile, e: &Exps, f: &Features) -> Prepared {
         let a = f.alpha;
         match f.turn {
             Turn::Human => {
-                let c_task = p.cost_task + (1.0 - a);
+                // The values: a press −(1 − α) knowing the next button, −(1 − α/9) not
+                // (a blind press risks a mistake); a task display its cost and −(1 − α);
+                // the state and the robot display their costs (the robot's and 1).
+                let unsure = (-p.beta * (1.0 - a)).exp();
+                let blind = (-p.beta * (1.0 - a / 9.0)).exp();
+                let task = e.task * unsure;
                 Prepared::Human {
                     // Knowing it: press, or look further ahead.
-                    know: Odds::new(
-                        [-(1.0 - a), -c_task, -p.cost_state, -p.cost_robot - 1.0],
-                        p.beta,
-                    ),
+                    know: Odds {
+                        rest: [unsure, e.state, e.robot],
+                        task,
+                    },
                     // Not knowing it: a blind press risks a mistake; each display reveals it.
-                    unknown: Odds::new(
-                        [
-                            -(1.0 - a / 9.0),
-                            -c_task,
-                            -p.cost_state,
-                            -p.cost_robot - 1.0,
-                        ],
-                        p.beta,
-                    ),
+                    unknown: Odds {
+                        rest: [blind, e.state, e.robot],
+                        task,
+                    },
                 }
             }
-            // Given that it acts while the robot acts.
-            Turn::Robot => {
-                let w = p.wait_factor;
-                Prepared::Robot(Odds::new(
-                    [
-                        -1.5,
-                        -w * p.cost_task,
-                        p.value_state * (1.0 - a) - w * p.cost_state,
-                        if f.track { p.value_track } else { 0.0 } - w * p.cost_robot - 0.3,
-                    ],
-                    p.beta,
-                ))
-            }
+            // Given that it acts while the robot acts: a press −1.5; each display its cost
+            // at the wait's share, the state's worth its uncertainty, the robot's its
+            // choice at a branch not seen; and the robot display 0.3 more.
+            Turn::Robot => Prepared::Robot(Odds {
+                rest: [
+                    e.wait_press,
+                    e.wait_state * (p.beta * p.value_state * (1.0 - a)).exp(),
+                    if f.track { e.wait_track } else { e.wait_robot },
+                ],
+                task: e.wait_task,
+            }),
             Turn::Goal => {
                 // It thinks it is done: if it acts, it looks.
                 let share = crate::stats::softmax(
@@ -481,17 +522,32 @@ impl Prepared {
 
 /// The person model's policy for profile `p` (with its memory) under `f`, given what
 /// [`Prepared::new`] computed for the profile.
+#[cfg(test)]
 fn policy_with(p: &Profile, prep: &Prepared, f: &Features) -> [f64; HumanAction::COUNT] {
+    policy_gaining(p, plan_gain(p), prep, f)
+}
+
+/// How much more a display of the task is worth for each of the buttons it could hold ahead
+/// it lacks, as a factor of its exponential: e^(β · value_plan / n_mem).
+fn plan_gain(p: &Profile) -> f64 {
+    (p.beta * p.value_plan / p.n_mem as f64).exp()
+}
+
+/// [`policy_with`] given the profile's [`plan_gain`].
+fn policy_gaining(
+    p: &Profile,
+    gain: f64,
+    prep: &Prepared,
+    f: &Features,
+) -> [f64; HumanAction::COUNT] {
     let mut out = [0.0; HumanAction::COUNT];
-    // How many of the buttons it could hold ahead it does not know, as a distribution: a
-    // display of the task is worth more the more of them it lacks, by this much each.
-    let plan = p.value_plan / p.n_mem as f64;
     if let Prepared::Goal(out) = prep {
         return *out;
     }
+    // How many of the buttons it could hold ahead it does not know, as a distribution: a
+    // display of the task is worth more the more of them it lacks.
     let (counts, window) = unknown_ahead(p, f);
     let counts = &counts[..=window];
-    let gain = (p.beta * plan).exp();
     match prep {
         Prepared::Goal(_) => {}
         Prepared::Robot(share) => spread(&mut out, share.by_count(gain, 1.0, counts), 1.0),
@@ -605,6 +661,7 @@ struct Odds {
 }
 
 impl Odds {
+    #[cfg(test)]
     fn new(values: [f64; 4], beta: f64) -> Odds {
         let m = values.iter().copied().fold(f64::NEG_INFINITY, f64::max);
         let e = |v: f64| (beta * (v - m)).exp();
@@ -623,11 +680,11 @@ impl Odds {
         let mut out = [0.0; 4];
         for &pc in counts {
             if pc > 0.0 {
-                let z = z_rest + task;
-                out[0] += pc * self.rest[0] / z;
-                out[1] += pc * task / z;
-                out[2] += pc * self.rest[1] / z;
-                out[3] += pc * self.rest[2] / z;
+                let z = pc / (z_rest + task);
+                out[0] += z * self.rest[0];
+                out[1] += z * task;
+                out[2] += z * self.rest[1];
+                out[3] += z * self.rest[2];
             }
             task *= gain;
         }
@@ -994,6 +1051,8 @@ pub struct AdaptiveFilter {
     features: Vec<Features>,
     column: Vec<usize>,
     columns: Vec<usize>,
+    /// Each column's weight (its hypotheses').
+    column_w: Vec<f64>,
     /// The profiles and the memories heavy enough to count now (ascending), each active
     /// profile with each active memory (a row: profile-major), and the person model's
     /// policy of each row under each column's features (a row of columns per row).
@@ -1044,7 +1103,8 @@ pub struct AdaptiveFilter {
     presses: Vec<usize>,
     topo: Vec<usize>,
     scratch: Vec<f64>,
-    /// Each row's likelihood of the action under each column (the weighing's).
+    /// Each row's likelihood of the action under each column, and each column's over the
+    /// rows (the weighing's).
     liks: Vec<f64>,
     deferred: Deferred,
     /// The refresh after the last event is due ([`AdaptiveFilter::update_belief`]): done by
@@ -1082,6 +1142,7 @@ impl AdaptiveFilter {
             features: Vec::with_capacity(cap),
             column: Vec::with_capacity(cap),
             columns: Vec::with_capacity(cap),
+            column_w: Vec::with_capacity(cap),
             active: Vec::with_capacity(k),
             active_memory: Vec::with_capacity(m),
             rows: Vec::with_capacity(PAIRS),
@@ -1526,6 +1587,7 @@ impl AdaptiveFilter {
             memories: &self.memories,
             features: &self.features,
             column: &self.column,
+            column_w: &mut self.column_w,
             table: &self.table,
             slips: &self.slips,
             ritual: self.ritual_now,
@@ -1652,20 +1714,35 @@ impl AdaptiveFilter {
         self.table
             .resize(self.rows.len() * stride, [0.0; HumanAction::COUNT]);
         // What the policy takes of a profile beside its memory, once for all its memories.
+        let mut gains = [0.0; ACTIVE_MEMORY];
         for (r0, profile) in self.rows.chunks(km).enumerate() {
+            let exps = Exps::of(&profile[0]);
+            for (g, p) in gains.iter_mut().zip(profile) {
+                *g = plan_gain(p);
+            }
             for (i, &h) in self.columns.iter().enumerate() {
                 let f = &self.features[h];
-                let prep = Prepared::new(&profile[0], f);
+                let prep = Prepared::with(&profile[0], &exps, f);
                 for (k, p) in profile.iter().enumerate() {
-                    self.table[(r0 * km + k) * stride + i] = policy_with(p, &prep, f);
+                    self.table[(r0 * km + k) * stride + i] = policy_gaining(p, gains[k], &prep, f);
                 }
             }
         }
+        // Each column's weight: its hypotheses'.
+        let column_w = &mut self.column_w;
+        column_w.clear();
+        column_w.resize(stride, 0.0);
+        for (h, &i) in hyps.iter().zip(&self.column) {
+            column_w[i] += h.weight;
+        }
         let mut model = [0.0; HumanAction::COUNT];
         for (r, &w) in self.row_w.iter().enumerate() {
-            for (h, &i) in hyps.iter().zip(&self.column) {
-                for (o, v) in model.iter_mut().zip(self.table[r * stride + i]) {
-                    *o += w * h.weight * v;
+            for (&cw, q) in column_w
+                .iter()
+                .zip(&self.table[r * stride..(r + 1) * stride])
+            {
+                for (o, v) in model.iter_mut().zip(q) {
+                    *o += w * cw * v;
                 }
             }
         }
@@ -2074,8 +2151,9 @@ struct Weigh<'a> {
     /// last refresh computed it (a row of hypotheses per row).
     active: &'a [usize],
     active_memory: &'a [usize],
-    /// Each hypothesis's column of the table.
+    /// Each hypothesis's column of the table, and a place for each column's weight.
     column: &'a [usize],
+    column_w: &'a mut Vec<f64>,
     table: &'a [[f64; HumanAction::COUNT]],
     /// Each active profile's and memory's weight within the active mass (as the refresh
     /// computed them).
@@ -2150,16 +2228,32 @@ impl ActionEvidence for Weigh<'_> {
                 .iter()
                 .map(|q| Ritual::at(slips.at(q, a, rate), a, ritual)),
         );
+        let (wp, wm) = (self.profile_w, self.memory_w);
+        // Each column's weight (its hypotheses'), and its likelihood over the rows.
+        let column_w = &mut *self.column_w;
+        column_w.clear();
+        column_w.resize(stride, 0.0);
+        for (h, &i) in hyps.iter().zip(&self.column[..m]) {
+            column_w[i] += h.weight;
+        }
+        let column_w = &*column_w;
+        for i in 0..stride {
+            let lik: f64 = (0..rows)
+                .map(|r| wp[r / km] * wm[r % km] * self.liks[r * stride + i])
+                .sum();
+            self.liks.push(lik);
+        }
         let (liks, column) = (&*self.liks, self.column);
         let l = |r: usize, i: usize| liks[r * stride + column[i]];
-        let (wp, wm) = (self.profile_w, self.memory_w);
         // The likelihood of each row uses the hypotheses' weights before this action, the
         // hypotheses' the rows': the marginals of the joint.
         self.scratch.clear();
         self.scratch.resize(kp + self.memories.len(), 0.0);
         let mut overall = 0.0;
         for r in 0..rows {
-            let lik: f64 = (0..m).map(|i| l(r, i) * hyps[i].weight).sum();
+            let lik: f64 = (0..stride)
+                .map(|i| liks[r * stride + i] * column_w[i])
+                .sum();
             let (p, k) = (r / km, r % km);
             // A profile's likelihood is over the memories that count.
             self.scratch[p] += wm[k] * lik;
@@ -2264,9 +2358,9 @@ impl ActionEvidence for Weigh<'_> {
                 }
             }
         }
-        for (i, h) in hyps.iter_mut().enumerate().take(m) {
-            let lik: f64 = (0..rows).map(|r| wp[r / km] * wm[r % km] * l(r, i)).sum();
-            h.weight *= lik;
+        let by_column = &liks[rows * stride..];
+        for (h, &i) in hyps.iter_mut().zip(&column[..m]) {
+            h.weight *= by_column[i];
         }
         // Profiles too light to count take the mixture's likelihood: they neither gain nor
         // lose on what nobody asked them about.
@@ -2299,13 +2393,15 @@ fn memory_likelihoods(
     (a, rate, ritual): (usize, f64, f64),
     out: &mut [f64],
 ) {
+    let exps = Exps::of(lead);
     for (&w, f) in weights.iter().zip(features) {
         if w <= 0.0 {
             continue;
         }
-        let prep = Prepared::new(lead, f);
+        let prep = Prepared::with(lead, &exps, f);
         for &k in which {
-            let q = policy_with(&lead.with(memories[k]), &prep, f);
+            let p = lead.with(memories[k]);
+            let q = policy_gaining(&p, plan_gain(&p), &prep, f);
             out[k] += w * Ritual::at(slips.at(&q, a, rate), a, ritual);
         }
     }
