@@ -45,10 +45,14 @@ use crate::task::{Actor, StateId, TaskGraph};
 pub const HALF_LIVES_S: [f64; 3] = [8.0, 20.0, 60.0];
 
 /// The most profiles the prediction mixes (the heaviest); the others are too light to count.
-const ACTIVE: usize = 12;
+/// With the default 32 profiles and 2 memories it mixes every profile that is not negligible:
+/// the posterior's tail is what gives the unusual actions their probability (at most 12
+/// profiles, 24 pairs, predicted worse: log-loss 1.1834 against 1.1703 × the ideal's on the
+/// memory-limited population, odd seeds 3–17; 1.2171 against 1.2021 on even seeds 2–16).
+const ACTIVE: usize = 32;
 /// The most memories it mixes, and the most (profile, memory) pairs.
 const ACTIVE_MEMORY: usize = 2;
-const PAIRS: usize = 24;
+const PAIRS: usize = 64;
 
 /// The most buttons a hypothesis's feature table holds ahead of the human.
 const AHEAD: usize = 8;
