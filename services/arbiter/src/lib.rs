@@ -299,9 +299,13 @@ mod tests {
                 assert_eq!(x.assessment, y.assessment, "event {seq} of episode {k}");
                 assert_eq!(x.intervention, y.intervention);
                 assert!(b.unsettled(), "the rest of the update is left");
+                // Settled now and then: after events whose refresh nobody read (skipped),
+                // what it gives is what the full update gave, to the bit.
                 if seq % 3 == 0 {
                     b.settle();
                     assert!(!b.unsettled());
+                    assert_eq!(a.filter.predict(), b.filter.predict(), "event {seq}");
+                    assert_eq!(a.filter.p_knows(), b.filter.p_knows(), "event {seq}");
                 }
                 n += 1;
             }

@@ -1549,7 +1549,8 @@ impl AdaptiveFilter {
     /// [`PaperFilter::regret_report`] reads of [`AdaptiveFilter::structure`]) and leaves the
     /// rest — the person model's policies under the new belief, which the prediction, the
     /// knowledge and the weighing of the next action read — for [`AdaptiveFilter::settle`],
-    /// or the next event, whichever comes first. Call `settle` before reading those
+    /// or the next action, whichever comes first (an event between makes it moot: the
+    /// refresh after that one is what counts). Call `settle` before reading those
     /// ([`AdaptiveFilter::predict`], [`AdaptiveFilter::p_knows`] ...). The outputs are those
     /// of [`AdaptiveFilter::update`], bit for bit: the refresh reads only the state the
     /// event left, which nothing changes till then.
@@ -1560,12 +1561,18 @@ impl AdaptiveFilter {
 
     /// Applies one event but the refresh after it.
     fn apply(&mut self, t_ns: u64, event: &Event) {
-        self.fresh();
         let action = match *event {
             Event::HumanPress { colour } => Some(HumanAction::Press(colour)),
             Event::GatherStart { kind } => Some(HumanAction::Gather(kind)),
             _ => None,
         };
+        // The refresh the last event left (`update_belief`) is read by an action's weighing
+        // and by what the episode's end applies; any other event leaves it to whoever reads
+        // it next, which then computes it from the state as it is: nothing a refresh
+        // computes depends on the refresh before it.
+        if action.is_some() {
+            self.fresh();
+        }
         if action.is_some() || matches!(event, Event::EpisodeEnd { .. } | Event::Aborted { .. }) {
             self.apply_deferred();
         }
