@@ -430,7 +430,7 @@ enum Prepared {
 /// hypothesis (nor on its memory): e^(β·value) of each option, computed once per profile and
 /// event for all the hypotheses' features. (The softmax takes them unnormalised: β ≤ 30 and
 /// values within a few units keep them far from overflow and underflow.)
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 struct Exps {
     /// At the own turn: the task gathering before what the not-knowing adds, the state and
     /// the robot gathering.
@@ -545,16 +545,31 @@ fn policy_gaining(
     f: &Features,
 ) -> [f64; HumanAction::COUNT] {
     let mut out = [0.0; HumanAction::COUNT];
-    if let Prepared::Goal(out) = prep {
-        return *out;
+    policy_into(&mut out, p, gain, prep, f);
+    out
+}
+
+/// [`policy_gaining`] written into `out` (the table's row, without a copy).
+fn policy_into(
+    out: &mut [f64; HumanAction::COUNT],
+    p: &Profile,
+    gain: f64,
+    prep: &Prepared,
+    f: &Features,
+) {
+    if let Prepared::Goal(q) = prep {
+        *out = *q;
+        return;
     }
+    *out = [0.0; HumanAction::COUNT];
     // How many of the buttons it could hold ahead it does not know, as a distribution: a
     // display of the task is worth more the more of them it lacks.
-    let (counts, window) = unknown_ahead(p, f);
+    let mut counts = [0.0; AHEAD + 1];
+    let window = unknown_ahead(p, f, &mut counts);
     let counts = &counts[..=window];
     match prep {
         Prepared::Goal(_) => {}
-        Prepared::Robot(share) => spread(&mut out, share.by_count(gain, 1.0, counts), 1.0),
+        Prepared::Robot(share) => spread(out, share.by_count(gain, 1.0, counts), 1.0),
         Prepared::Human { know, unknown } => {
             // The button it means to press: the one on the path it chose, else one it knows,
             // picked as it picks paths; and how surely it knows it.
@@ -595,14 +610,13 @@ fn policy_gaining(
             let mixed: [f64; 4] = std::array::from_fn(|k| r * know[k] + (1.0 - r) * unknown[k]);
             // A blind press is a random colour.
             spread(
-                &mut out,
+                out,
                 [(1.0 - r) * unknown[0], mixed[1], mixed[2], mixed[3]],
                 1.0,
             );
         }
     }
-    lapses(&mut out, p.lapse);
-    out
+    lapses(out, p.lapse);
 }
 
 /// Adds a share of four options to `out`: the press (`press_share` of it as a random colour;
@@ -629,11 +643,10 @@ fn lapses(out: &mut [f64; HumanAction::COUNT], lapse: f64) {
 /// The distribution of how many of the own buttons it could hold ahead (its window: the
 /// next `n_mem − 1` of its way on) it does not know — each learnt one known with its recall,
 /// independently; those it never learnt surely unknown — and the window's size.
-fn unknown_ahead(p: &Profile, f: &Features) -> ([f64; AHEAD + 1], usize) {
+fn unknown_ahead(p: &Profile, f: &Features, dist: &mut [f64; AHEAD + 1]) -> usize {
     let window = usize::from(f.remaining)
         .min(p.n_mem.saturating_sub(1))
         .min(AHEAD);
-    let mut dist = [0.0; AHEAD + 1];
     dist[0] = 1.0;
     let learnt = usize::from(f.n_ahead).min(window);
     for (k, item) in f.ahead[..learnt].iter().enumerate() {
@@ -650,7 +663,7 @@ fn unknown_ahead(p: &Profile, f: &Features) -> ([f64; AHEAD + 1], usize) {
         dist.copy_within(0..=learnt, sure);
         dist[..sure].fill(0.0);
     }
-    (dist, window)
+    window
 }
 
 /// A softmax over four options (press, task, state, robot gathering) whose second, task
@@ -1028,6 +1041,8 @@ pub struct AdaptiveFilter {
     config: AdaptiveConfig,
     structure: PaperFilter,
     profiles: Vec<Profile>,
+    /// Each profile's exponentials (kept with it: [`AdaptiveFilter::profiles_moved`]).
+    exps: Vec<Exps>,
     /// Where each profile lies in the unit cube, and those a new person starts from.
     points: Vec<[f64; DIMS]>,
     start_points: Vec<[f64; DIMS]>,
@@ -1137,6 +1152,7 @@ impl AdaptiveFilter {
             memory: vec![1.0 / m as f64; m],
             memory_prior: vec![1.0 / m as f64; m],
             memories,
+            exps: profiles.iter().map(Exps::of).collect(),
             profiles,
             start_points: points.clone(),
             points,
@@ -1267,6 +1283,7 @@ impl AdaptiveFilter {
         for q in self.profiles.iter_mut() {
             *q = at;
         }
+        self.profiles_moved();
         let k = self.person.len();
         self.person.fill(1.0 / k as f64);
         self.prior.clone_from(&self.person);
@@ -1352,12 +1369,20 @@ impl AdaptiveFilter {
     }
 
     /// A new person's session begins: the person posterior starts from the prior.
+    /// What is kept of each profile beside it: its exponentials ([`Exps`]).
+    fn profiles_moved(&mut self) {
+        for (e, p) in self.exps.iter_mut().zip(&self.profiles) {
+            *e = Exps::of(p);
+        }
+    }
+
     pub fn start_participant(&mut self) {
         self.apply_deferred();
         self.points.clone_from(&self.start_points);
         for (p, u) in self.profiles.iter_mut().zip(&self.points) {
             *p = Profile::at(u);
         }
+        self.profiles_moved();
         self.people += 1;
         self.person.clone_from(&self.prior);
         self.memory.clone_from(&self.memory_prior);
@@ -1464,6 +1489,7 @@ impl AdaptiveFilter {
         for (p, u) in self.profiles.iter_mut().zip(&self.points) {
             *p = Profile::at(u);
         }
+        self.profiles_moved();
         self.person.fill(step);
     }
 
@@ -1727,7 +1753,8 @@ impl AdaptiveFilter {
         // What the policy takes of a profile beside its memory, once for all its memories.
         let mut gains = [0.0; ACTIVE_MEMORY];
         for (r0, profile) in self.rows.chunks(km).enumerate() {
-            let exps = Exps::of(&profile[0]);
+            let exps = self.exps[self.active[r0]];
+            debug_assert_eq!(exps, Exps::of(&profile[0]), "profiles_moved not called");
             for (g, p) in gains.iter_mut().zip(profile) {
                 *g = plan_gain(p);
             }
@@ -1735,7 +1762,13 @@ impl AdaptiveFilter {
                 let f = &self.features[h];
                 let prep = Prepared::with(&profile[0], &exps, f);
                 for (k, p) in profile.iter().enumerate() {
-                    self.table[(r0 * km + k) * stride + i] = policy_gaining(p, gains[k], &prep, f);
+                    policy_into(
+                        &mut self.table[(r0 * km + k) * stride + i],
+                        p,
+                        gains[k],
+                        &prep,
+                        f,
+                    );
                 }
             }
         }
