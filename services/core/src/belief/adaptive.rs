@@ -1041,7 +1041,7 @@ pub struct AdaptiveFilter {
     config: AdaptiveConfig,
     structure: PaperFilter,
     profiles: Vec<Profile>,
-    /// Each profile's exponentials (kept with it: [`AdaptiveFilter::profiles_moved`]).
+    /// Each profile's exponentials (kept with it: [`AdaptiveFilter::profiles_at_points`]).
     exps: Vec<Exps>,
     /// Where each profile lies in the unit cube, and those a new person starts from.
     points: Vec<[f64; DIMS]>,
@@ -1127,7 +1127,7 @@ pub struct AdaptiveFilter {
     liks: Vec<f64>,
     deferred: Deferred,
     /// The refresh after the last event is due ([`AdaptiveFilter::update_belief`]): done by
-    /// [`AdaptiveFilter::settle`], else first thing at the next event.
+    /// [`AdaptiveFilter::settle`], else first thing at the next action.
     stale: bool,
 }
 
@@ -1279,11 +1279,7 @@ impl AdaptiveFilter {
         for x in self.points.iter_mut().chain(self.start_points.iter_mut()) {
             *x = u;
         }
-        let at = Profile::at(&u);
-        for q in self.profiles.iter_mut() {
-            *q = at;
-        }
-        self.profiles_moved();
+        self.profiles_at_points();
         let k = self.person.len();
         self.person.fill(1.0 / k as f64);
         self.prior.clone_from(&self.person);
@@ -1368,21 +1364,24 @@ impl AdaptiveFilter {
         normalise(&mut self.memory_prior);
     }
 
-    /// A new person's session begins: the person posterior starts from the prior.
-    /// What is kept of each profile beside it: its exponentials ([`Exps`]).
-    fn profiles_moved(&mut self) {
-        for (e, p) in self.exps.iter_mut().zip(&self.profiles) {
+    /// The profiles at their points, each with its exponentials ([`Exps`]).
+    fn profiles_at_points(&mut self) {
+        for ((p, e), u) in self
+            .profiles
+            .iter_mut()
+            .zip(&mut self.exps)
+            .zip(&self.points)
+        {
+            *p = Profile::at(u);
             *e = Exps::of(p);
         }
     }
 
+    /// A new person's session begins: the person posterior starts from the prior.
     pub fn start_participant(&mut self) {
         self.apply_deferred();
         self.points.clone_from(&self.start_points);
-        for (p, u) in self.profiles.iter_mut().zip(&self.points) {
-            *p = Profile::at(u);
-        }
-        self.profiles_moved();
+        self.profiles_at_points();
         self.people += 1;
         self.person.clone_from(&self.prior);
         self.memory.clone_from(&self.memory_prior);
@@ -1486,10 +1485,7 @@ impl AdaptiveFilter {
             }
         }
         self.points = chosen;
-        for (p, u) in self.profiles.iter_mut().zip(&self.points) {
-            *p = Profile::at(u);
-        }
-        self.profiles_moved();
+        self.profiles_at_points();
         self.person.fill(step);
     }
 
@@ -1754,7 +1750,11 @@ impl AdaptiveFilter {
         let mut gains = [0.0; ACTIVE_MEMORY];
         for (r0, profile) in self.rows.chunks(km).enumerate() {
             let exps = self.exps[self.active[r0]];
-            debug_assert_eq!(exps, Exps::of(&profile[0]), "profiles_moved not called");
+            debug_assert_eq!(
+                exps,
+                Exps::of(&profile[0]),
+                "profiles moved without their exps"
+            );
             for (g, p) in gains.iter_mut().zip(profile) {
                 *g = plan_gain(p);
             }
@@ -2191,8 +2191,8 @@ struct Weigh<'a> {
     person: &'a mut Vec<f64>,
     memory: &'a mut Vec<f64>,
     /// The profiles and memories that count (ascending), and the policy of each row (each
-    /// active profile with each active memory, profile-major) under each hypothesis as the
-    /// last refresh computed it (a row of hypotheses per row).
+    /// active profile with each active memory, profile-major) under each column's features
+    /// as the last refresh computed it (a row of columns per row).
     active: &'a [usize],
     active_memory: &'a [usize],
     /// Each hypothesis's column of the table, and a place for each column's weight.
