@@ -1084,6 +1084,15 @@ pub struct AdaptiveFilter {
     row_w: Vec<f64>,
     /// The heaviest profile (every memory's likelihood is taken with it).
     lead: usize,
+    /// What the active profiles, memories and rows were last chosen from: the two
+    /// posteriors, and how many times the profiles had moved ([`AdaptiveFilter::moved`]).
+    /// Only an action's weighing and an episode's or a person's start change them; the
+    /// events between choose the same again.
+    chosen_from: (Vec<f64>, Vec<f64>, u64),
+    /// How many times the profiles have moved (a new person, a rejuvenation, a pin).
+    moved: u64,
+    /// The choosing's scratch: weights with their indices, sorted ([`heaviest`]).
+    order: Vec<(f64, usize)>,
     table: Vec<[f64; HumanAction::COUNT]>,
     /// The context of the model-free component now (coarse, fine), and the model's own
     /// prediction (before the model-free component).
@@ -1201,6 +1210,9 @@ impl AdaptiveFilter {
                 ..Deferred::default()
             },
             stale: false,
+            chosen_from: (Vec::with_capacity(k), Vec::with_capacity(m), u64::MAX),
+            moved: 0,
+            order: Vec::with_capacity(k.max(m)),
             config,
         }
     }
@@ -1366,6 +1378,7 @@ impl AdaptiveFilter {
 
     /// The profiles at their points, each with its exponentials ([`Exps`]).
     fn profiles_at_points(&mut self) {
+        self.moved += 1;
         for ((p, e), u) in self
             .profiles
             .iter_mut()
@@ -1706,15 +1719,29 @@ impl AdaptiveFilter {
     /// `negligible` of each posterior, at most [`ACTIVE_MEMORY`] memories and [`ACTIVE`]
     /// profiles, and at most [`PAIRS`] of them together; and builds the rows.
     fn choose_active(&mut self) {
+        let (person, memory, moved) = &self.chosen_from;
+        if *moved == self.moved && *person == self.person && *memory == self.memory {
+            return;
+        }
+        self.chosen_from.0.clone_from(&self.person);
+        self.chosen_from.1.clone_from(&self.memory);
+        self.chosen_from.2 = self.moved;
         let negligible = self.config.negligible;
         let km = heaviest(
             &self.memory,
             negligible,
             ACTIVE_MEMORY,
+            &mut self.order,
             &mut self.active_memory,
         );
         let most = (PAIRS / km.max(1)).clamp(1, ACTIVE);
-        heaviest(&self.person, negligible, most, &mut self.active);
+        heaviest(
+            &self.person,
+            negligible,
+            most,
+            &mut self.order,
+            &mut self.active,
+        );
         self.lead = (0..self.person.len())
             .max_by(|&a, &b| self.person[a].total_cmp(&self.person[b]).then(b.cmp(&a)))
             .unwrap_or(0);
@@ -2478,21 +2505,29 @@ fn temper(posterior: &mut [f64], prior: &[f64], config: &AdaptiveConfig) {
 
 /// The indices of the heaviest weights that hold all but `negligible` of them, at most
 /// `most` (at least one), into `out` in ascending order; ties go to the lower index. Returns
-/// how many.
-fn heaviest(weights: &[f64], negligible: f64, most: usize, out: &mut Vec<usize>) -> usize {
-    out.clear();
-    out.extend(0..weights.len());
-    out.sort_unstable_by(|&a, &b| weights[b].total_cmp(&weights[a]).then(a.cmp(&b)));
+/// how many. `order` is its scratch: the weights with their indices, sorted (a sort of
+/// pairs, not of indices that look their weights up).
+fn heaviest(
+    weights: &[f64],
+    negligible: f64,
+    most: usize,
+    order: &mut Vec<(f64, usize)>,
+    out: &mut Vec<usize>,
+) -> usize {
+    order.clear();
+    order.extend(weights.iter().copied().zip(0..));
+    order.sort_unstable_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
     let mut mass = 0.0;
     let mut keep = 0;
-    for &j in out.iter() {
+    for &(w, _) in order.iter() {
         if keep >= most || mass >= 1.0 - negligible {
             break;
         }
-        mass += weights[j];
+        mass += w;
         keep += 1;
     }
-    out.truncate(keep.max(1));
+    out.clear();
+    out.extend(order[..keep.max(1).min(order.len())].iter().map(|x| x.1));
     out.sort_unstable();
     out.len()
 }
@@ -3130,15 +3165,15 @@ mod tests {
     #[test]
     fn the_heaviest_hold_all_but_the_negligible_share() {
         let w = [0.05, 0.5, 0.3, 0.15, 0.0];
-        let mut out = Vec::new();
-        assert_eq!(heaviest(&w, 0.1, 10, &mut out), 3);
+        let (mut order, mut out) = (Vec::new(), Vec::new());
+        assert_eq!(heaviest(&w, 0.1, 10, &mut order, &mut out), 3);
         assert_eq!(out, [1, 2, 3], "ascending, the heaviest first in mass");
-        assert_eq!(heaviest(&w, 0.0, 2, &mut out), 2);
+        assert_eq!(heaviest(&w, 0.0, 2, &mut order, &mut out), 2);
         assert_eq!(out, [1, 2]);
         // Ties go to the lower index; never fewer than one.
-        assert_eq!(heaviest(&[0.25; 4], 0.5, 10, &mut out), 2);
+        assert_eq!(heaviest(&[0.25; 4], 0.5, 10, &mut order, &mut out), 2);
         assert_eq!(out, [0, 1]);
-        assert_eq!(heaviest(&[0.0; 3], 0.0, 0, &mut out), 1);
+        assert_eq!(heaviest(&[0.0; 3], 0.0, 0, &mut order, &mut out), 1);
     }
 
     #[test]
@@ -3203,16 +3238,53 @@ mod tests {
         }
         assert!((faded.rate() - prior).abs() < (checker.rate() - prior).abs() * 0.2);
     }
-    #[test]
-    fn the_deferred_weighing_once_applied_is_every_memory_weighed_at_once() {
-        use crate::experiment::SessionConfig;
-        let config = SessionConfig {
+
+    /// A simulated session of the default population's first `people`, one habituation
+    /// episode and `episodes` more each.
+    fn session(people: usize, episodes: usize, seed: u64) -> Vec<crate::record::EpisodeRecord> {
+        let config = crate::experiment::SessionConfig {
             habituation_episodes: 1,
-            episodes: 5,
+            episodes,
             task: crate::TaskGenConfig::default(),
             ..Default::default()
         };
-        let eps = crate::sim::simulate(&crate::default_population()[..1], &config, 5).unwrap();
+        crate::sim::simulate(&crate::default_population()[..people], &config, seed).unwrap()
+    }
+
+    #[test]
+    fn the_choice_of_what_counts_kept_over_events_is_the_one_chosen_afresh() {
+        let eps = session(2, 6, 9);
+        let mut f = AdaptiveFilter::new(AdaptiveConfig::default());
+        let (mut kept, mut moves, mut last) = (0, 0, None);
+        for (i, ep) in eps.iter().enumerate() {
+            if i == 0 || ep.participant != eps[i - 1].participant {
+                f.start_participant();
+            }
+            f.start_episode(&ep.task);
+            for e in &ep.events {
+                f.update(e.t_ns, &e.event);
+                kept += usize::from(last == Some(f.chosen_from.clone()));
+                moves += usize::from(last.as_ref().is_some_and(|l| l.2 != f.moved));
+                last = Some(f.chosen_from.clone());
+                let mut fresh = f.clone();
+                fresh.chosen_from.2 = u64::MAX;
+                fresh.choose_active();
+                assert_eq!(fresh.active, f.active);
+                assert_eq!(fresh.active_memory, f.active_memory);
+                assert_eq!(fresh.rows, f.rows);
+                assert_eq!(fresh.row_w, f.row_w);
+                assert_eq!((fresh.profile_w, fresh.memory_w), (f.profile_w, f.memory_w));
+                assert_eq!(fresh.lead, f.lead);
+            }
+        }
+        // Most events keep the choice; the profiles moved (a new person, rejuvenations).
+        assert!(kept > 50, "only {kept} events kept the choice");
+        assert!(moves >= 2, "the profiles moved {moves} times");
+    }
+
+    #[test]
+    fn the_deferred_weighing_once_applied_is_every_memory_weighed_at_once() {
+        let eps = session(1, 5, 5);
         let mut f = AdaptiveFilter::new(AdaptiveConfig::default());
         f.start_participant();
         let (mut checked, mut worst) = (0, 0.0_f64);
