@@ -361,17 +361,29 @@ struct Item {
     tag: u8,
     /// Its rank among what the hypothesis holds (0: the last learnt).
     rank: u8,
-    /// 2^(−age / half-life) for each half-life class; and since the press that primed it
-    /// (the next button of the path after a step along it; else the same).
+    /// 2^(−age / half-life) for each half-life class.
     decay: [f64; 3],
-    primed: [f64; 3],
     /// How long the display it was learnt from was looked at so far (s; infinite where
     /// the time does not limit it).
     looked_s: f64,
 }
 
 impl Item {
+    /// How probably profile `p` recalls it, unprimed.
     fn recall(&self, p: &Profile) -> f64 {
+        self.held(p) * self.decay[p.half_life]
+    }
+
+    /// How probably `p` recalls it, primed as `primed` (2^(−age / half-life) since the press
+    /// that primed it) says: `chain` of the way from its own decay to that.
+    fn recall_primed(&self, p: &Profile, primed: &[f64; 3]) -> f64 {
+        let c = p.half_life;
+        self.held(p) * (self.decay[c] + p.chain * (primed[c] - self.decay[c]))
+    }
+
+    /// What of it `p` holds before it fades: 0 beyond its memory or past what the look held,
+    /// else the share the look held of it times how probably it was learnt.
+    fn held(&self, p: &Profile) -> f64 {
         if usize::from(self.rank) >= p.n_mem {
             return 0.0;
         }
@@ -384,10 +396,22 @@ impl Item {
         if held <= 0.0 {
             return 0.0;
         }
-        let c = p.half_life;
-        held.min(1.0)
-            * p.learnt(self.tag)
-            * (self.decay[c] + p.chain * (self.primed[c] - self.decay[c]))
+        held.min(1.0) * p.learnt(self.tag)
+    }
+}
+
+/// A next button as the person model reads it: the learnt button, and its decay since the
+/// press that primed it (the next button of the path after a step along it; else its own).
+/// Only a next button is ever primed, so only it carries this.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+struct Next {
+    item: Item,
+    primed: [f64; 3],
+}
+
+impl Next {
+    fn recall(&self, p: &Profile) -> f64 {
+        self.item.recall_primed(p, &self.primed)
     }
 }
 
@@ -400,7 +424,7 @@ struct Features {
     alpha: f64,
     /// The human edges out of μ_s: colour, the learnt button if it is one, and how probably
     /// this person takes it when it picks on the spot among buttons it knows.
-    next: [(u8, Option<Item>, f64); NEXT],
+    next: [(u8, Option<Next>, f64); NEXT],
     n_next: u8,
     /// Learnt buttons further ahead.
     ahead: [Item; AHEAD],
@@ -576,8 +600,8 @@ fn policy_into(
             let next = &f.next[..usize::from(f.n_next)];
             let planned = next
                 .iter()
-                .filter(|(_, i, _)| i.is_some_and(|i| source::on_path(i.tag)))
-                .min_by_key(|(_, i, _)| i.map_or(u8::MAX, |i| i.rank));
+                .filter(|(_, i, _)| i.is_some_and(|i| source::on_path(i.item.tag)))
+                .min_by_key(|(_, i, _)| i.map_or(u8::MAX, |i| i.item.rank));
             let mut intend = [0.0; NEXT];
             let recall: [f64; NEXT] = std::array::from_fn(|j| {
                 next.get(j)
@@ -1842,7 +1866,7 @@ impl AdaptiveFilter {
         let Some(i) = learnt.find(edge.0) else {
             return 0.0;
         };
-        let item = learnt.item(i, self.last_step_ns);
+        let item = learnt.next(i, self.last_step_ns);
         self.rows
             .iter()
             .zip(&self.row_w)
@@ -2674,9 +2698,22 @@ impl Learnt<'_> {
         std::array::from_fn(|c| (-age_s * std::f64::consts::LN_2 / HALF_LIVES_S[c]).exp())
     }
 
+    /// The `i`-th learnt button, primed at `primed_at` if it is the next of its path.
+    fn next(&self, i: usize, primed_at: Option<u64>) -> Next {
+        let item = self.item(i);
+        let since = self.items[i].1;
+        Next {
+            item,
+            primed: match primed_at {
+                Some(t) if t > since && source::on_path(item.tag) => self.decay(t),
+                _ => item.decay,
+            },
+        }
+    }
+
     /// The `i`-th learnt button: ranked the last learnt first (ties: the first along the
-    /// path first), primed at `primed_at` if it is the next of its path.
-    fn item(&self, i: usize, primed_at: Option<u64>) -> Item {
+    /// path first).
+    fn item(&self, i: usize) -> Item {
         let (_, since, tag) = self.items[i];
         let rank = self.items[..self.n]
             .iter()
@@ -2684,16 +2721,11 @@ impl Learnt<'_> {
                 s2 > since || (s2 == since && source::position(t2) < source::position(tag))
             })
             .count() as u8;
-        let d = self.decay(since);
         Item {
             tag,
             rank,
             looked_s: self.looks.looked_s(since, tag, self.t_ns),
-            decay: d,
-            primed: match primed_at {
-                Some(t) if t > since && source::on_path(tag) => self.decay(t),
-                _ => d,
-            },
+            decay: self.decay(since),
         }
     }
 }
@@ -2745,7 +2777,6 @@ fn features(scene: &Scene<'_>, course: &Course<'_>, h: &Hypothesis) -> Features 
     };
     let learnt = Learnt::of(h, scene.t_ns, looks);
     let (items, n) = (&learnt.items, learnt.n);
-    let item = |i: usize, primed_at: Option<u64>| learnt.item(i, primed_at);
     let find = |e: u16| learnt.find(e);
     if f.turn == Turn::Human {
         // On a way it chose from a display of the task, it picks among the buttons it knows
@@ -2758,7 +2789,7 @@ fn features(scene: &Scene<'_>, course: &Course<'_>, h: &Hypothesis) -> Features 
         for &e in task.outgoing(h.mu_s) {
             if usize::from(f.n_next) < NEXT {
                 let c = task.edge(e).colour.index() as u8;
-                let it = find(e.0).map(|i| item(i, last_step_ns));
+                let it = find(e.0).map(|i| learnt.next(i, last_step_ns));
                 f.next[usize::from(f.n_next)] = (c, it, pick[e.index()]);
                 f.n_next += 1;
             }
@@ -2785,7 +2816,7 @@ fn features(scene: &Scene<'_>, course: &Course<'_>, h: &Hypothesis) -> Features 
     }
     order[..m].sort_unstable();
     for &(_, i) in &order[..m.min(AHEAD)] {
-        f.ahead[usize::from(f.n_ahead)] = item(i, None);
+        f.ahead[usize::from(f.n_ahead)] = learnt.item(i);
         f.n_ahead += 1;
     }
     f.remaining = if planned > 0 {
@@ -3088,7 +3119,6 @@ mod tests {
             tag,
             rank: 0,
             decay: [1.0; 3],
-            primed: [1.0; 3],
             looked_s,
         };
         // Two seconds at a second a button: the third of the way (position 2) was not learnt.
