@@ -388,29 +388,21 @@ fn dry_run_and_graph_show_who_publishes_and_subscribes_what() {
 fn the_line_protocol_board_plays_an_episode() {
     use std::io::Write;
     let d = domain("lines");
-    let mut child = Command::new(env!("CARGO_BIN_EXE_aware"))
-        .args([
-            "launch",
-            p(&repo().join("launch/lab.toml")),
-            "--domain",
-            &d,
-            "--participants",
-            "1",
-            "--episodes",
-            "1",
-            "--habituation",
-            "0",
-            "--speed",
-            "10",
-        ])
-        .env_remove("RUST_LOG")
-        .stdin(Stdio::piped())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let mut stdin = child.stdin.take().unwrap();
-    let stdout = BufReader::new(child.stdout.take().unwrap());
+    let mut launch = Launch::start_piped(&[
+        p(&repo().join("launch/lab.toml")),
+        "--domain",
+        &d,
+        "--participants",
+        "1",
+        "--episodes",
+        "1",
+        "--habituation",
+        "0",
+        "--speed",
+        "10",
+    ]);
+    let mut stdin = launch.child.stdin.take().unwrap();
+    let stdout = BufReader::new(launch.child.stdout.take().unwrap());
     let (tx, rx) = mpsc::channel::<String>();
     std::thread::spawn(move || {
         for line in stdout.lines().map_while(Result::ok) {
@@ -429,7 +421,10 @@ fn the_line_protocol_board_plays_an_episode() {
                         return l;
                     }
                 }
-                Err(_) => panic!("no {needles:?}; stdout so far: {seen:?}"),
+                Err(_) => panic!(
+                    "no {needles:?} on stdout within 30 s; stdout so far: {seen:?}; {}",
+                    launch.said()
+                ),
             }
         }
     };
@@ -461,9 +456,8 @@ fn the_line_protocol_board_plays_an_episode() {
     assert!(end.contains("mistakes=0"), "{end}");
     assert!(presses >= 1);
     drop(stdin);
-    let out = child.wait_with_output().unwrap();
-    let stderr = both(&out);
-    assert_eq!(out.status.code(), Some(0), "{stderr}");
+    let (code, stderr) = launch.finish(Duration::from_secs(30));
+    assert_eq!(code, Some(0), "{stderr}");
     assert!(
         stderr.contains("board: stdin line 1: unknown button \"white\""),
         "{stderr}"

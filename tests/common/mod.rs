@@ -210,17 +210,28 @@ pub struct Launch {
     pub child: Child,
     lines: mpsc::Receiver<String>,
     pub seen: Vec<String>,
+    started: Instant,
 }
 
 impl Launch {
     /// `aware launch ARGS`.
     pub fn start(args: &[&str]) -> Launch {
+        Launch::spawn(args, Stdio::null(), Stdio::null())
+    }
+
+    /// `aware launch ARGS` with its stdin and stdout piped (a line-protocol board speaks on
+    /// them): take them from `child`.
+    pub fn start_piped(args: &[&str]) -> Launch {
+        Launch::spawn(args, Stdio::piped(), Stdio::piped())
+    }
+
+    fn spawn(args: &[&str], stdin: Stdio, stdout: Stdio) -> Launch {
         let mut child = Command::new(env!("CARGO_BIN_EXE_aware"))
             .arg("launch")
             .args(args)
             .env_remove("RUST_LOG")
-            .stdin(Stdio::null())
-            .stdout(Stdio::null())
+            .stdin(stdin)
+            .stdout(stdout)
             .stderr(Stdio::piped())
             .spawn()
             .expect("the launcher starts");
@@ -237,7 +248,20 @@ impl Launch {
             child,
             lines: rx,
             seen: Vec::new(),
+            started: Instant::now(),
         }
+    }
+
+    /// What the launcher said so far, and since when it runs: for a failure's message.
+    pub fn said(&mut self) -> String {
+        while let Ok(line) = self.lines.try_recv() {
+            self.seen.push(line);
+        }
+        format!(
+            "the launcher, after {:.1} s, said:\n{}",
+            self.started.elapsed().as_secs_f64(),
+            self.seen.join("\n")
+        )
     }
 
     /// Waits for a line containing `needle`, and returns it.
@@ -253,8 +277,8 @@ impl Launch {
                     }
                 }
                 Err(_) => panic!(
-                    "no line with {needle:?} within {timeout:?}; saw:\n{}",
-                    self.seen.join("\n")
+                    "no line with {needle:?} within {timeout:?}; {}",
+                    self.said()
                 ),
             }
         }
@@ -272,10 +296,7 @@ impl Launch {
             }
             if Instant::now() > deadline {
                 let _ = self.child.kill();
-                panic!(
-                    "the launcher did not finish within {timeout:?}; saw:\n{}",
-                    self.seen.join("\n")
-                );
+                panic!("it did not finish within {timeout:?}; {}", self.said());
             }
             while let Ok(line) = self.lines.try_recv() {
                 self.seen.push(line);

@@ -87,7 +87,15 @@ impl DomainLock {
 }
 
 /// The longest a launcher waits for a clean of its domain to finish.
+/// The longest a launcher waits for a clean of its domain to finish.
 const CLEAN_WAIT: Duration = Duration::from_secs(5);
+
+/// The longest the launcher's loop sleeps without supervising: a child's end wakes it at once
+/// through [`WakeSender`], but that wake-up makes a node in the domain, which can fail (and
+/// did, rarely, on a loaded machine: the test of a process that cannot be kept alive waited
+/// out its 30 s). A lost wake-up then costs this much, never the session; five wake-ups a
+/// second cost the launcher nothing.
+const SUPERVISE_EVERY: Duration = Duration::from_millis(200);
 
 /// What the supervisor subscribes to.
 pub const SUBSCRIBES: &[&str] = &[LAUNCH_READY.name(), LAUNCH_CONTROL.name()];
@@ -157,17 +165,31 @@ impl WakeSender {
 
     fn wake(&self) {
         self.in_flight.fetch_add(1, SeqCst);
-        if !self.closing.load(SeqCst)
-            && let Ok(rt) = Runtime::new(WAKE_NODE, &self.domain)
-            && let Ok(p) = rt.publisher(LAUNCH_CONTROL)
-        {
-            let _ = p.send(ControlMsg {
-                kind: ControlMsg::CHILD_EXITED,
-                events: 0,
+        if !self.closing.load(SeqCst) && !wakes_lost() {
+            let sent = Runtime::new(WAKE_NODE, &self.domain).and_then(|rt| {
+                rt.publisher(LAUNCH_CONTROL)?.send(ControlMsg {
+                    kind: ControlMsg::CHILD_EXITED,
+                    events: 0,
+                })
             });
+            if let Err(e) = sent {
+                tracing::debug!(error = %e, "a wake-up was lost; the next supervision finds the exit");
+            }
         }
         self.in_flight.fetch_sub(1, SeqCst);
     }
+}
+
+/// Every wake-up is lost (for the test that the loop supervises without them).
+#[cfg(test)]
+pub static LOSE_WAKES: AtomicBool = AtomicBool::new(false);
+
+/// Whether wake-ups are lost on purpose: never, but in that test.
+fn wakes_lost() -> bool {
+    #[cfg(test)]
+    return LOSE_WAKES.load(SeqCst);
+    #[cfg(not(test))]
+    false
 }
 
 /// A started process.
@@ -525,10 +547,12 @@ impl Supervisor<'_> {
         signal_group(pid, libc::SIGKILL);
     }
 
-    /// The wait until the next restart is due.
-    fn next_restart(&self) -> Option<Duration> {
-        let at = self.children.iter().filter_map(|c| c.restart_at).min()?;
-        Some(at.saturating_duration_since(Instant::now()))
+    /// The loop's next wait: at most `left`, [`SUPERVISE_EVERY`] and until the next restart.
+    fn wait_at_most(&self, left: Duration) -> Next {
+        let restart = self.children.iter().filter_map(|c| c.restart_at).min();
+        let restart = restart.map(|at| at.saturating_duration_since(Instant::now()));
+        let wait = left.min(SUPERVISE_EVERY);
+        Next::Wait(Some(restart.map_or(wait, |r| r.min(wait))))
     }
 
     /// Stops every child: see [`Graph::stop`].
@@ -685,9 +709,7 @@ impl Graph<'_> {
                 return Ok(Next::Stop);
             }
             let left = deadline.saturating_duration_since(Instant::now());
-            Ok(Next::Wait(Some(
-                sup.next_restart().map_or(left, |r| r.min(left)),
-            )))
+            Ok(sup.wait_at_most(left))
         })?;
         if exit == Exit::Done && sup.failure.is_none() {
             sup.console.progress(&format!(
@@ -764,7 +786,7 @@ impl Graph<'_> {
                 seen = (events, Instant::now());
             }
             let Some(stall) = stall.filter(|_| !paused) else {
-                return Ok(Next::Wait(sup.next_restart()));
+                return Ok(sup.wait_at_most(SUPERVISE_EVERY));
             };
             let left = stall.saturating_sub(seen.1.elapsed());
             if left.is_zero() || in_episode > EPISODE_EVENTS_MAX {
@@ -772,9 +794,7 @@ impl Graph<'_> {
                 sup.failure = Some(sup.stalled(episode, events, quiet));
                 return Ok(Next::Stop);
             }
-            Ok(Next::Wait(Some(
-                sup.next_restart().map_or(left, |r| r.min(left)),
-            )))
+            Ok(sup.wait_at_most(left))
         })?;
         Ok(exit)
     }

@@ -3,6 +3,7 @@
 #![allow(clippy::unwrap_used)] // a failing test may panic
 
 use std::path::Path;
+use std::time::Duration;
 
 use aware_interfaces::services::{SA_ASSESSMENT, TASK_EVENTS, TASK_GRAPH};
 use aware_runtime::{
@@ -302,4 +303,53 @@ fn a_domain_is_taken_by_one_launcher_at_a_time_and_free_again_when_it_goes() {
     let again = DomainLock::take(&domain).unwrap();
     drop(again);
     aware_runtime::remove_domain(&domain);
+}
+
+/// A child's end wakes the launcher's loop through a node it makes in the domain, which can
+/// fail; the loop then finds the end at its next supervision, not never (a session without a
+/// stall watchdog, as a lab's, used to sleep until the next event that would never come).
+#[test]
+fn a_death_whose_wake_up_is_lost_is_still_found() {
+    struct Idle;
+    impl crate::supervise::Observer for Idle {
+        fn listeners(&self) -> Vec<&aware_runtime::PortListener> {
+            Vec::new()
+        }
+        fn step(&self) -> Result<(), aware_runtime::RuntimeError> {
+            Ok(())
+        }
+        fn caught_up(&self, _: u64) -> bool {
+            false
+        }
+        fn progress(&self) -> (u64, u64, usize) {
+            (0, 0, 0)
+        }
+    }
+    let domain = format!("lostwake{}", std::process::id());
+    let over = Overrides {
+        domain: Some(domain.clone()),
+        ..Overrides::default()
+    };
+    let text = "[graph]\nstall_timeout_s = 0\n\n[[process]]\nname = \"brief\"\nexec = \"sh\"\n\
+                args = [\"-c\", \"sleep 0.3; exit 3\"]\n";
+    let plan = parse(text, Path::new("t.toml"), &over, REGISTRY).unwrap();
+    crate::supervise::LOSE_WAKES.store(true, std::sync::atomic::Ordering::SeqCst);
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        let mut graph =
+            crate::supervise::start(&plan, &crate::Silent, Duration::from_secs(5)).unwrap();
+        graph.wait_ready(Duration::from_secs(5)).unwrap();
+        graph.run(&Idle).unwrap();
+        let failure = graph.failure().map(str::to_string);
+        graph.close();
+        let _ = tx.send(failure);
+    });
+    // Generous: the death comes after 0.3 s and is found within a supervision period.
+    let failure = rx.recv_timeout(Duration::from_secs(60));
+    aware_runtime::remove_domain(&domain);
+    let failure = failure.expect("the loop slept through the death of its only process");
+    assert_eq!(
+        failure.as_deref(),
+        Some("required process brief died (exit code 3) and cannot be kept alive")
+    );
 }
