@@ -486,11 +486,36 @@ fn eval_without_a_file_scores_both_simulated_populations_and_draws_the_learning_
         "5",
         "--best-fixed",
         "2",
+        "--lopo",
+        "--pilot",
+        "101",
     ]);
     assert!(out.status.success(), "{}", text(&out.stderr));
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let pops = v["populations"].as_object().unwrap();
     assert_eq!(pops.len(), 2, "{:?}", pops.keys());
+    // A pilot cohort's people join the others in each person's prior: the same actions,
+    // other predictions than the others' alone give.
+    for (name, pop) in pops {
+        let (lopo, pilot) = (
+            &pop["predictors"]["filter_lopo"],
+            &pop["predictors"]["filter_pilot"],
+        );
+        assert_eq!(pilot["overall"]["n"], pop["predictions"], "{name}");
+        assert!(pilot["what"].as_str().unwrap().contains("pilot"), "{name}");
+        assert_ne!(
+            lopo["overall"]["log_loss"], pilot["overall"]["log_loss"],
+            "{name}: the pilot changed nothing"
+        );
+    }
+    // A pilot of the people evaluated would be in-sample: refused, and named.
+    let out = aware(&["eval", "--seed", "7", "--pilot", "101,7"]);
+    assert_eq!(out.status.code(), Some(1), "{}", both(&out));
+    assert!(
+        text(&out.stderr).contains("--pilot 7: the pilot cohort must be other people"),
+        "{}",
+        both(&out)
+    );
     // Where the filter loses to the ideal: the slices' excess adds up to the difference of
     // the log-losses, the five heaviest first.
     for (name, pop) in pops {

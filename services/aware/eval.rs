@@ -61,6 +61,17 @@ pub struct Args {
     /// session (leave-one-participant-out), beside the default prior of the people before
     #[arg(long)]
     lopo: bool,
+    /// Also run the adaptive filter with each person's prior fitted to the other people of the
+    /// session and to a pilot cohort: the same simulated population at these seeds (e.g.
+    /// 101,102; keep them apart from the seeds evaluated), each pilot person followed alone.
+    /// What a lab gains from fitting the population prior on earlier people (`filter_pilot`)
+    #[arg(
+        long,
+        value_name = "SEEDS",
+        value_delimiter = ',',
+        conflicts_with = "file"
+    )]
+    pilot: Vec<u64>,
     /// Also draw the learning curve (hit rate and likelihood by episode of the session) as
     /// SVG, with a PNG beside it
     #[arg(long = "plot", alias = "curve", value_name = "FILE.svg")]
@@ -106,6 +117,8 @@ pub struct Session {
     pub episodes: Vec<EpisodeRecord>,
     pub params: BTreeMap<u32, PersonParams>,
     pub skipped: usize,
+    /// A pilot cohort of the same population (`--pilot`), one session per seed; none: empty.
+    pub pilot: Vec<Vec<EpisodeRecord>>,
 }
 
 /// A participant line's model and parameters, if it has them and they parse.
@@ -163,6 +176,7 @@ pub fn load_session(file: &Path) -> Result<Session> {
         episodes,
         params,
         skipped,
+        pilot: Vec::new(),
     })
 }
 
@@ -187,6 +201,17 @@ pub struct Predictor {
     pub predictions: Vec<[f64; HumanAction::COUNT]>,
 }
 
+/// The adaptive filter's runs beside its default one, each only if asked for.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Extra<'a> {
+    /// Each person's prior from the other people (`filter_lopo`).
+    pub lopo: bool,
+    /// Each person pinned on its best of this many fixed profiles (`filter_best_fixed`).
+    pub best_fixed: usize,
+    /// A pilot cohort's sessions, whose people join the others' in the prior (`filter_pilot`).
+    pub pilot: &'a [Vec<EpisodeRecord>],
+}
+
 /// Every predictor of `episodes` (all of them, habituation included, in order; each
 /// prediction aligned with [`moments`] of them), computed on both cores.
 pub fn all_predictors(
@@ -194,10 +219,14 @@ pub fn all_predictors(
     params: &BTreeMap<u32, PersonParams>,
     config: &FilterConfig,
     particles: usize,
-    lopo: bool,
-    best_fixed: usize,
+    extra: &Extra,
     scored: &(dyn Fn(&Moment) -> bool + Sync),
 ) -> Vec<Predictor> {
+    let Extra {
+        lopo,
+        best_fixed,
+        pilot,
+    } = *extra;
     let ms = moments(episodes);
     let paper = config.paper();
     let with = |f: &dyn Fn(&mut FilterConfig)| {
@@ -226,13 +255,20 @@ pub fn all_predictors(
         let lopo = s.spawn(|| {
             // What each person turned out to be alone: the others' population prior.
             let pinnable = known_profiles(episodes, params).is_some();
-            let ends = if adaptive && (lopo || pinnable || best_fixed > 0) {
+            let with_pilot = adaptive && !pilot.is_empty();
+            let ends = if adaptive && (lopo || pinnable || best_fixed > 0 || with_pilot) {
                 Ends::of(episodes, &config.adaptive)
             } else {
                 Ends::default()
             };
             let lopo = (adaptive && lopo)
                 .then(|| adaptive_predictions_lopo(episodes, &config.adaptive, &ends));
+            let piloted = with_pilot.then(|| {
+                let ends = pilot.iter().fold(ends.clone(), |all, session| {
+                    all.with_pilot(&Ends::of(session, &config.adaptive))
+                });
+                adaptive_predictions_lopo(episodes, &config.adaptive, &ends)
+            });
             let known = adaptive
                 .then(|| known_params_predictions(episodes, params, &config.adaptive, &ends))
                 .flatten();
@@ -248,7 +284,7 @@ pub fn all_predictors(
                     &tried,
                 )
             });
-            (lopo, known, best)
+            (lopo, known, best, piloted)
         });
         let filter = filter_predictions(episodes, config);
         (
@@ -257,7 +293,7 @@ pub fn all_predictors(
             ideal.join().ok().flatten(),
         )
     });
-    let (lopo, known, best) = lopo;
+    let (lopo, known, best, piloted) = lopo;
     let mut list = vec![Predictor {
         name: "filter",
         what: if adaptive {
@@ -271,6 +307,13 @@ pub fn all_predictors(
         list.push(Predictor {
             name: "filter_lopo",
             what: "the adaptive filter, each person's prior fitted to the other people (leave-one-participant-out)",
+            predictions: p,
+        });
+    }
+    if let Some(p) = piloted {
+        list.push(Predictor {
+            name: "filter_pilot",
+            what: "the adaptive filter, each person's prior fitted to the other people and to a pilot cohort of the same population (`--pilot`)",
             predictions: p,
         });
     }
@@ -395,8 +438,11 @@ impl Evaluated {
             &session.params,
             config,
             args.particles,
-            args.lopo,
-            args.best_fixed,
+            &Extra {
+                lopo: args.lopo,
+                best_fixed: args.best_fixed,
+                pilot: &session.pilot,
+            },
             &scored,
         );
         let keep: Vec<bool> = all_ms.iter().map(scored).collect();
@@ -438,6 +484,13 @@ impl Evaluated {
 
 pub fn run(args: Args) -> Result<ExitCode> {
     let config = load_filter_config(args.config.as_deref())?;
+    if args.pilot.contains(&args.seed) {
+        bail!(
+            "--pilot {}: the pilot cohort must be other people than those evaluated (--seed {})",
+            args.seed,
+            args.seed
+        );
+    }
     let started = Instant::now();
     let sessions: Vec<(String, String, Session)> = match &args.file {
         Some(file) => vec![(
@@ -454,6 +507,15 @@ pub fn run(args: Args) -> Result<ExitCode> {
                         .context("simulation failed")?;
                 let name = format!("simulated {} population, seed {}", model.name(), args.seed);
                 let params = people.iter().map(|p| (p.id, p.params.clone())).collect();
+                let pilot = args
+                    .pilot
+                    .iter()
+                    .map(|&seed| {
+                        let people = population(model, 9, seed);
+                        aware_core::sim::simulate(&people, &SessionConfig::default(), seed)
+                            .with_context(|| format!("the pilot's simulation (seed {seed}) failed"))
+                    })
+                    .collect::<Result<_>>()?;
                 Ok((
                     name,
                     model.name().to_string(),
@@ -461,6 +523,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
                         episodes,
                         params,
                         skipped: 0,
+                        pilot,
                     },
                 ))
             })
@@ -632,6 +695,7 @@ pub fn label_of(name: &str) -> &str {
     match name {
         "filter" => "adaptive filter (default)",
         "filter_lopo" => "adaptive filter, prior from the other people",
+        "filter_pilot" => "adaptive filter, prior from the others and a pilot",
         "paper" => "the paper's filter",
         "rules" => "rule predictor",
         "frequency" => "relative frequencies",

@@ -10,7 +10,7 @@ use aware_core::belief::BeliefFilter;
 use aware_core::eval::{moments, score};
 use aware_core::rules::Event;
 
-use crate::eval::{all_predictors, label_of, load_filter_config, load_session};
+use crate::eval::{Extra, all_predictors, label_of, load_filter_config, load_session};
 use aware_figures::{
     BarSeries, PALETTE, Snapshot, belief_lines, belief_snapshot, grouped_bars, write_svg_and_png,
 };
@@ -59,8 +59,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
         &session.params,
         &config,
         256,
-        false,
-        0,
+        &Extra::default(),
         &recorded,
     )
     .into_iter()

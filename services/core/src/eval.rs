@@ -295,6 +295,14 @@ impl Ends {
         Ends { ends }
     }
 
+    /// These and a pilot cohort's (people who are never the one predicted: their ids are
+    /// set apart from every participant's).
+    pub fn with_pilot(mut self, pilot: &Ends) -> Ends {
+        self.ends
+            .extend(pilot.ends.iter().map(|(_, e)| (u32::MAX, e.clone())));
+        self
+    }
+
     /// Everybody's but `participant`'s.
     pub fn others(&self, participant: u32) -> Vec<crate::belief::adaptive::PersonPosterior> {
         self.ends
