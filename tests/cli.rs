@@ -926,3 +926,42 @@ fn every_command_names_the_bad_file_and_exits_1_and_a_bad_option_exits_2() {
     }
     assert!(failures.is_empty(), "{}", failures.join("\n"));
 }
+
+/// A lab fits the population prior on the people it ran before; a filter config that names it
+/// starts every new person from them too, and a bad prior is refused with its file and fault.
+#[test]
+fn a_prior_fitted_on_earlier_people_starts_new_ones_and_a_bad_one_is_named() {
+    let dir = tmp();
+    let prior = common::fitted_prior(dir.path(), "101", "3", "6");
+    let after = common::drawn_session(dir.path(), "102", "3", "6");
+    let config = dir.path().join("filter.toml");
+    std::fs::write(&config, format!("prior = {:?}\n", p(&prior))).unwrap();
+    let log_loss = |extra: &[&str]| -> f64 {
+        let args = [
+            &[p(&after), "--json", "--bootstrap", "0", "--particles", "0"],
+            extra,
+        ]
+        .concat();
+        let out = aware(&[&["eval"], &args[..]].concat());
+        assert!(out.status.success(), "{}", both(&out));
+        let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        v["predictors"]["filter"]["overall"]["log_loss"]
+            .as_f64()
+            .unwrap()
+    };
+    let (alone, fitted) = (log_loss(&[]), log_loss(&["--config", p(&config)]));
+    assert_ne!(alone, fitted, "the prior changed nothing");
+    // The same prior, twice: the same predictions (a pure function of prior and stream).
+    assert_eq!(
+        fitted.to_bits(),
+        log_loss(&["--config", p(&config)]).to_bits()
+    );
+    std::fs::write(&prior, r#"{"format": "aware.prior.v0", "people": []}"#).unwrap();
+    let out = aware(&["eval", p(&after), "--config", p(&config)]);
+    assert_eq!(out.status.code(), Some(1), "{}", both(&out));
+    let err = text(&out.stderr);
+    assert!(
+        err.contains("prior-101.json is format aware.prior.v0; this build reads aware.prior.v1"),
+        "{err}"
+    );
+}

@@ -206,9 +206,13 @@ fn a_required_process_that_cannot_be_kept_alive_stops_the_graph() {
 /// `aware launch` arguments of a short simulated session in domain `d`: one participant, two
 /// episodes, no habituation, at a hundred times real time.
 fn short_session(d: &str) -> Vec<String> {
-    let sim = p(&repo().join("launch/sim.toml")).to_string();
+    short_session_of(p(&repo().join("launch/sim.toml")), d)
+}
+
+/// The same of the launch file `file`.
+fn short_session_of(file: &str, d: &str) -> Vec<String> {
     [
-        sim.as_str(),
+        file,
         "--domain",
         d,
         "--participants",
@@ -298,6 +302,10 @@ fn bad_launch_files_are_refused_with_file_line_and_key_before_anything_starts() 
         (
             "[[process]]\nname = \"ts\"\nservice = \"task-server\"\ncpus = []\n",
             "bad.toml:4: cpus = []: name at least one CPU",
+        ),
+        (
+            "[[process]]\nname = \"belief\"\nservice = \"belief\"\nconfig = { prior = \"no-such-prior.json\" }\n",
+            "cannot read the prior no-such-prior.json",
         ),
         (
             "[[process]]\nname = \"p\"\nexec = \"true\"\npublishes = [\"lab/p\"]\nneeds = [\"lab/q\"]\n\
@@ -1369,4 +1377,29 @@ fn a_python_board_over_zenoh_presses_and_leaves_and_a_lost_board_ends_the_sessio
         "{stderr}"
     );
     assert!(stderr.contains("session: 1 episode"), "{stderr}");
+}
+
+/// A belief process whose filter names a population prior starts its people from it, as the
+/// launcher's offline filter of the same config does: the live outputs equal the offline ones.
+#[test]
+fn a_belief_process_with_a_population_prior_equals_the_offline_filter_with_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let prior = common::fitted_prior(dir.path(), "103", "2", "3");
+    let sim = std::fs::read_to_string(repo().join("launch/sim.toml")).unwrap();
+    let with = sim.replace(
+        "# config = { n_mem = 4, tau = 3.0 }",
+        &format!("config = {{ prior = {:?} }}", p(&prior)),
+    );
+    assert_ne!(with, sim, "the launch file was patched");
+    let file = dir.path().join("prior.toml");
+    std::fs::write(&file, with).unwrap();
+    let d = domain("prior");
+    let args = short_session_of(p(&file), &d);
+    let launch = Launch::start(&args.iter().map(String::as_str).collect::<Vec<_>>());
+    let (code, stderr) = launch.finish(Duration::from_secs(120));
+    assert_eq!(code, Some(0), "{stderr}");
+    assert!(
+        stderr.contains("live filter outputs equal the offline filter's"),
+        "{stderr}"
+    );
 }

@@ -222,8 +222,9 @@ pub fn run(args: Args) -> Result<ExitCode> {
         min_spacing_s: section.min_spacing_s.unwrap_or(defaults.min_spacing_s),
     };
     arbiter.validate().map_err(anyhow::Error::msg)?;
-    let filter = section.filter.unwrap_or_default();
+    let mut filter = section.filter.unwrap_or_default();
     filter.validate().map_err(anyhow::Error::msg)?;
+    aware_interfaces::prior::resolve(&mut filter)?;
     if args.seeds == 0 {
         bail!("--seeds must be at least 1");
     }

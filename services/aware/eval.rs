@@ -22,7 +22,7 @@ use aware_core::eval::{
     ideal_predictions, known_params_predictions, known_profiles, moments, rule_predictions, score,
     slice_nats,
 };
-use aware_core::experiment::{PopulationModel, SessionConfig, population};
+use aware_core::experiment::{PopulationModel, SessionConfig, drawn_population, population};
 use aware_core::habitual::HabitParams;
 use aware_core::ideal::IdealConfig;
 use aware_core::participant::ParticipantParams;
@@ -63,7 +63,8 @@ pub struct Args {
     lopo: bool,
     /// Also run the adaptive filter with each person's prior fitted to the other people of the
     /// session and to a pilot cohort: the same simulated population at these seeds (e.g.
-    /// 101,102; keep them apart from the seeds evaluated), each pilot person followed alone.
+    /// 101,102; keep them apart from the seeds evaluated; the memory-limited people drawn
+    /// around the nine, as `simulate --draw` does), each pilot person followed alone.
     /// What a lab gains from fitting the population prior on earlier people (`filter_pilot`)
     #[arg(
         long,
@@ -94,7 +95,7 @@ pub struct Args {
 
 /// Reads a filter config file (TOML, unknown keys refused) and validates it.
 pub fn load_filter_config(path: Option<&Path>) -> Result<FilterConfig> {
-    let config: FilterConfig = match path {
+    let mut config: FilterConfig = match path {
         None => FilterConfig::default(),
         Some(p) => {
             let text = std::fs::read_to_string(p)
@@ -108,6 +109,7 @@ pub fn load_filter_config(path: Option<&Path>) -> Result<FilterConfig> {
             path.map_or("the filter config".into(), |p| p.display().to_string())
         );
     }
+    aware_interfaces::prior::resolve(&mut config)?;
     Ok(config)
 }
 
@@ -511,7 +513,13 @@ pub fn run(args: Args) -> Result<ExitCode> {
                     .pilot
                     .iter()
                     .map(|&seed| {
-                        let people = population(model, 9, seed);
+                        // The memory-limited population is the same nine at every seed: its
+                        // pilot is drawn around them (`simulate --draw`), or it would be the
+                        // people evaluated again.
+                        let people = match model {
+                            PopulationModel::MemoryLimited => drawn_population(9, seed),
+                            PopulationModel::Habitual => population(model, 9, seed),
+                        };
                         aware_core::sim::simulate(&people, &SessionConfig::default(), seed)
                             .with_context(|| format!("the pilot's simulation (seed {seed}) failed"))
                     })

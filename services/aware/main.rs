@@ -7,6 +7,7 @@ mod eval;
 mod launch;
 mod monitor;
 mod plot_cmd;
+mod prior_cmd;
 mod processes;
 mod progress;
 mod recording;
@@ -44,6 +45,8 @@ enum Command {
     Check(simulate::CheckArgs),
     /// Predict every human action of a session log and score the filter against baselines
     Eval(eval::Args),
+    /// Fit the adaptive filter's population prior on the sessions of people run before
+    Prior(prior_cmd::Args),
     /// Vary n_mem, tau, gamma and w (both Q models) and write a CSV table and a chart
     Sweep(sweep::Args),
     /// Draw Fig. 5 (per-participant hit rate and likelihood) and a Fig. 4 belief snapshot
@@ -94,6 +97,7 @@ fn main() -> ExitCode {
         Command::Task(cmd) => task_cmd::run(cmd),
         Command::Check(args) => simulate::check(args),
         Command::Eval(args) => eval::run(args),
+        Command::Prior(args) => prior_cmd::run(args),
         Command::Sweep(args) => sweep::run(args),
         Command::Plot(args) => plot_cmd::run(args),
         Command::Ab(args) => ab::run(args),

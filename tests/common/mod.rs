@@ -205,6 +205,37 @@ pub fn one_person<'a>(domain: &'a str, episodes: &'a str) -> [&'a str; 8] {
     ]
 }
 
+/// A simulated session of `participants` memory-limited people drawn at `seed`, `episodes`
+/// each, written to `dir`.
+pub fn drawn_session(dir: &Path, seed: &str, participants: &str, episodes: &str) -> PathBuf {
+    let log = dir.join(format!("drawn-{seed}.jsonl"));
+    let out = aware(&[
+        "simulate",
+        "--draw",
+        "--seed",
+        seed,
+        "--participants",
+        participants,
+        "--episodes",
+        episodes,
+        "-o",
+        p(&log),
+    ]);
+    assert!(out.status.success(), "{}", both(&out));
+    log
+}
+
+/// A population prior fitted (`aware prior`) on such a session, in `dir`.
+pub fn fitted_prior(dir: &Path, seed: &str, participants: &str, episodes: &str) -> PathBuf {
+    let log = drawn_session(dir, seed, participants, episodes);
+    let prior = dir.join(format!("prior-{seed}.json"));
+    let out = aware(&["prior", p(&log), "-o", p(&prior)]);
+    assert!(out.status.success(), "{}", both(&out));
+    let said = format!("the prior of {participants} people");
+    assert!(text(&out.stdout).contains(&said), "{}", both(&out));
+    prior
+}
+
 /// A running launcher whose stderr lines arrive on a channel.
 pub struct Launch {
     pub child: Child,

@@ -14,6 +14,7 @@ use aware_core::belief::{BeliefFilter, FilterConfig};
 use aware_core::rules::{Event, GatherKind};
 use aware_core::sa::{Arbiter, ArbiterConfig};
 use aware_interfaces::messages::*;
+use aware_interfaces::prior;
 use aware_interfaces::services::{
     BELIEF_ESTIMATE, BELIEF_PREDICTION, SA_ASSESSMENT, SA_INTERVENTION, TASK_EVENTS, TASK_GRAPH,
 };
@@ -94,11 +95,14 @@ impl Process for ArbiterProcess {
 
     fn validate(config: &ServiceFile<Settings>) -> Result<(), String> {
         config.process.filter.validate()?;
+        prior::resolve(&mut config.process.filter.clone()).map_err(|e| format!("filter: {e}"))?;
         config.process.arbiter().validate()
     }
 
     fn run(args: &ServiceArgs, config: ServiceFile<Settings>) -> Result<Exit, ProcessError> {
-        Ok(run(args, &config.process)?)
+        let mut settings = config.process;
+        prior::resolve(&mut settings.filter)?;
+        Ok(run(args, &settings)?)
     }
 }
 

@@ -7,6 +7,7 @@
 use aware_core::belief::{BeliefFilter, FilterConfig};
 use aware_core::rules::Event;
 use aware_interfaces::messages::*;
+use aware_interfaces::prior;
 use aware_interfaces::services::{BELIEF_ESTIMATE, BELIEF_PREDICTION, TASK_EVENTS, TASK_GRAPH};
 use aware_runtime::{
     Exit, Ports, Process, ProcessDef, ProcessError, RuntimeError, ServiceArgs, ServiceFile,
@@ -33,11 +34,15 @@ impl Process for BeliefProcess {
     }
 
     fn validate(config: &ServiceFile<FilterConfig>) -> Result<(), String> {
-        config.process.validate()
+        config.process.validate()?;
+        // The prior it names is read now, so that a bad one stops the launch before it starts.
+        prior::resolve(&mut config.process.clone()).map_err(|e| e.to_string())
     }
 
     fn run(args: &ServiceArgs, config: ServiceFile<FilterConfig>) -> Result<Exit, ProcessError> {
-        Ok(run(args, config.process)?)
+        let mut config = config.process;
+        prior::resolve(&mut config)?;
+        Ok(run(args, config)?)
     }
 }
 

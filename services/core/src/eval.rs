@@ -303,6 +303,11 @@ impl Ends {
         self
     }
 
+    /// Each person with what they turned out to be, in the order they came.
+    pub fn people(&self) -> &[(u32, crate::belief::adaptive::PersonPosterior)] {
+        &self.ends
+    }
+
     /// Everybody's but `participant`'s.
     pub fn others(&self, participant: u32) -> Vec<crate::belief::adaptive::PersonPosterior> {
         self.ends

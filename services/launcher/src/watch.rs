@@ -90,9 +90,15 @@ fn has_builtin(plan: &Plan, name: &str) -> bool {
 
 /// The filter config the belief process of `plan` runs with.
 fn filter_config_of(plan: &Plan) -> FilterConfig {
-    plan.builtin_config("belief")
+    let mut config: FilterConfig = plan
+        .builtin_config("belief")
         .and_then(|t| toml::Value::Table(t).try_into::<FilterConfig>().ok())
-        .unwrap_or_default()
+        .unwrap_or_default();
+    // Checked before the graph started (the belief process's validation): readable.
+    if let Err(e) = aware_interfaces::prior::resolve(&mut config) {
+        tracing::warn!(error = %e, "the offline check runs without the prior");
+    }
+    config
 }
 
 impl<'a> SessionWatch<'a> {

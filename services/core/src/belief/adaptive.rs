@@ -1042,6 +1042,59 @@ pub struct PersonPosterior {
 }
 
 impl PersonPosterior {
+    /// Whether this could be what a filter of this build ended with (one read from a file may
+    /// not be): points in the unit cube with finite weights >= 0 that add up to more than 0, a
+    /// weight for each memory of [`Memory::grid`], and the model-free parts empty or whole.
+    pub fn check(&self) -> Result<(), String> {
+        if self.points.is_empty() {
+            return Err("no profiles (points)".into());
+        }
+        for (i, (u, w)) in self.points.iter().enumerate() {
+            if let Some(x) = u.iter().find(|x| !(0.0..=1.0).contains(*x)) {
+                return Err(format!("point {i}: coordinate {x} is outside 0..=1"));
+            }
+            if !w.is_finite() || *w < 0.0 {
+                return Err(format!("point {i}: weight {w} is not a finite number >= 0"));
+            }
+        }
+        if self.points.iter().map(|p| p.1).sum::<f64>() <= 0.0 {
+            return Err("the points' weights add up to 0".into());
+        }
+        let m = Memory::grid().len();
+        if self.memory.len() != m {
+            return Err(format!(
+                "memory has {} weights; this build's grid has {m}",
+                self.memory.len()
+            ));
+        }
+        if self.memory.iter().any(|w| !w.is_finite() || *w < 0.0) {
+            return Err("memory: a weight is not a finite number >= 0".into());
+        }
+        let habits = (COARSE + FINE) * KINDS;
+        if !self.habits.is_empty() && self.habits.len() != habits {
+            return Err(format!(
+                "habits has {} values; this build's has {habits} (or none)",
+                self.habits.len()
+            ));
+        }
+        let choice = 2 * Choice::VARIANTS;
+        if !self.choice.is_empty() && self.choice.len() != choice {
+            return Err(format!(
+                "choice has {} values; this build's has {choice} (or none)",
+                self.choice.len()
+            ));
+        }
+        if self
+            .habits
+            .iter()
+            .chain(&self.choice)
+            .any(|x| !x.is_finite())
+        {
+            return Err("habits or choice: a value is not finite".into());
+        }
+        Ok(())
+    }
+
     /// The posterior mean of the profiles' points (the centre of the cube if none weigh).
     pub fn mean_point(&self) -> [f64; DIMS] {
         let total: f64 = self.points.iter().map(|x| x.1).sum();

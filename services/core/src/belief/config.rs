@@ -70,6 +70,16 @@ pub struct FilterConfig {
     /// Mean time of one human press and of one robot press, for the cost-to-go Q.
     pub press_s: f64,
     pub robot_press_s: f64,
+    /// The adaptive filter's population prior from people it ran before: a file of `aware
+    /// prior` (relative to the working directory). A new person's prior is fitted to its
+    /// people and to the people the stream brought before. Read by whoever builds the filter
+    /// from this config (`aware_interfaces::prior::resolve`, into [`FilterConfig::population`]):
+    /// the core reads no file.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub prior: Option<std::path::PathBuf>,
+    /// The people of [`FilterConfig::prior`], once read (none: empty).
+    #[serde(skip)]
+    pub population: Vec<super::adaptive::PersonPosterior>,
 }
 
 impl Default for FilterConfig {
@@ -97,6 +107,8 @@ impl Default for FilterConfig {
             knows_true_state: false,
             press_s: 1.0,
             robot_press_s: 4.0,
+            prior: None,
+            population: Vec::new(),
         }
     }
 }

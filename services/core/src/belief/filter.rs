@@ -1,8 +1,9 @@
 //! The belief filter the processes and the tools use: the adaptive filter (default) or the
 //! paper's, chosen by [`FilterConfig::model`], behind one type. It follows the stream's
 //! participants: a new person starts the adaptive filter's person posterior afresh, from a
-//! population prior of the people it has followed before (what they turned out to be, each
-//! alike), so that a session teaches it about people as well as about each person.
+//! population prior of the people of the config's prior file ([`FilterConfig::population`])
+//! and of those it has followed before (what they turned out to be, each alike), so that a
+//! session teaches it about people as well as about each person.
 
 use nalgebra::DMatrix;
 
@@ -26,7 +27,8 @@ pub struct BeliefFilter {
     /// The participant it follows now.
     participant: Option<u32>,
     /// What each person it followed before turned out to be (the adaptive filter's
-    /// posterior at the end of that person's session).
+    /// posterior at the end of that person's session), after the people of the config's
+    /// prior file.
     population: Vec<PersonPosterior>,
 }
 
@@ -40,10 +42,10 @@ impl BeliefFilter {
             }
         };
         BeliefFilter {
+            population: config.population.clone(),
             config,
             inner,
             participant: None,
-            population: Vec::new(),
         }
     }
 
