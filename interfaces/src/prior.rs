@@ -143,9 +143,9 @@ pub fn write(
             .map(|(id, p)| PersonRecord::of(*id, p))
             .collect(),
     };
-    let text = serde_json::to_string_pretty(&file).map_err(|e| PriorError::Parse {
+    let text = serde_json::to_string_pretty(&file).map_err(|e| PriorError::Write {
         path: path.to_path_buf(),
-        message: e.to_string(),
+        source: std::io::Error::other(e),
     })?;
     std::fs::write(path, text + "\n").map_err(|source| PriorError::Write {
         path: path.to_path_buf(),
