@@ -127,6 +127,141 @@ fn drawn_people_are_simulated_and_evaluated_with_their_truth_and_draw_is_refused
 }
 
 #[test]
+fn the_third_model_is_simulated_checked_and_evaluated_against_its_own_ideal_observer() {
+    let dir = tmp();
+    let log = dir.path().join("chunked.jsonl");
+    let out = aware(&[
+        "simulate",
+        "--model",
+        "chunked",
+        "--participants",
+        "4",
+        "--episodes",
+        "3",
+        "--habituation",
+        "1",
+        "--seed",
+        "5",
+        "-o",
+        p(&log),
+    ]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let stdout = text(&out.stdout);
+    for style in ["grouper", "verifier", "optimist", "hurrier"] {
+        assert!(stdout.contains(style), "{style}: {stdout}");
+    }
+    let check = aware(&["check", p(&log)]);
+    assert!(check.status.success(), "{}", text(&check.stdout));
+    let schema = python()
+        .arg(repo().join("tests/schema_check.py"))
+        .arg(&log)
+        .output()
+        .expect("python runs");
+    assert!(
+        schema.status.success(),
+        "{}{}",
+        text(&schema.stdout),
+        text(&schema.stderr)
+    );
+    // The log carries each person's model and numbers: eval runs their ideal observer; the
+    // filter cannot be pinned on a model it does not express.
+    let out = aware(&[
+        "eval",
+        p(&log),
+        "--json",
+        "--bootstrap",
+        "0",
+        "--particles",
+        "16",
+    ]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    for k in ["filter", "ideal", "rules"] {
+        assert!(
+            v["predictors"][k]["overall"]["hit_rate"].is_number(),
+            "{k}: {v}"
+        );
+    }
+    assert!(
+        v["predictors"]["filter"]["vs_ideal"]["log_loss"].is_number(),
+        "{v}"
+    );
+    assert!(v["predictors"].get("filter_known").is_none(), "{v}");
+    // A population file names the model and a preset; a key of another model is refused
+    // with the model's own keys.
+    let config = dir.path().join("people.toml");
+    std::fs::write(
+        &config,
+        "[[participants]]\nmodel = \"chunked\"\npreset = \"verifier\"\nslots = 2\n",
+    )
+    .unwrap();
+    let out = aware(&[
+        "simulate",
+        "--config",
+        p(&config),
+        "--episodes",
+        "1",
+        "--habituation",
+        "0",
+    ]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    assert!(
+        text(&out.stdout).contains("verifier"),
+        "{}",
+        text(&out.stdout)
+    );
+    std::fs::write(&config, "[[participants]]\nmodel = \"chunked\"\nspan = 4\n").unwrap();
+    let err = aware(&["simulate", "--config", p(&config)]);
+    assert!(!err.status.success());
+    let msg = text(&err.stderr);
+    assert!(
+        msg.contains("participants[0]") && msg.contains("\"span\"") && msg.contains("interference"),
+        "{msg}"
+    );
+    // `aware eval --model` simulates and scores the population named (once, however often
+    // named), keyed by its name as the default two are.
+    let out = aware(&[
+        "eval",
+        "--model",
+        "chunked,chunked",
+        "--seed",
+        "2",
+        "--json",
+        "--bootstrap",
+        "0",
+        "--particles",
+        "8",
+    ]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let pops = v["populations"].as_object().expect("populations");
+    assert_eq!(pops.len(), 1, "{v}");
+    let (name, pop) = pops.iter().next().unwrap();
+    assert!(
+        name.contains("chunked") && name.contains("seed 2"),
+        "{name}"
+    );
+    assert!(
+        pop["predictors"]["ideal"]["overall"]["hit_rate"].is_number(),
+        "{pop}"
+    );
+    let err = aware(&["eval", "--model", "sloppy"]);
+    assert!(!err.status.success());
+    assert!(
+        text(&err.stderr).contains("memory_limited, habitual, chunked"),
+        "{}",
+        text(&err.stderr)
+    );
+    let err = aware(&["simulate", "--draw", "--model", "chunked"]);
+    assert!(!err.status.success());
+    assert!(
+        text(&err.stderr).contains("the chunked people are drawn from the seed"),
+        "{}",
+        text(&err.stderr)
+    );
+}
+
+#[test]
 fn the_same_seed_gives_the_same_log_byte_for_byte() {
     let dir = tmp();
     let run = |name: &str, seed: &str| {

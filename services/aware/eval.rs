@@ -1,8 +1,9 @@
 //! `aware eval`: predict every human action of a session from the events before it, and
 //! score the belief filter against the paper's filter, baselines, lesions, the ideal observer
-//! and the participant's own policy. Without a file, both simulated populations (the default
-//! memory-limited one and the habitual one, written apart from the first) are simulated and
-//! evaluated side by side.
+//! and the participant's own policy. Without a file, simulated populations (by default the
+//! memory-limited one and the habitual one, written apart from the first; `--model` names
+//! others, such as the chunked one kept out of tuning) are simulated and evaluated side by
+//! side.
 
 use aware_launcher::counted;
 use std::collections::BTreeMap;
@@ -16,6 +17,7 @@ use anyhow::{Context, Result, bail};
 use aware_core::EpisodeRecord;
 use aware_core::QModel;
 use aware_core::belief::{FilterConfig, FilterModel};
+use aware_core::chunked::ChunkParams;
 use aware_core::eval::{
     ActionKind, Ends, Moment, PressAt, Score, Slice, adaptive_predictions_lopo,
     best_fixed_predictions, confusion, filter_predictions, frequency_predictions,
@@ -36,7 +38,7 @@ use aware_figures::{PALETTE, Panel, Series, YAxis, line_grid, write_svg_and_png}
 #[derive(Debug, clap::Args)]
 pub struct Args {
     /// The session: a JSON Lines log, or an MCAP recording (`aware launch --record`); without
-    /// one, both simulated populations are simulated and evaluated
+    /// one, the simulated populations of `--model` are simulated and evaluated
     file: Option<PathBuf>,
     /// Filter settings (TOML; see launch/filter.toml); default: the adaptive filter, and the
     /// paper's values for the paper's filter
@@ -54,6 +56,17 @@ pub struct Args {
     /// Without a file: the seed of the simulated sessions (held-out seeds: anything but 1)
     #[arg(long, default_value_t = 1)]
     seed: u64,
+    /// Without a file: the simulated populations to score, comma-separated (memory_limited,
+    /// habitual, chunked — the third kept out of tuning: people nobody tuned on); default: the
+    /// first two
+    #[arg(
+        long = "model",
+        value_name = "MODELS",
+        value_delimiter = ',',
+        value_parser = crate::simulate::parse_model,
+        conflicts_with = "file"
+    )]
+    models: Vec<PopulationModel>,
     /// Particles of the ideal observer, per participant (0: no ideal observer)
     #[arg(long, default_value_t = 256)]
     particles: usize,
@@ -133,6 +146,9 @@ fn person_params(line: &ParticipantLine) -> Option<PersonParams> {
         "habitual" => serde_json::from_value::<HabitParams>(params)
             .ok()
             .map(PersonParams::Habitual),
+        "chunked" => serde_json::from_value::<ChunkParams>(params)
+            .ok()
+            .map(PersonParams::Chunked),
         _ => None,
     }
 }
@@ -500,42 +516,55 @@ pub fn run(args: Args) -> Result<ExitCode> {
             "session".to_string(),
             load_session(file)?,
         )],
-        None => [PopulationModel::MemoryLimited, PopulationModel::Habitual]
-            .into_iter()
-            .map(|model| {
-                let people = population(model, 9, args.seed);
-                let episodes =
-                    aware_core::sim::simulate(&people, &SessionConfig::default(), args.seed)
-                        .context("simulation failed")?;
-                let name = format!("simulated {} population, seed {}", model.name(), args.seed);
-                let params = people.iter().map(|p| (p.id, p.params.clone())).collect();
-                let pilot = args
-                    .pilot
-                    .iter()
-                    .map(|&seed| {
-                        // The memory-limited population is the same nine at every seed: its
-                        // pilot is drawn around them (`simulate --draw`), or it would be the
-                        // people evaluated again.
-                        let people = match model {
-                            PopulationModel::MemoryLimited => drawn_population(9, seed),
-                            PopulationModel::Habitual => population(model, 9, seed),
-                        };
-                        aware_core::sim::simulate(&people, &SessionConfig::default(), seed)
-                            .with_context(|| format!("the pilot's simulation (seed {seed}) failed"))
-                    })
-                    .collect::<Result<_>>()?;
-                Ok((
-                    name,
-                    model.name().to_string(),
-                    Session {
-                        episodes,
-                        params,
-                        skipped: 0,
-                        pilot,
-                    },
-                ))
-            })
-            .collect::<Result<_>>()?,
+        None => {
+            let mut models = args.models.clone();
+            if models.is_empty() {
+                models = vec![PopulationModel::MemoryLimited, PopulationModel::Habitual];
+            }
+            let mut seen = Vec::new();
+            models.retain(|m| {
+                let first = !seen.contains(m);
+                seen.push(*m);
+                first
+            });
+            models
+        }
+        .into_iter()
+        .map(|model| {
+            let people = population(model, 9, args.seed);
+            let episodes = aware_core::sim::simulate(&people, &SessionConfig::default(), args.seed)
+                .context("simulation failed")?;
+            let name = format!("simulated {} population, seed {}", model.name(), args.seed);
+            let params = people.iter().map(|p| (p.id, p.params.clone())).collect();
+            let pilot = args
+                .pilot
+                .iter()
+                .map(|&seed| {
+                    // The memory-limited population is the same nine at every seed: its
+                    // pilot is drawn around them (`simulate --draw`), or it would be the
+                    // people evaluated again.
+                    let people = match model {
+                        PopulationModel::MemoryLimited => drawn_population(9, seed),
+                        PopulationModel::Habitual | PopulationModel::Chunked => {
+                            population(model, 9, seed)
+                        }
+                    };
+                    aware_core::sim::simulate(&people, &SessionConfig::default(), seed)
+                        .with_context(|| format!("the pilot's simulation (seed {seed}) failed"))
+                })
+                .collect::<Result<_>>()?;
+            Ok((
+                name,
+                model.name().to_string(),
+                Session {
+                    episodes,
+                    params,
+                    skipped: 0,
+                    pilot,
+                },
+            ))
+        })
+        .collect::<Result<_>>()?,
     };
     let evaluated: Vec<Evaluated> = sessions
         .iter()
@@ -554,7 +583,8 @@ pub fn run(args: Args) -> Result<ExitCode> {
         .map(|e| Report::new(e, args.bootstrap, seed, args.slices))
         .collect();
     if args.json {
-        let mut out = if reports.len() == 1 {
+        // A file gives one report; the simulated populations are keyed by name, however many.
+        let mut out = if args.file.is_some() && reports.len() == 1 {
             reports[0].json(&config)
         } else {
             json!({
@@ -565,7 +595,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
         println!("{out:#}");
     } else {
         for (i, r) in reports.iter().enumerate() {
-            if reports.len() > 1 {
+            if args.file.is_none() {
                 println!("{}== {}\n", if i > 0 { "\n" } else { "" }, r.e.name);
             }
             r.print();

@@ -8,6 +8,7 @@ use std::process::ExitCode;
 use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
+use aware_core::chunked::ChunkParams;
 use aware_core::experiment::{
     ParticipantSpec, PopulationModel, SessionConfig, drawn_population, population,
 };
@@ -26,8 +27,10 @@ pub struct Args {
     /// How many participants of the default population (1-9; more repeat its strategies)
     #[arg(long, default_value_t = 9, value_parser = clap::value_parser!(u32).range(1..=1000))]
     participants: u32,
-    /// The participant model: `memory_limited` (the default nine people) or `habitual` (a
-    /// second model written apart from the first, its people drawn anew for every seed)
+    /// The participant model: `memory_limited` (the default nine people), `habitual` (a
+    /// second model written apart from the first, its people drawn anew for every seed) or
+    /// `chunked` (a third, written after the filter was tuned on the other two: people
+    /// nobody tuned on, drawn anew for every seed)
     #[arg(long, default_value = "memory_limited", value_parser = parse_model)]
     model: PopulationModel,
     /// Draw the memory-limited people anew from the seed, each around one of the default
@@ -80,9 +83,10 @@ struct SimFile {
     participants: Vec<toml::Table>,
 }
 
-fn parse_model(name: &str) -> std::result::Result<PopulationModel, String> {
-    PopulationModel::from_name(name)
-        .ok_or_else(|| format!("{name:?} is not a participant model (memory_limited, habitual)"))
+pub(crate) fn parse_model(name: &str) -> std::result::Result<PopulationModel, String> {
+    PopulationModel::from_name(name).ok_or_else(|| {
+        format!("{name:?} is not a participant model (memory_limited, habitual, chunked)")
+    })
 }
 
 /// A preset of `model` as a TOML table (its parameters), and the names of the presets.
@@ -96,6 +100,7 @@ fn preset(model: PopulationModel, name: &str) -> Result<Option<toml::Table>> {
         }
         .map(|p| toml::Table::try_from(&p)),
         PopulationModel::Habitual => HabitParams::preset(name).map(|p| toml::Table::try_from(&p)),
+        PopulationModel::Chunked => ChunkParams::preset(name).map(|p| toml::Table::try_from(&p)),
     };
     table.transpose().context("serialising a preset")
 }
@@ -104,6 +109,7 @@ fn preset_names(model: PopulationModel) -> &'static str {
     match model {
         PopulationModel::MemoryLimited => "planner, state_checker, hurried",
         PopulationModel::Habitual => "sequencer, checker, guesser, learner",
+        PopulationModel::Chunked => "grouper, verifier, optimist, hurrier",
     }
 }
 
@@ -124,6 +130,7 @@ fn participant_from_table(i: usize, mut table: toml::Table) -> Result<Participan
     let default_preset = match model {
         PopulationModel::MemoryLimited => "planner",
         PopulationModel::Habitual => "sequencer",
+        PopulationModel::Chunked => "grouper",
     };
     let preset_name = match table.remove("preset") {
         Some(toml::Value::String(s)) => s,
@@ -155,6 +162,7 @@ fn participant_from_table(i: usize, mut table: toml::Table) -> Result<Participan
         PopulationModel::Habitual => {
             PersonParams::Habitual(merged.try_into().with_context(context)?)
         }
+        PopulationModel::Chunked => PersonParams::Chunked(merged.try_into().with_context(context)?),
     };
     Ok(ParticipantSpec { id, params })
 }
@@ -185,9 +193,10 @@ pub fn run(args: Args) -> Result<ExitCode> {
     let people = if file.participants.is_empty() {
         match (args.draw, args.model) {
             (true, PopulationModel::MemoryLimited) => drawn_population(args.participants, seed),
-            (true, PopulationModel::Habitual) => {
+            (true, model @ (PopulationModel::Habitual | PopulationModel::Chunked)) => {
                 bail!(
-                    "--draw is for the memory-limited model: the habitual people are drawn from the seed anyway"
+                    "--draw is for the memory-limited model: the {} people are drawn from the seed anyway",
+                    model.name()
                 )
             }
             (false, model) => population(model, args.participants, seed),
@@ -282,6 +291,7 @@ fn params_json(p: &PersonParams) -> Option<serde_json::Value> {
     match p {
         PersonParams::MemoryLimited(p) => serde_json::to_value(p).ok(),
         PersonParams::Habitual(p) => serde_json::to_value(p).ok(),
+        PersonParams::Chunked(p) => serde_json::to_value(p).ok(),
     }
 }
 

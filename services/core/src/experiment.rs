@@ -6,6 +6,7 @@
 //! participant of a run meets the same tasks; each participant and each robot draw from their
 //! own stream derived from the seed and the participant id.
 
+use crate::chunked::ChunkParams;
 use crate::generate::{GenerateError, TaskGenConfig, generate_task};
 use crate::habitual::HabitParams;
 use crate::participant::ParticipantParams;
@@ -69,6 +70,10 @@ pub enum PopulationModel {
     /// People of the habitual model, their styles in a fixed rotation and their numbers
     /// drawn anew for every seed ([`HabitParams::drawn`]).
     Habitual,
+    /// People of the chunked model, written after the filter was tuned on the other two (a
+    /// population nobody tuned on), its styles in a fixed rotation and its numbers drawn
+    /// anew for every seed ([`ChunkParams::drawn`]).
+    Chunked,
 }
 
 impl PopulationModel {
@@ -76,6 +81,7 @@ impl PopulationModel {
         match self {
             PopulationModel::MemoryLimited => "memory_limited",
             PopulationModel::Habitual => "habitual",
+            PopulationModel::Chunked => "chunked",
         }
     }
 
@@ -83,6 +89,7 @@ impl PopulationModel {
         match name {
             "memory_limited" => Some(PopulationModel::MemoryLimited),
             "habitual" => Some(PopulationModel::Habitual),
+            "chunked" => Some(PopulationModel::Chunked),
             _ => None,
         }
     }
@@ -107,6 +114,15 @@ pub fn population(model: PopulationModel, n: u32, seed: u64) -> Vec<ParticipantS
                 params: PersonParams::Habitual(HabitParams::drawn(
                     i,
                     derive_seed(seed, TAG_PEOPLE, i as u64, 0),
+                )),
+            })
+            .collect(),
+        PopulationModel::Chunked => (0..n as usize)
+            .map(|i| ParticipantSpec {
+                id: i as u32 + 1,
+                params: PersonParams::Chunked(ChunkParams::drawn(
+                    i,
+                    derive_seed(seed, TAG_CHUNKED, i as u64, 0),
                 )),
             })
             .collect(),
@@ -251,6 +267,7 @@ const TAG_PARTICIPANT: u64 = 2;
 const TAG_ROBOT: u64 = 3;
 const TAG_PEOPLE: u64 = 4;
 const TAG_DRAWN: u64 = 5;
+const TAG_CHUNKED: u64 = 6;
 
 /// The seed of the task of episode `episode` in a run with `seed`.
 pub fn task_seed(seed: u64, episode: usize) -> u64 {

@@ -715,14 +715,7 @@ impl Person for Habitual {
             p_wait = 1.0 - joint[11] - joint[10];
         }
         // Numerical tidying: the parts add up to one.
-        let total: f64 = joint.iter().sum::<f64>() + p_wait;
-        if total > 0.0 {
-            for v in joint.iter_mut() {
-                *v /= total;
-            }
-            p_wait /= total;
-        }
-        ActionPolicy { joint, p_wait }
+        ActionPolicy::tidy(joint, p_wait)
     }
 
     fn commit(&mut self, task: &TaskGraph, t_ns: u64, chosen: Option<HumanAction>) {
@@ -773,21 +766,13 @@ impl Person for Habitual {
             Delay::Read(GatherKind::Task) => prm.read_task,
             Delay::Read(GatherKind::State) => prm.read_state,
             Delay::Read(GatherKind::Robot) => prm.read_robot,
-            Delay::Recheck => {
-                let mean_s = prm.recheck_ms.max(1.0) / 1e3;
-                let s = Exp::new(1.0 / mean_s).map_or(mean_s, |d| d.sample(&mut self.rng));
-                return (s.clamp(0.05, 30.0) * 1e9) as u64;
-            }
+            Delay::Recheck => return crate::person::recheck_ns(&mut self.rng, prm.recheck_ms),
         };
         timing.sample_ns(&mut self.rng, speed)
     }
 
     fn snapshot(&self, t_ns: u64) -> BeliefSnapshot {
-        let n = self.candidates.len().max(1) as f64;
-        let mut states: Vec<(StateId, f64)> =
-            self.candidates.iter().map(|&s| (s, 1.0 / n)).collect();
-        states.sort_by_key(|&(s, _)| s);
-        let (mu_s, alpha_s) = states.first().copied().unwrap_or((StateId(0), 1.0));
+        let (states, mu_s, alpha_s) = crate::person::even_over(&self.candidates);
         BeliefSnapshot {
             states,
             mu_s,

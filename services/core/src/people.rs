@@ -1,13 +1,19 @@
 //! The simulated participant models, one type for all: [`PersonParams`] says which model a
 //! person follows and its parameters (as a population file or a log's `participant` line
-//! gives them), [`AnyPerson`] runs it. Two models, written apart so that each can serve as
-//! held-out data for a filter tuned on the other:
+//! gives them), [`AnyPerson`] runs it. Three models, written apart so that each can serve as
+//! held-out data for a filter tuned on the others:
 //! - `memory_limited` ([`crate::participant`]): subjective utilities of pressing and of each
 //!   gathering kind in a softmax, exponential forgetting, encoding confusions and lapses;
 //! - `habitual` ([`crate::habitual`]): decays of activation with rehearsal, retrieval at
 //!   decision time, a decision list of habits that it learns over the session, candidate-set
-//!   state tracking, spatial slips and ex-Gaussian timing.
+//!   state tracking, spatial slips and ex-Gaussian timing;
+//! - `chunked` ([`crate::chunked`]): chunks of buttons lost to interference rather than
+//!   time, retrieval that runs on from press to press, serial-order errors, a state belief
+//!   that expects the robot to follow its way, lookups by the way's length, log-normal
+//!   timing. Written after the filter had been measured on the other two: data nobody tuned
+//!   on.
 
+use crate::chunked::{ChunkParams, Chunked};
 use crate::habitual::{HabitParams, Habitual};
 use crate::participant::{Participant, ParticipantParams};
 use crate::person::{ActionPolicy, BeliefSnapshot, Delay, Person, WorldView};
@@ -20,6 +26,7 @@ use crate::task::TaskGraph;
 pub enum PersonParams {
     MemoryLimited(ParticipantParams),
     Habitual(HabitParams),
+    Chunked(ChunkParams),
 }
 
 impl PersonParams {
@@ -28,6 +35,7 @@ impl PersonParams {
         match self {
             PersonParams::MemoryLimited(_) => "memory_limited",
             PersonParams::Habitual(_) => "habitual",
+            PersonParams::Chunked(_) => "chunked",
         }
     }
 
@@ -36,6 +44,7 @@ impl PersonParams {
         match self {
             PersonParams::MemoryLimited(p) => p.strategy.name(),
             PersonParams::Habitual(p) => p.style.name(),
+            PersonParams::Chunked(p) => p.style.name(),
         }
     }
 
@@ -46,6 +55,7 @@ impl PersonParams {
                 AnyPerson::MemoryLimited(Participant::new(p.clone(), seed))
             }
             PersonParams::Habitual(p) => AnyPerson::Habitual(Habitual::new(p.clone(), seed)),
+            PersonParams::Chunked(p) => AnyPerson::Chunked(Chunked::new(p.clone(), seed)),
         }
     }
 }
@@ -55,6 +65,7 @@ impl PersonParams {
 pub enum AnyPerson {
     MemoryLimited(Participant),
     Habitual(Habitual),
+    Chunked(Chunked),
 }
 
 macro_rules! each {
@@ -62,6 +73,7 @@ macro_rules! each {
         match $self {
             AnyPerson::MemoryLimited($p) => $e,
             AnyPerson::Habitual($p) => $e,
+            AnyPerson::Chunked($p) => $e,
         }
     };
 }

@@ -108,6 +108,19 @@ pub struct ActionPolicy {
 }
 
 impl ActionPolicy {
+    /// `joint` and `p_wait` scaled to add up to one (numerical tidying of a policy built up
+    /// in parts).
+    pub fn tidy(mut joint: [f64; HumanAction::COUNT], mut p_wait: f64) -> ActionPolicy {
+        let total: f64 = joint.iter().sum::<f64>() + p_wait;
+        if total > 0.0 {
+            for v in joint.iter_mut() {
+                *v /= total;
+            }
+            p_wait /= total;
+        }
+        ActionPolicy { joint, p_wait }
+    }
+
     /// The distribution given that it acts now (all zero if it surely waits).
     pub fn given_acting(&self) -> [f64; HumanAction::COUNT] {
         let acting = 1.0 - self.p_wait;
@@ -198,6 +211,25 @@ pub trait Person {
 /// A uniform draw in [0, 1) from `rng` (the one way every model draws its decisions).
 pub(crate) fn uniform(rng: &mut impl Rng) -> f64 {
     rng.random()
+}
+
+/// The wait until it reconsiders while waiting: exponential with mean `recheck_ms`, between
+/// 50 ms and 30 s.
+pub(crate) fn recheck_ns(rng: &mut impl Rng, recheck_ms: f64) -> u64 {
+    use rand_distr::{Distribution, Exp};
+    let mean_s = recheck_ms.max(1.0) / 1e3;
+    let s = Exp::new(1.0 / mean_s).map_or(mean_s, |d| d.sample(rng));
+    (s.clamp(0.05, 30.0) * 1e9) as u64
+}
+
+/// A belief spread evenly over `candidates` (sorted by state), its most probable state and
+/// that state's probability: what a model that holds a set of candidate states logs.
+pub(crate) fn even_over(candidates: &[StateId]) -> (Vec<(StateId, f64)>, StateId, f64) {
+    let n = candidates.len().max(1) as f64;
+    let mut states: Vec<(StateId, f64)> = candidates.iter().map(|&s| (s, 1.0 / n)).collect();
+    states.sort_by_key(|&(s, _)| s);
+    let (mu_s, alpha_s) = states.first().copied().unwrap_or((StateId(0), 1.0));
+    (states, mu_s, alpha_s)
 }
 
 #[cfg(test)]
