@@ -353,3 +353,75 @@ fn a_death_whose_wake_up_is_lost_is_still_found() {
         Some("required process brief died (exit code 3) and cannot be kept alive")
     );
 }
+
+/// Behind a bridge the task's topic and the events' cross apart: the events of an episode
+/// whose task has not come yet wait for it, and one whose task never comes is taken without
+/// it once a later episode's has.
+#[test]
+fn events_that_come_before_their_task_wait_for_it() {
+    use aware_core::rules::Event;
+    use aware_core::task::{Actor, Colour, EdgeId, StateId, TaskGraph};
+    use aware_interfaces::messages::TaskEventMsg;
+    let plan = load("[[process]]\nname = \"src\"\nservice = \"source\"\n").unwrap();
+    let ev = |seq: u64, episode: u32, e: Event| {
+        TaskEventMsg::from_event(seq, seq * 1_000_000, 1, episode, &e)
+    };
+    let mut s = crate::watch::Session::default();
+    let lines = s.take(
+        &plan,
+        vec![ev(0, 0, Event::PreviewStart), ev(1, 0, Event::PreviewEnd)],
+    );
+    assert!(lines.is_empty());
+    assert_eq!(s.events, 0, "taken before its task");
+    s.add_task(1, 0, TaskGraph::single_press());
+    let lines = s.take(
+        &plan,
+        vec![
+            ev(
+                2,
+                0,
+                Event::HumanPress {
+                    colour: Colour::Red,
+                },
+            ),
+            ev(
+                3,
+                0,
+                Event::Transition {
+                    edge: EdgeId(0),
+                    from: StateId(0),
+                    to: StateId(1),
+                    actor: Actor::Human,
+                },
+            ),
+            ev(
+                4,
+                0,
+                Event::EpisodeEnd {
+                    mistakes: 0,
+                    duration_ns: 4_000_000,
+                    score: -1.0,
+                },
+            ),
+        ],
+    );
+    assert_eq!(lines.len(), 1, "{lines:?}");
+    assert!(lines[0].starts_with("episode 1/"), "{lines:?}");
+    assert_eq!(s.events, 5);
+    // Episode 1's task never comes; episode 2's does: episode 1's events are taken without
+    // it (the episode is lost, as it was before), and episode 2's follow.
+    assert!(
+        s.take(&plan, vec![ev(5, 1, Event::PreviewStart)])
+            .is_empty()
+    );
+    assert_eq!(s.events, 5);
+    s.add_task(1, 2, TaskGraph::single_press());
+    s.take(&plan, vec![ev(6, 2, Event::PreviewStart)]);
+    assert_eq!(s.events, 7);
+    assert_eq!((s.begun, s.episodes.len()), (3, 1), "episode 1 had no task");
+    assert_eq!(
+        s.episodes[0].events.len(),
+        5,
+        "every event of episode 0 kept"
+    );
+}

@@ -64,6 +64,9 @@ pub struct Session {
     current_seqs: Vec<u64>,
     episode_hits: usize,
     episode_actions: usize,
+    /// Events read but not taken yet: from the first whose episode's task has not come (in
+    /// order, so every later one waits behind it).
+    backlog: std::collections::VecDeque<TaskEventMsg>,
 }
 
 /// The watch: its ports, and what it collects.
@@ -133,6 +136,9 @@ impl<'a> SessionWatch<'a> {
     /// Closes the ports and returns what was collected.
     pub fn finish(self) -> Result<Session, LaunchError> {
         let (mut session, writer) = self.state.into_inner();
+        // What still waits for a task that never came is taken as it is (its episode is
+        // named as lost by `on_event`).
+        session.release(self.plan);
         session.close_episode();
         if let Some(mut w) = writer {
             w.flush()
@@ -156,7 +162,9 @@ impl Observer for SessionWatch<'_> {
         let mut state = self.state.borrow_mut();
         let (s, writer) = &mut *state;
         // Events first, then graphs: the task server sends each graph before its events, so
-        // every event read now has its graph among those read after it.
+        // every event read now has its graph among those read after it — in one graph. Behind
+        // a bridge the two topics cross apart and a graph may come after its first events:
+        // those wait for it ([`Session::take`]).
         let mut arrived: Vec<TaskEventMsg> = Vec::new();
         self.events.drain(|e| arrived.push(*e))?;
         self.graphs.drain(|g| {
@@ -164,11 +172,9 @@ impl Observer for SessionWatch<'_> {
                 s.tasks.insert((g.participant, g.episode), t);
             }
         })?;
-        for e in &arrived {
-            if let Some(line) = s.on_event(self.plan, e) {
-                self.console.progress(&line);
-                self.console.episodes(s.ended, total_episodes(self.plan));
-            }
+        for line in s.take(self.plan, arrived) {
+            self.console.progress(&line);
+            self.console.episodes(s.ended, total_episodes(self.plan));
         }
         self.predictions.drain(|p| {
             if let Some(seen) = s.event_seen.get(&p.seq) {
@@ -249,7 +255,48 @@ pub fn total_episodes(plan: &Plan) -> usize {
         * (experiment.session.episodes + experiment.session.habituation_episodes)
 }
 
+/// Events that may wait for their episode's task, at most; past them the oldest is taken
+/// without it.
+const MAX_WAITING: usize = 4096;
+
 impl Session {
+    /// Takes the events `arrived` after those still waiting, in order, each once its
+    /// episode's task is known; returns the lines of the episodes that ended. An event waits
+    /// while its task has not come, unless a later episode's task has (then its own is
+    /// lost) or [`MAX_WAITING`] wait already.
+    pub(crate) fn take(&mut self, plan: &Plan, arrived: Vec<TaskEventMsg>) -> Vec<String> {
+        self.backlog.extend(arrived);
+        let mut lines = Vec::new();
+        while let Some(e) = self.backlog.front().copied() {
+            let at = (e.participant, e.episode);
+            let known = self.tasks.contains_key(&at);
+            let later = self
+                .tasks
+                .range((at.0, at.1.saturating_add(1))..)
+                .next()
+                .is_some();
+            if !known && !later && self.backlog.len() <= MAX_WAITING {
+                break;
+            }
+            self.backlog.pop_front();
+            lines.extend(self.on_event(plan, &e));
+        }
+        lines
+    }
+
+    /// Takes every event still waiting, task or not.
+    fn release(&mut self, plan: &Plan) {
+        while let Some(e) = self.backlog.pop_front() {
+            self.on_event(plan, &e);
+        }
+    }
+
+    /// Records the task of an episode (as the graph topic brings it).
+    #[cfg(test)]
+    pub(crate) fn add_task(&mut self, participant: u32, episode: u32, task: TaskGraph) {
+        self.tasks.insert((participant, episode), task);
+    }
+
     /// The running episode is over (or the stream ended).
     fn close_episode(&mut self) {
         if let Some(done) = self.current.take() {
