@@ -315,7 +315,8 @@ pub fn latency(args: &LatencyArgs, console: &dyn Console) -> Result<LatencyRepor
                 v.describe(),
                 args.rate
             ));
-            let part = run_graph(args, dir.path(), *v, events, round == 0)?;
+            let mut part = run_graph(args, dir.path(), *v, events, round == 0)?;
+            part.close_round();
             match &mut runs[i] {
                 Some(r) => r.merge(part),
                 slot => *slot = Some(part),
@@ -692,21 +693,25 @@ fn run_graph(
                 name: "sequenced event (server's stamp)",
                 hops: 1,
                 samples: since_input(|p| p.server_ns),
+                round_p50: Vec::new(),
             },
             Stage {
                 name: "sequenced event (seen here)",
                 hops: 2,
                 samples: since_input(|p| p.seen_ns),
+                round_p50: Vec::new(),
             },
             Stage {
                 name: "filter prediction (seen here)",
                 hops: 3,
                 samples: lag(&prediction_seen),
+                round_p50: Vec::new(),
             },
             Stage {
                 name: "arbiter assessment (seen here)",
                 hops: 3,
                 samples: lag(&assessment_seen),
+                round_p50: Vec::new(),
             },
         ],
         idle_cpu,

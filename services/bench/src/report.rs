@@ -16,6 +16,8 @@ pub struct Stage {
     pub hops: u32,
     /// Latencies (µs).
     pub samples: Vec<f64>,
+    /// The p50 of each round's samples (µs), in the order the rounds ran.
+    pub round_p50: Vec<f64>,
 }
 
 /// The floor's samples (µs, one way), pooled over the rounds.
@@ -79,6 +81,14 @@ impl RunReport {
             .map(|s| s.samples.as_slice())
     }
 
+    /// Marks what it holds as one round: each stage's p50 of it, for the pairing of runs
+    /// round by round ([`LatencyReport::paper_pairs`]).
+    pub fn close_round(&mut self) {
+        for s in &mut self.stages {
+            s.round_p50 = vec![p50(&s.samples)];
+        }
+    }
+
     /// Adds another round of the same variant.
     pub fn merge(&mut self, other: RunReport) {
         let (a, b) = (self.seconds, other.seconds);
@@ -90,6 +100,7 @@ impl RunReport {
         }
         for (s, o) in self.stages.iter_mut().zip(other.stages) {
             s.samples.extend(o.samples);
+            s.round_p50.extend(o.round_p50);
         }
         self.clock_error_us.extend(other.clock_error_us);
         self.sent += other.sent;
@@ -244,6 +255,21 @@ impl LatencyReport {
         for r in &self.runs {
             s.push_str(&r.text());
         }
+        for (adaptive, paper) in self.paper_pairs() {
+            let _ = writeln!(
+                s,
+                "\nthe adaptive filter against the paper's, {}, round by round ({} rounds; p50 of the adaptive's round − p50 of the paper's in the same round: median [least, greatest]):",
+                paper.variant.describe().replace(", the paper's filter", ""),
+                adaptive.stages.first().map_or(0, |x| x.round_p50.len())
+            );
+            for (name, mid, lo, hi) in LatencyReport::paired(adaptive, paper) {
+                let _ = writeln!(s, "  {name:<38} {mid:+6.1} µs  [{lo:+.1}, {hi:+.1}]");
+            }
+            let _ = writeln!(
+                s,
+                "  (the server's stamp comes before either filter runs: its spread is the rounds' own scatter)"
+            );
+        }
         for (bridged, direct) in self.bridged_pairs() {
             let a = |r: &RunReport| r.assessment().unwrap_or(&[]).to_vec();
             let (b, d) = (a(bridged), a(direct));
@@ -261,6 +287,51 @@ impl LatencyReport {
             );
         }
         s
+    }
+
+    /// Each run of the default (adaptive) filter with the run of the paper's filter that is
+    /// otherwise the same (`--paper`).
+    pub fn paper_pairs(&self) -> Vec<(&RunReport, &RunReport)> {
+        self.runs
+            .iter()
+            .filter(|r| !r.variant.paper)
+            .filter_map(|a| {
+                let p = self.runs.iter().find(|p| {
+                    let (v, w) = (&p.variant, &a.variant);
+                    v.paper
+                        && v.placement == w.placement
+                        && (v.hog, v.fused, v.realtime, v.record, v.foxglove, v.bridge)
+                            == (w.hog, w.fused, w.realtime, w.record, w.foxglove, w.bridge)
+                        && v.spin_us == w.spin_us
+                })?;
+                Some((a, p))
+            })
+            .collect()
+    }
+
+    /// Each stage of a pair, round by round: the rounds' p50 differences (`a` − `b`, µs) as
+    /// their median, least and greatest. The rounds ran in turn, so the machine's drift
+    /// touched both alike; a stage the difference cannot reach (the server's stamp, which
+    /// comes before the filter) shows how far the rounds scatter by themselves.
+    pub fn paired(a: &RunReport, b: &RunReport) -> Vec<(&'static str, f64, f64, f64)> {
+        a.stages
+            .iter()
+            .zip(&b.stages)
+            .map(|(x, y)| {
+                let d: Vec<f64> = x
+                    .round_p50
+                    .iter()
+                    .zip(&y.round_p50)
+                    .map(|(p, q)| p - q)
+                    .collect();
+                let s = sorted(&d);
+                let (lo, hi) = (
+                    s.first().copied().unwrap_or(f64::NAN),
+                    s.last().copied().unwrap_or(f64::NAN),
+                );
+                (x.name, quantile(&s, 0.5), lo, hi)
+            })
+            .collect()
     }
 
     /// Each run behind the bridge with the direct run of the same placement and scheduling.
@@ -295,6 +366,16 @@ impl LatencyReport {
                 "zenoh_loopback": both(&f.zenoh),
             },
             "runs": self.runs.iter().map(RunReport::json).collect::<Vec<_>>(),
+            "adaptive_minus_paper_by_round_us": self.paper_pairs().iter().map(|(a, p)| {
+                let v = p.variant;
+                json!({
+                    "placement": v.placement.name(), "realtime": v.realtime, "fused": v.fused,
+                    "hog": v.hog, "rounds": a.stages.first().map_or(0, |x| x.round_p50.len()),
+                    "stages": LatencyReport::paired(a, p).iter().map(|(name, mid, lo, hi)| json!({
+                        "stage": name, "median": mid, "least": lo, "greatest": hi,
+                    })).collect::<Vec<_>>(),
+                })
+            }).collect::<Vec<_>>(),
             "bridge_added_us": self.bridged_pairs().iter().map(|(b, d)| {
                 let v = d.variant;
                 let (b, d) = (b.assessment().unwrap_or(&[]), d.assessment().unwrap_or(&[]));
@@ -304,5 +385,90 @@ impl LatencyReport {
                 })
             }).collect::<Vec<_>>(),
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::latency::Placement;
+
+    fn run(paper: bool, rounds: &[[f64; 2]]) -> RunReport {
+        let variant = Variant {
+            placement: Placement::Together,
+            hog: false,
+            spin_us: 0,
+            fused: false,
+            realtime: true,
+            record: false,
+            foxglove: false,
+            bridge: false,
+            paper,
+        };
+        // Each round's samples: three around its p50 per stage.
+        let mut all: Option<RunReport> = None;
+        for r in rounds {
+            let stage = |name, hops, at: f64| Stage {
+                name,
+                hops,
+                samples: vec![at - 1.0, at, at + 1.0],
+                round_p50: Vec::new(),
+            };
+            let mut part = RunReport {
+                variant,
+                sent: 3,
+                stages: vec![
+                    stage("sequenced event (server's stamp)", 1, r[0]),
+                    stage("filter prediction (seen here)", 3, r[1]),
+                ],
+                lost_events: 0,
+                lost_predictions: 0,
+                lost_assessments: 0,
+                idle_cpu: Vec::new(),
+                load_cpu: Vec::new(),
+                floor_us: 10.0,
+                clock_error_us: Vec::new(),
+                seconds: 1.0,
+            };
+            part.close_round();
+            match &mut all {
+                Some(a) => a.merge(part),
+                None => all = Some(part),
+            }
+        }
+        all.expect("at least one round")
+    }
+
+    #[test]
+    fn the_adaptive_and_the_paper_filter_are_compared_round_by_round() {
+        let adaptive = run(false, &[[50.0, 210.0], [61.0, 190.0], [55.0, 260.0]]);
+        let paper = run(true, &[[52.0, 200.0], [60.0, 185.0], [55.0, 248.0]]);
+        let report = LatencyReport {
+            rounds: 3,
+            pings: 0,
+            rate: 500.0,
+            cpus: (0, 1),
+            floors: Floors::default(),
+            runs: vec![adaptive, paper],
+        };
+        let pairs = report.paper_pairs();
+        assert_eq!(pairs.len(), 1);
+        let paired = LatencyReport::paired(pairs[0].0, pairs[0].1);
+        // The server's stamp: −2, +1, 0; the prediction: +10, +5, +12.
+        assert_eq!(
+            paired[0],
+            ("sequenced event (server's stamp)", 0.0, -2.0, 1.0)
+        );
+        assert_eq!(
+            paired[1],
+            ("filter prediction (seen here)", 10.0, 5.0, 12.0)
+        );
+        let text = report.text();
+        assert!(text.contains("round by round (3 rounds"), "{text}");
+        assert!(text.contains("+10.0 µs  [+5.0, +12.0]"), "{text}");
+        let json = report.json();
+        let stages = &json["adaptive_minus_paper_by_round_us"][0]["stages"];
+        assert_eq!(stages[1]["median"], 10.0);
+        assert_eq!(stages[0]["least"], -2.0);
     }
 }
