@@ -943,12 +943,19 @@ fn ab_compares_the_conditions_scores_the_arbiter_and_draws_the_sweep() {
     let sweep = v["sweep"].as_array().unwrap();
     assert!(sweep[0]["figures"]["interventions"][0].as_f64().unwrap() > 0.0);
     assert_eq!(sweep[1]["figures"]["interventions"][0], 0.0);
-    // SAGAT: every piece scored, probabilities in range.
-    for piece in ["state", "task", "robot", "aware"] {
-        let s = &v["sagat_arbiter_off"][piece];
-        assert!(s["n"].as_u64().unwrap() > 0, "{piece}: {s}");
-        let brier = s["brier"].as_f64().unwrap();
-        assert!((0.0..=1.0).contains(&brier), "{piece}: {s}");
+    // SAGAT: every piece scored, probabilities in range, on the launch file's people and on
+    // both held-out populations.
+    for table in [
+        "sagat_arbiter_off",
+        "sagat_habitual_population",
+        "sagat_chunked_population",
+    ] {
+        for piece in ["state", "task", "robot", "aware"] {
+            let s = &v[table][piece];
+            assert!(s["n"].as_u64().unwrap() > 0, "{table} {piece}: {s}");
+            let brier = s["brier"].as_f64().unwrap();
+            assert!((0.0..=1.0).contains(&brier), "{table} {piece}: {s}");
+        }
     }
     assert!(plot.exists() && plot.with_extension("png").exists());
     // The same seeds give the same figures.

@@ -254,26 +254,28 @@ pub fn run(args: Args) -> Result<ExitCode> {
     };
     let mut results = Vec::new();
     let mut sagat_off = serde_json::Value::Null;
-    // SAGAT on the held-out population as well: the arbiter watching habitual people.
-    let habitual = aware_core::experiment::population(
-        aware_core::experiment::PopulationModel::Habitual,
-        experiment.participants,
-        experiment.seed,
-    );
-    let mut held_out = Vec::new();
-    for k in 0..args.seeds {
-        held_out.extend(simulate_closed_loop(
-            &habitual,
-            &experiment.session,
-            experiment.seed + k,
-            &LoopConfig {
-                filter: filter.clone(),
-                arbiter: arbiter.clone(),
-                robot: RobotPolicy::UniformRandom,
-            },
-        )?);
-    }
-    let sagat_habitual = sagat(&held_out);
+    // SAGAT on the held-out populations as well: the arbiter watching habitual people, and
+    // chunked ones (the model kept out of tuning).
+    let held_out = |model| -> Result<serde_json::Value> {
+        let people =
+            aware_core::experiment::population(model, experiment.participants, experiment.seed);
+        let mut eps = Vec::new();
+        for k in 0..args.seeds {
+            eps.extend(simulate_closed_loop(
+                &people,
+                &experiment.session,
+                experiment.seed + k,
+                &LoopConfig {
+                    filter: filter.clone(),
+                    arbiter: arbiter.clone(),
+                    robot: RobotPolicy::UniformRandom,
+                },
+            )?);
+        }
+        Ok(sagat(&eps))
+    };
+    let sagat_habitual = held_out(aware_core::experiment::PopulationModel::Habitual)?;
+    let sagat_chunked = held_out(aware_core::experiment::PopulationModel::Chunked)?;
     for (name, interventions, robot) in &conditions {
         let lc = LoopConfig {
             filter: filter.clone(),
@@ -366,6 +368,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
                 "conditions": results,
                 "sagat_arbiter_off": sagat_off,
                 "sagat_habitual_population": sagat_habitual,
+                "sagat_chunked_population": sagat_chunked,
                 "sweep": sweep.iter().map(|(c, f)| json!({"interruption_cost": c, "figures": f})).collect::<Vec<_>>(),
                 "elapsed_s": elapsed,
             }))?
@@ -412,6 +415,10 @@ pub fn run(args: Args) -> Result<ExitCode> {
     for (who, table) in [
         ("the launch file's population", &sagat_off),
         ("the habitual population (held out)", &sagat_habitual),
+        (
+            "the chunked population (kept out of tuning)",
+            &sagat_chunked,
+        ),
     ] {
         println!(
             "\nSAGAT-style, arbiter off, {who}: the filter's probabilities against what the participant truly knew"
