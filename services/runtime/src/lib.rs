@@ -1134,10 +1134,10 @@ pub struct EpisodeStream {
     joined_ns: u64,
     /// Past items were handed out since the last [`EpisodeStream::rejoined`].
     caught_up: bool,
-    /// Events that came before any task: a late joiner's histories of the two services may
-    /// arrive in either order, so its first events wait for the tasks.
+    /// Events whose task has not come yet, and every event after them (in order): a late
+    /// joiner's histories of the two services may arrive in either order, and behind a
+    /// bridge an episode's task and its first events may cross apart, so they wait for it.
     held: Vec<aware_interfaces::messages::TaskEventMsg>,
-    seen_task: bool,
     /// The most recent tasks (an episode's last events may arrive after the next task).
     tasks: std::collections::VecDeque<(u32, u32, aware_core::task::TaskGraph)>,
     next_seq: Option<u64>,
@@ -1210,9 +1210,11 @@ impl EpisodeStream {
     /// says how many it handed; the first error of `f` ends the feed and is returned.
     ///
     /// The publisher sends each task before its events, so once an event is read, its task is
-    /// there to read: events are read first, then tasks. An event whose task never came is one
-    /// of an episode this process joined late (it was restarted during it): it is skipped and
-    /// counted in [`EpisodeStream::skipped`], and the stream goes on with the next episode.
+    /// there to read: events are read first, then tasks. Behind a bridge the two may cross:
+    /// an event whose task has not come waits for it (and every event after it, in order)
+    /// until a later episode's task has come. Then its own never will: it is one of an
+    /// episode this process joined late (it was restarted during it), skipped and counted in
+    /// [`EpisodeStream::skipped`], and the stream goes on with the next episode.
     pub fn feed(
         &mut self,
         graphs: &Sub<aware_interfaces::messages::TaskGraphMsg>,
@@ -1243,10 +1245,7 @@ impl EpisodeStream {
     ) -> Result<(), RuntimeError> {
         for g in tasks {
             match g.to_task() {
-                Ok(t) => {
-                    self.tasks.push_back((g.participant, g.episode, t));
-                    self.seen_task = true;
-                }
+                Ok(t) => self.tasks.push_back((g.participant, g.episode, t)),
                 Err(e) => self.rejects.reject(graphs, &e),
             }
         }
@@ -1258,16 +1257,19 @@ impl EpisodeStream {
             all
         };
         for e in arrived {
+            // Behind one that waits, in order.
+            if !self.held.is_empty() && self.held.len() < HOLD_MAX {
+                self.held.push(e);
+                continue;
+            }
             if self.next_seq.is_some_and(|next| e.seq < next) {
                 self.duplicates += 1;
                 continue;
             }
-            let Some((_, _, task)) = self
-                .tasks
-                .iter()
-                .find(|(p, k, _)| (*p, *k) == (e.participant, e.episode))
-            else {
-                if !self.seen_task && self.held.len() < HOLD_MAX {
+            let at = (e.participant, e.episode);
+            let Some((_, _, task)) = self.tasks.iter().find(|(p, k, _)| (*p, *k) == at) else {
+                let later = self.tasks.iter().any(|(p, k, _)| (*p, *k) > at);
+                if !later && self.held.len() < HOLD_MAX {
                     self.held.push(e);
                     continue;
                 }
@@ -1422,6 +1424,31 @@ mod tests {
         );
         assert_eq!(seen, vec![(4, 13), (4, 14), (5, 15)]);
         assert_eq!((stream.skipped, stream.gaps), (3, 0));
+    }
+
+    #[test]
+    fn an_episode_whose_task_crosses_its_first_events_behind_a_bridge_is_kept_whole() {
+        use aware_core::rules::Event;
+        use aware_interfaces::messages::{TaskEventMsg, TaskGraphMsg};
+        let task = aware_core::task::TaskGraph::single_press();
+        let graph = |k| TaskGraphMsg::from_task(0, k, &task).unwrap();
+        let event = |seq, k| TaskEventMsg::from_event(seq, seq, 0, k, &Event::PreviewStart);
+        let mut stream = EpisodeStream::default();
+        let mut seen = Vec::new();
+        let mut feed = |stream: &mut EpisodeStream, tasks, events| {
+            stream
+                .take("g", tasks, "e", events, |item| {
+                    seen.push((item.episode, item.seq));
+                    Ok(())
+                })
+                .unwrap();
+        };
+        feed(&mut stream, vec![graph(0)], vec![event(0, 0), event(1, 0)]);
+        // Episode 1's first events before its task: they wait, and so does what follows.
+        feed(&mut stream, vec![], vec![event(2, 1), event(3, 1)]);
+        feed(&mut stream, vec![graph(1)], vec![event(4, 1)]);
+        assert_eq!(seen, vec![(0, 0), (0, 1), (1, 2), (1, 3), (1, 4)]);
+        assert_eq!((stream.skipped, stream.gaps), (0, 0));
     }
 
     #[test]
