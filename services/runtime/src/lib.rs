@@ -1392,61 +1392,55 @@ mod tests {
         }
     }
 
-    #[test]
-    fn a_late_joiner_skips_to_the_next_episode_and_counts_what_it_skipped() {
+    /// A stream fed `batches` in turn, each the episodes whose tasks come (participant 0) and
+    /// the events (sequence number, episode; all previews) that come with them; and what it
+    /// handed out, as (episode, sequence number).
+    fn fed(batches: &[(&[u32], &[(u64, u32)])]) -> (EpisodeStream, Vec<(u32, u64)>) {
         use aware_core::rules::Event;
         use aware_interfaces::messages::{TaskEventMsg, TaskGraphMsg};
         let task = aware_core::task::TaskGraph::single_press();
-        let graph = |k| TaskGraphMsg::from_task(0, k, &task).unwrap();
-        let event = |seq, k| TaskEventMsg::from_event(seq, seq, 0, k, &Event::PreviewStart);
         let mut stream = EpisodeStream::default();
         let mut seen = Vec::new();
-        let mut feed = |stream: &mut EpisodeStream, tasks, events| {
+        for (tasks, events) in batches {
+            let tasks = tasks
+                .iter()
+                .map(|&k| TaskGraphMsg::from_task(0, k, &task).unwrap())
+                .collect();
+            let events = events
+                .iter()
+                .map(|&(seq, k)| TaskEventMsg::from_event(seq, seq, 0, k, &Event::PreviewStart))
+                .collect();
             stream
                 .take("g", tasks, "e", events, |item| {
                     seen.push((item.episode, item.seq));
                     Ok(())
                 })
                 .unwrap();
-        };
-        // Joined during episode 3: its events never get their task, and hold nothing up.
-        feed(&mut stream, vec![], vec![event(10, 3), event(11, 3)]);
-        feed(
-            &mut stream,
-            vec![graph(4)],
-            vec![event(12, 3), event(13, 4)],
-        );
-        // An episode's last events after the next task are still its own.
-        feed(
-            &mut stream,
-            vec![graph(5)],
-            vec![event(14, 4), event(15, 5)],
-        );
+        }
+        (stream, seen)
+    }
+
+    #[test]
+    fn a_late_joiner_skips_to_the_next_episode_and_counts_what_it_skipped() {
+        let (stream, seen) = fed(&[
+            // Joined during episode 3: its events never get their task, and hold nothing up.
+            (&[], &[(10, 3), (11, 3)]),
+            (&[4], &[(12, 3), (13, 4)]),
+            // An episode's last events after the next task are still its own.
+            (&[5], &[(14, 4), (15, 5)]),
+        ]);
         assert_eq!(seen, vec![(4, 13), (4, 14), (5, 15)]);
         assert_eq!((stream.skipped, stream.gaps), (3, 0));
     }
 
     #[test]
     fn an_episode_whose_task_crosses_its_first_events_behind_a_bridge_is_kept_whole() {
-        use aware_core::rules::Event;
-        use aware_interfaces::messages::{TaskEventMsg, TaskGraphMsg};
-        let task = aware_core::task::TaskGraph::single_press();
-        let graph = |k| TaskGraphMsg::from_task(0, k, &task).unwrap();
-        let event = |seq, k| TaskEventMsg::from_event(seq, seq, 0, k, &Event::PreviewStart);
-        let mut stream = EpisodeStream::default();
-        let mut seen = Vec::new();
-        let mut feed = |stream: &mut EpisodeStream, tasks, events| {
-            stream
-                .take("g", tasks, "e", events, |item| {
-                    seen.push((item.episode, item.seq));
-                    Ok(())
-                })
-                .unwrap();
-        };
-        feed(&mut stream, vec![graph(0)], vec![event(0, 0), event(1, 0)]);
-        // Episode 1's first events before its task: they wait, and so does what follows.
-        feed(&mut stream, vec![], vec![event(2, 1), event(3, 1)]);
-        feed(&mut stream, vec![graph(1)], vec![event(4, 1)]);
+        let (stream, seen) = fed(&[
+            (&[0], &[(0, 0), (1, 0)]),
+            // Episode 1's first events before its task: they wait, and so does what follows.
+            (&[], &[(2, 1), (3, 1)]),
+            (&[1], &[(4, 1)]),
+        ]);
         assert_eq!(seen, vec![(0, 0), (0, 1), (1, 2), (1, 3), (1, 4)]);
         assert_eq!((stream.skipped, stream.gaps), (0, 0));
     }
