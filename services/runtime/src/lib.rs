@@ -1392,10 +1392,13 @@ mod tests {
         }
     }
 
+    /// The episodes whose tasks come in one read, and the events (sequence number, episode).
+    type Batch<'a> = (&'a [u32], &'a [(u64, u32)]);
+
     /// A stream fed `batches` in turn, each the episodes whose tasks come (participant 0) and
     /// the events (sequence number, episode; all previews) that come with them; and what it
     /// handed out, as (episode, sequence number).
-    fn fed(batches: &[(&[u32], &[(u64, u32)])]) -> (EpisodeStream, Vec<(u32, u64)>) {
+    fn fed(batches: &[Batch<'_>]) -> (EpisodeStream, Vec<(u32, u64)>) {
         use aware_core::rules::Event;
         use aware_interfaces::messages::{TaskEventMsg, TaskGraphMsg};
         let task = aware_core::task::TaskGraph::single_press();
