@@ -291,6 +291,9 @@ pub struct Chunked {
     episodes: u32,
     // This episode.
     candidates: Vec<StateId>,
+    /// The fewest own presses from each state of this episode's task to its goal (once per
+    /// episode: the policy reads it at every decision).
+    presses: Vec<usize>,
     path: Vec<EdgeId>,
     chunks: Vec<Chunk>,
     /// Buttons encoded so far this episode (the interference's count).
@@ -319,6 +322,7 @@ impl Chunked {
             growth: 0.0,
             episodes: 0,
             candidates: Vec::new(),
+            presses: Vec::new(),
             path: Vec::new(),
             chunks: Vec::new(),
             encoded: 0,
@@ -404,7 +408,7 @@ impl Chunked {
     /// The way from `from`: the fewest own presses for a grouper or an optimist, the highest
     /// colour at each branch for the others.
     fn choose_path(&self, task: &TaskGraph, from: StateId) -> Vec<EdgeId> {
-        let presses = task.own_presses();
+        let presses = &self.presses;
         let shortest = matches!(
             self.params.style,
             ChunkStyle::Grouper | ChunkStyle::Optimist
@@ -417,7 +421,10 @@ impl Chunked {
                 out.iter().copied().min_by_key(|&e| {
                     let edge = task.edge(e);
                     (
-                        presses[edge.to.index()]
+                        presses
+                            .get(edge.to.index())
+                            .copied()
+                            .unwrap_or(usize::MAX)
                             .saturating_add(usize::from(edge.actor == Actor::Human)),
                         edge.colour.index(),
                     )
@@ -555,8 +562,8 @@ impl Chunked {
         for v in joint[..9].iter_mut() {
             *v += unknown * blind / 9.0;
         }
-        let presses = task.own_presses();
-        let long = presses
+        let long = self
+            .presses
             .get(state.index())
             .is_some_and(|&n| n != usize::MAX && n >= prm.short_way);
         let task_share = if long {
@@ -581,6 +588,7 @@ const FIDGET: f64 = 0.005;
 impl Person for Chunked {
     fn begin_episode(&mut self, task: &TaskGraph) {
         self.candidates = vec![task.start()];
+        self.presses = task.own_presses();
         self.path.clear();
         self.chunks.clear();
         self.encoded = 0;

@@ -108,25 +108,28 @@ pub fn population(model: PopulationModel, n: u32, seed: u64) -> Vec<ParticipantS
                 })
                 .collect()
         }
-        PopulationModel::Habitual => (0..n as usize)
-            .map(|i| ParticipantSpec {
-                id: i as u32 + 1,
-                params: PersonParams::Habitual(HabitParams::drawn(
-                    i,
-                    derive_seed(seed, TAG_PEOPLE, i as u64, 0),
-                )),
-            })
-            .collect(),
-        PopulationModel::Chunked => (0..n as usize)
-            .map(|i| ParticipantSpec {
-                id: i as u32 + 1,
-                params: PersonParams::Chunked(ChunkParams::drawn(
-                    i,
-                    derive_seed(seed, TAG_CHUNKED, i as u64, 0),
-                )),
-            })
-            .collect(),
+        PopulationModel::Habitual => drawn_people(n, seed, TAG_PEOPLE, |i, s| {
+            PersonParams::Habitual(HabitParams::drawn(i, s))
+        }),
+        PopulationModel::Chunked => drawn_people(n, seed, TAG_CHUNKED, |i, s| {
+            PersonParams::Chunked(ChunkParams::drawn(i, s))
+        }),
     }
+}
+
+/// `n` people, the `i`-th drawn by `draw` from its own seed (derived from `seed` and `tag`).
+fn drawn_people(
+    n: u32,
+    seed: u64,
+    tag: u64,
+    draw: impl Fn(usize, u64) -> PersonParams,
+) -> Vec<ParticipantSpec> {
+    (0..n as usize)
+        .map(|i| ParticipantSpec {
+            id: i as u32 + 1,
+            params: draw(i, derive_seed(seed, tag, i as u64, 0)),
+        })
+        .collect()
 }
 
 impl Default for ExperimentConfig {
