@@ -2122,18 +2122,27 @@ impl Default for Choice {
 
 impl Choice {
     /// The rules: the first at random; then (feature of [`choice_features`], the highest
-    /// wins?) for the others.
-    const RULES: [(usize, bool); 9] = [
-        (0, true),
-        (0, true),
-        (1, true),
-        (2, true),
-        (3, false),
-        (3, true),
-        (4, false),
-        (4, true),
-        (5, true),
+    /// wins?) for the others, and for the last three a second feature that breaks the first
+    /// one's ties (the way with the fewest own presses, and of those the lowest colour, the
+    /// highest, or the first listed): a person who counts presses still picks one way where
+    /// two are as short.
+    const RULES: [(Key, Option<Key>); 12] = [
+        ((0, true), None),
+        ((0, true), None),
+        ((1, true), None),
+        ((2, true), None),
+        ((3, false), None),
+        ((3, true), None),
+        ((4, false), None),
+        ((4, true), None),
+        ((5, true), None),
+        ((0, true), Some((1, true))),
+        ((0, true), Some((2, true))),
+        ((0, true), Some((5, true))),
     ];
+    /// How much less than the first feature the tie-breaking one counts (the features lie in
+    /// 0..=1).
+    const TIE_BREAK: f64 = 0.01;
     /// How loosely each rule is followed: this share of choices at random.
     const LOOSE: [f64; 2] = [0.04, 0.3];
     const VARIANTS: usize = 1 + (Choice::RULES.len() - 1) * 2;
@@ -2185,10 +2194,13 @@ impl Choice {
         x: &[[f64; CHOICE_FEATURES]],
     ) -> (f64, f64, f64, impl Fn(crate::task::EdgeId) -> f64) {
         debug_assert!(v > 0, "variant 0 is the random rule");
-        let (k, high) = Choice::RULES[1 + (v - 1) / 2];
+        let ((k, high), then) = Choice::RULES[1 + (v - 1) / 2];
         let loose = Choice::LOOSE[(v - 1) % 2];
-        let sign = if high { 1.0 } else { -1.0 };
-        let key = move |e: crate::task::EdgeId| sign * x[e.index()][k];
+        let sign = |high: bool| if high { 1.0 } else { -1.0 };
+        let key = move |e: crate::task::EdgeId| {
+            let x = &x[e.index()];
+            sign(high) * x[k] + then.map_or(0.0, |(k2, h2)| Choice::TIE_BREAK * sign(h2) * x[k2])
+        };
         let best = edges
             .iter()
             .map(|&e| key(e))
@@ -2263,6 +2275,10 @@ impl Choice {
         normalise(&mut self.weight);
     }
 }
+
+/// A key of a rule of thumb for the way at a branch: a feature of [`choice_features`], and
+/// whether its highest value wins.
+type Key = (usize, bool);
 
 /// The choice features of every edge of `task` (see [`CHOICE_FEATURES`]).
 fn choice_features(task: &TaskGraph) -> Vec<[f64; CHOICE_FEATURES]> {
@@ -2932,17 +2948,72 @@ mod tests {
     fn a_person_who_always_takes_the_lowest_colour_is_learnt_in_a_few_branches() {
         let mut c = Choice::default();
         let b = branches();
-        for (edges, x, lowest) in &b[..6] {
+        // (Six branches held it at 0.89 once the rules that break ties of the fewest presses
+        // came in: more rules, more to rule out.)
+        for (edges, x, lowest) in &b[..7] {
             c.learn(edges, edges[*lowest], x, 1.0);
         }
-        for (edges, x, lowest) in &b[6..] {
+        for (edges, x, lowest) in &b[7..] {
             let p = p_of(&c, edges, edges[*lowest], x);
-            assert!(p > 0.9, "p(lowest colour) = {p} after six branches");
+            assert!(p > 0.9, "p(lowest colour) = {p} after seven branches");
         }
         // Probabilities of one branch sum to one.
         let (edges, x, _) = &b[5];
         let total: f64 = edges.iter().map(|&e| p_of(&c, edges, e, x)).sum();
         assert!((total - 1.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn a_person_who_takes_the_fewest_presses_and_of_those_the_lowest_colour_is_learnt() {
+        // Three ways, two of them as short. In the first kind of branch the lowest colour is
+        // one of the short ways, and it is taken; in the second the lowest colour is the long
+        // way, and the person takes a short one (the lower of them, which the features do
+        // not tell apart from the other). Neither rule alone says both.
+        let branch = |i: usize, lowest_short: bool| {
+            let long = i % 3;
+            let lowest = if lowest_short {
+                (long + 1 + i % 2) % 3
+            } else {
+                long
+            };
+            let highest = (0..3)
+                .find(|&j| j != lowest && j != (long + 1) % 3)
+                .unwrap_or(0);
+            let x: Vec<[f64; CHOICE_FEATURES]> = (0..3)
+                .map(|j| {
+                    let b = |c: bool| f64::from(u8::from(c));
+                    [
+                        b(j != long),
+                        b(j == lowest),
+                        b(j == highest),
+                        0.5,
+                        j as f64 / 2.0,
+                        b(j == 0),
+                    ]
+                })
+                .collect();
+            let short: Vec<usize> = (0..3).filter(|&j| j != long).collect();
+            let taken = if lowest_short { lowest } else { short[i % 2] };
+            ((0..3u16).map(EdgeId).collect::<Vec<_>>(), x, taken)
+        };
+        let mut c = Choice::default();
+        for i in 0..8 {
+            let (edges, x, taken) = branch(i, i % 2 == 0);
+            c.learn(&edges, edges[taken], &x, 1.0);
+        }
+        for i in 8..14 {
+            let (edges, x, taken) = branch(i, true);
+            let p = p_of(&c, &edges, edges[taken], &x);
+            assert!(
+                p > 0.85,
+                "p(the short way of the lowest colour) = {p} at branch {i}"
+            );
+        }
+        // The rule alone that would have taken the lowest colour is ruled out by the
+        // branches where it is the long way.
+        let lowest_alone = 2 * 2 - 1;
+        let composite = 1 + 2 * (Choice::RULES.len() - 3 - 1);
+        assert!(c.weight[composite] > 20.0 * c.weight[lowest_alone]);
     }
 
     #[test]
