@@ -1078,7 +1078,7 @@ fn a_prior_fitted_on_earlier_people_starts_new_ones_and_a_bad_one_is_named() {
     let after = common::drawn_session(dir.path(), "102", "3", "6");
     let config = dir.path().join("filter.toml");
     std::fs::write(&config, format!("prior = {:?}\n", p(&prior))).unwrap();
-    let log_loss = |extra: &[&str]| -> f64 {
+    let log_loss_of = |predictor: &str, extra: &[&str]| -> f64 {
         let args = [
             &[p(&after), "--json", "--bootstrap", "0", "--particles", "0"],
             extra,
@@ -1087,12 +1087,20 @@ fn a_prior_fitted_on_earlier_people_starts_new_ones_and_a_bad_one_is_named() {
         let out = aware(&[&["eval"], &args[..]].concat());
         assert!(out.status.success(), "{}", both(&out));
         let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-        v["predictors"]["filter"]["overall"]["log_loss"]
+        v["predictors"][predictor]["overall"]["log_loss"]
             .as_f64()
-            .unwrap()
+            .unwrap_or_else(|| panic!("no {predictor} in {v}"))
     };
+    let log_loss = |extra: &[&str]| log_loss_of("filter", extra);
     let (alone, fitted) = (log_loss(&[]), log_loss(&["--config", p(&config)]));
     assert_ne!(alone, fitted, "the prior changed nothing");
+    // The leave-one-participant-out filter starts from the prior's people too.
+    let lopo = |extra: &[&str]| log_loss_of("filter_lopo", &[&["--lopo"], extra].concat());
+    assert_ne!(
+        lopo(&[]),
+        lopo(&["--config", p(&config)]),
+        "filter_lopo ignored the prior"
+    );
     // The same prior, twice: the same predictions (a pure function of prior and stream).
     assert_eq!(
         fitted.to_bits(),

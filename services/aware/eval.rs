@@ -274,8 +274,10 @@ pub fn all_predictors(
             // What each person turned out to be alone: the others' population prior.
             let pinnable = known_profiles(episodes, params).is_some();
             let with_pilot = adaptive && !pilot.is_empty();
+            // The people of a prior's file (`--config`) join everybody's population, as they
+            // do the default filter's.
             let ends = if adaptive && (lopo || pinnable || best_fixed > 0 || with_pilot) {
-                Ends::of(episodes, &config.adaptive)
+                Ends::of(episodes, &config.adaptive).with_people(&config.population)
             } else {
                 Ends::default()
             };

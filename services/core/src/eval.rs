@@ -297,9 +297,18 @@ impl Ends {
 
     /// These and a pilot cohort's (people who are never the one predicted: their ids are
     /// set apart from every participant's).
-    pub fn with_pilot(mut self, pilot: &Ends) -> Ends {
+    pub fn with_pilot(self, pilot: &Ends) -> Ends {
+        self.with_people(pilot.ends.iter().map(|(_, e)| e))
+    }
+
+    /// These and `people` from elsewhere (a population prior's file), never the one
+    /// predicted.
+    pub fn with_people<'a>(
+        mut self,
+        people: impl IntoIterator<Item = &'a crate::belief::adaptive::PersonPosterior>,
+    ) -> Ends {
         self.ends
-            .extend(pilot.ends.iter().map(|(_, e)| (u32::MAX, e.clone())));
+            .extend(people.into_iter().map(|e| (u32::MAX, e.clone())));
         self
     }
 
