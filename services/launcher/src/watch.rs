@@ -66,7 +66,23 @@ pub struct Session {
     episode_actions: usize,
     /// Events read but not taken yet: from the first whose episode's task has not come (in
     /// order, so every later one waits behind it).
-    backlog: std::collections::VecDeque<TaskEventMsg>,
+    backlog: aware_runtime::TaskOrder,
+}
+
+/// The tasks the watch has, as the events that wait for theirs ask.
+struct Known<'a>(&'a BTreeMap<(u32, u32), TaskGraph>);
+
+impl aware_runtime::KnownTasks for Known<'_> {
+    fn has(&self, participant: u32, episode: u32) -> bool {
+        self.0.contains_key(&(participant, episode))
+    }
+
+    fn has_later(&self, participant: u32, episode: u32) -> bool {
+        self.0
+            .range((participant, episode.saturating_add(1))..)
+            .next()
+            .is_some()
+    }
 }
 
 /// The watch: its ports, and what it collects.
@@ -255,30 +271,15 @@ pub fn total_episodes(plan: &Plan) -> usize {
         * (experiment.session.episodes + experiment.session.habituation_episodes)
 }
 
-/// Events that may wait for their episode's task, at most; past them the oldest is taken
-/// without it.
-const MAX_WAITING: usize = 4096;
-
 impl Session {
     /// Takes the events `arrived` after those still waiting, in order, each once its
     /// episode's task is known; returns the lines of the episodes that ended. An event waits
     /// while its task has not come, unless a later episode's task has (then its own is
-    /// lost) or [`MAX_WAITING`] wait already.
+    /// lost) or too many wait already ([`aware_runtime::TaskOrder`]).
     pub(crate) fn take(&mut self, plan: &Plan, arrived: Vec<TaskEventMsg>) -> Vec<String> {
-        self.backlog.extend(arrived);
+        self.backlog.push(arrived);
         let mut lines = Vec::new();
-        while let Some(e) = self.backlog.front().copied() {
-            let at = (e.participant, e.episode);
-            let known = self.tasks.contains_key(&at);
-            let later = self
-                .tasks
-                .range((at.0, at.1.saturating_add(1))..)
-                .next()
-                .is_some();
-            if !known && !later && self.backlog.len() <= MAX_WAITING {
-                break;
-            }
-            self.backlog.pop_front();
+        while let Some(e) = self.backlog.next_ready(&Known(&self.tasks)) {
             lines.extend(self.on_event(plan, &e));
         }
         lines
@@ -286,7 +287,8 @@ impl Session {
 
     /// Takes every event still waiting, task or not.
     fn release(&mut self, plan: &Plan) {
-        while let Some(e) = self.backlog.pop_front() {
+        let waiting: Vec<TaskEventMsg> = self.backlog.release().collect();
+        for e in waiting {
             self.on_event(plan, &e);
         }
     }

@@ -26,9 +26,11 @@ pub type PortListener = Listener<ipc::Service>;
 
 mod admit;
 mod cast;
+mod order;
 mod process;
 pub use admit::{Admission, PUBLISHERS_ENV};
 pub use cast::{Agent, Audience, Cast};
+pub use order::{KnownTasks, TaskOrder};
 pub use process::{NoSettings, Ports, Process, ProcessDef, ProcessError, ServiceArgs, ServiceFile};
 
 /// Samples a subscriber can hold before its publisher waits: large enough for the recorder and
@@ -1137,9 +1139,9 @@ pub struct EpisodeStream {
     /// Events whose task has not come yet, and every event after them (in order): a late
     /// joiner's histories of the two services may arrive in either order, and behind a
     /// bridge an episode's task and its first events may cross apart, so they wait for it.
-    held: Vec<aware_interfaces::messages::TaskEventMsg>,
+    order: TaskOrder,
     /// The most recent tasks (an episode's last events may arrive after the next task).
-    tasks: std::collections::VecDeque<(u32, u32, aware_core::task::TaskGraph)>,
+    tasks: RecentTasks,
     next_seq: Option<u64>,
     /// Events missing from the sequence.
     pub gaps: u64,
@@ -1151,9 +1153,30 @@ pub struct EpisodeStream {
     pub rejects: Rejects,
 }
 
-/// The most events a stream holds while it waits for its first task (a late joiner's whole
-/// history of events, and what follows it).
-const HOLD_MAX: usize = 2 * BUFFER;
+/// The tasks a stream keeps: the most recent few, by participant and episode.
+#[derive(Debug, Default)]
+struct RecentTasks(std::collections::VecDeque<(u32, u32, aware_core::task::TaskGraph)>);
+
+impl RecentTasks {
+    fn get(&self, participant: u32, episode: u32) -> Option<&aware_core::task::TaskGraph> {
+        self.0
+            .iter()
+            .find(|(p, k, _)| (*p, *k) == (participant, episode))
+            .map(|(_, _, t)| t)
+    }
+}
+
+impl KnownTasks for RecentTasks {
+    fn has(&self, participant: u32, episode: u32) -> bool {
+        self.get(participant, episode).is_some()
+    }
+
+    fn has_later(&self, participant: u32, episode: u32) -> bool {
+        self.0
+            .iter()
+            .any(|(p, k, _)| (*p, *k) > (participant, episode))
+    }
+}
 
 /// One event of the stream, with its episode's task.
 #[derive(Debug)]
@@ -1245,34 +1268,19 @@ impl EpisodeStream {
     ) -> Result<(), RuntimeError> {
         for g in tasks {
             match g.to_task() {
-                Ok(t) => self.tasks.push_back((g.participant, g.episode, t)),
+                Ok(t) => self.tasks.0.push_back((g.participant, g.episode, t)),
                 Err(e) => self.rejects.reject(graphs, &e),
             }
         }
-        let arrived = if self.held.is_empty() {
-            arrived
-        } else {
-            let mut all = std::mem::take(&mut self.held);
-            all.extend(arrived);
-            all
-        };
-        for e in arrived {
-            // Behind one that waits, in order.
-            if !self.held.is_empty() && self.held.len() < HOLD_MAX {
-                self.held.push(e);
-                continue;
-            }
+        // In order; one whose task has not come waits with every one after it, and is let go
+        // without it once a later episode's task has come.
+        self.order.push(arrived);
+        while let Some(e) = self.order.next_ready(&self.tasks) {
             if self.next_seq.is_some_and(|next| e.seq < next) {
                 self.duplicates += 1;
                 continue;
             }
-            let at = (e.participant, e.episode);
-            let Some((_, _, task)) = self.tasks.iter().find(|(p, k, _)| (*p, *k) == at) else {
-                let later = self.tasks.iter().any(|(p, k, _)| (*p, *k) > at);
-                if !later && self.held.len() < HOLD_MAX {
-                    self.held.push(e);
-                    continue;
-                }
+            let Some(task) = self.tasks.get(e.participant, e.episode) else {
                 // The older past of a restarted process: nothing to catch up on.
                 if e.t_ns < self.joined_ns {
                     self.next_seq = Some(e.seq + 1);
@@ -1313,8 +1321,8 @@ impl EpisodeStream {
             }
         }
         // Keep a few recent tasks (an episode's last events may come after the next task).
-        while self.tasks.len() > 4 {
-            self.tasks.pop_front();
+        while self.tasks.0.len() > 4 {
+            self.tasks.0.pop_front();
         }
         Ok(())
     }
