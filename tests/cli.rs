@@ -127,6 +127,65 @@ fn drawn_people_are_simulated_and_evaluated_with_their_truth_and_draw_is_refused
 }
 
 #[test]
+fn the_fourth_model_is_simulated_checked_and_evaluated_against_its_own_ideal_observer() {
+    let dir = tmp();
+    let log = dir.path().join("spatial.jsonl");
+    let out = aware(&[
+        "simulate",
+        "--model",
+        "spatial",
+        "--participants",
+        "4",
+        "--episodes",
+        "3",
+        "--habituation",
+        "1",
+        "--seed",
+        "5",
+        "-o",
+        p(&log),
+    ]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let stdout = text(&out.stdout);
+    for style in ["mapper", "drifter", "cautious", "hasty"] {
+        assert!(stdout.contains(style), "{style}: {stdout}");
+    }
+    let check = aware(&["check", p(&log)]);
+    assert!(check.status.success(), "{}", text(&check.stdout));
+    // The log carries each person's model and numbers: eval runs their ideal observer (no
+    // figure of the filter is asserted: the model is held out).
+    let out = aware(&[
+        "eval",
+        p(&log),
+        "--json",
+        "--bootstrap",
+        "0",
+        "--particles",
+        "16",
+    ]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert!(
+        v["predictors"]["ideal"]["overall"]["hit_rate"].is_number(),
+        "{v}"
+    );
+    // A population file names the model and a preset and may override its numbers.
+    let config = dir.path().join("people.toml");
+    std::fs::write(
+        &config,
+        "[[participants]]\nmodel = \"spatial\"\npreset = \"drifter\"\nlateral = \"left\"\n",
+    )
+    .unwrap();
+    let out = aware(&["simulate", "--config", p(&config), "--episodes", "2"]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    assert!(
+        text(&out.stdout).contains("drifter"),
+        "{}",
+        text(&out.stdout)
+    );
+}
+
+#[test]
 fn the_third_model_is_simulated_checked_and_evaluated_against_its_own_ideal_observer() {
     let dir = tmp();
     let log = dir.path().join("chunked.jsonl");

@@ -16,6 +16,7 @@ use aware_core::habitual::HabitParams;
 use aware_core::participant::ParticipantParams;
 use aware_core::people::PersonParams;
 use aware_core::sim::simulate;
+use aware_core::spatial::SpatialParams;
 use aware_core::summary::{Counts, summarise};
 use aware_interfaces::log::{
     HeaderLine, LOG_FORMAT, LOG_VERSION, ParticipantLine, read_log, write_log,
@@ -28,9 +29,10 @@ pub struct Args {
     #[arg(long, default_value_t = 9, value_parser = clap::value_parser!(u32).range(1..=1000))]
     participants: u32,
     /// The participant model: `memory_limited` (the default nine people), `habitual` (a
-    /// second model written apart from the first, its people drawn anew for every seed) or
+    /// second model written apart from the first, its people drawn anew for every seed),
     /// `chunked` (a third, written after the filter was tuned on the other two: people
-    /// nobody tuned on, drawn anew for every seed)
+    /// nobody tuned on, drawn anew for every seed) or `spatial` (a fourth, written blind to
+    /// the filter: places on the board, a decision race, counting; drawn anew for every seed)
     #[arg(long, default_value = "memory_limited", value_parser = parse_model)]
     model: PopulationModel,
     /// Draw the memory-limited people anew from the seed, each around one of the default
@@ -85,7 +87,7 @@ struct SimFile {
 
 pub(crate) fn parse_model(name: &str) -> std::result::Result<PopulationModel, String> {
     PopulationModel::from_name(name).ok_or_else(|| {
-        format!("{name:?} is not a participant model (memory_limited, habitual, chunked)")
+        format!("{name:?} is not a participant model (memory_limited, habitual, chunked, spatial)")
     })
 }
 
@@ -101,6 +103,7 @@ fn preset(model: PopulationModel, name: &str) -> Result<Option<toml::Table>> {
         .map(|p| toml::Table::try_from(&p)),
         PopulationModel::Habitual => HabitParams::preset(name).map(|p| toml::Table::try_from(&p)),
         PopulationModel::Chunked => ChunkParams::preset(name).map(|p| toml::Table::try_from(&p)),
+        PopulationModel::Spatial => SpatialParams::preset(name).map(|p| toml::Table::try_from(&p)),
     };
     table.transpose().context("serialising a preset")
 }
@@ -110,6 +113,7 @@ fn preset_names(model: PopulationModel) -> &'static str {
         PopulationModel::MemoryLimited => "planner, state_checker, hurried",
         PopulationModel::Habitual => "sequencer, checker, guesser, learner",
         PopulationModel::Chunked => "grouper, verifier, optimist, hurrier",
+        PopulationModel::Spatial => "mapper, drifter, cautious, hasty",
     }
 }
 
@@ -131,6 +135,7 @@ fn participant_from_table(i: usize, mut table: toml::Table) -> Result<Participan
         PopulationModel::MemoryLimited => "planner",
         PopulationModel::Habitual => "sequencer",
         PopulationModel::Chunked => "grouper",
+        PopulationModel::Spatial => "mapper",
     };
     let preset_name = match table.remove("preset") {
         Some(toml::Value::String(s)) => s,
@@ -163,6 +168,7 @@ fn participant_from_table(i: usize, mut table: toml::Table) -> Result<Participan
             PersonParams::Habitual(merged.try_into().with_context(context)?)
         }
         PopulationModel::Chunked => PersonParams::Chunked(merged.try_into().with_context(context)?),
+        PopulationModel::Spatial => PersonParams::Spatial(merged.try_into().with_context(context)?),
     };
     Ok(ParticipantSpec { id, params })
 }
@@ -193,7 +199,12 @@ pub fn run(args: Args) -> Result<ExitCode> {
     let people = if file.participants.is_empty() {
         match (args.draw, args.model) {
             (true, PopulationModel::MemoryLimited) => drawn_population(args.participants, seed),
-            (true, model @ (PopulationModel::Habitual | PopulationModel::Chunked)) => {
+            (
+                true,
+                model @ (PopulationModel::Habitual
+                | PopulationModel::Chunked
+                | PopulationModel::Spatial),
+            ) => {
                 bail!(
                     "--draw is for the memory-limited model: the {} people are drawn from the seed anyway",
                     model.name()
@@ -292,6 +303,7 @@ fn params_json(p: &PersonParams) -> Option<serde_json::Value> {
         PersonParams::MemoryLimited(p) => serde_json::to_value(p).ok(),
         PersonParams::Habitual(p) => serde_json::to_value(p).ok(),
         PersonParams::Chunked(p) => serde_json::to_value(p).ok(),
+        PersonParams::Spatial(p) => serde_json::to_value(p).ok(),
     }
 }
 

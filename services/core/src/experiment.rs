@@ -13,6 +13,7 @@ use crate::participant::ParticipantParams;
 use crate::people::PersonParams;
 use crate::robot::RobotPolicy;
 use crate::rules::{MotionModel, RulesConfig};
+use crate::spatial::SpatialParams;
 use crate::task::TaskGraph;
 
 /// Everything about a simulated session but the participants.
@@ -74,6 +75,10 @@ pub enum PopulationModel {
     /// population nobody tuned on), its styles in a fixed rotation and its numbers drawn
     /// anew for every seed ([`ChunkParams::drawn`]).
     Chunked,
+    /// People of the spatial model, written blind to the filter (a population nobody tuned
+    /// on), its presets in a fixed rotation and its numbers drawn anew for every seed
+    /// ([`SpatialParams::drawn`]).
+    Spatial,
 }
 
 impl PopulationModel {
@@ -82,6 +87,7 @@ impl PopulationModel {
             PopulationModel::MemoryLimited => "memory_limited",
             PopulationModel::Habitual => "habitual",
             PopulationModel::Chunked => "chunked",
+            PopulationModel::Spatial => "spatial",
         }
     }
 
@@ -90,6 +96,7 @@ impl PopulationModel {
             "memory_limited" => Some(PopulationModel::MemoryLimited),
             "habitual" => Some(PopulationModel::Habitual),
             "chunked" => Some(PopulationModel::Chunked),
+            "spatial" => Some(PopulationModel::Spatial),
             _ => None,
         }
     }
@@ -113,6 +120,9 @@ pub fn population(model: PopulationModel, n: u32, seed: u64) -> Vec<ParticipantS
         }),
         PopulationModel::Chunked => drawn_people(n, seed, TAG_CHUNKED, |i, s| {
             PersonParams::Chunked(ChunkParams::drawn(i, s))
+        }),
+        PopulationModel::Spatial => drawn_people(n, seed, TAG_SPATIAL, |i, s| {
+            PersonParams::Spatial(SpatialParams::drawn(i, s))
         }),
     }
 }
@@ -271,6 +281,7 @@ const TAG_ROBOT: u64 = 3;
 const TAG_PEOPLE: u64 = 4;
 const TAG_DRAWN: u64 = 5;
 const TAG_CHUNKED: u64 = 6;
+const TAG_SPATIAL: u64 = 7;
 
 /// The seed of the task of episode `episode` in a run with `seed`.
 pub fn task_seed(seed: u64, episode: usize) -> u64 {

@@ -1,6 +1,6 @@
 //! The simulated participant models, one type for all: [`PersonParams`] says which model a
 //! person follows and its parameters (as a population file or a log's `participant` line
-//! gives them), [`AnyPerson`] runs it. Three models, written apart so that each can serve as
+//! gives them), [`AnyPerson`] runs it. Four models, written apart so that each can serve as
 //! held-out data for a filter tuned on the others:
 //! - `memory_limited` ([`crate::participant`]): subjective utilities of pressing and of each
 //!   gathering kind in a softmax, exponential forgetting, encoding confusions and lapses;
@@ -11,13 +11,19 @@
 //!   time, retrieval that runs on from press to press, serial-order errors, a state belief
 //!   that expects the robot to follow its way, lookups by the way's length, log-normal
 //!   timing. Written after the filter had been measured on the other two: data nobody tuned
-//!   on.
+//!   on;
+//! - `spatial` ([`crate::spatial`]): places on the board rather than colours, lost to
+//!   displacement and drifting to neighbours with time, press-or-check decisions as a
+//!   drift-diffusion race whose bound rises after a mistake (its first-passage time is the
+//!   decision time), a state kept by counting presses, ways by proximity on the board.
+//!   Written blind to the filter: data nobody tuned on.
 
 use crate::chunked::{ChunkParams, Chunked};
 use crate::habitual::{HabitParams, Habitual};
 use crate::participant::{Participant, ParticipantParams};
 use crate::person::{ActionPolicy, BeliefSnapshot, Delay, Person, WorldView};
 use crate::rules::{Event, HumanAction};
+use crate::spatial::{Spatial, SpatialParams};
 use crate::task::TaskGraph;
 
 /// Which model a simulated person follows, with its parameters.
@@ -27,6 +33,7 @@ pub enum PersonParams {
     MemoryLimited(ParticipantParams),
     Habitual(HabitParams),
     Chunked(ChunkParams),
+    Spatial(SpatialParams),
 }
 
 impl PersonParams {
@@ -36,6 +43,7 @@ impl PersonParams {
             PersonParams::MemoryLimited(_) => "memory_limited",
             PersonParams::Habitual(_) => "habitual",
             PersonParams::Chunked(_) => "chunked",
+            PersonParams::Spatial(_) => "spatial",
         }
     }
 
@@ -45,6 +53,7 @@ impl PersonParams {
             PersonParams::MemoryLimited(p) => p.strategy.name(),
             PersonParams::Habitual(p) => p.style.name(),
             PersonParams::Chunked(p) => p.style.name(),
+            PersonParams::Spatial(p) => p.style.name(),
         }
     }
 
@@ -56,6 +65,7 @@ impl PersonParams {
             }
             PersonParams::Habitual(p) => AnyPerson::Habitual(Habitual::new(p.clone(), seed)),
             PersonParams::Chunked(p) => AnyPerson::Chunked(Chunked::new(p.clone(), seed)),
+            PersonParams::Spatial(p) => AnyPerson::Spatial(Spatial::new(p.clone(), seed)),
         }
     }
 }
@@ -66,6 +76,7 @@ pub enum AnyPerson {
     MemoryLimited(Participant),
     Habitual(Habitual),
     Chunked(Chunked),
+    Spatial(Spatial),
 }
 
 macro_rules! each {
@@ -74,6 +85,7 @@ macro_rules! each {
             AnyPerson::MemoryLimited($p) => $e,
             AnyPerson::Habitual($p) => $e,
             AnyPerson::Chunked($p) => $e,
+            AnyPerson::Spatial($p) => $e,
         }
     };
 }
