@@ -126,14 +126,14 @@ fn drawn_people_are_simulated_and_evaluated_with_their_truth_and_draw_is_refused
     );
 }
 
-#[test]
-fn the_fourth_model_is_simulated_checked_and_evaluated_against_its_own_ideal_observer() {
-    let dir = tmp();
-    let log = dir.path().join("spatial.jsonl");
+/// Four people of `model` simulated (3 episodes after 1 of habituation, seed 5), each of
+/// `styles` among them, and the log `aware check`ed.
+fn simulated_and_checked(dir: &Path, model: &str, styles: &[&str]) -> PathBuf {
+    let log = dir.join(format!("{model}.jsonl"));
     let out = aware(&[
         "simulate",
         "--model",
-        "spatial",
+        model,
         "--participants",
         "4",
         "--episodes",
@@ -147,16 +147,19 @@ fn the_fourth_model_is_simulated_checked_and_evaluated_against_its_own_ideal_obs
     ]);
     assert!(out.status.success(), "{}", text(&out.stderr));
     let stdout = text(&out.stdout);
-    for style in ["mapper", "drifter", "cautious", "hasty"] {
+    for style in styles {
         assert!(stdout.contains(style), "{style}: {stdout}");
     }
     let check = aware(&["check", p(&log)]);
     assert!(check.status.success(), "{}", text(&check.stdout));
-    // The log carries each person's model and numbers: eval runs their ideal observer (no
-    // figure of the filter is asserted: the model is held out).
+    log
+}
+
+/// `aware eval --json` of `log` with a small ideal observer and no bootstrap.
+fn evaluated(log: &Path) -> serde_json::Value {
     let out = aware(&[
         "eval",
-        p(&log),
+        p(log),
         "--json",
         "--bootstrap",
         "0",
@@ -164,7 +167,20 @@ fn the_fourth_model_is_simulated_checked_and_evaluated_against_its_own_ideal_obs
         "16",
     ]);
     assert!(out.status.success(), "{}", text(&out.stderr));
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    serde_json::from_slice(&out.stdout).unwrap()
+}
+
+#[test]
+fn the_fourth_model_is_simulated_checked_and_evaluated_against_its_own_ideal_observer() {
+    let dir = tmp();
+    let log = simulated_and_checked(
+        dir.path(),
+        "spatial",
+        &["mapper", "drifter", "cautious", "hasty"],
+    );
+    // The log carries each person's model and numbers: eval runs their ideal observer (no
+    // figure of the filter is asserted: the model is held out).
+    let v = evaluated(&log);
     assert!(
         v["predictors"]["ideal"]["overall"]["hit_rate"].is_number(),
         "{v}"
@@ -188,29 +204,11 @@ fn the_fourth_model_is_simulated_checked_and_evaluated_against_its_own_ideal_obs
 #[test]
 fn the_third_model_is_simulated_checked_and_evaluated_against_its_own_ideal_observer() {
     let dir = tmp();
-    let log = dir.path().join("chunked.jsonl");
-    let out = aware(&[
-        "simulate",
-        "--model",
+    let log = simulated_and_checked(
+        dir.path(),
         "chunked",
-        "--participants",
-        "4",
-        "--episodes",
-        "3",
-        "--habituation",
-        "1",
-        "--seed",
-        "5",
-        "-o",
-        p(&log),
-    ]);
-    assert!(out.status.success(), "{}", text(&out.stderr));
-    let stdout = text(&out.stdout);
-    for style in ["grouper", "verifier", "optimist", "hurrier"] {
-        assert!(stdout.contains(style), "{style}: {stdout}");
-    }
-    let check = aware(&["check", p(&log)]);
-    assert!(check.status.success(), "{}", text(&check.stdout));
+        &["grouper", "verifier", "optimist", "hurrier"],
+    );
     let schema = python()
         .arg(repo().join("tests/schema_check.py"))
         .arg(&log)
@@ -224,17 +222,7 @@ fn the_third_model_is_simulated_checked_and_evaluated_against_its_own_ideal_obse
     );
     // The log carries each person's model and numbers: eval runs their ideal observer; the
     // filter cannot be pinned on a model it does not express.
-    let out = aware(&[
-        "eval",
-        p(&log),
-        "--json",
-        "--bootstrap",
-        "0",
-        "--particles",
-        "16",
-    ]);
-    assert!(out.status.success(), "{}", text(&out.stderr));
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let v = evaluated(&log);
     for k in ["filter", "ideal", "rules"] {
         assert!(
             v["predictors"][k]["overall"]["hit_rate"].is_number(),
