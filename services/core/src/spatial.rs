@@ -123,6 +123,12 @@ pub struct SpatialParams {
 }
 
 impl SpatialParams {
+    /// The race's drift at `sure` (the chance that the place it holds is right): towards
+    /// pressing above the criterion, towards checking below it.
+    fn drift(&self, sure: f64) -> f64 {
+        self.gain * (sure - self.criterion)
+    }
+
     /// Several places that hardly drift.
     pub fn mapper() -> SpatialParams {
         SpatialParams {
@@ -547,7 +553,7 @@ impl Spatial {
             (None, Mode::Own(e)) => self.sureness(e, self.now_ns),
             _ => 1.0,
         };
-        p.gain * (sure - p.criterion)
+        p.drift(sure)
     }
 
     fn uniform_ms(&mut self, ms: f64, spread: f64) -> u64 {
@@ -733,7 +739,7 @@ impl Person for Spatial {
                 self.add_press(task, next, t_ns, rest * (1.0 - look), &mut joint);
             }
             Mode::Own(e) => {
-                let drift = p.gain * (self.sureness(e, t_ns) - p.criterion);
+                let drift = p.drift(self.sureness(e, t_ns));
                 let act = 1.0 / (1.0 + (-2.0 * drift * self.bound()).exp());
                 // Unsure of the branch the robot took, it checks where it is; else the place.
                 let check = if self.unsure_of.is_empty() {
