@@ -66,6 +66,12 @@ pub struct LatencyArgs {
     /// the adaptive filter) in the belief process and the arbiter, to compare the two in one run
     #[arg(long)]
     pub paper: bool,
+    /// Also run every placement at ordinary priorities with the belief process at this
+    /// niceness (1-19; no privileges needed), so that the kernel runs the arbiter, whose
+    /// assessment ends the pipeline, before the filter's prediction (with `--paper`, the
+    /// paper's filter so too)
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u8).range(1..=19))]
+    pub nice: Option<u8>,
     /// Also run every placement with the recorder recording every topic (when the placement
     /// pins the graph to one core, on the cores it leaves free, as `aware launch --record`)
     #[arg(long)]
@@ -130,6 +136,8 @@ pub struct Variant {
     pub bridge: bool,
     /// The paper's filter instead of the default (adaptive) one.
     pub paper: bool,
+    /// The belief process's niceness (0: as every other).
+    pub nice: u8,
 }
 
 impl Variant {
@@ -140,6 +148,9 @@ impl Variant {
         }
         if self.paper {
             s.push_str(", the paper's filter");
+        }
+        if self.nice > 0 {
+            s.push_str(&format!(", the belief process at nice {}", self.nice));
         }
         if self.fused {
             s.push_str(", fused belief + arbiter");
@@ -181,6 +192,7 @@ fn variants(args: &LatencyArgs) -> Vec<Variant> {
                 foxglove: false,
                 bridge: false,
                 paper: false,
+                nice: 0,
             };
             variants.push(base);
             if args.paper {
@@ -188,6 +200,16 @@ fn variants(args: &LatencyArgs) -> Vec<Variant> {
                     paper: true,
                     ..base
                 });
+            }
+            if let Some(nice) = args.nice.filter(|_| !realtime) {
+                variants.push(Variant { nice, ..base });
+                if args.paper {
+                    variants.push(Variant {
+                        nice,
+                        paper: true,
+                        ..base
+                    });
+                }
             }
             if args.fused {
                 variants.push(Variant {
@@ -456,6 +478,9 @@ fn plan(
         p.cpus = variant.placement.cpus(&args.cpus, i + 1);
         if variant.realtime {
             p.scheduling = Scheduling::Fifo(pipeline_priority(&p.name));
+        }
+        if variant.nice > 0 && p.name == "belief" {
+            p.scheduling = Scheduling::Nice(i32::from(variant.nice));
         }
         if variant.spin_us > 0 {
             p.env
@@ -797,25 +822,34 @@ mod tests {
         );
     }
 
-    #[test]
-    fn a_bridge_run_splits_the_graph_and_the_bridges_carry_what_the_other_side_needs() {
-        let args = LatencyArgs {
+    /// A short benchmark of one placement on `cpus`, nothing added.
+    fn small(placement: Placement, cpus: Vec<usize>) -> LatencyArgs {
+        LatencyArgs {
             events: 10,
             rate: 100.0,
             pings: 20,
-            cpus: vec![0],
+            cpus,
             hog: false,
             json: false,
             spin_us: Vec::new(),
-            placement: vec![Placement::Shared],
+            placement: vec![placement],
             fused: false,
             realtime: false,
             rounds: 1,
             paper: false,
+            nice: None,
             record: false,
             foxglove: false,
-            bridge: true,
+            bridge: false,
             plot: None,
+        }
+    }
+
+    #[test]
+    fn a_bridge_run_splits_the_graph_and_the_bridges_carry_what_the_other_side_needs() {
+        let args = LatencyArgs {
+            bridge: true,
+            ..small(Placement::Shared, vec![0])
         };
         let kinds = variants(&args);
         assert_eq!(kinds.len(), 2);
@@ -860,28 +894,43 @@ mod tests {
     }
 
     #[test]
+    fn a_nice_run_lowers_the_belief_process_alone_and_pairs_with_the_papers_at_the_same_niceness() {
+        let args = LatencyArgs {
+            paper: true,
+            nice: Some(10),
+            ..small(Placement::Together, vec![0])
+        };
+        let kinds = variants(&args);
+        let nices: Vec<(bool, u8)> = kinds.iter().map(|v| (v.paper, v.nice)).collect();
+        assert_eq!(nices, vec![(false, 0), (true, 0), (false, 10), (true, 10)]);
+        assert!(
+            kinds[2]
+                .describe()
+                .contains("the belief process at nice 10")
+        );
+        let dir = tempfile::tempdir().unwrap();
+        let plans = plan(&args, dir.path(), kinds[2], 10).unwrap();
+        for p in &plans.graph.processes {
+            let expected = if p.name == "belief" {
+                Scheduling::Nice(10)
+            } else {
+                Scheduling::Inherit
+            };
+            assert_eq!(p.scheduling, expected, "{}", p.name);
+        }
+        assert!(plans.graph.processes.iter().any(|p| p.name == "belief"));
+    }
+
+    #[test]
     fn the_view_and_the_recorder_run_off_the_core_of_a_graph_placed_together() {
         let usable = aware_launcher::spawn::usable_cpus();
         if usable.len() < 2 {
             return; // nothing to place it on apart
         }
         let args = LatencyArgs {
-            events: 10,
-            rate: 100.0,
-            pings: 20,
-            cpus: usable[..2].to_vec(),
-            hog: false,
-            json: false,
-            spin_us: Vec::new(),
-            placement: vec![Placement::Together],
-            fused: false,
-            realtime: false,
-            rounds: 1,
-            paper: false,
             record: true,
             foxglove: true,
-            bridge: false,
-            plot: None,
+            ..small(Placement::Together, usable[..2].to_vec())
         };
         let dir = tempfile::tempdir().unwrap();
         for v in variants(&args)

@@ -196,7 +196,7 @@ impl RunReport {
         json!({
             "placement": v.placement.name(), "realtime": v.realtime, "recorded": v.record,
             "foxglove": v.foxglove, "bridge": v.bridge,
-            "hog": v.hog, "fused": v.fused, "paper": v.paper, "spin_us": v.spin_us,
+            "hog": v.hog, "fused": v.fused, "paper": v.paper, "spin_us": v.spin_us, "nice": v.nice,
             "presses": self.sent, "seconds": self.seconds,
             "lost": {"events": self.lost_events, "predictions": self.lost_predictions, "assessments": self.lost_assessments},
             "stages": stages,
@@ -302,7 +302,7 @@ impl LatencyReport {
                         && v.placement == w.placement
                         && (v.hog, v.fused, v.realtime, v.record, v.foxglove, v.bridge)
                             == (w.hog, w.fused, w.realtime, w.record, w.foxglove, w.bridge)
-                        && v.spin_us == w.spin_us
+                        && (v.spin_us, v.nice) == (w.spin_us, w.nice)
                 })?;
                 Some((a, p))
             })
@@ -346,7 +346,7 @@ impl LatencyReport {
                         && v.placement == w.placement
                         && v.realtime == w.realtime
                         && !(v.hog || v.fused || v.record || v.foxglove || v.paper)
-                        && v.spin_us == 0
+                        && (v.spin_us, v.nice) == (0, 0)
                 })?;
                 Some((b, direct))
             })
@@ -404,6 +404,7 @@ mod tests {
             foxglove: false,
             bridge: false,
             paper,
+            nice: 0,
         };
         // Each round's samples: three around its p50 per stage.
         let mut all: Option<RunReport> = None;
@@ -470,5 +471,26 @@ mod tests {
         let stages = &json["adaptive_minus_paper_by_round_us"][0]["stages"];
         assert_eq!(stages[1]["median"], 10.0);
         assert_eq!(stages[0]["least"], -2.0);
+        // With the belief process lowered (`--nice`) too, each pairs with its own kind.
+        let nice = |paper| {
+            let mut r = run(paper, &[[50.0, 100.0]]);
+            r.variant.nice = 10;
+            r
+        };
+        let report = LatencyReport {
+            runs: vec![
+                nice(false),
+                run(false, &[[1.0, 2.0]]),
+                run(true, &[[1.0, 2.0]]),
+                nice(true),
+            ],
+            ..report
+        };
+        let pairs = report.paper_pairs();
+        assert_eq!(pairs.len(), 2);
+        for (a, p) in pairs {
+            assert_eq!(a.variant.nice, p.variant.nice);
+            assert!(!a.variant.paper && p.variant.paper);
+        }
     }
 }

@@ -71,6 +71,7 @@ pub fn describe(plan: &Plan) -> String {
             };
             let sched = match p.scheduling {
                 Scheduling::Fifo(q) => format!("SCHED_FIFO {q}"),
+                Scheduling::Nice(n) => format!("ordinary, nice {n}"),
                 Scheduling::Inherit | Scheduling::Ordinary => "ordinary".to_string(),
             };
             let _ = writeln!(s, "               runs on:    {cpus}, {sched}");

@@ -115,6 +115,9 @@ struct ProcessSection {
     /// A real-time priority (SCHED_FIFO, 1-99; default: an ordinary process). Needs root or
     /// CAP_SYS_NICE.
     priority: Option<toml::Spanned<i64>>,
+    /// An ordinary process at this niceness (1-19: a smaller share of the CPU, and later on
+    /// it when others are woken with it; no privileges needed). Not with `priority`.
+    nice: Option<toml::Spanned<i64>>,
 }
 
 fn yes() -> bool {
@@ -162,6 +165,8 @@ pub enum Scheduling {
     Ordinary,
     /// SCHED_FIFO at this priority (1-99; needs root or CAP_SYS_NICE).
     Fifo(i32),
+    /// An ordinary process at this niceness (1-19; anyone may lower their own priority).
+    Nice(i32),
 }
 
 /// Overrides of a launch file's experiment and domain (the command line's).
@@ -856,15 +861,32 @@ pub fn parse(
             }
             process.cpus = c.get_ref().clone();
         }
+        // A scheduling number in its range, or the error that names it where it is.
+        let ranged =
+            |v: &toml::Spanned<i64>, key: &str, range: std::ops::RangeInclusive<i64>, why: &str| {
+                if range.contains(v.get_ref()) {
+                    Ok(*v.get_ref() as i32)
+                } else {
+                    Err(plan_error(format!(
+                        "{}: {key} = {}: {why}",
+                        at(v.span()),
+                        v.get_ref()
+                    )))
+                }
+            };
         if let Some(v) = &p.priority {
-            if !(1..=99).contains(v.get_ref()) {
+            let q = ranged(v, "priority", 1..=99, "a SCHED_FIFO priority is 1 to 99")?;
+            process.scheduling = Scheduling::Fifo(q);
+        }
+        if let Some(n) = &p.nice {
+            if p.priority.is_some() {
                 return Err(plan_error(format!(
-                    "{}: priority = {}: a SCHED_FIFO priority is 1 to 99",
-                    at(v.span()),
-                    v.get_ref()
+                    "{}: nice with priority: a process is either real-time (priority) or ordinary at a niceness (nice), not both",
+                    at(n.span())
                 )));
             }
-            process.scheduling = Scheduling::Fifo(*v.get_ref() as i32);
+            let why = "a niceness is 1 to 19 (a lower priority than the launcher's; 0 is the default, leave it out)";
+            process.scheduling = Scheduling::Nice(ranged(n, "nice", 1..=19, why)?);
         }
         plan.add(process)?;
     }

@@ -89,7 +89,7 @@ pub fn spawn(
         let cpus = p.cpus.clone();
         let scheduling = p.scheduling;
         // SAFETY: between fork and exec only async-signal-safe calls run: prctl,
-        // sched_setaffinity and sched_setscheduler, none of which allocates. The child gets
+        // sched_setaffinity, sched_setscheduler and setpriority, none of which allocates. The child gets
         // SIGKILL when this (waiting) thread's process dies, so no process of the graph
         // outlives the launcher, not even after a SIGKILL of the launcher.
         #[allow(unsafe_code)]
@@ -105,6 +105,10 @@ pub fn spawn(
                     Scheduling::Inherit => Ok(()),
                     Scheduling::Ordinary => set_realtime(None),
                     Scheduling::Fifo(q) => set_realtime(Some(q)),
+                    Scheduling::Nice(n) => {
+                        set_realtime(None)?;
+                        set_nice(n)
+                    }
                 }
             });
         }
@@ -179,6 +183,18 @@ pub fn set_realtime(priority: Option<i32>) -> std::io::Result<()> {
     // SAFETY: sched_setscheduler reads the parameter struct; async-signal-safe.
     #[allow(unsafe_code)]
     let r = unsafe { libc::sched_setscheduler(0, policy, &param) };
+    if r != 0 {
+        return Err(std::io::Error::last_os_error());
+    }
+    Ok(())
+}
+
+/// Gives the calling thread (and what it forks) niceness `n` (an ordinary thread's weight;
+/// raising it needs no privilege). Allocates nothing: it runs between fork and exec.
+pub fn set_nice(n: i32) -> std::io::Result<()> {
+    // SAFETY: setpriority takes plain integers; async-signal-safe.
+    #[allow(unsafe_code)]
+    let r = unsafe { libc::setpriority(libc::PRIO_PROCESS, 0, n) };
     if r != 0 {
         return Err(std::io::Error::last_os_error());
     }

@@ -117,6 +117,14 @@ fn bad_launch_files_say_what_and_where() {
             "t.toml:4: priority = 0: a SCHED_FIFO priority is 1 to 99",
         ),
         (
+            "[[process]]\nname = \"s\"\nservice = \"source\"\nnice = 20\n",
+            "t.toml:4: nice = 20: a niceness is 1 to 19",
+        ),
+        (
+            "[[process]]\nname = \"s\"\nservice = \"source\"\npriority = 5\nnice = 3\n",
+            "t.toml:5: nice with priority: a process is either real-time",
+        ),
+        (
             "[[process]]\nname = \"a b\"\nservice = \"source\"\n",
             "t.toml:2: process name \"a b\": use letters",
         ),
@@ -230,6 +238,12 @@ fn the_builder_makes_the_same_plan_and_the_dry_run_shows_it() {
     assert!(
         text.contains("runs on:    CPUs [0], SCHED_FIFO 11"),
         "{text}"
+    );
+    plan.processes[1].scheduling = Scheduling::Nice(7);
+    let shown = describe(&plan);
+    assert!(
+        shown.contains("runs on:    any CPU, ordinary, nice 7"),
+        "{shown}"
     );
     assert!(
         text.contains("aware/task/events          aware.TaskEvent.v1         published by source; subscribed by sink, launcher"),
@@ -424,4 +438,31 @@ fn events_that_come_before_their_task_wait_for_it() {
         5,
         "every event of episode 0 kept"
     );
+}
+
+#[test]
+fn a_process_given_a_niceness_runs_at_it_and_the_launch_file_names_it() {
+    let plan = load("[[process]]\nname = \"s\"\nservice = \"source\"\nnice = 7\n").unwrap();
+    assert_eq!(plan.processes[0].scheduling, Scheduling::Nice(7));
+    let p = crate::plan::ProcessPlan {
+        scheduling: Scheduling::Nice(7),
+        ..crate::plan::ProcessPlan::exec("sleeper", "sleep".into(), vec!["30".into()])
+    };
+    let place = crate::spawn::Place {
+        domain: "unused".into(),
+        origin_ns: 0,
+        speed: 1.0,
+        rejoin: false,
+        publishers: String::new(),
+    };
+    let (tx, rx) = std::sync::mpsc::channel();
+    let pid = crate::spawn::spawn(&p, &place, tx, || {}).unwrap();
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat"));
+    crate::spawn::signal_group(pid, libc::SIGKILL);
+    let _ = rx.recv_timeout(std::time::Duration::from_secs(10));
+    // The fields after the command's parenthesis: state is the first, nice the 17th.
+    let stat = stat.unwrap();
+    let after = &stat[stat.rfind(')').unwrap() + 2..];
+    let nice: i32 = after.split(' ').nth(16).unwrap().parse().unwrap();
+    assert_eq!(nice, 7, "{stat}");
 }
