@@ -11,6 +11,7 @@ use crate::generate::{GenerateError, TaskGenConfig, generate_task};
 use crate::habitual::HabitParams;
 use crate::participant::ParticipantParams;
 use crate::people::PersonParams;
+use crate::rehearsal::RehearsalParams;
 use crate::robot::RobotPolicy;
 use crate::rules::{MotionModel, RulesConfig};
 use crate::spatial::SpatialParams;
@@ -79,6 +80,10 @@ pub enum PopulationModel {
     /// on), its presets in a fixed rotation and its numbers drawn anew for every seed
     /// ([`SpatialParams::drawn`]).
     Spatial,
+    /// People of the rehearsal model, written blind to the filter (a population nobody
+    /// tuned on), its presets in a fixed rotation and its numbers drawn anew for every seed
+    /// ([`RehearsalParams::drawn`]).
+    Rehearsal,
 }
 
 impl PopulationModel {
@@ -88,6 +93,7 @@ impl PopulationModel {
             PopulationModel::Habitual => "habitual",
             PopulationModel::Chunked => "chunked",
             PopulationModel::Spatial => "spatial",
+            PopulationModel::Rehearsal => "rehearsal",
         }
     }
 
@@ -97,6 +103,7 @@ impl PopulationModel {
             "habitual" => Some(PopulationModel::Habitual),
             "chunked" => Some(PopulationModel::Chunked),
             "spatial" => Some(PopulationModel::Spatial),
+            "rehearsal" => Some(PopulationModel::Rehearsal),
             _ => None,
         }
     }
@@ -123,6 +130,9 @@ pub fn population(model: PopulationModel, n: u32, seed: u64) -> Vec<ParticipantS
         }),
         PopulationModel::Spatial => drawn_people(n, seed, TAG_SPATIAL, |i, s| {
             PersonParams::Spatial(SpatialParams::drawn(i, s))
+        }),
+        PopulationModel::Rehearsal => drawn_people(n, seed, TAG_REHEARSAL, |i, s| {
+            PersonParams::Rehearsal(RehearsalParams::drawn(i, s))
         }),
     }
 }
@@ -282,6 +292,7 @@ const TAG_PEOPLE: u64 = 4;
 const TAG_DRAWN: u64 = 5;
 const TAG_CHUNKED: u64 = 6;
 const TAG_SPATIAL: u64 = 7;
+const TAG_REHEARSAL: u64 = 8;
 
 /// The seed of the task of episode `episode` in a run with `seed`.
 pub fn task_seed(seed: u64, episode: usize) -> u64 {

@@ -4,7 +4,7 @@
 //! and the offline simulation of sessions.
 //!
 //! Modules in the order they build on each other (each uses only those before it): `stats`,
-//! `task`, `generate`, `rules`, `robot`, `person`, `participant`, `habitual`, `chunked`, `spatial`, `people`, `agent`, `experiment`, `record`,
+//! `task`, `generate`, `rules`, `robot`, `person`, `participant`, `habitual`, `chunked`, `spatial`, `rehearsal`, `people`, `agent`, `experiment`, `record`,
 //! `belief` (with its action values, `belief::q`), `sa`, `ideal`, `eval`, `sim`, `summary`.
 //!
 //! Architecture invariant: nothing here does I/O, reads a clock, or touches shared memory.
@@ -24,6 +24,7 @@ pub mod participant;
 pub mod people;
 pub mod person;
 pub mod record;
+pub mod rehearsal;
 pub mod robot;
 pub mod rules;
 pub mod sa;

@@ -1,6 +1,6 @@
 //! The simulated participant models, one type for all: [`PersonParams`] says which model a
 //! person follows and its parameters (as a population file or a log's `participant` line
-//! gives them), [`AnyPerson`] runs it. Four models, written apart so that each can serve as
+//! gives them), [`AnyPerson`] runs it. Five models, written apart so that each can serve as
 //! held-out data for a filter tuned on the others:
 //! - `memory_limited` ([`crate::participant`]): subjective utilities of pressing and of each
 //!   gathering kind in a softmax, exponential forgetting, encoding confusions and lapses;
@@ -16,12 +16,19 @@
 //!   displacement and drifting to neighbours with time, press-or-check decisions as a
 //!   drift-diffusion race whose bound rises after a mistake (its first-passage time is the
 //!   decision time), a state kept by counting presses, ways by proximity on the board.
+//!   Written blind to the filter: data nobody tuned on;
+//! - `rehearsal` ([`crate::rehearsal`]): a rehearsal loop whose items leak with its load and
+//!   decay while it does not rehearse (reading, watching the arm, its mind wandering), serial
+//!   position at encoding, values of its choices learnt from its own presses' outcomes (it
+//!   changes from episode to episode), lapses of attention that grow with fatigue, ways and
+//!   guesses pulled by the last episode's buttons, gamma timing with a scan of the loop.
 //!   Written blind to the filter: data nobody tuned on.
 
 use crate::chunked::{ChunkParams, Chunked};
 use crate::habitual::{HabitParams, Habitual};
 use crate::participant::{Participant, ParticipantParams};
 use crate::person::{ActionPolicy, BeliefSnapshot, Delay, Person, WorldView};
+use crate::rehearsal::{Rehearsal, RehearsalParams};
 use crate::rules::{Event, HumanAction};
 use crate::spatial::{Spatial, SpatialParams};
 use crate::task::TaskGraph;
@@ -34,6 +41,7 @@ pub enum PersonParams {
     Habitual(HabitParams),
     Chunked(ChunkParams),
     Spatial(SpatialParams),
+    Rehearsal(RehearsalParams),
 }
 
 impl PersonParams {
@@ -44,6 +52,7 @@ impl PersonParams {
             PersonParams::Habitual(_) => "habitual",
             PersonParams::Chunked(_) => "chunked",
             PersonParams::Spatial(_) => "spatial",
+            PersonParams::Rehearsal(_) => "rehearsal",
         }
     }
 
@@ -54,6 +63,7 @@ impl PersonParams {
             PersonParams::Habitual(p) => p.style.name(),
             PersonParams::Chunked(p) => p.style.name(),
             PersonParams::Spatial(p) => p.style.name(),
+            PersonParams::Rehearsal(p) => p.style.name(),
         }
     }
 
@@ -66,6 +76,7 @@ impl PersonParams {
             PersonParams::Habitual(p) => AnyPerson::Habitual(Habitual::new(p.clone(), seed)),
             PersonParams::Chunked(p) => AnyPerson::Chunked(Chunked::new(p.clone(), seed)),
             PersonParams::Spatial(p) => AnyPerson::Spatial(Spatial::new(p.clone(), seed)),
+            PersonParams::Rehearsal(p) => AnyPerson::Rehearsal(Rehearsal::new(p.clone(), seed)),
         }
     }
 }
@@ -77,6 +88,7 @@ pub enum AnyPerson {
     Habitual(Habitual),
     Chunked(Chunked),
     Spatial(Spatial),
+    Rehearsal(Rehearsal),
 }
 
 macro_rules! each {
@@ -86,6 +98,7 @@ macro_rules! each {
             AnyPerson::Habitual($p) => $e,
             AnyPerson::Chunked($p) => $e,
             AnyPerson::Spatial($p) => $e,
+            AnyPerson::Rehearsal($p) => $e,
         }
     };
 }
