@@ -57,8 +57,9 @@ pub struct HeaderLine {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ParticipantLine {
     pub participant: u32,
-    /// The simulated participant's model (`memory_limited`, `habitual`, `chunked`, `spatial`); absent in logs of
-    /// people and in logs written before there were two models (then: `memory_limited`).
+    /// The simulated participant's model (`memory_limited`, `habitual`, `chunked`, `spatial`,
+    /// `rehearsal`); absent in logs of people and in logs written before there were two models
+    /// (then: `memory_limited`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub model: Option<String>,
     #[serde(default, skip_serializing_if = "Option::is_none")]

@@ -2,7 +2,7 @@
 //! score the belief filter against the paper's filter, baselines, lesions, the ideal observer
 //! and the participant's own policy. Without a file, simulated populations (by default the
 //! memory-limited one and the habitual one, written apart from the first; `--model` names
-//! others, such as the chunked and spatial ones kept out of tuning) are simulated and evaluated side by
+//! others, such as the chunked, spatial and rehearsal ones kept out of tuning) are simulated and evaluated side by
 //! side.
 
 use aware_launcher::counted;
@@ -29,6 +29,7 @@ use aware_core::habitual::HabitParams;
 use aware_core::ideal::IdealConfig;
 use aware_core::participant::ParticipantParams;
 use aware_core::people::PersonParams;
+use aware_core::rehearsal::RehearsalParams;
 use aware_core::rules::HumanAction;
 use aware_core::spatial::SpatialParams;
 use aware_interfaces::log::{ParticipantLine, read_log};
@@ -58,8 +59,8 @@ pub struct Args {
     #[arg(long, default_value_t = 1)]
     seed: u64,
     /// Without a file: the simulated populations to score, comma-separated (memory_limited,
-    /// habitual, chunked, spatial — the third and the fourth kept out of tuning: people nobody
-    /// tuned on); default: the first two
+    /// habitual, chunked, spatial, rehearsal — the third, the fourth and the fifth kept out of
+    /// tuning: people nobody tuned on); default: the first two
     #[arg(
         long = "model",
         value_name = "MODELS",
@@ -153,6 +154,9 @@ fn person_params(line: &ParticipantLine) -> Option<PersonParams> {
         "spatial" => serde_json::from_value::<SpatialParams>(params)
             .ok()
             .map(PersonParams::Spatial),
+        "rehearsal" => serde_json::from_value::<RehearsalParams>(params)
+            .ok()
+            .map(PersonParams::Rehearsal),
         _ => None,
     }
 }
@@ -553,7 +557,8 @@ pub fn run(args: Args) -> Result<ExitCode> {
                         PopulationModel::MemoryLimited => drawn_population(9, seed),
                         PopulationModel::Habitual
                         | PopulationModel::Chunked
-                        | PopulationModel::Spatial => population(model, 9, seed),
+                        | PopulationModel::Spatial
+                        | PopulationModel::Rehearsal => population(model, 9, seed),
                     };
                     aware_core::sim::simulate(&people, &SessionConfig::default(), seed)
                         .with_context(|| format!("the pilot's simulation (seed {seed}) failed"))

@@ -15,6 +15,7 @@ use aware_core::experiment::{
 use aware_core::habitual::HabitParams;
 use aware_core::participant::ParticipantParams;
 use aware_core::people::PersonParams;
+use aware_core::rehearsal::RehearsalParams;
 use aware_core::sim::simulate;
 use aware_core::spatial::SpatialParams;
 use aware_core::summary::{Counts, summarise};
@@ -31,8 +32,10 @@ pub struct Args {
     /// The participant model: `memory_limited` (the default nine people), `habitual` (a
     /// second model written apart from the first, its people drawn anew for every seed),
     /// `chunked` (a third, written after the filter was tuned on the other two: people
-    /// nobody tuned on, drawn anew for every seed) or `spatial` (a fourth, written blind to
+    /// nobody tuned on, drawn anew for every seed), `spatial` (a fourth, written blind to
     /// the filter: places on the board, a decision race, counting; drawn anew for every seed)
+    /// or `rehearsal` (a fifth, written blind to the filter: a rehearsal loop, values learnt
+    /// over the session, lapses of attention; drawn anew for every seed)
     #[arg(long, default_value = "memory_limited", value_parser = parse_model)]
     model: PopulationModel,
     /// Draw the memory-limited people anew from the seed, each around one of the default
@@ -87,7 +90,7 @@ struct SimFile {
 
 pub(crate) fn parse_model(name: &str) -> std::result::Result<PopulationModel, String> {
     PopulationModel::from_name(name).ok_or_else(|| {
-        format!("{name:?} is not a participant model (memory_limited, habitual, chunked, spatial)")
+        format!("{name:?} is not a participant model (memory_limited, habitual, chunked, spatial, rehearsal)")
     })
 }
 
@@ -104,6 +107,9 @@ fn preset(model: PopulationModel, name: &str) -> Result<Option<toml::Table>> {
         PopulationModel::Habitual => HabitParams::preset(name).map(|p| toml::Table::try_from(&p)),
         PopulationModel::Chunked => ChunkParams::preset(name).map(|p| toml::Table::try_from(&p)),
         PopulationModel::Spatial => SpatialParams::preset(name).map(|p| toml::Table::try_from(&p)),
+        PopulationModel::Rehearsal => {
+            RehearsalParams::preset(name).map(|p| toml::Table::try_from(&p))
+        }
     };
     table.transpose().context("serialising a preset")
 }
@@ -114,6 +120,7 @@ fn preset_names(model: PopulationModel) -> &'static str {
         PopulationModel::Habitual => "sequencer, checker, guesser, learner",
         PopulationModel::Chunked => "grouper, verifier, optimist, hurrier",
         PopulationModel::Spatial => "mapper, drifter, cautious, hasty",
+        PopulationModel::Rehearsal => "rehearser, glancer, gambler, wanderer",
     }
 }
 
@@ -136,6 +143,7 @@ fn participant_from_table(i: usize, mut table: toml::Table) -> Result<Participan
         PopulationModel::Habitual => "sequencer",
         PopulationModel::Chunked => "grouper",
         PopulationModel::Spatial => "mapper",
+        PopulationModel::Rehearsal => "rehearser",
     };
     let preset_name = match table.remove("preset") {
         Some(toml::Value::String(s)) => s,
@@ -169,6 +177,9 @@ fn participant_from_table(i: usize, mut table: toml::Table) -> Result<Participan
         }
         PopulationModel::Chunked => PersonParams::Chunked(merged.try_into().with_context(context)?),
         PopulationModel::Spatial => PersonParams::Spatial(merged.try_into().with_context(context)?),
+        PopulationModel::Rehearsal => {
+            PersonParams::Rehearsal(merged.try_into().with_context(context)?)
+        }
     };
     Ok(ParticipantSpec { id, params })
 }
@@ -203,7 +214,8 @@ pub fn run(args: Args) -> Result<ExitCode> {
                 true,
                 model @ (PopulationModel::Habitual
                 | PopulationModel::Chunked
-                | PopulationModel::Spatial),
+                | PopulationModel::Spatial
+                | PopulationModel::Rehearsal),
             ) => {
                 bail!(
                     "--draw is for the memory-limited model: the {} people are drawn from the seed anyway",
@@ -304,6 +316,7 @@ fn params_json(p: &PersonParams) -> Option<serde_json::Value> {
         PersonParams::Habitual(p) => serde_json::to_value(p).ok(),
         PersonParams::Chunked(p) => serde_json::to_value(p).ok(),
         PersonParams::Spatial(p) => serde_json::to_value(p).ok(),
+        PersonParams::Rehearsal(p) => serde_json::to_value(p).ok(),
     }
 }
 

@@ -56,7 +56,7 @@ struct ExperimentSection {
     seed: Option<toml::Spanned<u64>>,
     participants: Option<toml::Spanned<u32>>,
     /// Which simulated participant model the people follow (`memory_limited`, `habitual`, `chunked`,
-    /// `spatial`).
+    /// `spatial`, `rehearsal`).
     #[serde(default)]
     model: aware_core::experiment::PopulationModel,
     episodes: Option<toml::Spanned<usize>>,
