@@ -202,6 +202,45 @@ fn the_fourth_model_is_simulated_checked_and_evaluated_against_its_own_ideal_obs
 }
 
 #[test]
+fn the_fifth_model_is_simulated_checked_and_evaluated_against_its_own_ideal_observer() {
+    let dir = tmp();
+    let log = simulated_and_checked(
+        dir.path(),
+        "rehearsal",
+        &["rehearser", "glancer", "gambler", "wanderer"],
+    );
+    // The log carries each person's model and numbers: eval runs their ideal observer (no
+    // figure of the filter is asserted: the model is held out).
+    let v = evaluated(&log);
+    assert!(
+        v["predictors"]["ideal"]["overall"]["hit_rate"].is_number(),
+        "{v}"
+    );
+    // A population file names the model and a preset and may override its numbers; a key of
+    // another model is refused.
+    let config = dir.path().join("people.toml");
+    std::fs::write(
+        &config,
+        "[[participants]]\nmodel = \"rehearsal\"\npreset = \"wanderer\"\nfatigue = 2.0\n",
+    )
+    .unwrap();
+    let out = aware(&["simulate", "--config", p(&config), "--episodes", "2"]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    assert!(
+        text(&out.stdout).contains("wanderer"),
+        "{}",
+        text(&out.stdout)
+    );
+    std::fs::write(
+        &config,
+        "[[participants]]\nmodel = \"rehearsal\"\nlateral = \"left\"\n",
+    )
+    .unwrap();
+    let out = aware(&["simulate", "--config", p(&config), "--episodes", "1"]);
+    assert!(!out.status.success(), "{}", text(&out.stdout));
+}
+
+#[test]
 fn the_third_model_is_simulated_checked_and_evaluated_against_its_own_ideal_observer() {
     let dir = tmp();
     let log = simulated_and_checked(
