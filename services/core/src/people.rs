@@ -27,7 +27,7 @@
 use crate::chunked::{ChunkParams, Chunked};
 use crate::habitual::{HabitParams, Habitual};
 use crate::participant::{Participant, ParticipantParams};
-use crate::person::{ActionPolicy, BeliefSnapshot, Delay, Person, WorldView};
+use crate::person::{ActionPolicy, BeliefSnapshot, Decision, Delay, Person, WorldView};
 use crate::rehearsal::{Rehearsal, RehearsalParams};
 use crate::rules::{Event, HumanAction};
 use crate::spatial::{Spatial, SpatialParams};
@@ -122,6 +122,12 @@ impl Person for AnyPerson {
 
     fn commit(&mut self, task: &TaskGraph, t_ns: u64, chosen: Option<HumanAction>) {
         each!(self, p => p.commit(task, t_ns, chosen))
+    }
+
+    // A model may do more on a decision of its own than `policy` and `commit` say (the
+    // rehearsal person's settling into a wait): the simulation decides through it.
+    fn decide(&mut self, task: &TaskGraph, t_ns: u64) -> Decision {
+        each!(self, p => Person::decide(p, task, t_ns))
     }
 
     fn uniform(&mut self) -> f64 {

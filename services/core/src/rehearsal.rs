@@ -59,7 +59,7 @@ use rand::{RngCore, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Exp, Gamma, StandardNormal};
 
-use crate::person::{self, ActionPolicy, BeliefSnapshot, Delay, Person, WorldView};
+use crate::person::{self, ActionPolicy, BeliefSnapshot, Decision, Delay, Person, WorldView};
 use crate::rules::{Event, GatherKind, HumanAction};
 use crate::task::{Actor, Colour, EdgeId, StateId, TaskGraph};
 
@@ -1118,7 +1118,14 @@ impl Person for Rehearsal {
         ActionPolicy::tidy(joint, p_wait)
     }
 
+    /// An action changes it (the cause drawn, the loop brought up to now, the choice's
+    /// return opened); a wait changes nothing: the ideal observer marks one after every
+    /// event where the person may or may not have decided anything, and the stream never
+    /// tells. What a wait it really decided on does is [`Person::decide`]'s.
     fn commit(&mut self, task: &TaskGraph, t_ns: u64, chosen: Option<HumanAction>) {
+        if chosen.is_none() {
+            return;
+        }
         let atoms: Vec<Atom> = self
             .atoms(task, t_ns)
             .into_iter()
@@ -1150,9 +1157,6 @@ impl Person for Rehearsal {
             }
             None => self.advance(t_ns, None),
         }
-        if chosen.is_none() {
-            self.settled = true;
-        }
         if let Some((ctx, choice)) = atom.and_then(|a| a.valued) {
             self.open.push(Open {
                 ctx,
@@ -1161,6 +1165,45 @@ impl Person for Rehearsal {
                 presses: 0,
                 ret: 0.0,
             });
+        }
+    }
+
+    /// Draws from its policy as every model does; a wait it decides on settles it for the
+    /// turn (it does not reconsider till the next turn, a look's end or its patience) and
+    /// opens the wait's return. Both are facts of when it thought, which the stream does not
+    /// show: they change only whether it acts at the robot's turn, never what it does given
+    /// that it acts (an action seen there shows it had not settled), so the ideal observer's
+    /// particles, which commit to waits at the events and are asked only about acting, go
+    /// without them. The loop is not brought up to the wait either: it decays between the
+    /// events and the actions alike in the simulation and in a particle.
+    fn decide(&mut self, task: &TaskGraph, t_ns: u64) -> Decision {
+        let policy = self.policy(task, t_ns);
+        let chosen = policy.pick(self.uniform());
+        match chosen {
+            Some(_) => self.commit(task, t_ns, chosen),
+            None => {
+                self.settled = true;
+                let valued = self
+                    .atoms(task, t_ns)
+                    .into_iter()
+                    .find(|a| a.action.is_none() && a.p > 0.0)
+                    .and_then(|a| a.valued);
+                if let Some((ctx, choice)) = valued {
+                    self.open.push(Open {
+                        ctx,
+                        choice,
+                        steps: 0,
+                        presses: 0,
+                        ret: 0.0,
+                    });
+                }
+            }
+        }
+        Decision {
+            chosen,
+            policy: policy.given_acting(),
+            p_wait: policy.p_wait,
+            belief: self.snapshot(t_ns),
         }
     }
 
@@ -1329,6 +1372,84 @@ mod tests {
             let total = pol.joint.iter().sum::<f64>() + pol.p_wait;
             assert!((total - 1.0).abs() < 1e-12, "{ms}: {pol:?}");
             assert!(pol.joint.iter().all(|&x| x >= 0.0));
+        }
+    }
+
+    #[test]
+    fn the_ideal_observer_can_explain_every_action_it_takes() {
+        // The observer runs copies of the person on the stream, marks a wait after the
+        // events where the person may or may not have thought, and asks each copy's policy
+        // at an action's time; a choice its copies all say it could not make starts the
+        // weights again (a surprise). Watching the arm and looking at the task during the
+        // robot's turn once went so: the marks settled every copy into waiting.
+        let config = SessionConfig {
+            habituation_episodes: 2,
+            episodes: 8,
+            ..Default::default()
+        };
+        let people = population(PopulationModel::Rehearsal, 8, 3);
+        let episodes = crate::sim::simulate(&people, &config, 3).unwrap();
+        let ideal = crate::ideal::IdealConfig {
+            particles: 64,
+            ..Default::default()
+        };
+        let mut robot_turn_looks = 0;
+        for spec in &people {
+            let mut observer = crate::ideal::IdealObserver::new(&spec.params, spec.id, ideal);
+            for ep in episodes.iter().filter(|e| e.participant == spec.id) {
+                observer.start_episode(&ep.task);
+                let mut state = ep.task.start();
+                for e in &ep.events {
+                    if matches!(e.event, Event::GatherStart { .. })
+                        && ep.task.actor_at(state) == Some(Actor::Robot)
+                    {
+                        robot_turn_looks += 1;
+                    }
+                    if let Event::Transition { to, .. } = e.event {
+                        state = to;
+                    }
+                    observer.update(e.t_ns, &e.event);
+                }
+            }
+            assert_eq!(observer.surprises, 0, "participant {}", spec.id);
+        }
+        assert!(robot_turn_looks > 20, "{robot_turn_looks}");
+    }
+
+    #[test]
+    fn a_wait_it_decides_on_settles_it_and_a_wait_marked_from_outside_does_not() {
+        // The robot moves first at a branch: at the preview's end it may watch the arm.
+        let t = task(
+            &[
+                (0, 1, Actor::Robot, Colour::Red),
+                (0, 2, Actor::Robot, Colour::Green),
+                (1, 3, Actor::Human, Colour::Yellow),
+                (2, 3, Actor::Human, Colour::Orange),
+            ],
+            4,
+        );
+        let params = RehearsalParams {
+            wander_p: 0.0,
+            ..RehearsalParams::rehearser()
+        };
+        let watch = HumanAction::Gather(GatherKind::Robot);
+        for seed in 0..50 {
+            let (mut p, _) = after_preview(params.clone(), &t, 3_000, seed);
+            // What the ideal observer does after the preview's end: the choice stays open.
+            p.commit(&t, 3_000_000_000, None);
+            let open = p.policy(&t, 3_500_000_000);
+            assert!(
+                open.joint[watch.index()] > 0.0 && open.p_wait < 1.0,
+                "{open:?}"
+            );
+            assert_eq!(open.given_acting()[watch.index()], 1.0);
+            // What the simulation does: it decides, and a wait holds till the turn's end.
+            let d = p.decide(&t, 3_500_000_000);
+            let later = p.policy(&t, 4_000_000_000);
+            match d.chosen {
+                None => assert_eq!(later.p_wait, 1.0, "{later:?}"),
+                Some(a) => assert_eq!(a, watch),
+            }
         }
     }
 
