@@ -960,10 +960,19 @@ impl<'a> Report<'a> {
                 p.what
             );
         }
-        if ideal.is_some() {
+        if let Some(i) = ideal {
             println!(
                 "  (vs ideal: hit rate, likelihood and log-loss as ratios to the ideal observer's)"
             );
+            if i.unexplained > 0 {
+                println!(
+                    "  (the ideal observer gave less than {:e} to {} of its {} actions: its model does not explain them, each costs it up to {:.1} nats, and the log-loss ratios flatter every predictor)",
+                    aware_core::eval::UNEXPLAINED,
+                    i.unexplained,
+                    i.n,
+                    -(1e-12f64).ln()
+                );
+            }
         }
         if e.ms.iter().any(|m| m.own_alpha_s.is_some_and(|a| a < 0.99)) {
             let unsure = |m: &Moment| m.own_alpha_s.is_some_and(|a| a < 0.99);
@@ -1087,6 +1096,7 @@ impl<'a> Report<'a> {
         let score_json = |s: &Score| {
             json!({
                 "n": s.n, "hit_rate": s.hit_rate, "likelihood": s.likelihood, "log_loss": s.log_loss,
+                "unexplained": s.unexplained,
                 "hit_rate_ci95": [s.hit_rate_ci.0, s.hit_rate_ci.1],
                 "likelihood_ci95": [s.likelihood_ci.0, s.likelihood_ci.1],
             })

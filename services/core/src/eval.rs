@@ -651,6 +651,9 @@ pub fn frequency_predictions(moments: &[Moment], by_turn: bool) -> Vec<[f64; Hum
     moments.iter().map(|m| counts[slot(m)]).collect()
 }
 
+/// Below this probability an action counts as one the predictor did not explain.
+pub const UNEXPLAINED: f64 = 1e-6;
+
 /// Hit rate, likelihood and log-loss of one predictor over some moments.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Score {
@@ -659,6 +662,9 @@ pub struct Score {
     pub likelihood: f64,
     /// Mean −ln p(actual), with p floored at 1e-12.
     pub log_loss: f64,
+    /// How many actions it gave less than [`UNEXPLAINED`]: for the ideal observer, actions its
+    /// model cannot explain (a model whose reported policy leaves out what it samples).
+    pub unexplained: usize,
     /// Bootstrap 95% intervals (resampling episodes).
     pub hit_rate_ci: (f64, f64),
     pub likelihood_ci: (f64, f64),
@@ -677,7 +683,7 @@ pub fn score(
     let mut hits = vec![0.0; episodes];
     let mut lik = vec![0.0; episodes];
     let mut count = vec![0.0; episodes];
-    let (mut h, mut l, mut ll, mut n) = (0.0, 0.0, 0.0, 0usize);
+    let (mut h, mut l, mut ll, mut n, mut unexplained) = (0.0, 0.0, 0.0, 0usize, 0usize);
     for (m, p) in moments.iter().zip(predictions) {
         if !include(m) {
             continue;
@@ -688,6 +694,7 @@ pub fn score(
         l += p[a];
         ll += nats(p[a]);
         n += 1;
+        unexplained += usize::from(p[a] < UNEXPLAINED);
         hits[m.episode] += hit;
         lik[m.episode] += p[a];
         count[m.episode] += 1.0;
@@ -701,6 +708,7 @@ pub fn score(
         hit_rate: h / nf,
         likelihood: l / nf,
         log_loss: ll / nf,
+        unexplained,
         hit_rate_ci,
         likelihood_ci,
     }
@@ -848,6 +856,18 @@ mod tests {
         let s = score(&ms, &uniform, |_| true, 200, 1);
         assert!((s.likelihood - 1.0 / 12.0).abs() < 1e-12);
         assert!((s.log_loss - 12f64.ln()).abs() < 1e-9);
+        assert_eq!(s.unexplained, 0);
+        // A predictor that gives the actual action no chance leaves it unexplained.
+        let blind: Vec<_> = ms
+            .iter()
+            .map(|m| {
+                let mut p = [1.0 / 11.0; 12];
+                p[m.actual.index()] = 0.0;
+                p
+            })
+            .collect();
+        let s = score(&ms, &blind, |_| true, 0, 1);
+        assert_eq!(s.unexplained, ms.len());
         let c = confusion(&ms, &perfect);
         let diagonal: usize = (0..4).map(|i| c[i][i]).sum();
         assert_eq!(diagonal, ms.len());
