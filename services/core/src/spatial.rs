@@ -311,6 +311,10 @@ pub struct Spatial {
     running: bool,
     pressed: Option<Colour>,
     preview_from: Option<u64>,
+    /// Since when nothing has happened to it but waiting: the last event after which it
+    /// thinks again (the preview's end, a transition, a buzz, a release, a display shown)
+    /// since its last action, the robot's last press or its last look at the state. Its
+    /// patience runs from here.
     waiting_since: Option<u64>,
     now_ns: u64,
     /// The race's drift for its next decision, as the last event or choice left it (its
@@ -711,6 +715,19 @@ impl Person for Spatial {
             Event::EpisodeEnd { .. } | Event::Aborted { .. } => self.running = false,
             Event::Transition { .. } | Event::GatherStart { .. } | Event::GatherEnd { .. } => {}
         }
+        // Its waiting starts at the events after which it thinks again, not at a decision
+        // to wait: the ideal observer's copies of it hold every event, but not when it
+        // thought (a wait they are told of is only a mark).
+        if matches!(
+            event,
+            Event::PreviewEnd
+                | Event::Transition { .. }
+                | Event::Mistake { .. }
+                | Event::GatherEnd { .. }
+                | Event::Shown { .. }
+        ) {
+            self.waiting_since.get_or_insert(t_ns);
+        }
         self.next_drift = self.race_drift(task);
     }
 
@@ -754,16 +771,14 @@ impl Person for Spatial {
         ActionPolicy::tidy(joint, p_wait)
     }
 
+    /// An action starts its count of waiting again and ends its doubt; a wait changes
+    /// nothing (its waiting runs from the last event it perceived): the ideal observer marks
+    /// one after events where the person may or may not have thought.
     fn commit(&mut self, task: &TaskGraph, t_ns: u64, chosen: Option<HumanAction>) {
         self.now_ns = t_ns;
-        match chosen {
-            None => {
-                self.waiting_since.get_or_insert(t_ns);
-            }
-            Some(_) => {
-                self.waiting_since = None;
-                self.buzzed = false;
-            }
+        if chosen.is_some() {
+            self.waiting_since = None;
+            self.buzzed = false;
         }
         if let Some(HumanAction::Press(c)) = chosen {
             self.pressed = Some(c);
@@ -1034,6 +1049,102 @@ mod tests {
         p.params.lateral = Lateral::Left;
         p.last_cell = Some(cell(task.human_board(), Colour::Brown));
         assert_eq!(colour(&p), Colour::DarkBlue);
+    }
+
+    #[test]
+    fn the_ideal_observer_can_explain_every_action_it_takes() {
+        // The observer runs copies of the person on the stream, marks a wait after the
+        // events where the person may or may not have thought, and asks each copy's policy
+        // at an action's time; a choice its copies all say it could not make starts the
+        // weights again (a surprise). A second guess after one pressed wrong at what it took
+        // for the robot's turn once went so: its patience ran from its own decision to wait,
+        // which the copies never see, so after the buzz they waited for good while it grew
+        // impatient and guessed again.
+        let config = SessionConfig::default();
+        let ideal = crate::ideal::IdealConfig {
+            particles: 64,
+            ..Default::default()
+        };
+        let mut impatient = 0;
+        for seed in 2..6 {
+            let people = population(PopulationModel::Spatial, 9, seed);
+            let episodes = crate::sim::simulate(&people, &config, seed).unwrap();
+            for spec in &people {
+                let mut observer = crate::ideal::IdealObserver::new(&spec.params, spec.id, ideal);
+                for ep in episodes.iter().filter(|e| e.participant == spec.id) {
+                    observer.start_episode(&ep.task);
+                    let mut state = ep.task.start();
+                    for e in &ep.events {
+                        // An action at the robot's turn it took for its own: it lost patience.
+                        if let Some(d) = &e.decision
+                            && d.belief.mu_s != state
+                            && ep.task.actor_at(d.belief.mu_s) == Some(Actor::Robot)
+                        {
+                            impatient += 1;
+                        }
+                        if let Event::Transition { to, .. } = e.event {
+                            state = to;
+                        }
+                        observer.update(e.t_ns, &e.event);
+                    }
+                }
+                assert_eq!(
+                    observer.surprises, 0,
+                    "seed {seed}, participant {}",
+                    spec.id
+                );
+            }
+        }
+        assert!(impatient > 20, "{impatient}");
+    }
+
+    #[test]
+    fn its_patience_runs_from_the_last_event_whether_or_not_a_wait_is_marked() {
+        // The robot's turn at the start and the arm still: after its patience it is lost.
+        let edges = vec![
+            Edge {
+                from: StateId(0),
+                to: StateId(1),
+                actor: Actor::Robot,
+                colour: Colour::Red,
+            },
+            Edge {
+                from: StateId(1),
+                to: StateId(2),
+                actor: Actor::Human,
+                colour: Colour::Green,
+            },
+        ];
+        let task = TaskGraph::new(TaskSpec {
+            n_states: 3,
+            start: StateId(0),
+            goal: StateId(2),
+            edges,
+            human_board: BoardLayout::CANONICAL,
+            robot_board: BoardLayout::CANONICAL,
+        })
+        .unwrap();
+        let params = SpatialParams::mapper();
+        let patience = params.patience_ms as u64;
+        let quiet = after_preview(params, &task, 3000);
+        let mut marked = quiet.clone();
+        marked.commit(&task, 3000 * MS, None);
+        let mut decided_later = quiet.clone();
+        decided_later.commit(&task, 5000 * MS, None);
+        let state = HumanAction::Gather(GatherKind::State).index();
+        for t_ms in [
+            3500,
+            3000 + patience - 1,
+            3000 + patience + 1,
+            3000 + 2 * patience,
+        ] {
+            let t = t_ms * MS;
+            let p = quiet.policy(&task, t);
+            assert_eq!(p, marked.policy(&task, t), "{t_ms}");
+            assert_eq!(p, decided_later.policy(&task, t), "{t_ms}");
+            let lost = t_ms > 3000 + patience;
+            assert_eq!(p.joint[state] > 0.0, lost, "{t_ms}: {p:?}");
+        }
     }
 
     #[test]
