@@ -170,67 +170,46 @@ fn evaluated(log: &Path) -> serde_json::Value {
     serde_json::from_slice(&out.stdout).unwrap()
 }
 
-#[test]
-fn the_fourth_model_is_simulated_checked_and_evaluated_against_its_own_ideal_observer() {
+/// A model written blind to the filter: simulated and checked, its ideal observer run from the
+/// log's numbers (no figure of the filter is asserted: the model is held out), and a
+/// population file that names it, one of its presets and one of its numbers. Returns the
+/// folder and that file.
+fn blind_model_round_trip(
+    model: &str,
+    styles: &[&str],
+    preset: &str,
+    number: &str,
+) -> (tempfile::TempDir, PathBuf) {
     let dir = tmp();
-    let log = simulated_and_checked(
-        dir.path(),
-        "spatial",
-        &["mapper", "drifter", "cautious", "hasty"],
-    );
-    // The log carries each person's model and numbers: eval runs their ideal observer (no
-    // figure of the filter is asserted: the model is held out).
+    let log = simulated_and_checked(dir.path(), model, styles);
     let v = evaluated(&log);
     assert!(
         v["predictors"]["ideal"]["overall"]["hit_rate"].is_number(),
         "{v}"
     );
-    // A population file names the model and a preset and may override its numbers.
     let config = dir.path().join("people.toml");
     std::fs::write(
         &config,
-        "[[participants]]\nmodel = \"spatial\"\npreset = \"drifter\"\nlateral = \"left\"\n",
+        format!("[[participants]]\nmodel = \"{model}\"\npreset = \"{preset}\"\n{number}\n"),
     )
     .unwrap();
     let out = aware(&["simulate", "--config", p(&config), "--episodes", "2"]);
     assert!(out.status.success(), "{}", text(&out.stderr));
-    assert!(
-        text(&out.stdout).contains("drifter"),
-        "{}",
-        text(&out.stdout)
-    );
+    assert!(text(&out.stdout).contains(preset), "{}", text(&out.stdout));
+    (dir, config)
+}
+
+#[test]
+fn the_fourth_model_is_simulated_checked_and_evaluated_against_its_own_ideal_observer() {
+    let styles = ["mapper", "drifter", "cautious", "hasty"];
+    blind_model_round_trip("spatial", &styles, "drifter", "lateral = \"left\"");
 }
 
 #[test]
 fn the_fifth_model_is_simulated_checked_and_evaluated_against_its_own_ideal_observer() {
-    let dir = tmp();
-    let log = simulated_and_checked(
-        dir.path(),
-        "rehearsal",
-        &["rehearser", "glancer", "gambler", "wanderer"],
-    );
-    // The log carries each person's model and numbers: eval runs their ideal observer (no
-    // figure of the filter is asserted: the model is held out).
-    let v = evaluated(&log);
-    assert!(
-        v["predictors"]["ideal"]["overall"]["hit_rate"].is_number(),
-        "{v}"
-    );
-    // A population file names the model and a preset and may override its numbers; a key of
-    // another model is refused.
-    let config = dir.path().join("people.toml");
-    std::fs::write(
-        &config,
-        "[[participants]]\nmodel = \"rehearsal\"\npreset = \"wanderer\"\nfatigue = 2.0\n",
-    )
-    .unwrap();
-    let out = aware(&["simulate", "--config", p(&config), "--episodes", "2"]);
-    assert!(out.status.success(), "{}", text(&out.stderr));
-    assert!(
-        text(&out.stdout).contains("wanderer"),
-        "{}",
-        text(&out.stdout)
-    );
+    let styles = ["rehearser", "glancer", "gambler", "wanderer"];
+    let (_dir, config) = blind_model_round_trip("rehearsal", &styles, "wanderer", "fatigue = 2.0");
+    // A key of another model is refused.
     std::fs::write(
         &config,
         "[[participants]]\nmodel = \"rehearsal\"\nlateral = \"left\"\n",
