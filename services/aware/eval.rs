@@ -72,6 +72,12 @@ pub struct Args {
     /// Particles of the ideal observer, per participant (0: no ideal observer)
     #[arg(long, default_value_t = 256)]
     particles: usize,
+    /// When the ideal observer predicts an action: at the last event, as every other
+    /// predictor does (`event`), or at the action's own time (`action`: the time since the
+    /// last event known, what the person does not; a person who acts on time alone, as when
+    /// its patience runs out, is explained only so)
+    #[arg(long, value_enum, default_value = "event")]
+    ideal_at: IdealAt,
     /// Also run the adaptive filter with each person's prior fitted to the other people of the
     /// session (leave-one-participant-out), beside the default prior of the people before
     #[arg(long)]
@@ -227,11 +233,22 @@ pub struct Predictor {
     pub predictions: Vec<[f64; HumanAction::COUNT]>,
 }
 
+/// When the ideal observer predicts an action (`--ideal-at`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum IdealAt {
+    /// At the last event, as every other predictor.
+    Event,
+    /// At the action's own time.
+    Action,
+}
+
 /// The adaptive filter's runs beside its default one, each only if asked for.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct Extra<'a> {
     /// Each person's prior from the other people (`filter_lopo`).
     pub lopo: bool,
+    /// The ideal observer predicts each action at its own time (`--ideal-at action`).
+    pub ideal_at_action: bool,
     /// Each person pinned on its best of this many fixed profiles (`filter_best_fixed`).
     pub best_fixed: usize,
     /// A pilot cohort's sessions, whose people join the others' in the prior (`filter_pilot`).
@@ -250,6 +267,7 @@ pub fn all_predictors(
 ) -> Vec<Predictor> {
     let Extra {
         lopo,
+        ideal_at_action,
         best_fixed,
         pilot,
     } = *extra;
@@ -272,6 +290,7 @@ pub fn all_predictors(
                 .then(|| {
                     let c = IdealConfig {
                         particles,
+                        at_action: ideal_at_action,
                         ..IdealConfig::default()
                     };
                     ideal_predictions(episodes, params, c)
@@ -468,6 +487,7 @@ impl Evaluated {
             args.particles,
             &Extra {
                 lopo: args.lopo,
+                ideal_at_action: args.ideal_at == IdealAt::Action,
                 best_fixed: args.best_fixed,
                 pilot: &session.pilot,
             },

@@ -156,6 +156,11 @@ pub trait OnlinePredictor {
     fn start_episode(&mut self, task: &crate::task::TaskGraph);
     fn update(&mut self, t_ns: u64, event: &Event);
     fn predict(&self) -> [f64; HumanAction::COUNT];
+    /// The prediction for an action that comes at `t_ns` (after the last event; what it is,
+    /// not yet known): by default the prediction at the last event.
+    fn predict_at(&self, _t_ns: u64) -> [f64; HumanAction::COUNT] {
+        self.predict()
+    }
 }
 
 /// Runs `predictor` over `episodes` (in order; a change of participant starts a new session)
@@ -174,7 +179,7 @@ pub fn online_predictions(
         predictor.start_episode(&ep.task);
         for e in &ep.events {
             if action_of(&e.event).is_some() {
-                out.push(predictor.predict());
+                out.push(predictor.predict_at(e.t_ns));
             }
             predictor.update(e.t_ns, &e.event);
         }
@@ -215,6 +220,13 @@ pub fn ideal_predictions(
             self.observer
                 .as_ref()
                 .map_or([0.0; HumanAction::COUNT], |o| o.predict())
+        }
+        fn predict_at(&self, t_ns: u64) -> [f64; HumanAction::COUNT] {
+            match self.observer.as_ref() {
+                Some(o) if self.config.at_action => o.predict_at(t_ns),
+                Some(o) => o.predict(),
+                None => [0.0; HumanAction::COUNT],
+            }
         }
     }
     if episodes

@@ -30,6 +30,11 @@ pub struct IdealConfig {
     /// Resample when the effective sample size falls below this share of the particles.
     pub resample_below: f64,
     pub seed: u64,
+    /// Predict each action at its own time (each particle's policy after the time that
+    /// passed since the last event: memory faded, patience run), as the weighing of the action
+    /// already reads it; else at the last event, as every other predictor does. A model whose
+    /// person acts on time alone (patience that runs out between events) is explained only so.
+    pub at_action: bool,
 }
 
 impl Default for IdealConfig {
@@ -38,6 +43,7 @@ impl Default for IdealConfig {
             particles: 256,
             resample_below: 0.5,
             seed: 1,
+            at_action: false,
         }
     }
 }
@@ -132,6 +138,13 @@ impl IdealObserver {
 
     /// The predicted distribution over the 12 actions, at the time of the last event.
     pub fn predict(&self) -> [f64; HumanAction::COUNT] {
+        self.predict_at(self.t_ns)
+    }
+
+    /// The same for an action that comes at `t_ns`: each particle's policy then (its memory
+    /// faded and its patience run that much further), as the weighing of the action reads it.
+    pub fn predict_at(&self, t_ns: u64) -> [f64; HumanAction::COUNT] {
+        let t_ns = t_ns.max(self.t_ns);
         let mut out = [0.0; HumanAction::COUNT];
         let Some(task) = &self.task else {
             return out;
@@ -140,7 +153,7 @@ impl IdealObserver {
             if w <= 0.0 {
                 continue;
             }
-            let policy = p.policy(task, self.t_ns).given_acting();
+            let policy = p.policy(task, t_ns).given_acting();
             for (o, q) in out.iter_mut().zip(policy) {
                 *o += w * q;
             }

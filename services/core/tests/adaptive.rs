@@ -118,6 +118,36 @@ fn the_ideal_observer_predicts_a_deterministic_participant_perfectly() {
     assert!(s.likelihood > 0.99, "likelihood {}", s.likelihood);
 }
 
+#[test]
+fn a_person_who_loses_patience_between_events_is_explained_only_at_the_actions_time() {
+    // Spatial people who think it is the robot's turn look or guess once their patience runs
+    // out, with no event in between: at the last event every copy of them surely waits.
+    let config = SessionConfig::default();
+    let (mut at_event, mut at_action) = (0, 0);
+    for seed in 2..4 {
+        let people = aware_core::experiment::population(
+            aware_core::experiment::PopulationModel::Spatial,
+            9,
+            seed,
+        );
+        let eps = simulate(&people, &config, seed).unwrap();
+        let params: BTreeMap<u32, PersonParams> =
+            people.iter().map(|p| (p.id, p.params.clone())).collect();
+        let ms = moments(&eps);
+        for (at, count) in [(false, &mut at_event), (true, &mut at_action)] {
+            let c = IdealConfig {
+                particles: 32,
+                at_action: at,
+                ..IdealConfig::default()
+            };
+            let ideal = ideal_predictions(&eps, &params, c).unwrap();
+            *count += score(&ms, &ideal, |_| true, 0, 1).unexplained;
+        }
+    }
+    assert!(at_event > 0, "no impatient action to explain");
+    assert_eq!(at_action, 0, "{at_event} unexplained at the last event");
+}
+
 /// A participant that never remembers a button: it looks at the state before every press.
 fn state_checker_by_rote() -> ParticipantParams {
     ParticipantParams {
