@@ -32,7 +32,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 
-use crate::person::{ActionPolicy, BeliefSnapshot, Delay, Person, WorldView};
+use crate::person::{self, ActionPolicy, BeliefSnapshot, Delay, Person, WorldView};
 use crate::rules::{Event, GatherKind, HumanAction};
 use crate::task::{Actor, Colour, EdgeId, StateId, TaskGraph};
 
@@ -251,7 +251,7 @@ impl ChunkParams {
         let mut p = ROTATION[i % ROTATION.len()]();
         let mut rng =
             ChaCha8Rng::seed_from_u64(seed ^ (i as u64).wrapping_mul(0xD1B5_4A32_D192_ED03));
-        let mut vary = |x: f64, spread: f64| x * (1.0 + spread * (rng.random::<f64>() * 2.0 - 1.0));
+        let mut vary = |x: f64, spread: f64| person::vary_uniform(&mut rng, x, spread);
         p.chunk_ms = vary(p.chunk_ms, 0.3);
         p.encode_p = vary(p.encode_p, 0.1).clamp(0.5, 1.0);
         p.interference = vary(p.interference, 0.4).clamp(0.0, 0.6);

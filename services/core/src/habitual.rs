@@ -34,7 +34,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Exp, Normal};
 
-use crate::person::{ActionPolicy, BeliefSnapshot, Delay, Person, WorldView};
+use crate::person::{self, ActionPolicy, BeliefSnapshot, Delay, Person, WorldView};
 use crate::rules::{Event, GatherKind, HumanAction};
 use crate::task::{Actor, Colour, EdgeId, StateId, TaskGraph};
 
@@ -266,7 +266,7 @@ impl HabitParams {
         let mut p = ROTATION[i % ROTATION.len()]();
         let mut rng =
             ChaCha8Rng::seed_from_u64(seed ^ (i as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
-        let mut vary = |x: f64, spread: f64| x * (1.0 + spread * (rng.random::<f64>() * 2.0 - 1.0));
+        let mut vary = |x: f64, spread: f64| person::vary_uniform(&mut rng, x, spread);
         p.encode_ms = vary(p.encode_ms, 0.25);
         p.encode_p = vary(p.encode_p, 0.1).clamp(0.3, 1.0);
         p.decay = vary(p.decay, 0.15);

@@ -213,6 +213,20 @@ pub(crate) fn uniform(rng: &mut impl Rng) -> f64 {
     rng.random()
 }
 
+/// A preset's parameter varied for one drawn person by a uniform factor in
+/// [1 − `spread`, 1 + `spread`).
+pub(crate) fn vary_uniform(rng: &mut impl Rng, x: f64, spread: f64) -> f64 {
+    x * (1.0 + spread * (rng.random::<f64>() * 2.0 - 1.0))
+}
+
+/// A preset's parameter varied for one drawn person by a log-normal factor, e^(σz) with the
+/// standard normal z kept within ±2.
+pub(crate) fn vary_log_normal(rng: &mut impl Rng, x: f64, sigma: f64) -> f64 {
+    use rand_distr::{Distribution, StandardNormal};
+    let z: f64 = StandardNormal.sample(rng);
+    x * (sigma * z.clamp(-2.0, 2.0)).exp()
+}
+
 /// The wait until it reconsiders while waiting: exponential with mean `recheck_ms`, between
 /// 50 ms and 30 s.
 pub(crate) fn recheck_ns(rng: &mut impl Rng, recheck_ms: f64) -> u64 {

@@ -57,7 +57,7 @@ use std::sync::Arc;
 
 use rand::{RngCore, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use rand_distr::{Distribution, Exp, Gamma, StandardNormal};
+use rand_distr::{Distribution, Exp, Gamma};
 
 use crate::person::{self, ActionPolicy, BeliefSnapshot, Decision, Delay, Person, WorldView};
 use crate::rules::{Event, GatherKind, HumanAction};
@@ -281,10 +281,7 @@ impl RehearsalParams {
         ];
         let mut p = ROTATION[i % ROTATION.len()]();
         let mut rng = ChaCha8Rng::seed_from_u64(seed.rotate_left(17) ^ 0x00E4_EA25_A150_0005);
-        let mut scale = |x: f64, sigma: f64| {
-            let z: f64 = StandardNormal.sample(&mut rng);
-            x * (sigma * z.clamp(-2.0, 2.0)).exp()
-        };
+        let mut scale = |x: f64, sigma: f64| person::vary_log_normal(&mut rng, x, sigma);
         p.read_ms = scale(p.read_ms, 0.15);
         p.encode_p = scale(p.encode_p, 0.1).clamp(0.4, 1.0);
         p.primacy = scale(p.primacy, 0.1).clamp(0.4, 1.0);

@@ -236,10 +236,7 @@ impl SpatialParams {
         ];
         let mut p = ROTATION[i % ROTATION.len()]();
         let mut rng = ChaCha8Rng::seed_from_u64(seed.rotate_left(29) ^ 0x5A7A_11E5_0F00_0004);
-        let mut scale = |x: f64, sigma: f64| {
-            let z: f64 = StandardNormal.sample(&mut rng);
-            x * (sigma * z.clamp(-2.0, 2.0)).exp()
-        };
+        let mut scale = |x: f64, sigma: f64| person::vary_log_normal(&mut rng, x, sigma);
         p.span = scale(p.span, 0.15).clamp(2.0, 4.0);
         p.push = scale(p.push, 0.15).clamp(0.3, 1.0);
         p.encode_ms = scale(p.encode_ms, 0.2);
