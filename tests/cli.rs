@@ -202,7 +202,40 @@ fn blind_model_round_trip(
 #[test]
 fn the_fourth_model_is_simulated_checked_and_evaluated_against_its_own_ideal_observer() {
     let styles = ["mapper", "drifter", "cautious", "hasty"];
-    blind_model_round_trip("spatial", &styles, "drifter", "lateral = \"left\"");
+    let (dir, _) = blind_model_round_trip("spatial", &styles, "drifter", "lateral = \"left\"");
+    // Its people lose patience with no event in between: the ideal observer explains them
+    // at the action's time (the default) and not at the last event, and says which it did.
+    let log = dir.path().join("spatial.jsonl");
+    let ideal = |at: Option<&str>| {
+        let mut args = vec![
+            "eval",
+            p(&log),
+            "--json",
+            "--bootstrap",
+            "0",
+            "--particles",
+            "16",
+        ];
+        if let Some(at) = at {
+            args.extend(["--ideal-at", at]);
+        }
+        let out = aware(&args);
+        assert!(out.status.success(), "{}", text(&out.stderr));
+        let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        let ideal = &v["predictors"]["ideal"];
+        (
+            ideal["overall"]["unexplained"].as_u64().unwrap(),
+            ideal["what"].as_str().unwrap().to_string(),
+        )
+    };
+    let (at_action, what) = ideal(None);
+    let (at_event, what_event) = ideal(Some("event"));
+    assert!(what.ends_with("at each action's time"), "{what}");
+    assert!(what_event.ends_with("at the last event"), "{what_event}");
+    assert!(
+        at_event > at_action,
+        "{at_event} unexplained at the event, {at_action} at the action"
+    );
 }
 
 #[test]

@@ -72,11 +72,12 @@ pub struct Args {
     /// Particles of the ideal observer, per participant (0: no ideal observer)
     #[arg(long, default_value_t = 256)]
     particles: usize,
-    /// When the ideal observer predicts an action: at the last event, as every other
-    /// predictor does (`event`), or at the action's own time (`action`: the time since the
-    /// last event known, what the person does not; a person who acts on time alone, as when
-    /// its patience runs out, is explained only so)
-    #[arg(long, value_enum, default_value = "event")]
+    /// When the ideal observer predicts an action: at the action's own time (`action`: the
+    /// time since the last event known, what the person does not; a person who acts on time
+    /// alone, as when its patience runs out, is explained only so), or at the last event, as
+    /// every other predictor does (`event`: the ceiling of stops 1–36, which gave some actions
+    /// no chance)
+    #[arg(long, value_enum, default_value = "action")]
     ideal_at: IdealAt,
     /// Also run the adaptive filter with each person's prior fitted to the other people of the
     /// session (leave-one-participant-out), beside the default prior of the people before
@@ -247,8 +248,9 @@ pub enum IdealAt {
 pub struct Extra<'a> {
     /// Each person's prior from the other people (`filter_lopo`).
     pub lopo: bool,
-    /// The ideal observer predicts each action at its own time (`--ideal-at action`).
-    pub ideal_at_action: bool,
+    /// The ideal observer predicts each action at the last event (`--ideal-at event`), not
+    /// at the action's own time.
+    pub ideal_at_event: bool,
     /// Each person pinned on its best of this many fixed profiles (`filter_best_fixed`).
     pub best_fixed: usize,
     /// A pilot cohort's sessions, whose people join the others' in the prior (`filter_pilot`).
@@ -267,7 +269,7 @@ pub fn all_predictors(
 ) -> Vec<Predictor> {
     let Extra {
         lopo,
-        ideal_at_action,
+        ideal_at_event,
         best_fixed,
         pilot,
     } = *extra;
@@ -290,7 +292,7 @@ pub fn all_predictors(
                 .then(|| {
                     let c = IdealConfig {
                         particles,
-                        at_action: ideal_at_action,
+                        at_action: !ideal_at_event,
                         ..IdealConfig::default()
                     };
                     ideal_predictions(episodes, params, c)
@@ -438,7 +440,11 @@ pub fn all_predictors(
     if let Some(p) = ideal {
         list.push(Predictor {
             name: "ideal",
-            what: "the ideal observer: a particle filter with the participant's true model and parameters, seeing what the robot sees",
+            what: if ideal_at_event {
+                "the ideal observer: a particle filter with the participant's true model and parameters, seeing what the robot sees, predicting at the last event"
+            } else {
+                "the ideal observer: a particle filter with the participant's true model and parameters, seeing what the robot sees, predicting at each action's time"
+            },
             predictions: p,
         });
     }
@@ -487,7 +493,7 @@ impl Evaluated {
             args.particles,
             &Extra {
                 lopo: args.lopo,
-                ideal_at_action: args.ideal_at == IdealAt::Action,
+                ideal_at_event: args.ideal_at == IdealAt::Event,
                 best_fixed: args.best_fixed,
                 pilot: &session.pilot,
             },

@@ -10,8 +10,10 @@
 //!
 //! Reading of "what the robot sees": actions are evidence by what they are, not by when they
 //! came (a particle's timing is not matched to the participant's); between two observed
-//! events the participant waited, so each particle waits too (its waiting clock starts). The
-//! prediction after an event is made at that event's time, as the filter's.
+//! events the participant waited, so each particle waits too (its waiting clock starts). An
+//! action is predicted at its own time (`IdealConfig::at_action`, the default: each
+//! particle's policy after the time since the last event, as the action's weighing reads it),
+//! or at the last event's time, as the filter predicts.
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -32,8 +34,9 @@ pub struct IdealConfig {
     pub seed: u64,
     /// Predict each action at its own time (each particle's policy after the time that
     /// passed since the last event: memory faded, patience run), as the weighing of the action
-    /// already reads it; else at the last event, as every other predictor does. A model whose
-    /// person acts on time alone (patience that runs out between events) is explained only so.
+    /// already reads it — the default; else at the last event, as every other predictor does.
+    /// A model whose person acts on time alone (patience that runs out between events) is
+    /// explained only at the action's time.
     pub at_action: bool,
 }
 
@@ -43,7 +46,7 @@ impl Default for IdealConfig {
             particles: 256,
             resample_below: 0.5,
             seed: 1,
-            at_action: false,
+            at_action: true,
         }
     }
 }
