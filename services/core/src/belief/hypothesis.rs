@@ -77,13 +77,23 @@ impl Known {
     pub(crate) fn remove(&mut self, e: EdgeId) {
         if let Some(i) = self.position(e) {
             let n = usize::from(self.len);
-            self.edges.copy_within(i + 1..n, i);
-            self.since_ns.copy_within(i + 1..n, i);
-            self.tags.copy_within(i + 1..n, i);
-            // Clear the vacated slot: equal sets must compare equal, whole arrays included.
-            self.edges[n - 1] = 0;
-            self.since_ns[n - 1] = 0;
-            self.tags[n - 1] = 0;
+            // Slot by slot over the whole (fixed) arrays: a few moves, where `copy_within` on
+            // these short slices called memmove three times (a task display inserts a few
+            // buttons into every hypothesis it splits).
+            let old = *self;
+            for j in 0..MAX_MEM {
+                if j + 1 < n && j >= i {
+                    self.edges[j] = old.edges[j + 1];
+                    self.since_ns[j] = old.since_ns[j + 1];
+                    self.tags[j] = old.tags[j + 1];
+                } else if j + 1 == n {
+                    // Clear the vacated slot: equal sets must compare equal, whole arrays
+                    // included.
+                    self.edges[j] = 0;
+                    self.since_ns[j] = 0;
+                    self.tags[j] = 0;
+                }
+            }
             self.len -= 1;
         }
     }
@@ -115,9 +125,19 @@ impl Known {
         // Keep edge order so that equal sets compare equal.
         let n = usize::from(self.len);
         let at = self.edges[..n].iter().position(|&x| x > e.0).unwrap_or(n);
-        self.edges.copy_within(at..n, at + 1);
-        self.since_ns.copy_within(at..n, at + 1);
-        self.tags.copy_within(at..n, at + 1);
+        // Those after it move up one, slot by slot (as in `remove`).
+        assert!(
+            n < MAX_MEM,
+            "a full set takes no button without forgetting one"
+        );
+        let old = *self;
+        for j in 0..MAX_MEM {
+            if j > at && j <= n {
+                self.edges[j] = old.edges[j - 1];
+                self.since_ns[j] = old.since_ns[j - 1];
+                self.tags[j] = old.tags[j - 1];
+            }
+        }
         self.edges[at] = e.0;
         self.since_ns[at] = t_ns;
         self.tags[at] = tag;
