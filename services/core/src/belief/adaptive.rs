@@ -369,7 +369,8 @@ struct Item {
 }
 
 impl Item {
-    /// How probably profile `p` recalls it, unprimed.
+    /// How probably profile `p` recalls it, unprimed (the policy reads it through [`Held`]).
+    #[cfg(test)]
     fn recall(&self, p: &Profile) -> f64 {
         self.held(p) * self.decay[p.half_life]
     }
@@ -384,19 +385,72 @@ impl Item {
     /// What of it `p` holds before it fades: 0 beyond its memory or past what the look held,
     /// else the share the look held of it times how probably it was learnt.
     fn held(&self, p: &Profile) -> f64 {
-        if usize::from(self.rank) >= p.n_mem {
+        self.share(&p.memory()) * p.learnt(self.tag)
+    }
+
+    /// The share of it memory `m` holds (a profile's [`Item::held`] but for how probably it
+    /// was learnt): 0 beyond the memory or past what the look held. (Where it is 0, so is the
+    /// product: the learning probability is positive.)
+    fn share(&self, m: &Memory) -> f64 {
+        if usize::from(self.rank) >= m.n_mem {
             return 0.0;
         }
         // The look held this many buttons along the way: the next ones were not learnt.
-        let held = if p.encode_s > 0.0 {
-            self.looked_s / p.encode_s - f64::from(source::position(self.tag))
+        let held = if m.encode_s > 0.0 {
+            self.looked_s / m.encode_s - f64::from(source::position(self.tag))
         } else {
             f64::INFINITY
         };
         if held <= 0.0 {
             return 0.0;
         }
-        held.min(1.0) * p.learnt(self.tag)
+        held.min(1.0)
+    }
+}
+
+/// What of a column's learnt buttons one memory holds, and how they fade for it: each
+/// button's [`Item::share`] and its decay in the memory's half-life class (for a next button
+/// also its decay since the press that primed it). Computed once per column and memory for
+/// all the profiles mixed with that memory, so that the policy of a row only multiplies in
+/// how probably the profile learnt each button ([`Held::recall`]): the same products, in the
+/// same order, as [`Item::recall`] and [`Next::recall`].
+#[derive(Debug, Clone, Copy, Default)]
+struct Held {
+    /// Share, decay and primed decay of each next button (0s where it is not learnt).
+    next: [[f64; 3]; NEXT],
+    /// Share and decay of each button ahead.
+    ahead: [[f64; 2]; AHEAD],
+}
+
+impl Held {
+    fn of(m: &Memory, f: &Features) -> Held {
+        let c = m.half_life;
+        let mut held = Held::default();
+        for (h, (_, next, _)) in held.next.iter_mut().zip(&f.next[..usize::from(f.n_next)]) {
+            if let Some(n) = next {
+                *h = [n.item.share(m), n.item.decay[c], n.primed[c]];
+            }
+        }
+        for (h, item) in held
+            .ahead
+            .iter_mut()
+            .zip(&f.ahead[..usize::from(f.n_ahead)])
+        {
+            *h = [item.share(m), item.decay[c]];
+        }
+        held
+    }
+
+    /// [`Item::recall`] of the `k`-th button ahead, tagged `tag`, for profile `p`.
+    fn ahead(&self, k: usize, tag: u8, p: &Profile) -> f64 {
+        let [share, decay] = self.ahead[k];
+        share * p.learnt(tag) * decay
+    }
+
+    /// [`Next::recall`] of the `j`-th next button, tagged `tag`, for profile `p`.
+    fn next(&self, j: usize, tag: u8, p: &Profile) -> f64 {
+        let [share, decay, primed] = self.next[j];
+        share * p.learnt(tag) * (decay + p.chain * (primed - decay))
     }
 }
 
@@ -493,6 +547,15 @@ impl Prepared {
         Prepared::with(p, &Exps::of(p), f)
     }
 
+    /// Whether [`Prepared::with`] gives the same under features `f` and `g`: it reads whose
+    /// turn it is, α (but at the goal) and, while the robot acts, whether it tracks it.
+    fn alike(f: &Features, g: &Features) -> bool {
+        f.turn == g.turn
+            && (f.turn == Turn::Goal
+                || (f.alpha.to_bits() == g.alpha.to_bits()
+                    && (f.turn != Turn::Robot || f.track == g.track)))
+    }
+
     /// What the policy under `f` takes of profile `p`, whose exponentials are `e`.
     fn with(p: &Profile, e: &Exps, f: &Features) -> Prepared {
         let a = f.alpha;
@@ -569,27 +632,31 @@ fn policy_gaining(
     f: &Features,
 ) -> [f64; HumanAction::COUNT] {
     let mut out = [0.0; HumanAction::COUNT];
-    policy_into(&mut out, p, gain, prep, f);
+    policy_into(&mut out, p, gain, prep, f, &Held::of(&p.memory(), f));
     out
 }
 
-/// [`policy_gaining`] written into `out` (the table's row, without a copy).
+/// [`policy_gaining`] written into `out` (the table's row, without a copy). Returns how
+/// surely it knows the next button, at the own turn (the best recall of one; else 0).
+/// `held` is what of `f`'s buttons `p`'s memory holds ([`Held::of`]).
 fn policy_into(
     out: &mut [f64; HumanAction::COUNT],
     p: &Profile,
     gain: f64,
     prep: &Prepared,
     f: &Features,
-) {
+    held: &Held,
+) -> f64 {
     if let Prepared::Goal(q) = prep {
         *out = *q;
-        return;
+        return 0.0;
     }
+    let mut best = 0.0;
     *out = [0.0; HumanAction::COUNT];
     // How many of the buttons it could hold ahead it does not know, as a distribution: a
     // display of the task is worth more the more of them it lacks.
     let mut counts = [0.0; AHEAD + 1];
-    let window = unknown_ahead(p, f, &mut counts);
+    let window = unknown_ahead(p, f, held, &mut counts);
     let counts = &counts[..=window];
     match prep {
         Prepared::Goal(_) => {}
@@ -606,7 +673,7 @@ fn policy_into(
             let recall: [f64; NEXT] = std::array::from_fn(|j| {
                 next.get(j)
                     .and_then(|(_, i, _)| *i)
-                    .map_or(0.0, |i| i.recall(p))
+                    .map_or(0.0, |i| held.next(j, i.item.tag, p))
             });
             match planned {
                 Some(plan) => {
@@ -624,6 +691,7 @@ fn policy_into(
                     }
                 }
             }
+            best = recall[..next.len()].iter().copied().fold(0.0, f64::max);
             let r: f64 = intend.iter().sum();
             let know = know.by_count(gain, 1.0, counts);
             // A display of the task also reveals the next button it lacks.
@@ -641,6 +709,7 @@ fn policy_into(
         }
     }
     lapses(out, p.lapse);
+    best
 }
 
 /// Adds a share of four options to `out`: the press (`press_share` of it as a random colour;
@@ -667,25 +736,32 @@ fn lapses(out: &mut [f64; HumanAction::COUNT], lapse: f64) {
 /// The distribution of how many of the own buttons it could hold ahead (its window: the
 /// next `n_mem − 1` of its way on) it does not know — each learnt one known with its recall,
 /// independently; those it never learnt surely unknown — and the window's size.
-fn unknown_ahead(p: &Profile, f: &Features, dist: &mut [f64; AHEAD + 1]) -> usize {
+fn unknown_ahead(p: &Profile, f: &Features, held: &Held, dist: &mut [f64; AHEAD + 1]) -> usize {
     let window = usize::from(f.remaining)
         .min(p.n_mem.saturating_sub(1))
         .min(AHEAD);
     dist[0] = 1.0;
     let learnt = usize::from(f.n_ahead).min(window);
     for (k, item) in f.ahead[..learnt].iter().enumerate() {
-        let miss = 1.0 - item.recall(p);
+        let miss = 1.0 - held.ahead(k, item.tag, p);
         for c in (0..=k + 1).rev() {
             let stay = dist[c] * (1.0 - miss);
             let from = if c > 0 { dist[c - 1] * miss } else { 0.0 };
             dist[c] = stay + from;
         }
     }
-    // The rest of the window it never learnt.
+    // The rest of the window it never learnt: the counts move up by that many (element by
+    // element over the fixed array, where `copy_within` called memmove).
     let sure = window - learnt;
     if sure > 0 {
-        dist.copy_within(0..=learnt, sure);
-        dist[..sure].fill(0.0);
+        let learnt_dist = *dist;
+        for (c, d) in dist.iter_mut().enumerate() {
+            *d = if c < sure || c > window {
+                0.0
+            } else {
+                learnt_dist[c - sure]
+            };
+        }
     }
     window
 }
@@ -1147,8 +1223,10 @@ pub struct AdaptiveFilter {
     features: Vec<Features>,
     column: Vec<usize>,
     columns: Vec<usize>,
-    /// Each column's weight (its hypotheses').
+    /// Each column's weight (its hypotheses'), and how surely its features know the next
+    /// button (over the rows: the best recall of a next button; 0 but at the own turn).
     column_w: Vec<f64>,
+    know_next: Vec<f64>,
     /// The profiles and the memories heavy enough to count now (ascending), each active
     /// profile with each active memory (a row: profile-major), and the person model's
     /// policy of each row under each column's features (a row of columns per row).
@@ -1159,6 +1237,8 @@ pub struct AdaptiveFilter {
     profile_w: [f64; ACTIVE],
     memory_w: [f64; ACTIVE_MEMORY],
     row_w: Vec<f64>,
+    /// Each row's [`plan_gain`] (an exponential per row that only the rows change).
+    row_gain: Vec<f64>,
     /// The heaviest profile (every memory's likelihood is taken with it).
     lead: usize,
     /// What the active profiles, memories and rows were last chosen from: the two
@@ -1171,6 +1251,12 @@ pub struct AdaptiveFilter {
     /// The choosing's scratch: weights with their indices, sorted ([`heaviest`]).
     order: Vec<(f64, usize)>,
     table: Vec<[f64; HumanAction::COUNT]>,
+    /// What each column's buttons are to each active memory (column-major).
+    held: Vec<Held>,
+    /// For each column, the first column alike in what [`Prepared::with`] reads, and the
+    /// profile's prepared policy under each (the table's scratch).
+    prepared_at: Vec<usize>,
+    prepared: Vec<Prepared>,
     /// The context of the model-free component now (coarse, fine), and the model's own
     /// prediction (before the model-free component).
     context: (usize, usize),
@@ -1249,14 +1335,19 @@ impl AdaptiveFilter {
             column: Vec::with_capacity(cap),
             columns: Vec::with_capacity(cap),
             column_w: Vec::with_capacity(cap),
+            know_next: Vec::with_capacity(cap),
             active: Vec::with_capacity(k),
             active_memory: Vec::with_capacity(m),
             rows: Vec::with_capacity(PAIRS),
             profile_w: [0.0; ACTIVE],
             memory_w: [0.0; ACTIVE_MEMORY],
             row_w: Vec::with_capacity(PAIRS),
+            row_gain: Vec::with_capacity(PAIRS),
             lead: 0,
             table: Vec::with_capacity(PAIRS * cap),
+            held: Vec::with_capacity(ACTIVE_MEMORY * cap),
+            prepared_at: Vec::with_capacity(cap),
+            prepared: Vec::with_capacity(cap),
             context: (0, 0),
             model: [0.0; HumanAction::COUNT],
             intended: [0.0; HumanAction::COUNT],
@@ -1834,10 +1925,13 @@ impl AdaptiveFilter {
         }
         self.rows.clear();
         self.row_w.clear();
+        self.row_gain.clear();
         for &j in &self.active {
             for &m in &self.active_memory {
-                self.rows.push(self.profiles[j].with(self.memories[m]));
+                let row = self.profiles[j].with(self.memories[m]);
+                self.rows.push(row);
                 self.row_w.push(self.person[j] / mp * self.memory[m] / mm);
+                self.row_gain.push(plan_gain(&row));
             }
         }
     }
@@ -1847,11 +1941,32 @@ impl AdaptiveFilter {
         let hyps = self.structure.hyps();
         let stride = self.columns.len();
         let km = self.active_memory.len();
-        self.table.clear();
+        // Every entry is written below (`policy_into` sets the whole row): no need to clear.
         self.table
             .resize(self.rows.len() * stride, [0.0; HumanAction::COUNT]);
+        // What each column's buttons are to each active memory, once for all its profiles.
+        self.held.clear();
+        for &h in &self.columns {
+            for &m in &self.active_memory {
+                self.held
+                    .push(Held::of(&self.memories[m], &self.features[h]));
+            }
+        }
+        // Columns alike in what `Prepared::with` reads share what it computes (each profile's
+        // exponentials of α): the first such column's.
+        self.prepared_at.clear();
+        for (i, &h) in self.columns.iter().enumerate() {
+            let f = &self.features[h];
+            let first = self.columns[..i]
+                .iter()
+                .position(|&g| Prepared::alike(&self.features[g], f))
+                .unwrap_or(i);
+            self.prepared_at.push(first);
+        }
+        self.prepared.clear();
+        self.prepared
+            .resize(stride, Prepared::Goal([0.0; HumanAction::COUNT]));
         // What the policy takes of a profile beside its memory, once for all its memories.
-        let mut gains = [0.0; ACTIVE_MEMORY];
         for (r0, profile) in self.rows.chunks(km).enumerate() {
             let exps = self.exps[self.active[r0]];
             debug_assert_eq!(
@@ -1859,20 +1974,30 @@ impl AdaptiveFilter {
                 Exps::of(&profile[0]),
                 "profiles moved without their exps"
             );
-            for (g, p) in gains.iter_mut().zip(profile) {
-                *g = plan_gain(p);
-            }
+            let gains = &self.row_gain[r0 * km..(r0 + 1) * km];
             for (i, &h) in self.columns.iter().enumerate() {
                 let f = &self.features[h];
-                let prep = Prepared::with(&profile[0], &exps, f);
+                let first = self.prepared_at[i];
+                let prep = if first == i {
+                    Prepared::with(&profile[0], &exps, f)
+                } else {
+                    self.prepared[first]
+                };
+                self.prepared[i] = prep;
                 for (k, p) in profile.iter().enumerate() {
-                    policy_into(
-                        &mut self.table[(r0 * km + k) * stride + i],
+                    let r = r0 * km + k;
+                    let best = policy_into(
+                        &mut self.table[r * stride + i],
                         p,
                         gains[k],
                         &prep,
                         f,
+                        &self.held[i * km + k],
                     );
+                    // Over the rows in their order, as a sum over them alone would be.
+                    if f.turn == Turn::Human {
+                        self.know_next[i] += self.row_w[r] * best;
+                    }
                 }
             }
         }
@@ -1919,7 +2044,7 @@ impl AdaptiveFilter {
         let Some(i) = learnt.find(edge.0) else {
             return 0.0;
         };
-        let item = learnt.next(i, self.last_step_ns);
+        let item = learnt.next(i, self.last_step_ns, &mut Decays::at(learnt.t_ns));
         self.rows
             .iter()
             .zip(&self.row_w)
@@ -2034,30 +2159,14 @@ impl AdaptiveFilter {
             last_step_ns: self.last_step_ns,
             looks: &self.looks,
         };
-        // How surely each column's features know the next button.
-        let know_next = &mut self.scratch;
-        know_next.clear();
+        let mut decays = Decays::at(scene.t_ns);
         for h in self.structure.hyps() {
-            let f = features(&scene, &course, h);
+            let f = features(&scene, &course, h, &mut decays);
             let seen = self.columns.iter().position(|&c| self.features[c] == f);
             let col = seen.unwrap_or_else(|| {
-                let mut k = 0.0;
-                if f.turn == Turn::Human {
-                    for (p, w) in self.rows.iter().zip(&self.row_w) {
-                        let best = f.next[..usize::from(f.n_next)]
-                            .iter()
-                            .map(|(_, i, _)| i.map_or(0.0, |i| i.recall(p)))
-                            .fold(0.0, f64::max);
-                        k += w * best;
-                    }
-                }
-                know_next.push(k);
                 self.columns.push(self.features.len());
                 self.columns.len() - 1
             });
-            if f.turn == Turn::Human {
-                p_know_next += h.weight * know_next[col];
-            }
             self.column.push(col);
             self.features.push(f);
         }
@@ -2066,6 +2175,16 @@ impl AdaptiveFilter {
             Some(Actor::Robot) => 1,
             None => 2,
         };
+        // How surely each column's features know the next button: the table's policy reads
+        // the same recalls (`model_prediction`).
+        self.know_next.clear();
+        self.know_next.resize(self.columns.len(), 0.0);
+        self.intended = self.model_prediction();
+        for (h, &col) in self.structure.hyps().iter().zip(&self.column) {
+            if self.features[self.columns[col]].turn == Turn::Human {
+                p_know_next += h.weight * self.know_next[col];
+            }
+        }
         let coarse = turn * 2 + usize::from(self.after_robot);
         let know = if p_know_next < 0.3 {
             0
@@ -2077,7 +2196,6 @@ impl AdaptiveFilter {
         let fine = ((coarse * 3 + know) * 5 + usize::from(self.last_kind)) * 2
             + usize::from(self.mistaken);
         self.context = (coarse, fine);
-        self.intended = self.model_prediction();
         self.model = self.slips.apply(&self.intended);
         self.ritual_now = if turn == 0 && self.after_robot {
             self.ritual.rate()
@@ -2761,20 +2879,15 @@ impl Learnt<'_> {
         self.items[..self.n].iter().position(|x| x.0 == e)
     }
 
-    /// 2^(−age / half-life) of each class for something learnt at `since`.
-    fn decay(&self, since: u64) -> [f64; 3] {
-        let age_s = self.t_ns.saturating_sub(since) as f64 * 1e-9;
-        std::array::from_fn(|c| (-age_s * std::f64::consts::LN_2 / HALF_LIVES_S[c]).exp())
-    }
-
-    /// The `i`-th learnt button, primed at `primed_at` if it is the next of its path.
-    fn next(&self, i: usize, primed_at: Option<u64>) -> Next {
-        let item = self.item(i);
+    /// The `i`-th learnt button, primed at `primed_at` if it is the next of its path (its
+    /// decays from `decays`, of this time).
+    fn next(&self, i: usize, primed_at: Option<u64>, decays: &mut Decays) -> Next {
+        let item = self.item(i, decays);
         let since = self.items[i].1;
         Next {
             item,
             primed: match primed_at {
-                Some(t) if t > since && source::on_path(item.tag) => self.decay(t),
+                Some(t) if t > since && source::on_path(item.tag) => decays.of(t),
                 _ => item.decay,
             },
         }
@@ -2782,7 +2895,7 @@ impl Learnt<'_> {
 
     /// The `i`-th learnt button: ranked the last learnt first (ties: the first along the
     /// path first).
-    fn item(&self, i: usize) -> Item {
+    fn item(&self, i: usize, decays: &mut Decays) -> Item {
         let (_, since, tag) = self.items[i];
         let rank = self.items[..self.n]
             .iter()
@@ -2794,8 +2907,45 @@ impl Learnt<'_> {
             tag,
             rank,
             looked_s: self.looks.looked_s(since, tag, self.t_ns),
-            decay: self.decay(since),
+            decay: decays.of(since),
         }
+    }
+}
+
+/// The decays at one time of what was learnt at the times met so far (2^(−age / half-life)
+/// of each class): the hypotheses share when they learnt, so that of the three exponentials
+/// per button of each hypothesis an event computes those of each time once. (At most
+/// [`Decays::CAP`] times are kept; the others are computed where they are asked for.)
+#[derive(Debug, Clone, Copy)]
+struct Decays {
+    t_ns: u64,
+    n: usize,
+    at: [(u64, [f64; 3]); Decays::CAP],
+}
+
+impl Decays {
+    const CAP: usize = 16;
+
+    fn at(t_ns: u64) -> Decays {
+        Decays {
+            t_ns,
+            n: 0,
+            at: [(0, [0.0; 3]); Decays::CAP],
+        }
+    }
+
+    /// The decays of something learnt at `since`.
+    fn of(&mut self, since: u64) -> [f64; 3] {
+        if let Some(&(_, d)) = self.at[..self.n].iter().find(|x| x.0 == since) {
+            return d;
+        }
+        let age_s = self.t_ns.saturating_sub(since) as f64 * 1e-9;
+        let d = std::array::from_fn(|c| (-age_s * std::f64::consts::LN_2 / HALF_LIVES_S[c]).exp());
+        if self.n < Decays::CAP {
+            self.at[self.n] = (since, d);
+            self.n += 1;
+        }
+        d
     }
 }
 
@@ -2824,7 +2974,12 @@ fn on_way(task: &TaskGraph, reach: &[Vec<u64>], h: &Hypothesis, state: StateId) 
 }
 
 /// The features of hypothesis `h` in `scene`.
-fn features(scene: &Scene<'_>, course: &Course<'_>, h: &Hypothesis) -> Features {
+fn features(
+    scene: &Scene<'_>,
+    course: &Course<'_>,
+    h: &Hypothesis,
+    decays: &mut Decays,
+) -> Features {
     let Course {
         reach,
         choice_p,
@@ -2858,7 +3013,7 @@ fn features(scene: &Scene<'_>, course: &Course<'_>, h: &Hypothesis) -> Features 
         for &e in task.outgoing(h.mu_s) {
             if usize::from(f.n_next) < NEXT {
                 let c = task.edge(e).colour.index() as u8;
-                let it = find(e.0).map(|i| learnt.next(i, last_step_ns));
+                let it = find(e.0).map(|i| learnt.next(i, last_step_ns, decays));
                 f.next[usize::from(f.n_next)] = (c, it, pick[e.index()]);
                 f.n_next += 1;
             }
@@ -2885,7 +3040,7 @@ fn features(scene: &Scene<'_>, course: &Course<'_>, h: &Hypothesis) -> Features 
     }
     order[..m].sort_unstable();
     for &(_, i) in &order[..m.min(AHEAD)] {
-        f.ahead[usize::from(f.n_ahead)] = learnt.item(i);
+        f.ahead[usize::from(f.n_ahead)] = learnt.item(i, decays);
         f.n_ahead += 1;
     }
     f.remaining = if planned > 0 {
