@@ -101,19 +101,28 @@ pub fn domain_config(domain: &str) -> Result<iceoryx2::config::Config, RuntimeEr
     Ok(config)
 }
 
+/// How long [`clean_stale`] waits for another cleaner of a dead node to finish (one of this
+/// process takes well under a millisecond; a cleaner that crashed midway holds it for good, and
+/// then the node is left for the next to join).
+pub const CLEAN_WAIT: std::time::Duration = std::time::Duration::from_millis(250);
+
 /// Removes what crashed processes of `domain` left in shared memory. Returns how many dead
 /// nodes were cleaned. A node that looks dead but whose process lives is left alone: iceoryx2
 /// can see a node that another process is creating that very moment as dead, and removing
 /// its files then breaks that process ("the static storage was already removed"), which is
 /// how one of a graph's processes starting beside the others failed to come up. (For the same
 /// reason [`domain_config`] turns iceoryx2's own unguarded cleanups off.)
+///
+/// It waits (up to [`CLEAN_WAIT`] a node) while another cleans: iceoryx2 lets one thread of a
+/// process clean at a time and the others' `try_remove_stale_resources` fail at once, so a
+/// process whose threads join domains side by side (the tests do) would skip a dead node.
 pub fn clean_stale(config: &iceoryx2::config::Config) -> usize {
     use iceoryx2::node::NodeView;
     let mut cleaned = 0;
     let _ = Node::<ipc::Service>::list(config, |state| {
         if let NodeState::Dead(view) = state
             && !process_lives(node_pid(view.id()))
-            && view.try_remove_stale_resources().is_ok()
+            && view.blocking_remove_stale_resources(CLEAN_WAIT).is_ok()
         {
             cleaned += 1;
         }
@@ -1626,6 +1635,39 @@ mod tests {
         let _out = rt.publisher(B)?;
         let _sub = rt.subscriber(A)?;
         Ok(())
+    }
+
+    #[test]
+    fn processes_joining_side_by_side_each_clean_their_crashed_node() -> Result<(), RuntimeError> {
+        // iceoryx2 lets one thread of a process remove stale resources at a time; the others'
+        // tries fail at once. Joiners in four domains at the same moment must each still
+        // clean the node a crash left in theirs (a joiner once skipped it under CI's load).
+        let domains: Vec<Domain> = (0..4).map(|i| Domain::new(&format!("side{i}"))).collect();
+        for d in &domains {
+            crashed_member(&d.0, || ());
+            assert_eq!(live_nodes(&d.0), 0);
+        }
+        let start = std::sync::Barrier::new(domains.len());
+        std::thread::scope(|s| {
+            let joined: Vec<_> = domains
+                .iter()
+                .map(|d| {
+                    let start = &start;
+                    s.spawn(move || {
+                        start.wait();
+                        let rt = Runtime::new("next", &d.0)?;
+                        let config = domain_config(&d.0)?;
+                        // Nothing left to clean: the joiner did it.
+                        Ok::<_, RuntimeError>((clean_stale(&config), live_nodes(&d.0), rt))
+                    })
+                })
+                .collect();
+            for j in joined {
+                let (left, alive, _rt) = j.join().expect("a joiner panicked")?;
+                assert_eq!((left, alive), (0, 1));
+            }
+            Ok(())
+        })
     }
 
     #[test]
