@@ -55,7 +55,11 @@ impl DomainLock {
                     let _ = file.read_to_string(&mut pid);
                     let pid = pid.trim();
                     // A clean holds it for a moment (`remove_domain_unheld`): wait for it.
-                    if pid == aware_runtime::CLEANING && cleaning_since.elapsed() < CLEAN_WAIT {
+                    // Empty, it is being taken — by a clean that has yet to write "clean"
+                    // (it makes the file, then locks, then writes), or by a launcher that
+                    // has yet to write its pid: wait to see which.
+                    let taking = pid == aware_runtime::CLEANING || pid.is_empty();
+                    if taking && cleaning_since.elapsed() < CLEAN_WAIT {
                         std::thread::sleep(Duration::from_millis(5));
                         continue;
                     }
