@@ -441,9 +441,9 @@ pub fn all_predictors(
         list.push(Predictor {
             name: "ideal",
             what: if ideal_at_event {
-                "the ideal observer: a particle filter with the participant's true model and parameters, seeing what the robot sees, predicting at the last event"
+                IDEAL_AT_EVENT
             } else {
-                "the ideal observer: a particle filter with the participant's true model and parameters, seeing what the robot sees, predicting at each action's time"
+                IDEAL_AT_ACTION
             },
             predictions: p,
         });
@@ -763,6 +763,19 @@ fn print_paper() {
 const BLOCKS: [(u32, u32); 5] = [(0, 5), (5, 10), (10, 15), (15, 20), (20, 25)];
 
 /// Which predictors the learning curve shows.
+/// What the ideal observer's row is, by the moment it predicts at (`--ideal-at`).
+macro_rules! ideal_what {
+    ($moment:literal) => {
+        concat!(
+            "the ideal observer: a particle filter with the participant's true model and parameters, ",
+            "seeing what the robot sees, predicting at ",
+            $moment
+        )
+    };
+}
+const IDEAL_AT_EVENT: &str = ideal_what!("the last event");
+const IDEAL_AT_ACTION: &str = ideal_what!("each action's time");
+
 const CURVE: [&str; 5] = ["filter", "paper", "rules", "ideal", "oracle"];
 
 /// A predictor's name as a chart's legend says it.

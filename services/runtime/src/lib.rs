@@ -104,7 +104,7 @@ pub fn domain_config(domain: &str) -> Result<iceoryx2::config::Config, RuntimeEr
 /// How long [`clean_stale`] waits for another cleaner of a dead node to finish (one of this
 /// process takes well under a millisecond; a cleaner that crashed midway holds it for good, and
 /// then the node is left for the next to join).
-pub const CLEAN_WAIT: std::time::Duration = std::time::Duration::from_millis(250);
+pub const DEAD_NODE_WAIT: std::time::Duration = std::time::Duration::from_millis(250);
 
 /// Removes what crashed processes of `domain` left in shared memory. Returns how many dead
 /// nodes were cleaned. A node that looks dead but whose process lives is left alone: iceoryx2
@@ -113,7 +113,7 @@ pub const CLEAN_WAIT: std::time::Duration = std::time::Duration::from_millis(250
 /// how one of a graph's processes starting beside the others failed to come up. (For the same
 /// reason [`domain_config`] turns iceoryx2's own unguarded cleanups off.)
 ///
-/// It waits (up to [`CLEAN_WAIT`] a node) while another cleans: iceoryx2 lets one thread of a
+/// It waits (up to [`DEAD_NODE_WAIT`] a node) while another cleans: iceoryx2 lets one thread of a
 /// process clean at a time and the others' `try_remove_stale_resources` fail at once, so a
 /// process whose threads join domains side by side (the tests do) would skip a dead node.
 pub fn clean_stale(config: &iceoryx2::config::Config) -> usize {
@@ -122,7 +122,7 @@ pub fn clean_stale(config: &iceoryx2::config::Config) -> usize {
     let _ = Node::<ipc::Service>::list(config, |state| {
         if let NodeState::Dead(view) = state
             && !process_lives(node_pid(view.id()))
-            && view.blocking_remove_stale_resources(CLEAN_WAIT).is_ok()
+            && view.blocking_remove_stale_resources(DEAD_NODE_WAIT).is_ok()
         {
             cleaned += 1;
         }
