@@ -1074,6 +1074,51 @@ fn bench_latency_refuses_a_cpu_it_may_not_use() {
     );
 }
 
+/// `bench filter` counts the filter's own work per event and digests its predictions: the
+/// digest is the predictions' (the paper's filter has another), and the counts are there or
+/// the report says why not.
+#[test]
+fn bench_filter_counts_the_filters_work_and_digests_its_predictions() {
+    let run = |extra: &[&str]| -> serde_json::Value {
+        let mut args = vec![
+            "bench", "filter", "--model", "habitual", "--rounds", "2", "--json",
+        ];
+        args.extend_from_slice(extra);
+        let out = aware(&args);
+        assert!(out.status.success(), "{}", text(&out.stderr));
+        serde_json::from_slice(&out.stdout).unwrap_or_else(|e| panic!("{e}: {}", text(&out.stdout)))
+    };
+    let v = run(&[]);
+    assert_eq!(v["filter"], "adaptive");
+    assert_eq!(v["populations"], serde_json::json!(["habitual"]));
+    assert_eq!(v["rounds"].as_array().map(Vec::len), Some(2));
+    // Nine people's session: thousands of events, an action in a few of them.
+    let events = v["events"].as_u64().unwrap();
+    let predictions = v["predictions"].as_u64().unwrap();
+    assert!(
+        events > 1000 && predictions > 200 && predictions < events,
+        "{v}"
+    );
+    let digest = v["digest_crc32"].as_str().unwrap();
+    assert_eq!(digest.len(), 8, "{v}");
+    match v["counters_unavailable"].as_str() {
+        Some(why) => assert!(why.contains("perf_event_open"), "{why}"),
+        None => {
+            let per = v["instructions_per_event"]["median"].as_f64().unwrap();
+            assert!(per > 1000.0, "{v}");
+        }
+    }
+    assert!(v["ns_per_event"]["median"].as_f64().unwrap() > 0.0, "{v}");
+    // The paper's filter predicts otherwise: another digest.
+    let dir = tmp();
+    let config = dir.path().join("paper.toml");
+    std::fs::write(&config, "model = \"paper\"\n").unwrap();
+    let paper = run(&["--config", config.to_str().unwrap()]);
+    assert_eq!(paper["filter"], "paper");
+    assert_eq!(paper["events"], v["events"]);
+    assert_ne!(paper["digest_crc32"], v["digest_crc32"], "{paper}");
+}
+
 /// `bench figure` times the view's drawing of the belief and says what it measured.
 #[test]
 fn bench_figure_times_the_drawing_of_the_belief() {

@@ -1,4 +1,5 @@
-//! `aware bench`: the command line of the benchmarks (`aware_bench`), and the latency chart.
+//! `aware bench`: the command line of the benchmarks (`aware_bench`; the filter's own work,
+//! `bench_filter`), and the latency chart.
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -12,6 +13,10 @@ use aware_core::stats::{quantile, sorted};
 pub enum BenchCommand {
     /// Latency of the process graph, and the machine's floor
     Latency(LatencyArgs),
+    /// What the belief filter's own work costs per event on simulated sessions: the CPU's
+    /// instruction and cycle counters (steady from run to run where time is not), the time,
+    /// and a digest of its predictions (the same digest: the same predictions, bit for bit)
+    Filter(crate::bench_filter::FilterBenchArgs),
     /// Throughput of the recorder process under the graph's message mix
     Record {
         /// Messages to publish
@@ -71,6 +76,7 @@ pub fn run(cmd: BenchCommand) -> Result<ExitCode> {
                 print!("{}", report.text());
             }
         }
+        BenchCommand::Filter(args) => crate::bench_filter::run(&args)?,
         BenchCommand::Record {
             messages,
             output,

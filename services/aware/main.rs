@@ -3,6 +3,7 @@
 
 mod ab;
 mod bench;
+mod bench_filter;
 mod eval;
 mod launch;
 mod monitor;
@@ -80,7 +81,8 @@ enum Command {
     Iox2Config(topic::Iox2ConfigArgs),
     /// The domains on this machine: running graphs (their launcher and processes) and leftovers
     Domains(launch::DomainsArgs),
-    /// Benchmarks: `aware bench latency` (the graph against the machine's floor), `aware bench record`
+    /// Benchmarks: `aware bench latency` (the graph against the machine's floor), `aware bench filter`
+    /// (the filter's own work per event), `aware bench record`
     #[command(subcommand)]
     Bench(bench::BenchCommand),
     /// Run one built-in process of the graph (the launcher starts these)
