@@ -742,12 +742,32 @@ fn unknown_ahead(p: &Profile, f: &Features, held: &Held, dist: &mut [f64; AHEAD 
         .min(AHEAD);
     dist[0] = 1.0;
     let learnt = usize::from(f.n_ahead).min(window);
-    for (k, item) in f.ahead[..learnt].iter().enumerate() {
-        let miss = 1.0 - held.ahead(k, item.tag, p);
-        for c in (0..=k + 1).rev() {
-            let stay = dist[c] * (1.0 - miss);
-            let from = if c > 0 { dist[c - 1] * miss } else { 0.0 };
-            dist[c] = stay + from;
+    if learnt <= 4 {
+        // The windows of the memory grid (at most four buttons ahead), in registers: the loop
+        // below, through the array on the stack, waited on each step's stores (a load that
+        // spans two of them is not forwarded), a quarter of the policy's time. The same
+        // products and sums as the loop (an entry past the last learnt one is 0 and stays 0).
+        let mut d = [1.0, 0.0, 0.0, 0.0, 0.0];
+        for (k, item) in f.ahead[..learnt].iter().enumerate() {
+            let miss = 1.0 - held.ahead(k, item.tag, p);
+            let hit = 1.0 - miss;
+            d = [
+                d[0] * hit,
+                d[1] * hit + d[0] * miss,
+                d[2] * hit + d[1] * miss,
+                d[3] * hit + d[2] * miss,
+                d[4] * hit + d[3] * miss,
+            ];
+        }
+        dist[..5].copy_from_slice(&d);
+    } else {
+        for (k, item) in f.ahead[..learnt].iter().enumerate() {
+            let miss = 1.0 - held.ahead(k, item.tag, p);
+            for c in (0..=k + 1).rev() {
+                let stay = dist[c] * (1.0 - miss);
+                let from = if c > 0 { dist[c - 1] * miss } else { 0.0 };
+                dist[c] = stay + from;
+            }
         }
     }
     // The rest of the window it never learnt: the counts move up by that many (element by
@@ -1977,20 +1997,20 @@ impl AdaptiveFilter {
             let gains = &self.row_gain[r0 * km..(r0 + 1) * km];
             for (i, &h) in self.columns.iter().enumerate() {
                 let f = &self.features[h];
+                // Computed at the first column of its kind and read there by the others (a
+                // copy of it into every column was a tenth of the refresh's time).
                 let first = self.prepared_at[i];
-                let prep = if first == i {
-                    Prepared::with(&profile[0], &exps, f)
-                } else {
-                    self.prepared[first]
-                };
-                self.prepared[i] = prep;
+                if first == i {
+                    self.prepared[i] = Prepared::with(&profile[0], &exps, f);
+                }
+                let prep = &self.prepared[first];
                 for (k, p) in profile.iter().enumerate() {
                     let r = r0 * km + k;
                     let best = policy_into(
                         &mut self.table[r * stride + i],
                         p,
                         gains[k],
-                        &prep,
+                        prep,
                         f,
                         &self.held[i * km + k],
                     );
