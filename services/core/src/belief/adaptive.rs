@@ -994,12 +994,44 @@ struct Habits {
     home_coarse: [[f64; KINDS]; COARSE],
     home_fine: [[f64; KINDS]; FINE],
     counts: [[f64; KINDS]; COARSE],
+    /// Each coarse bias's recent gradients: their running mean and mean square
+    /// ([`Habits::step`]).
+    trend: [[(f64, f64); KINDS]; COARSE],
     weight: f64,
 }
 
 impl Habits {
     const FLOOR: f64 = 0.01;
     const CEILING: f64 = 0.6;
+    /// A coarse context's step, as shares of a fine one's: from the first while its recent
+    /// gradients scatter around nothing to the second while they agree ([`Habits::step`]).
+    const COARSE_STEP: (f64, f64) = (0.25, 0.75);
+    /// How much of a coarse bias's running gradients each new one replaces.
+    const TREND: f64 = 0.1;
+
+    /// The step of the coarse bias of kind `k` in coarse context `c` for gradient `g`, as a
+    /// share of the fine one's. Every action of its turn moves a coarse bias: where the model
+    /// is right on average its gradients scatter and a full step only follows the last few
+    /// actions; where the model is off for this person they agree and the bias should move.
+    /// So the step follows the gradients' signal to noise, |mean| / √(mean square) over about
+    /// the last ten (1 for the first). Until stop 38 it was half a fine step always; paired
+    /// over 16 logs of each population (seeds 2–17), the log-loss ratio to the ideal moved by
+    /// −0.0028 ± 0.0003 (memory-limited) and −0.0013 ± 0.0003 (habitual), the likelihood by
+    /// +0.0005 ± 0.0002 and −0.0002 ± 0.0002; on fresh seeds 18–25 by −0.0027 ± 0.0004 and
+    /// −0.0011 ± 0.0004, +0.0006 ± 0.0001 and −0.0003 ± 0.0004. A fixed quarter step gave
+    /// the memory-limited log-loss more (−0.0066) for the habitual likelihood (−0.0052).
+    fn step(&mut self, c: usize, k: usize, g: f64) -> f64 {
+        let (m, v) = &mut self.trend[c][k];
+        *m += Habits::TREND * (g - *m);
+        *v += Habits::TREND * (g * g - *v);
+        let agree = if *v > 0.0 {
+            (m.abs() / v.sqrt()).min(1.0)
+        } else {
+            1.0
+        };
+        let (lo, hi) = Habits::COARSE_STEP;
+        lo + (hi - lo) * agree
+    }
 
     fn new() -> Habits {
         Habits {
@@ -1008,6 +1040,7 @@ impl Habits {
             home_coarse: [[0.0; KINDS]; COARSE],
             home_fine: [[0.0; KINDS]; FINE],
             counts: [[0.5; KINDS]; COARSE],
+            trend: [[(0.0, 0.0); KINDS]; COARSE],
             weight: Habits::FLOOR,
         }
     }
@@ -1115,8 +1148,9 @@ impl Habits {
         let actual = kind_of_index(a.index());
         for (k, qk) in q.iter().enumerate() {
             let g = f64::from(u8::from(k == actual)) - qk;
+            let step = self.step(ctx.0, k, g);
             let (coarse, home) = (&mut self.coarse[ctx.0][k], self.home_coarse[ctx.0][k]);
-            *coarse += 0.5 * rate * g - fade * (*coarse - home);
+            *coarse += step * rate * g - fade * (*coarse - home);
             let (fine, home) = (&mut self.fine[ctx.1][k], self.home_fine[ctx.1][k]);
             *fine += rate * g - fade * (*fine - home);
         }
