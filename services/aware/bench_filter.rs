@@ -11,7 +11,7 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
-use aware_core::belief::{FilterConfig, FilterModel};
+use aware_core::belief::FilterConfig;
 use aware_core::eval::filter_predictions;
 use aware_core::experiment::{PopulationModel, SessionConfig, population};
 use aware_core::record::EpisodeRecord;
@@ -164,10 +164,7 @@ pub fn run(args: &FilterBenchArgs) -> Result<()> {
     let report = Report {
         models: sessions.iter().map(|(m, _)| m.name()).collect(),
         seed: args.seed,
-        model: match config.model {
-            FilterModel::Adaptive => "adaptive",
-            FilterModel::Paper => "paper",
-        },
+        model: config.model.name(),
         events,
         predictions,
         rounds,

@@ -762,7 +762,6 @@ fn print_paper() {
 /// Episodes of a session in the blocks of the learning curve's table.
 const BLOCKS: [(u32, u32); 5] = [(0, 5), (5, 10), (10, 15), (15, 20), (20, 25)];
 
-/// Which predictors the learning curve shows.
 /// What the ideal observer's row is, by the moment it predicts at (`--ideal-at`).
 macro_rules! ideal_what {
     ($moment:literal) => {
@@ -776,6 +775,7 @@ macro_rules! ideal_what {
 const IDEAL_AT_EVENT: &str = ideal_what!("the last event");
 const IDEAL_AT_ACTION: &str = ideal_what!("each action's time");
 
+/// Which predictors the learning curve shows.
 const CURVE: [&str; 5] = ["filter", "paper", "rules", "ideal", "oracle"];
 
 /// A predictor's name as a chart's legend says it.

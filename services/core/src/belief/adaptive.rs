@@ -740,36 +740,25 @@ fn unknown_ahead(p: &Profile, f: &Features, held: &Held, dist: &mut [f64; AHEAD 
     let window = usize::from(f.remaining)
         .min(p.n_mem.saturating_sub(1))
         .min(AHEAD);
-    dist[0] = 1.0;
     let learnt = usize::from(f.n_ahead).min(window);
-    if learnt <= 4 {
-        // The windows of the memory grid (at most four buttons ahead), in registers: the loop
-        // below, through the array on the stack, waited on each step's stores (a load that
-        // spans two of them is not forwarded), a quarter of the policy's time. The same
-        // products and sums as the loop (an entry past the last learnt one is 0 and stays 0).
-        let mut d = [1.0, 0.0, 0.0, 0.0, 0.0];
-        for (k, item) in f.ahead[..learnt].iter().enumerate() {
-            let miss = 1.0 - held.ahead(k, item.tag, p);
-            let hit = 1.0 - miss;
-            d = [
-                d[0] * hit,
-                d[1] * hit + d[0] * miss,
-                d[2] * hit + d[1] * miss,
-                d[3] * hit + d[2] * miss,
-                d[4] * hit + d[3] * miss,
-            ];
-        }
-        dist[..5].copy_from_slice(&d);
-    } else {
-        for (k, item) in f.ahead[..learnt].iter().enumerate() {
-            let miss = 1.0 - held.ahead(k, item.tag, p);
-            for c in (0..=k + 1).rev() {
-                let stay = dist[c] * (1.0 - miss);
-                let from = if c > 0 { dist[c - 1] * miss } else { 0.0 };
-                dist[c] = stay + from;
+    // Each learnt button moves the counts up by one with its miss, the whole array at once
+    // by value: updated in place, each step's wide loads waited on the last step's narrow
+    // stores (not forwarded), a quarter of the policy's time. An entry past the last learnt
+    // button is 0 and stays 0.
+    let mut d = [0.0; AHEAD + 1];
+    d[0] = 1.0;
+    for (k, item) in f.ahead[..learnt].iter().enumerate() {
+        let miss = 1.0 - held.ahead(k, item.tag, p);
+        let hit = 1.0 - miss;
+        d = std::array::from_fn(|c| {
+            if c == 0 {
+                d[0] * hit
+            } else {
+                d[c] * hit + d[c - 1] * miss
             }
-        }
+        });
     }
+    *dist = d;
     // The rest of the window it never learnt: the counts move up by that many (element by
     // element over the fixed array, where `copy_within` called memmove).
     let sure = window - learnt;

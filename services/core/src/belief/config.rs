@@ -18,6 +18,16 @@ pub enum FilterModel {
     Paper,
 }
 
+impl FilterModel {
+    /// Its name, as in a filter config (`model = "…"`).
+    pub fn name(self) -> &'static str {
+        match self {
+            FilterModel::Adaptive => "adaptive",
+            FilterModel::Paper => "paper",
+        }
+    }
+}
+
 /// All hyperparameters of the filter. The paper's keys default to the paper's values (III.C).
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields, default)]
