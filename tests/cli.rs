@@ -684,8 +684,16 @@ fn eval_on_the_default_population_beats_every_baseline() {
     );
     assert_eq!(v["paper_real_people"][0]["value"], 0.56);
 
-    let table = aware(&["eval", p(&log), "--bootstrap", "0", "--slices"]);
+    let table = aware(&["eval", p(&log), "--bootstrap", "0", "--slices", "--learnt"]);
     let table = text(&table.stdout);
+    assert!(
+        table.contains("what the adaptive filter learnt of each person"),
+        "{table}"
+    );
+    assert!(
+        table.contains("1 learnt") && table.contains("9 true"),
+        "{table}"
+    );
     assert!(table.contains("measured on 9 real people"), "{table}");
     assert!(
         table.contains("where the filter loses most to the ideal"),
@@ -722,11 +730,52 @@ fn eval_without_a_file_scores_both_simulated_populations_and_draws_the_learning_
         "--lopo",
         "--pilot",
         "101",
+        "--learnt",
     ]);
     assert!(out.status.success(), "{}", text(&out.stderr));
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let pops = v["populations"].as_object().unwrap();
     assert_eq!(pops.len(), 2, "{:?}", pops.keys());
+    // What the filter learnt of each person: one entry each, the heaviest memories first;
+    // beside it the filter's reading of the true parameters where it has one (memory-limited
+    // people, not habitual ones); and what it learnt tells the people who find the state
+    // display cheap (the state checkers) from the others.
+    for (name, pop) in pops {
+        let learnt = pop["learnt"].as_array().unwrap();
+        let people = pop["participants"].as_array().unwrap();
+        assert_eq!(learnt.len(), people.len(), "{name}");
+        for l in learnt {
+            let w: Vec<f64> = l["memories"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|m| m["weight"].as_f64().unwrap())
+                .collect();
+            assert_eq!(w.len(), 3, "{l}");
+            assert!(w.windows(2).all(|x| x[0] >= x[1]), "{l}");
+            assert!(w.iter().sum::<f64>() <= 1.0 + 1e-9, "{l}");
+            let beta = l["learnt"]["beta"].as_f64().unwrap();
+            assert!((2.0..=30.0).contains(&beta), "{l}");
+            assert_eq!(
+                l["true"].is_null(),
+                name.contains("habitual"),
+                "{name}: {l}"
+            );
+        }
+        if !name.contains("habitual") {
+            let state = |l: &serde_json::Value, k: &str| l[k]["c_state"].as_f64().unwrap();
+            let mean = |cheap: bool| {
+                let v: Vec<f64> = learnt
+                    .iter()
+                    .filter(|l| (state(l, "true") < 0.3) == cheap)
+                    .map(|l| state(l, "learnt"))
+                    .collect();
+                assert!(!v.is_empty(), "{name}: no one with cheap = {cheap}");
+                v.iter().sum::<f64>() / v.len() as f64
+            };
+            assert!(mean(true) + 0.2 < mean(false), "{name}: {learnt:?}");
+        }
+    }
     // A pilot cohort's people join the others in each person's prior: the same actions,
     // other predictions than the others' alone give.
     for (name, pop) in pops {

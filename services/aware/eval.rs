@@ -16,13 +16,14 @@ use std::time::Instant;
 use anyhow::{Context, Result, bail};
 use aware_core::EpisodeRecord;
 use aware_core::QModel;
+use aware_core::belief::adaptive::{HALF_LIVES_S, Memory, Profile};
 use aware_core::belief::{FilterConfig, FilterModel};
 use aware_core::chunked::ChunkParams;
 use aware_core::eval::{
     ActionKind, Ends, Moment, PressAt, Score, Slice, adaptive_predictions_lopo,
     best_fixed_predictions, confusion, filter_predictions, frequency_predictions,
-    ideal_predictions, known_params_predictions, known_profiles, moments, rule_predictions, score,
-    slice_nats,
+    ideal_predictions, known_params_predictions, known_profile, known_profiles, moments,
+    rule_predictions, score, slice_nats,
 };
 use aware_core::experiment::{PopulationModel, SessionConfig, drawn_population, population};
 use aware_core::habitual::HabitParams;
@@ -113,6 +114,12 @@ pub struct Args {
     /// what learning could reach with the person model; slow, N runs per person)
     #[arg(long, value_name = "N", num_args = 0..=1, default_missing_value = "200", default_value_t = 0)]
     best_fixed: usize,
+    /// Also show what the adaptive filter learnt of each person, followed alone from the
+    /// design prior: its posterior mean profile and heaviest memories at the end of the
+    /// session, beside its reading of the person's true parameters where the log's model
+    /// has one (memory-limited people)
+    #[arg(long)]
+    learnt: bool,
 }
 
 /// Reads a filter config file (TOML, unknown keys refused) and validates it.
@@ -473,6 +480,139 @@ struct Evaluated {
     /// The scored ones.
     ms: Vec<Moment>,
     predictors: Vec<Predictor>,
+    /// What the adaptive filter learnt of each person (`--learnt`; empty otherwise).
+    learnt: Vec<Learnt>,
+}
+
+/// What the adaptive filter learnt of one person by the end of its session, followed alone
+/// from the design prior (`--learnt`).
+struct Learnt {
+    participant: u32,
+    /// The posterior mean of its profiles (their memory apart).
+    mean: Profile,
+    /// The heaviest memories, heaviest first, with their posterior weights.
+    memories: Vec<(Memory, f64)>,
+    /// The filter's reading of the person's true parameters, memory included, where the
+    /// log's model has one ([`known_profile`]).
+    truth: Option<Profile>,
+}
+
+impl Learnt {
+    /// The memories shown.
+    const MEMORIES: usize = 3;
+
+    fn all(session: &Session, config: &FilterConfig) -> Vec<Learnt> {
+        Ends::of(&session.episodes, &config.adaptive)
+            .people()
+            .iter()
+            .map(|(id, end)| {
+                let mut memories: Vec<(Memory, f64)> =
+                    Memory::grid().into_iter().zip(end.memory.clone()).collect();
+                memories.sort_by(|a, b| b.1.total_cmp(&a.1));
+                memories.truncate(Learnt::MEMORIES);
+                Learnt {
+                    participant: *id,
+                    mean: Profile::at(&end.mean_point()),
+                    memories,
+                    truth: session.params.get(id).and_then(known_profile),
+                }
+            })
+            .collect()
+    }
+
+    /// A memory as buttons × half-life / looking time a button: `4×20s/1.1s` (`/∞` where
+    /// the time of a look does not limit it).
+    fn describe(m: &Memory) -> String {
+        let look = if m.encode_s > 0.0 {
+            format!("{:.1}s", m.encode_s)
+        } else {
+            "∞".to_string()
+        };
+        format!("{}×{:.0}s/{look}", m.n_mem, HALF_LIVES_S[m.half_life])
+    }
+
+    /// The numbers of a profile the table shows, in its order ([`Learnt::HEADER`]).
+    fn numbers(p: &Profile) -> [f64; 11] {
+        [
+            p.beta,
+            p.lapse,
+            p.cost_task,
+            p.cost_state,
+            p.cost_robot,
+            p.value_plan,
+            p.value_track,
+            p.value_state,
+            p.wait_factor,
+            p.learn_preview,
+            p.learn_task,
+        ]
+    }
+
+    const HEADER: [&'static str; 11] = [
+        "β", "lapse", "c_task", "c_state", "c_robot", "v_plan", "v_track", "v_state", "wait",
+        "l_prev", "l_task",
+    ];
+
+    fn print(people: &[Learnt]) {
+        println!(
+            "\nwhat the adaptive filter learnt of each person (alone from the design prior; its posterior mean, and its reading of the true parameters):"
+        );
+        print!("  {:<18}", "participant");
+        for h in Learnt::HEADER {
+            print!(" {h:>7}");
+        }
+        println!("  memory: buttons×half-life/look a button (weight)");
+        for l in people {
+            let row = |label: String, p: &Profile, memory: String| {
+                print!("  {label:<18}");
+                for v in Learnt::numbers(p) {
+                    print!(" {v:>7.3}");
+                }
+                println!("  {memory}");
+            };
+            let memories: Vec<String> = l
+                .memories
+                .iter()
+                .map(|(m, w)| format!("{} ({w:.2})", Learnt::describe(m)))
+                .collect();
+            row(
+                format!("{} learnt", l.participant),
+                &l.mean,
+                memories.join("; "),
+            );
+            if let Some(t) = &l.truth {
+                row(
+                    format!("{} true", l.participant),
+                    t,
+                    Learnt::describe(&t.memory()),
+                );
+            }
+        }
+    }
+
+    fn json(people: &[Learnt]) -> serde_json::Value {
+        let profile = |p: &Profile| {
+            Learnt::HEADER
+                .iter()
+                .zip(Learnt::numbers(p))
+                .map(|(k, v)| (k.replace('β', "beta"), json!(v)))
+                .collect::<serde_json::Map<_, _>>()
+        };
+        let memory = |m: &Memory| json!({"n_mem": m.n_mem, "half_life_s": HALF_LIVES_S[m.half_life], "encode_s": m.encode_s});
+        json!(people
+            .iter()
+            .map(|l| json!({
+                "participant": l.participant,
+                "learnt": profile(&l.mean),
+                "memories": l.memories.iter().map(|(m, w)| json!({"memory": memory(m), "weight": w})).collect::<Vec<_>>(),
+                "true": l.truth.as_ref().map(|t| {
+                    let mut v = profile(t);
+                    v.insert("memory".into(), memory(&t.memory()));
+                    v
+                }),
+            }))
+            .collect::<Vec<_>>())
+    }
 }
 
 impl Evaluated {
@@ -518,6 +658,11 @@ impl Evaluated {
         let mut participants: Vec<u32> = all_ms.iter().map(|m| m.participant).collect();
         participants.sort_unstable();
         participants.dedup();
+        let learnt = if args.learnt && config.model == FilterModel::Adaptive {
+            Learnt::all(session, config)
+        } else {
+            Vec::new()
+        };
         Evaluated {
             name,
             key,
@@ -532,6 +677,7 @@ impl Evaluated {
             all,
             ms,
             predictors,
+            learnt,
         }
     }
 }
@@ -1128,6 +1274,9 @@ impl<'a> Report<'a> {
         if let Some(slices) = &self.slices {
             slices.print();
         }
+        if !e.learnt.is_empty() {
+            Learnt::print(&e.learnt);
+        }
     }
 
     fn json(&self, config: &FilterConfig) -> serde_json::Value {
@@ -1214,6 +1363,9 @@ impl<'a> Report<'a> {
         });
         if let Some(slices) = &self.slices {
             out["slices"] = slices.json();
+        }
+        if !e.learnt.is_empty() {
+            out["learnt"] = Learnt::json(&e.learnt);
         }
         out
     }
