@@ -488,8 +488,9 @@ struct Evaluated {
 /// from the design prior (`--learnt`).
 struct Learnt {
     participant: u32,
-    /// The posterior mean of its profiles (their memory apart).
-    mean: Profile,
+    /// The posterior mean of each parameter of [`Learnt::NAMES`] (over the profiles, in the
+    /// parameter's own units).
+    mean: [f64; Learnt::N],
     /// The heaviest memories, heaviest first, with their posterior weights.
     memories: Vec<(Memory, f64)>,
     /// The filter's reading of the person's true parameters, memory included, where the
@@ -500,19 +501,46 @@ struct Learnt {
 impl Learnt {
     /// The memories shown.
     const MEMORIES: usize = 3;
+    const N: usize = 11;
+    /// The parameters shown, as the JSON names them ([`Profile`]'s fields) and as the
+    /// table's columns do.
+    const NAMES: [&'static str; Learnt::N] = [
+        "beta",
+        "lapse",
+        "cost_task",
+        "cost_state",
+        "cost_robot",
+        "value_plan",
+        "value_track",
+        "value_state",
+        "wait_factor",
+        "learn_preview",
+        "learn_task",
+    ];
+    const COLUMNS: [&'static str; Learnt::N] = [
+        "β", "lapse", "c_task", "c_state", "c_robot", "v_plan", "v_track", "v_state", "wait",
+        "l_prev", "l_task",
+    ];
 
+    /// Every person of `session`, in the order they came.
     fn all(session: &Session, config: &FilterConfig) -> Vec<Learnt> {
         Ends::of(&session.episodes, &config.adaptive)
             .people()
             .iter()
             .map(|(id, end)| {
-                let mut memories: Vec<(Memory, f64)> =
-                    Memory::grid().into_iter().zip(end.memory.clone()).collect();
+                let mut memories: Vec<(Memory, f64)> = end.memories().collect();
                 memories.sort_by(|a, b| b.1.total_cmp(&a.1));
                 memories.truncate(Learnt::MEMORIES);
+                let total: f64 = end.points.iter().map(|(_, w)| w).sum();
+                let mut mean = [0.0; Learnt::N];
+                for (u, w) in &end.points {
+                    for (m, v) in mean.iter_mut().zip(Learnt::numbers(&Profile::at(u))) {
+                        *m += v * w / total.max(f64::MIN_POSITIVE);
+                    }
+                }
                 Learnt {
                     participant: *id,
-                    mean: Profile::at(&end.mean_point()),
+                    mean,
                     memories,
                     truth: session.params.get(id).and_then(known_profile),
                 }
@@ -531,8 +559,8 @@ impl Learnt {
         format!("{}×{:.0}s/{look}", m.n_mem, HALF_LIVES_S[m.half_life])
     }
 
-    /// The numbers of a profile the table shows, in its order ([`Learnt::HEADER`]).
-    fn numbers(p: &Profile) -> [f64; 11] {
+    /// The parameters of [`Learnt::NAMES`] of a profile, in that order.
+    fn numbers(p: &Profile) -> [f64; Learnt::N] {
         [
             p.beta,
             p.lapse,
@@ -548,24 +576,20 @@ impl Learnt {
         ]
     }
 
-    const HEADER: [&'static str; 11] = [
-        "β", "lapse", "c_task", "c_state", "c_robot", "v_plan", "v_track", "v_state", "wait",
-        "l_prev", "l_task",
-    ];
-
+    /// The table: two rows a person where the truth is known, the learnt and the true.
     fn print(people: &[Learnt]) {
         println!(
-            "\nwhat the adaptive filter learnt of each person (alone from the design prior; its posterior mean, and its reading of the true parameters):"
+            "\nwhat the adaptive filter learnt of each person (alone from the design prior; posterior means, and its reading of the true parameters):"
         );
         print!("  {:<18}", "participant");
-        for h in Learnt::HEADER {
+        for h in Learnt::COLUMNS {
             print!(" {h:>7}");
         }
-        println!("  memory: buttons×half-life/look a button (weight)");
+        println!("  memory (weight)");
         for l in people {
-            let row = |label: String, p: &Profile, memory: String| {
+            let row = |label: String, numbers: [f64; Learnt::N], memory: String| {
                 print!("  {label:<18}");
-                for v in Learnt::numbers(p) {
+                for v in numbers {
                     print!(" {v:>7.3}");
                 }
                 println!("  {memory}");
@@ -577,25 +601,30 @@ impl Learnt {
                 .collect();
             row(
                 format!("{} learnt", l.participant),
-                &l.mean,
+                l.mean,
                 memories.join("; "),
             );
             if let Some(t) = &l.truth {
+                let memory = Learnt::describe(&t.memory());
                 row(
                     format!("{} true", l.participant),
-                    t,
-                    Learnt::describe(&t.memory()),
+                    Learnt::numbers(t),
+                    memory,
                 );
             }
         }
+        println!(
+            "  (β: rationality; lapse: a random press; c_: the cost of a look at the task, the state, the robot, in mistakes;\n   v_: the value of the plan, of tracking the robot, of certainty while waiting; wait: a look's cost while the robot acts, as a share;\n   l_: how probably a button of the preview, of a task display is learnt; memory: buttons × half-life / looking time a button, ∞: not limited)"
+        );
     }
 
+    /// The JSON: per person its posterior means, memories and the truth (null where unknown).
     fn json(people: &[Learnt]) -> serde_json::Value {
-        let profile = |p: &Profile| {
-            Learnt::HEADER
+        let named = |numbers: [f64; Learnt::N]| {
+            Learnt::NAMES
                 .iter()
-                .zip(Learnt::numbers(p))
-                .map(|(k, v)| (k.replace('β', "beta"), json!(v)))
+                .zip(numbers)
+                .map(|(k, v)| (k.to_string(), json!(v)))
                 .collect::<serde_json::Map<_, _>>()
         };
         let memory = |m: &Memory| json!({"n_mem": m.n_mem, "half_life_s": HALF_LIVES_S[m.half_life], "encode_s": m.encode_s});
@@ -603,10 +632,10 @@ impl Learnt {
             .iter()
             .map(|l| json!({
                 "participant": l.participant,
-                "learnt": profile(&l.mean),
+                "learnt": named(l.mean),
                 "memories": l.memories.iter().map(|(m, w)| json!({"memory": memory(m), "weight": w})).collect::<Vec<_>>(),
                 "true": l.truth.as_ref().map(|t| {
-                    let mut v = profile(t);
+                    let mut v = named(Learnt::numbers(t));
                     v.insert("memory".into(), memory(&t.memory()));
                     v
                 }),
@@ -684,6 +713,12 @@ impl Evaluated {
 
 pub fn run(args: Args) -> Result<ExitCode> {
     let config = load_filter_config(args.config.as_deref())?;
+    if args.learnt && config.model != FilterModel::Adaptive {
+        bail!(
+            "--learnt shows what the adaptive filter learnt: the filter settings ask for model = \"{}\"",
+            config.model.name()
+        );
+    }
     if args.pilot.contains(&args.seed) {
         bail!(
             "--pilot {}: the pilot cohort must be other people than those evaluated (--seed {})",

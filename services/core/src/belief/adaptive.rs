@@ -1214,6 +1214,11 @@ impl PersonPosterior {
         Ok(())
     }
 
+    /// Each memory of [`Memory::grid`] with its weight.
+    pub fn memories(&self) -> impl Iterator<Item = (Memory, f64)> + '_ {
+        Memory::grid().into_iter().zip(self.memory.iter().copied())
+    }
+
     /// The posterior mean of the profiles' points (the centre of the cube if none weigh).
     pub fn mean_point(&self) -> [f64; DIMS] {
         let total: f64 = self.points.iter().map(|x| x.1).sum();
