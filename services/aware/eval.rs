@@ -262,10 +262,14 @@ pub struct Extra<'a> {
     pub best_fixed: usize,
     /// A pilot cohort's sessions, whose people join the others' in the prior (`filter_pilot`).
     pub pilot: &'a [Vec<EpisodeRecord>],
+    /// What each person turned out to be, followed alone, is wanted (`--learnt`).
+    pub ends: bool,
 }
 
 /// Every predictor of `episodes` (all of them, habituation included, in order; each
-/// prediction aligned with [`moments`] of them), computed on both cores.
+/// prediction aligned with [`moments`] of them), computed on both cores; and what each person
+/// turned out to be followed alone (with a prior file's people), where the adaptive filter's
+/// extra runs or `extra.ends` needed it (else empty).
 pub fn all_predictors(
     episodes: &[EpisodeRecord],
     params: &BTreeMap<u32, PersonParams>,
@@ -273,12 +277,13 @@ pub fn all_predictors(
     particles: usize,
     extra: &Extra,
     scored: &(dyn Fn(&Moment) -> bool + Sync),
-) -> Vec<Predictor> {
+) -> (Vec<Predictor>, Ends) {
     let Extra {
         lopo,
         ideal_at_event,
         best_fixed,
         pilot,
+        ends: want_ends,
     } = *extra;
     let ms = moments(episodes);
     let paper = config.paper();
@@ -312,11 +317,12 @@ pub fn all_predictors(
             let with_pilot = adaptive && !pilot.is_empty();
             // The people of a prior's file (`--config`) join everybody's population, as they
             // do the default filter's.
-            let ends = if adaptive && (lopo || pinnable || best_fixed > 0 || with_pilot) {
-                Ends::of(episodes, &config.adaptive).with_people(&config.population)
-            } else {
-                Ends::default()
-            };
+            let ends =
+                if adaptive && (lopo || pinnable || best_fixed > 0 || with_pilot || want_ends) {
+                    Ends::of(episodes, &config.adaptive).with_people(&config.population)
+                } else {
+                    Ends::default()
+                };
             let lopo = (adaptive && lopo)
                 .then(|| adaptive_predictions_lopo(episodes, &config.adaptive, &ends));
             let piloted = with_pilot.then(|| {
@@ -340,7 +346,7 @@ pub fn all_predictors(
                     &tried,
                 )
             });
-            (lopo, known, best, piloted)
+            (lopo, known, best, piloted, ends)
         });
         let filter = filter_predictions(episodes, config);
         (
@@ -349,7 +355,7 @@ pub fn all_predictors(
             ideal.join().ok().flatten(),
         )
     });
-    let (lopo, known, best, piloted) = lopo;
+    let (lopo, known, best, piloted, ends) = lopo;
     let mut list = vec![Predictor {
         name: "filter",
         what: if adaptive {
@@ -462,7 +468,7 @@ pub fn all_predictors(
             predictions: ms.iter().map(|m| m.oracle.unwrap_or([0.0; 12])).collect(),
         });
     }
-    list
+    (list, ends)
 }
 
 /// One evaluated population: its name, its session, the scored moments and the predictors'
@@ -522,20 +528,21 @@ impl Learnt {
         "l_prev", "l_task",
     ];
 
-    /// Every person of `session`, in the order they came.
-    fn all(session: &Session, config: &FilterConfig) -> Vec<Learnt> {
-        Ends::of(&session.episodes, &config.adaptive)
-            .people()
+    /// Every person of the session among `ends` (not a prior file's), in the order they came.
+    fn all(ends: &Ends, session: &Session, participants: &[u32]) -> Vec<Learnt> {
+        ends.people()
             .iter()
+            .filter(|(id, _)| participants.contains(id))
             .map(|(id, end)| {
                 let mut memories: Vec<(Memory, f64)> = end.memories().collect();
                 memories.sort_by(|a, b| b.1.total_cmp(&a.1));
                 memories.truncate(Learnt::MEMORIES);
                 let total: f64 = end.points.iter().map(|(_, w)| w).sum();
+                let total = total.max(f64::MIN_POSITIVE);
                 let mut mean = [0.0; Learnt::N];
                 for (u, w) in &end.points {
                     for (m, v) in mean.iter_mut().zip(Learnt::numbers(&Profile::at(u))) {
-                        *m += v * w / total.max(f64::MIN_POSITIVE);
+                        *m += v * w / total;
                     }
                 }
                 Learnt {
@@ -655,7 +662,7 @@ impl Evaluated {
         let with_habituation = args.with_habituation;
         let scored = |m: &Moment| with_habituation || !m.habituation;
         let all_ms = moments(&session.episodes);
-        let all = all_predictors(
+        let (all, ends) = all_predictors(
             &session.episodes,
             &session.params,
             config,
@@ -665,6 +672,7 @@ impl Evaluated {
                 ideal_at_event: args.ideal_at == IdealAt::Event,
                 best_fixed: args.best_fixed,
                 pilot: &session.pilot,
+                ends: args.learnt,
             },
             &scored,
         );
@@ -687,8 +695,9 @@ impl Evaluated {
         let mut participants: Vec<u32> = all_ms.iter().map(|m| m.participant).collect();
         participants.sort_unstable();
         participants.dedup();
-        let learnt = if args.learnt && config.model == FilterModel::Adaptive {
-            Learnt::all(session, config)
+        // (`run` refused `--learnt` without the adaptive filter.)
+        let learnt = if args.learnt {
+            Learnt::all(&ends, session, &participants)
         } else {
             Vec::new()
         };

@@ -62,6 +62,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
         &Extra::default(),
         &recorded,
     )
+    .0
     .into_iter()
     .map(|mut p| {
         let mut k = keep.iter();
