@@ -684,8 +684,32 @@ fn eval_on_the_default_population_beats_every_baseline() {
     );
     assert_eq!(v["paper_real_people"][0]["value"], 0.56);
 
-    let table = aware(&["eval", p(&log), "--bootstrap", "0", "--slices", "--learnt"]);
+    let table = aware(&[
+        "eval",
+        p(&log),
+        "--bootstrap",
+        "0",
+        "--slices",
+        "--learnt",
+        "--known-parts",
+    ]);
     let table = text(&table.stdout);
+    assert!(
+        table.contains("what learning each part of the person costs")
+            && table.contains("memory   n_mem, half_life, encode_s")
+            && table.contains("p9"),
+        "{table}"
+    );
+    // Fixing parts of what the adaptive filter learns needs the adaptive filter.
+    let paper = dir.path().join("paper.toml");
+    std::fs::write(&paper, "model = \"paper\"\n").unwrap();
+    let out = aware(&["eval", p(&log), "--config", p(&paper), "--known-parts"]);
+    assert_eq!(out.status.code(), Some(1), "{}", both(&out));
+    assert!(
+        text(&out.stderr).contains("--known-parts fixes parts of what the adaptive filter learns"),
+        "{}",
+        both(&out)
+    );
     assert!(
         table.contains("what the adaptive filter learnt of each person"),
         "{table}"
@@ -731,6 +755,7 @@ fn eval_without_a_file_scores_both_simulated_populations_and_draws_the_learning_
         "--pilot",
         "101",
         "--learnt",
+        "--known-parts",
     ]);
     assert!(out.status.success(), "{}", text(&out.stderr));
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
@@ -772,6 +797,53 @@ fn eval_without_a_file_scores_both_simulated_populations_and_draws_the_learning_
             assert!(mean(true) + 0.2 < mean(false), "{name}: {learnt:?}");
         }
     }
+    // Each part of the true parameters fixed alone, where the filter can express them (the
+    // memory-limited people): a row each, what its predictor scored, between the filter and
+    // filter_known as the share of that gap it closes, its nats by participant; none for the
+    // habitual people, and the user is told why.
+    for (name, pop) in pops {
+        let parts = &pop["known_parts"];
+        if name.contains("habitual") {
+            assert!(parts.is_null(), "{name}: {parts}");
+            continue;
+        }
+        let loss = |k: &str| {
+            pop["predictors"][k]["overall"]["log_loss"]
+                .as_f64()
+                .unwrap()
+        };
+        let (learnt, known) = (loss("filter"), loss("filter_known"));
+        assert_eq!(parts["filter_log_loss"].as_f64(), Some(learnt), "{parts}");
+        assert_eq!(parts["known_log_loss"].as_f64(), Some(known), "{parts}");
+        let rows = parts["parts"].as_array().unwrap();
+        let names: Vec<&str> = rows.iter().map(|r| r["part"].as_str().unwrap()).collect();
+        assert_eq!(names, ["costs", "values", "choice", "learn", "memory"]);
+        let n = pop["predictions"].as_f64().unwrap();
+        for r in rows {
+            let l = loss(r["predictor"].as_str().unwrap());
+            assert_eq!(r["log_loss"].as_f64(), Some(l), "{r}");
+            assert_ne!(l, learnt, "fixing a part changed nothing: {r}");
+            let closed = (learnt - l) / (learnt - known);
+            assert!(
+                (r["gap_closed"].as_f64().unwrap() - closed).abs() < 1e-9,
+                "{r}"
+            );
+            let saved: f64 = r["nats_saved"]
+                .as_object()
+                .unwrap()
+                .values()
+                .map(|x| x.as_f64().unwrap())
+                .sum();
+            assert!((saved - (learnt - l) * n).abs() < 1e-6 * n, "{r}");
+        }
+        // The costs, where the state checkers differ from the others, are worth learning.
+        assert!(rows[0]["gap_closed"].as_f64().unwrap() > 0.1, "{parts}");
+    }
+    assert!(
+        text(&out.stderr).contains("note: --known-parts: simulated habitual population"),
+        "{}",
+        text(&out.stderr)
+    );
     // A pilot cohort's people join the others in each person's prior: the same actions,
     // other predictions than the others' alone give.
     for (name, pop) in pops {

@@ -16,7 +16,7 @@ use std::time::Instant;
 use anyhow::{Context, Result, bail};
 use aware_core::EpisodeRecord;
 use aware_core::QModel;
-use aware_core::belief::adaptive::{HALF_LIVES_S, Memory, Profile};
+use aware_core::belief::adaptive::{HALF_LIVES_S, Memory, Part, Profile};
 use aware_core::belief::{FilterConfig, FilterModel};
 use aware_core::chunked::ChunkParams;
 use aware_core::eval::{
@@ -120,6 +120,12 @@ pub struct Args {
     /// has one (memory-limited people)
     #[arg(long)]
     learnt: bool,
+    /// Also run the adaptive filter with one part of each person's true parameters fixed at a
+    /// time (the costs, the values, β and lapses, the learning of displays, the memory), the
+    /// rest learnt: which part's learning costs the most of the gap between the filter and
+    /// `filter_known` (memory-limited people, whose parameters the filter can express)
+    #[arg(long)]
+    known_parts: bool,
 }
 
 /// Reads a filter config file (TOML, unknown keys refused) and validates it.
@@ -264,6 +270,34 @@ pub struct Extra<'a> {
     pub pilot: &'a [Vec<EpisodeRecord>],
     /// What each person turned out to be, followed alone, is wanted (`--learnt`).
     pub ends: bool,
+    /// Each [`Part`] of the true parameters fixed alone (`filter_known_costs` ...).
+    pub known_parts: bool,
+}
+
+/// The name and description of the predictor with `part` of the true parameters fixed.
+fn part_predictor(part: Part) -> (&'static str, &'static str) {
+    match part {
+        Part::Costs => (
+            "filter_known_costs",
+            "the adaptive filter with each participant's true costs fixed (cost_task, cost_state, cost_robot, wait_factor), the rest learnt",
+        ),
+        Part::Values => (
+            "filter_known_values",
+            "the adaptive filter with each participant's true values fixed (value_plan, value_track, value_state), the rest learnt",
+        ),
+        Part::Choice => (
+            "filter_known_choice",
+            "the adaptive filter with each participant's true rationality and lapse rate fixed (beta, lapse), the rest learnt",
+        ),
+        Part::Learning => (
+            "filter_known_learn",
+            "the adaptive filter with how reliably each participant learns displays fixed on the truth (learn_preview, learn_task, chain), the rest learnt",
+        ),
+        Part::Memory => (
+            "filter_known_memory",
+            "the adaptive filter with each participant's true memory fixed (n_mem, half_life, encode_s), the rest learnt",
+        ),
+    }
 }
 
 /// Every predictor of `episodes` (all of them, habituation included, in order; each
@@ -284,6 +318,7 @@ pub fn all_predictors(
         best_fixed,
         pilot,
         ends: want_ends,
+        known_parts,
     } = *extra;
     let ms = moments(episodes);
     let paper = config.paper();
@@ -332,8 +367,22 @@ pub fn all_predictors(
                 adaptive_predictions_lopo(episodes, &config.adaptive, &ends)
             });
             let known = adaptive
-                .then(|| known_params_predictions(episodes, params, &config.adaptive, &ends))
+                .then(|| {
+                    known_params_predictions(episodes, params, &config.adaptive, &ends, &Part::ALL)
+                })
                 .flatten();
+            let parts: Vec<(Part, Vec<[f64; HumanAction::COUNT]>)> = if adaptive && known_parts {
+                Part::ALL
+                    .iter()
+                    .filter_map(|&part| {
+                        let p = &[part];
+                        known_params_predictions(episodes, params, &config.adaptive, &ends, p)
+                            .map(|preds| (part, preds))
+                    })
+                    .collect()
+            } else {
+                Vec::new()
+            };
             let best = (adaptive && best_fixed > 0).then(|| {
                 let tried =
                     |id, n| eprintln!("best fixed profile: participant {id}, {n} profiles tried");
@@ -346,7 +395,7 @@ pub fn all_predictors(
                     &tried,
                 )
             });
-            (lopo, known, best, piloted, ends)
+            (lopo, known, best, piloted, parts, ends)
         });
         let filter = filter_predictions(episodes, config);
         (
@@ -355,7 +404,7 @@ pub fn all_predictors(
             ideal.join().ok().flatten(),
         )
     });
-    let (lopo, known, best, piloted, ends) = lopo;
+    let (lopo, known, best, piloted, parts, ends) = lopo;
     let mut list = vec![Predictor {
         name: "filter",
         what: if adaptive {
@@ -383,6 +432,14 @@ pub fn all_predictors(
         list.push(Predictor {
             name: "filter_known",
             what: "the adaptive filter with each participant's true parameters fixed (where its person model can express them): the gap to the ideal left to the model",
+            predictions: p,
+        });
+    }
+    for (part, p) in parts {
+        let (name, what) = part_predictor(part);
+        list.push(Predictor {
+            name,
+            what,
             predictions: p,
         });
     }
@@ -673,6 +730,7 @@ impl Evaluated {
                 best_fixed: args.best_fixed,
                 pilot: &session.pilot,
                 ends: args.learnt,
+                known_parts: args.known_parts,
             },
             &scored,
         );
@@ -695,6 +753,11 @@ impl Evaluated {
         let mut participants: Vec<u32> = all_ms.iter().map(|m| m.participant).collect();
         participants.sort_unstable();
         participants.dedup();
+        if args.known_parts && !all.iter().any(|p| p.name == part_predictor(Part::Costs).0) {
+            eprintln!(
+                "note: --known-parts: {name}: its people's true parameters are not ones the adaptive filter can express (the memory-limited model's are): no part fixed"
+            );
+        }
         // (`run` refused `--learnt` without the adaptive filter.)
         let learnt = if args.learnt {
             Learnt::all(&ends, session, &participants)
@@ -725,6 +788,12 @@ pub fn run(args: Args) -> Result<ExitCode> {
     if args.learnt && config.model != FilterModel::Adaptive {
         bail!(
             "--learnt shows what the adaptive filter learnt: the filter settings ask for model = \"{}\"",
+            config.model.name()
+        );
+    }
+    if args.known_parts && config.model != FilterModel::Adaptive {
+        bail!(
+            "--known-parts fixes parts of what the adaptive filter learns: the filter settings ask for model = \"{}\"",
             config.model.name()
         );
     }
@@ -990,6 +1059,111 @@ struct Report<'a> {
     bootstrap: usize,
     seed: u64,
     slices: Option<Slices>,
+    parts: Option<Parts>,
+}
+
+/// What learning each part of the person costs (`--known-parts`): the filter with that part
+/// of each person's true parameters fixed and the rest learnt, between the filter (all
+/// learnt) and `filter_known` (all fixed).
+struct Parts {
+    /// The log-loss of the filter and of `filter_known`, and the ideal observer's if it ran.
+    learnt: f64,
+    known: f64,
+    ideal: Option<f64>,
+    participants: Vec<u32>,
+    /// Each part: its log-loss, and the nats it saves over the filter per participant.
+    rows: Vec<(Part, f64, Vec<f64>)>,
+}
+
+impl Parts {
+    fn new(r: &Report<'_>) -> Option<Parts> {
+        let (f, k) = (r.index("filter")?, r.index("filter_known")?);
+        let nats = |i: usize, id: u32| {
+            let s = r.by(i, |m| m.participant == id);
+            s.log_loss * s.n as f64
+        };
+        let participants = r.e.participants.clone();
+        let rows: Vec<(Part, f64, Vec<f64>)> = Part::ALL
+            .iter()
+            .filter_map(|&part| {
+                let i = r.index(part_predictor(part).0)?;
+                let saved = participants
+                    .iter()
+                    .map(|&id| nats(f, id) - nats(i, id))
+                    .collect();
+                Some((part, r.overall[i].log_loss, saved))
+            })
+            .collect();
+        (!rows.is_empty()).then(|| Parts {
+            learnt: r.overall[f].log_loss,
+            known: r.overall[k].log_loss,
+            ideal: r.ideal().map(|i| i.log_loss),
+            participants,
+            rows,
+        })
+    }
+
+    /// The share of the gap between the filter and `filter_known` that `log_loss` closes.
+    fn closed(&self, log_loss: f64) -> f64 {
+        (self.learnt - log_loss) / (self.learnt - self.known)
+    }
+
+    fn print(&self) {
+        let vs = |x: f64| {
+            self.ideal
+                .map_or(String::new(), |i| format!(" ({:.3} × the ideal's)", x / i))
+        };
+        println!(
+            "\nwhat learning each part of the person costs (that part of each participant's true parameters fixed, the rest learnt):\n  log-loss all learnt {:.3}{}, all fixed {:.3}{}",
+            self.learnt,
+            vs(self.learnt),
+            self.known,
+            vs(self.known)
+        );
+        print!(
+            "  {:<8} {:<46} {:>8} {:>8} {:>7} ",
+            "part", "parameters", "log-loss", "vs ideal", "closed"
+        );
+        for id in &self.participants {
+            print!(" {:>5}", format!("p{id}"));
+        }
+        println!();
+        for (part, log_loss, saved) in &self.rows {
+            let ratio = self
+                .ideal
+                .map_or("-".to_string(), |i| format!("{:.3}", log_loss / i));
+            print!(
+                "  {:<8} {:<46} {log_loss:>8.3} {ratio:>8} {:>6.0}% ",
+                part.name(),
+                part.parameters(),
+                100.0 * self.closed(*log_loss),
+            );
+            for v in saved {
+                print!(" {v:>5.0}");
+            }
+            println!();
+        }
+        println!(
+            "  (closed: the share of the gap between all learnt and all fixed that fixing this part alone closes — the parts\n   need not add up to it: fixing any part also leaves fewer to learn; p1 …: the nats it saves over the filter on each participant)"
+        );
+    }
+
+    fn json(&self) -> serde_json::Value {
+        json!({
+            "filter_log_loss": self.learnt,
+            "known_log_loss": self.known,
+            "ideal_log_loss": self.ideal,
+            "parts": self.rows.iter().map(|(part, log_loss, saved)| json!({
+                "part": part.name(),
+                "parameters": part.parameters(),
+                "predictor": part_predictor(*part).0,
+                "log_loss": log_loss,
+                "vs_ideal": self.ideal.map(|i| log_loss / i),
+                "gap_closed": self.closed(*log_loss),
+                "nats_saved": self.participants.iter().zip(saved).map(|(id, v)| (id.to_string(), json!(v))).collect::<serde_json::Map<_, _>>(),
+            })).collect::<Vec<_>>(),
+        })
+    }
 }
 
 /// Where the filter loses most: the slices with the most excess nats over a reference.
@@ -1079,13 +1253,16 @@ impl<'a> Report<'a> {
             .iter()
             .map(|p| score(&e.ms, &p.predictions, |_| true, bootstrap, seed))
             .collect();
-        Report {
+        let mut r = Report {
             e,
             overall,
             bootstrap,
             seed,
             slices: slices.and_then(|top| Slices::new(e, top)),
-        }
+            parts: None,
+        };
+        r.parts = Parts::new(&r);
+        r
     }
 
     /// A breakdown of one predictor (no intervals: the tables do not show them).
@@ -1318,6 +1495,9 @@ impl<'a> Report<'a> {
         if let Some(slices) = &self.slices {
             slices.print();
         }
+        if let Some(parts) = &self.parts {
+            parts.print();
+        }
         if !e.learnt.is_empty() {
             Learnt::print(&e.learnt);
         }
@@ -1407,6 +1587,9 @@ impl<'a> Report<'a> {
         });
         if let Some(slices) = &self.slices {
             out["slices"] = slices.json();
+        }
+        if let Some(parts) = &self.parts {
+            out["known_parts"] = parts.json();
         }
         if !e.learnt.is_empty() {
             out["learnt"] = Learnt::json(&e.learnt);

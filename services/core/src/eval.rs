@@ -395,21 +395,24 @@ pub fn known_profile(
     }))
 }
 
-/// The adaptive filter with each participant's true parameters fixed
-/// ([`AdaptiveFilter::pin`], [`known_profile`]) over `episodes`: what is left of its gap to
-/// the ideal observer is its person model's, not its learning's. The rest starts from the
-/// other participants' [`Ends`], as [`adaptive_predictions_lopo`] does. `None` if a
-/// participant's model is not one it can express.
+/// The adaptive filter with the `parts` of each participant's true parameters fixed
+/// ([`AdaptiveFilter::pin_parts`], [`known_profile`]) over `episodes`, the rest learnt. With
+/// every part ([`Part::ALL`]) what is left of its gap to the ideal observer is its person
+/// model's, not its learning's; with one, what the learning of that part costs. The rest
+/// starts from the other participants' [`Ends`], as [`adaptive_predictions_lopo`] does.
+/// `None` if a participant's model is not one it can express.
 ///
-/// [`AdaptiveFilter::pin`]: crate::belief::adaptive::AdaptiveFilter::pin
+/// [`AdaptiveFilter::pin_parts`]: crate::belief::adaptive::AdaptiveFilter::pin_parts
+/// [`Part::ALL`]: crate::belief::adaptive::Part::ALL
 pub fn known_params_predictions(
     episodes: &[EpisodeRecord],
     params: &std::collections::BTreeMap<u32, crate::people::PersonParams>,
     config: &crate::belief::adaptive::AdaptiveConfig,
     ends: &Ends,
+    parts: &[crate::belief::adaptive::Part],
 ) -> Option<Vec<[f64; HumanAction::COUNT]>> {
     let profiles = known_profiles(episodes, params)?;
-    Some(pinned_predictions(episodes, config, profiles, ends))
+    Some(pinned_predictions(episodes, config, profiles, ends, parts))
 }
 
 /// Every participant's [`known_profile`]; `None` if one's model is not one the filter can
@@ -426,29 +429,31 @@ pub fn known_profiles(
     Some(profiles)
 }
 
-/// The adaptive filter over `episodes` with each participant's profile fixed on the one
-/// `profiles` names ([`AdaptiveFilter::pin`]; learnt as always where it names none), each
-/// participant's population prior fitted to the others' `ends`.
+/// The adaptive filter over `episodes` with the `parts` of each participant's profile fixed
+/// on the one `profiles` names ([`AdaptiveFilter::pin_parts`]; learnt as always where it
+/// names none), each participant's population prior fitted to the others' `ends`.
 ///
-/// [`AdaptiveFilter::pin`]: crate::belief::adaptive::AdaptiveFilter::pin
+/// [`AdaptiveFilter::pin_parts`]: crate::belief::adaptive::AdaptiveFilter::pin_parts
 fn pinned_predictions(
     episodes: &[EpisodeRecord],
     config: &crate::belief::adaptive::AdaptiveConfig,
     profiles: std::collections::BTreeMap<u32, crate::belief::adaptive::Profile>,
     ends: &Ends,
+    parts: &[crate::belief::adaptive::Part],
 ) -> Vec<[f64; HumanAction::COUNT]> {
-    use crate::belief::adaptive::{AdaptiveFilter, Profile};
+    use crate::belief::adaptive::{AdaptiveFilter, Part, Profile};
     struct Pinned<'a> {
         filter: AdaptiveFilter,
         profiles: std::collections::BTreeMap<u32, Profile>,
         ends: &'a Ends,
+        parts: &'a [Part],
     }
     impl OnlinePredictor for Pinned<'_> {
         fn start_participant(&mut self, participant: u32) {
             self.filter.set_population(&self.ends.others(participant));
             self.filter.start_participant();
             if let Some(p) = self.profiles.get(&participant) {
-                self.filter.pin(*p);
+                self.filter.pin_parts(*p, self.parts);
             }
         }
         fn start_episode(&mut self, task: &crate::task::TaskGraph) {
@@ -465,6 +470,7 @@ fn pinned_predictions(
         filter: AdaptiveFilter::new(config.clone()),
         profiles,
         ends,
+        parts,
     };
     online_predictions(episodes, &mut pinned)
 }
@@ -496,7 +502,13 @@ pub fn best_fixed_predictions(
             .enumerate()
             .map(|(i, u)| {
                 let p = crate::belief::adaptive::Profile::at(u).with(grid[i % grid.len()]);
-                let preds = pinned_predictions(&eps, config, [(id, p)].into(), ends);
+                let preds = pinned_predictions(
+                    &eps,
+                    config,
+                    [(id, p)].into(),
+                    ends,
+                    &crate::belief::adaptive::Part::ALL,
+                );
                 let loss: f64 = ms
                     .iter()
                     .zip(&preds)
@@ -987,7 +999,13 @@ mod tests {
                 .map(|i| {
                     let p = Profile::at(&points[i]).with(grid[i % grid.len()]);
                     loss(
-                        &pinned_predictions(&eps, &adaptive, [(spec.id, p)].into(), &ends),
+                        &pinned_predictions(
+                            &eps,
+                            &adaptive,
+                            [(spec.id, p)].into(),
+                            &ends,
+                            &crate::belief::adaptive::Part::ALL,
+                        ),
                         spec.id,
                     )
                 })

@@ -4,7 +4,7 @@
 
 use std::collections::BTreeMap;
 
-use aware_core::belief::adaptive::{AdaptiveConfig, AdaptiveFilter, Profile};
+use aware_core::belief::adaptive::{AdaptiveConfig, AdaptiveFilter, Part, Profile};
 use aware_core::belief::{BeliefFilter, FilterConfig};
 use aware_core::eval::{
     Ends, Moment, filter_predictions, ideal_predictions, moments, online_predictions, score,
@@ -370,9 +370,14 @@ fn with_the_true_parameters_fixed_the_person_model_predicts_better_than_learning
     let params: BTreeMap<u32, PersonParams> =
         people.iter().map(|p| (p.id, p.params.clone())).collect();
     let config = AdaptiveConfig::default();
-    let known =
-        aware_core::eval::known_params_predictions(&eps, &params, &config, &Ends::default())
-            .unwrap();
+    let known = aware_core::eval::known_params_predictions(
+        &eps,
+        &params,
+        &config,
+        &Ends::default(),
+        &Part::ALL,
+    )
+    .unwrap();
     let mut f = AdaptiveFilter::new(config.clone());
     let learnt = online_predictions(&eps, &mut f);
     let ms = moments(&eps);
@@ -401,4 +406,53 @@ fn with_the_true_parameters_fixed_the_person_model_predicts_better_than_learning
     // A model it cannot express has no known parameters.
     let habitual = PersonParams::Habitual(aware_core::habitual::HabitParams::guesser());
     assert!(aware_core::eval::known_profile(&habitual).is_none());
+}
+
+#[test]
+fn a_part_pinned_alone_stays_on_the_truth_and_the_rest_is_learnt() {
+    let people = vec![ParticipantSpec {
+        id: 1,
+        params: PersonParams::MemoryLimited(ParticipantParams::state_checker()),
+    }];
+    let eps = simulate(&people, &SessionConfig::default(), 5).unwrap();
+    let p = aware_core::eval::known_profile(&people[0].params).unwrap();
+    let u = p.coords();
+    let config = AdaptiveConfig::default();
+    let pinned = |parts: &[Part]| {
+        let mut f = AdaptiveFilter::new(config.clone());
+        f.start_participant();
+        f.pin_parts(p, parts);
+        let preds = online_predictions(&eps, &mut f);
+        (f.posterior_points(), preds)
+    };
+    // The costs alone: every profile's costs stay on the truth through the session (its
+    // rejuvenations too); the values are still the design's and the memory is learnt.
+    let (costs, _) = pinned(&[Part::Costs]);
+    for (x, _) in &costs.points {
+        for d in [0, 1, 2, 6] {
+            assert_eq!(x[d], u[d], "coordinate {d}");
+        }
+    }
+    assert!(costs.points.iter().any(|(x, _)| x[3] != u[3]));
+    let top = costs.memory.iter().copied().fold(0.0, f64::max);
+    assert!(top < 0.99, "the memory posterior {top} was not learnt");
+    // The memory alone: on the truth's (4 buttons held), the profiles the design's.
+    let (memory, _) = pinned(&[Part::Memory]);
+    let (m, w) = memory
+        .memories()
+        .max_by(|a, b| a.1.total_cmp(&b.1))
+        .unwrap();
+    assert_eq!((m.n_mem, w), (4, 1.0));
+    assert!(memory.points.iter().any(|(x, _)| x[1] != u[1]));
+    // The parts cover every coordinate: all of them, pinned one after another, are the
+    // truth's profile.
+    let mut f = AdaptiveFilter::new(config);
+    f.start_participant();
+    for part in Part::ALL {
+        f.pin_parts(p, &[part]);
+    }
+    let _ = online_predictions(&eps[..2], &mut f);
+    for (x, _) in f.posterior_points().points {
+        assert_eq!(x, u);
+    }
 }

@@ -250,6 +250,66 @@ impl Profile {
     }
 }
 
+/// A part of what the filter learns of a person, to be fixed on the truth alone
+/// ([`AdaptiveFilter::pin_parts`]): the parameters of a [`Profile`] in groups that decide
+/// different actions, and the [`Memory`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Part {
+    /// What each look costs, and the share of it while the robot acts.
+    Costs,
+    /// What the plan, tracking the robot and certainty while waiting are worth.
+    Values,
+    /// How sharply it chooses (β) and how often a press is random (lapse).
+    Choice,
+    /// How reliably the preview and a task display are learnt, and the priming of a press.
+    Learning,
+    /// How many buttons it holds, how long they last, how long a look takes a button.
+    Memory,
+}
+
+impl Part {
+    pub const ALL: [Part; 5] = [
+        Part::Costs,
+        Part::Values,
+        Part::Choice,
+        Part::Learning,
+        Part::Memory,
+    ];
+
+    /// Its name (as `aware eval` writes it).
+    pub fn name(self) -> &'static str {
+        match self {
+            Part::Costs => "costs",
+            Part::Values => "values",
+            Part::Choice => "choice",
+            Part::Learning => "learn",
+            Part::Memory => "memory",
+        }
+    }
+
+    /// Its parameters, by their [`Profile`] field names.
+    pub fn parameters(self) -> &'static str {
+        match self {
+            Part::Costs => "cost_task, cost_state, cost_robot, wait_factor",
+            Part::Values => "value_plan, value_track, value_state",
+            Part::Choice => "beta, lapse",
+            Part::Learning => "learn_preview, learn_task, chain",
+            Part::Memory => "n_mem, half_life, encode_s",
+        }
+    }
+
+    /// Its coordinates in the unit cube of [`Profile::at`] (none: the memory is apart).
+    fn dims(self) -> &'static [usize] {
+        match self {
+            Part::Costs => &[0, 1, 2, 6],
+            Part::Values => &[3, 4, 5],
+            Part::Choice => &[7, 8],
+            Part::Learning => &[9, 10, 11],
+            Part::Memory => &[],
+        }
+    }
+}
+
 /// The `i`-th element of the van der Corput sequence in base `b`.
 fn halton(mut i: u64, b: u64) -> f64 {
     let (mut f, mut r) = (1.0, 0.0);
@@ -1503,14 +1563,27 @@ impl AdaptiveFilter {
     /// `filter_known`): the person model itself. Call it after
     /// [`AdaptiveFilter::set_population`] and [`AdaptiveFilter::start_participant`].
     pub fn pin(&mut self, p: Profile) {
+        self.pin_parts(p, &Part::ALL);
+    }
+
+    /// [`AdaptiveFilter::pin`] for the `parts` of `p` only: those coordinates of every
+    /// profile (a new person's too) at `p`'s, and the memory posterior on `p`'s memory if
+    /// [`Part::Memory`] is one; the rest learnt as always (which part's learning costs the
+    /// most: `aware eval --known-parts`). The person posterior starts afresh, uniform.
+    pub fn pin_parts(&mut self, p: Profile, parts: &[Part]) {
         let u = p.coords();
         for x in self.points.iter_mut().chain(self.start_points.iter_mut()) {
-            *x = u;
+            for d in parts.iter().flat_map(|part| part.dims()) {
+                x[*d] = u[*d];
+            }
         }
         self.profiles_at_points();
         let k = self.person.len();
         self.person.fill(1.0 / k as f64);
         self.prior.clone_from(&self.person);
+        if !parts.contains(&Part::Memory) {
+            return;
+        }
         let m = p.memory();
         let near = |q: &Memory| {
             let dn = q.n_mem.abs_diff(m.n_mem) as f64;
@@ -1684,6 +1757,8 @@ impl AdaptiveFilter {
                 var[d] += w * (u[d] - mean[d]).powi(2);
             }
         }
+        let same: [bool; DIMS] =
+            std::array::from_fn(|d| self.points.iter().all(|u| u[d] == self.points[0][d]));
         let a = self.config.shrinkage;
         let spread = (1.0 - a * a).sqrt();
         let fresh = ((k as f64) * self.config.prior_share).ceil() as usize;
@@ -1709,8 +1784,11 @@ impl AdaptiveFilter {
             for d in 0..DIMS {
                 let z: f64 =
                     rand_distr::Distribution::sample(&rand_distr::StandardNormal, &mut rng);
-                u[d] =
-                    (a * u[d] + (1.0 - a) * mean[d] + spread * var[d].sqrt() * z).clamp(0.0, 1.0);
+                // Where every profile agrees (a part pinned) it stays exactly there.
+                if !same[d] {
+                    u[d] = (a * u[d] + (1.0 - a) * mean[d] + spread * var[d].sqrt() * z)
+                        .clamp(0.0, 1.0);
+                }
             }
         }
         self.points = chosen;
