@@ -34,7 +34,14 @@ static GLOBAL: Counting = Counting;
 
 #[test]
 fn updates_and_predictions_do_not_allocate_once_warm() {
-    for config in [FilterConfig::default(), FilterConfig::default().paper()] {
+    // The default, a design of 128 profiles (its buffers sized by the design), the paper's.
+    let mut dense = FilterConfig::default();
+    dense.adaptive.profiles = 128;
+    for config in [
+        FilterConfig::default(),
+        dense,
+        FilterConfig::default().paper(),
+    ] {
         no_allocation(config);
     }
 }

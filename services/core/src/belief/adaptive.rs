@@ -45,14 +45,15 @@ use crate::task::{Actor, StateId, TaskGraph};
 pub const HALF_LIVES_S: [f64; 3] = [8.0, 20.0, 60.0];
 
 /// The most profiles the prediction mixes (the heaviest); the others are too light to count.
-/// With the default 32 profiles and 2 memories it mixes every profile that is not negligible:
+/// With up to 256 profiles and 2 memories it mixes every profile that is not negligible:
 /// the posterior's tail is what gives the unusual actions their probability (at most 12
 /// profiles, 24 pairs, predicted worse: log-loss 1.1834 against 1.1703 × the ideal's on the
-/// memory-limited population, odd seeds 3–17; 1.2171 against 1.2021 on even seeds 2–16).
-const ACTIVE: usize = 32;
+/// memory-limited population, odd seeds 3–17; 1.2171 against 1.2021 on even seeds 2–16; and
+/// 128 profiles of which 32 mixed were worse than 32, where all 128 mixed are better).
+const ACTIVE: usize = 256;
 /// The most memories it mixes, and the most (profile, memory) pairs.
 const ACTIVE_MEMORY: usize = 2;
-const PAIRS: usize = 64;
+const PAIRS: usize = 512;
 
 /// The most buttons a hypothesis's feature table holds ahead of the human.
 const AHEAD: usize = 8;
@@ -340,7 +341,7 @@ pub struct AdaptiveConfig {
     /// Past this many hypotheses, only the heaviest are kept.
     pub max_hypotheses: usize,
     /// The prediction mixes the heaviest profiles that hold all but this share of the person
-    /// posterior (at most twelve), each with the heaviest memories that hold all but this
+    /// posterior (at most 256), each with the heaviest memories that hold all but this
     /// share of theirs (at most two); the other profiles take the mixture's likelihood of
     /// each action.
     pub negligible: f64,
@@ -1421,7 +1422,9 @@ impl AdaptiveFilter {
         let m = memories.len();
         let structure = PaperFilter::new(config.structure());
         let cap = config.max_hypotheses.max(1) * 4 + 64;
-        let scratch = (k + m + PAIRS) * 2;
+        // The most rows it mixes with this many profiles.
+        let pairs = PAIRS.min(k * ACTIVE_MEMORY);
+        let scratch = (k + m + pairs) * 2;
         AdaptiveFilter {
             habits: Habits::new(),
             habits_start: Habits::new(),
@@ -1446,13 +1449,13 @@ impl AdaptiveFilter {
             know_next: Vec::with_capacity(cap),
             active: Vec::with_capacity(k),
             active_memory: Vec::with_capacity(m),
-            rows: Vec::with_capacity(PAIRS),
+            rows: Vec::with_capacity(pairs),
             profile_w: [0.0; ACTIVE],
             memory_w: [0.0; ACTIVE_MEMORY],
-            row_w: Vec::with_capacity(PAIRS),
-            row_gain: Vec::with_capacity(PAIRS),
+            row_w: Vec::with_capacity(pairs),
+            row_gain: Vec::with_capacity(pairs),
             lead: 0,
-            table: Vec::with_capacity(PAIRS * cap),
+            table: Vec::with_capacity(pairs * cap),
             held: Vec::with_capacity(ACTIVE_MEMORY * cap),
             prepared_at: Vec::with_capacity(cap),
             prepared: Vec::with_capacity(cap),
@@ -1476,7 +1479,7 @@ impl AdaptiveFilter {
             presses: Vec::new(),
             topo: Vec::new(),
             scratch: Vec::with_capacity(scratch),
-            liks: Vec::with_capacity(PAIRS * cap),
+            liks: Vec::with_capacity(pairs * cap),
             deferred: Deferred {
                 weights: Vec::with_capacity(cap),
                 features: Vec::with_capacity(cap),
