@@ -1332,6 +1332,7 @@ fn a_python_board_over_zenoh_presses_and_leaves_and_a_lost_board_ends_the_sessio
         Launch::start(&args)
     };
     let client = |args: &[&str]| zenoh_client(port, &site).args(args).output().unwrap();
+    let segments_before = zenoh_segments();
     let robot = start(&dr, Some(&log));
     let out = client(&["--press", "--timeout", "60"]);
     let said: serde_json::Value = serde_json::from_slice(&out.stdout)
@@ -1377,6 +1378,23 @@ fn a_python_board_over_zenoh_presses_and_leaves_and_a_lost_board_ends_the_sessio
         "{stderr}"
     );
     assert!(stderr.contains("session: 1 episode"), "{stderr}");
+    // The client left no shared-memory segment of its Zenoh package behind.
+    let left: Vec<String> = zenoh_segments()
+        .difference(&segments_before)
+        .cloned()
+        .collect();
+    assert!(left.is_empty(), "left in /dev/shm: {left:?}");
+}
+
+/// The Zenoh shared-memory segments in /dev/shm (`<hash>.zenoh`).
+fn zenoh_segments() -> std::collections::BTreeSet<String> {
+    std::fs::read_dir("/dev/shm")
+        .map(|d| {
+            d.filter_map(|e| e.ok()?.file_name().into_string().ok())
+                .filter(|n| n.ends_with(".zenoh"))
+                .collect()
+        })
+        .unwrap_or_default()
 }
 
 /// A belief process whose filter names a population prior starts its people from it, as the

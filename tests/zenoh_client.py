@@ -33,6 +33,9 @@ def main():
     conf.insert_json5("connect/endpoints", json.dumps([args.connect]))
     conf.insert_json5("listen/endpoints", "[]")
     conf.insert_json5("scouting/multicast/enabled", "false")
+    # The package's shared memory (on by default; aware's bridge has none) leaves a segment in
+    # /dev/shm at every run, even a clean one: off.
+    conf.insert_json5("transport/shared_memory/enabled", "false")
     site = args.site
     done = threading.Event()
     lock = threading.Lock()
