@@ -1693,6 +1693,29 @@ mod tests {
     }
 
     #[test]
+    fn removing_a_crashed_domain_leaves_no_folder_of_its_nodes() {
+        let d = Domain::new("folders");
+        let ((), _) = crashed_member(&d.0, || ());
+        // The killed process's node records, each in a folder of its node.
+        let folders: Vec<std::path::PathBuf> = domain_files(&d.0)
+            .iter()
+            .filter_map(|f| f.parent())
+            .filter(|dir| {
+                dir.parent()
+                    .and_then(|p| p.file_name())
+                    .is_some_and(|n| n == "nodes")
+            })
+            .map(std::path::Path::to_path_buf)
+            .collect();
+        assert!(!folders.is_empty(), "{:?}", domain_files(&d.0));
+        assert!(remove_domain(&d.0) > 0);
+        assert!(domain_files(&d.0).is_empty());
+        for dir in folders {
+            assert!(!dir.exists(), "{} is left", dir.display());
+        }
+    }
+
+    #[test]
     fn no_file_of_a_domain_is_open_to_other_users() -> Result<(), RuntimeError> {
         use std::os::unix::fs::PermissionsExt;
         let d = Domain::new("perm");
