@@ -449,7 +449,15 @@ pub fn clean(args: CleanArgs) -> Result<ExitCode> {
             aware_launcher::counted(removed as u64, "file")
         );
     }
-    if domains.is_empty() {
+    // What a process killed while it made its node leaves: an empty folder of no domain.
+    let folders = aware_runtime::remove_empty_node_folders(Duration::from_secs(60));
+    if folders > 0 {
+        println!(
+            "removed {} of killed nodes",
+            aware_launcher::counted(folders as u64, "empty folder")
+        );
+    }
+    if domains.is_empty() && folders == 0 {
         println!("nothing to clean");
     }
     Ok(ExitCode::SUCCESS)

@@ -265,6 +265,10 @@ pub fn clean_abandoned(keep: &str) {
             tracing::info!(domain = d, removed, "cleaned an abandoned domain");
         }
     }
+    let folders = aware_runtime::remove_empty_node_folders(Duration::from_secs(60));
+    if folders > 0 {
+        tracing::info!(folders, "removed empty folders of killed nodes");
+    }
 }
 
 /// Starts the processes of `plan` in order, each after the services it needs exist (waiting

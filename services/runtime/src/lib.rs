@@ -251,6 +251,25 @@ pub fn restrict_domain_files(domain: &str) {
     }
 }
 
+/// Removes the empty folders of iceoryx2 nodes (`<root>/nodes/<id>/`) unchanged for `min_age`;
+/// returns how many. A process killed between making its node's folder and writing its records
+/// leaves one, holding no file of any domain, so no domain's cleanup finds it; a node being made
+/// writes its records within milliseconds of its folder, so an empty folder a while old is
+/// nobody's (and `remove_dir` only removes an empty one).
+pub fn remove_empty_node_folders(min_age: Duration) -> usize {
+    let config = iceoryx2::config::Config::default();
+    let nodes = std::path::PathBuf::from(config.global.node_dir().to_string());
+    let Ok(entries) = std::fs::read_dir(&nodes) else {
+        return 0;
+    };
+    entries
+        .flatten()
+        .filter(|e| e.file_type().is_ok_and(|t| t.is_dir()))
+        .filter(|e| file_age(&e.path()).is_some_and(|a| a >= min_age))
+        .filter(|e| std::fs::remove_dir(e.path()).is_ok())
+        .count()
+}
+
 /// Removes every file of `domain`, the stale resources of its dead nodes first; returns how
 /// many files are gone (whoever removed them: iceoryx2's cleanup or this). Only call it when
 /// no process of the domain lives: the launcher does so after it has stopped its graph, and
@@ -1713,6 +1732,34 @@ mod tests {
         for dir in folders {
             assert!(!dir.exists(), "{} is left", dir.display());
         }
+    }
+
+    #[test]
+    fn an_empty_node_folder_goes_once_it_is_old_and_a_young_or_full_one_stays() {
+        let config = iceoryx2::config::Config::default();
+        let nodes = std::path::PathBuf::from(config.global.node_dir().to_string());
+        std::fs::create_dir_all(&nodes).unwrap();
+        let id = std::process::id();
+        let (old, young, full) = (
+            nodes.join(format!("9{id}001")),
+            nodes.join(format!("9{id}002")),
+            nodes.join(format!("9{id}003")),
+        );
+        for dir in [&old, &young, &full] {
+            std::fs::create_dir_all(dir).unwrap();
+        }
+        std::fs::write(full.join("record"), b"x").unwrap();
+        let ago = std::time::SystemTime::now() - Duration::from_secs(3600);
+        for dir in [&old, &full] {
+            std::fs::File::open(dir).unwrap().set_modified(ago).unwrap();
+        }
+        remove_empty_node_folders(Duration::from_secs(60));
+        let (o, y, f) = (old.exists(), young.exists(), full.exists());
+        let _ = std::fs::remove_dir_all(&young);
+        let _ = std::fs::remove_dir_all(&full);
+        assert!(!o, "the old empty folder is left");
+        assert!(y, "the young one went");
+        assert!(f, "the one with a record went");
     }
 
     #[test]
