@@ -1083,13 +1083,16 @@ impl Parts {
             s.log_loss * s.n as f64
         };
         let participants = r.e.participants.clone();
+        // The filter's nats per participant, once for every part.
+        let learnt: Vec<f64> = participants.iter().map(|&id| nats(f, id)).collect();
         let rows: Vec<(Part, f64, Vec<f64>)> = Part::ALL
             .iter()
             .filter_map(|&part| {
                 let i = r.index(part_predictor(part).0)?;
                 let saved = participants
                     .iter()
-                    .map(|&id| nats(f, id) - nats(i, id))
+                    .zip(&learnt)
+                    .map(|(&id, l)| l - nats(i, id))
                     .collect();
                 Some((part, r.overall[i].log_loss, saved))
             })
