@@ -878,6 +878,15 @@ fn eval_without_a_file_scores_both_simulated_populations_and_draws_the_learning_
             slices["rows"][0]["mean_nats"]["filter_best_fixed"].is_f64(),
             "{name}"
         );
+        // Beside it the Bayesian mixture of the same two profiles: online, so it cannot
+        // know which fits the person best, but it does not predict like either one alone.
+        let bayes = &pop["predictors"]["filter_bayes_fixed"]["overall"];
+        assert_eq!(bayes["n"], pop["predictions"], "{name}");
+        assert_ne!(bayes["log_loss"], best["log_loss"], "{name}");
+        assert!(
+            slices["rows"][0]["mean_nats"]["filter_bayes_fixed"].is_f64(),
+            "{name}"
+        );
         let n = pop["predictions"].as_f64().unwrap();
         let loss = |k: &str| {
             pop["predictors"][k]["overall"]["log_loss"]

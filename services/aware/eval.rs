@@ -111,7 +111,8 @@ pub struct Args {
     slices: Option<usize>,
     /// Also pin the adaptive filter on each person's best of N fixed profiles, chosen on that
     /// person's own scored actions (`filter_best_fixed`: in-sample, an optimistic bound of
-    /// what learning could reach with the person model; slow, N runs per person)
+    /// what learning could reach with the person model; slow, N runs per person), and the
+    /// exact Bayesian mixture of the same N (`filter_bayes_fixed`: online, no hindsight)
     #[arg(long, value_name = "N", num_args = 0..=1, default_missing_value = "200", default_value_t = 0)]
     best_fixed: usize,
     /// Also show what the adaptive filter learnt of each person, followed alone from the
@@ -443,11 +444,16 @@ pub fn all_predictors(
             predictions: p,
         });
     }
-    if let Some(p) = best {
+    if let Some(fixed) = best {
         list.push(Predictor {
             name: "filter_best_fixed",
             what: "the adaptive filter pinned on each person's best fixed profile of those tried, chosen on that person's own scored actions (in-sample: an optimistic bound of what learning could reach)",
-            predictions: p,
+            predictions: fixed.best,
+        });
+        list.push(Predictor {
+            name: "filter_bayes_fixed",
+            what: "the exact Bayesian mixture of the same fixed profiles' filters, each weighed from a uniform prior by how well it predicted the person so far (online: what learning over them reaches without hindsight)",
+            predictions: fixed.bayes,
         });
     }
     if adaptive {
@@ -1184,10 +1190,16 @@ impl Slices {
         let reference = ["ideal", "rules"]
             .into_iter()
             .find(|n| e.predictors.iter().any(|p| p.name == *n))?;
-        let compared: Vec<&Predictor> = ["filter", "filter_known", "filter_best_fixed", reference]
-            .into_iter()
-            .filter_map(|n| e.predictors.iter().find(|p| p.name == n))
-            .collect();
+        let compared: Vec<&Predictor> = [
+            "filter",
+            "filter_known",
+            "filter_best_fixed",
+            "filter_bayes_fixed",
+            reference,
+        ]
+        .into_iter()
+        .filter_map(|n| e.predictors.iter().find(|p| p.name == n))
+        .collect();
         let names: Vec<&'static str> = compared.iter().map(|p| p.name).collect();
         let predictions: Vec<&[[f64; HumanAction::COUNT]]> =
             compared.iter().map(|p| p.predictions.as_slice()).collect();

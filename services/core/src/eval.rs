@@ -475,13 +475,26 @@ fn pinned_predictions(
     online_predictions(episodes, &mut pinned)
 }
 
+/// What [`best_fixed_predictions`] gives for every action of the participants, in order.
+#[derive(Debug, Clone, Default)]
+pub struct FixedProfiles {
+    /// The filter pinned on each person's best of the profiles tried (in-sample).
+    pub best: Vec<[f64; HumanAction::COUNT]>,
+    /// The Bayesian mixture of the same pinned filters: each weighed, from a uniform prior,
+    /// by its probability of the person's actions before this one (online: no hindsight).
+    pub bayes: Vec<[f64; HumanAction::COUNT]>,
+}
+
 /// For each participant of `episodes`, the adaptive filter pinned on the best of `n` fixed
 /// profiles (the points of a design of `n` over the unit cube, each with a memory of the grid
 /// in turn), best by the log-loss of that participant's own actions that
 /// `scored` keeps: chosen in-sample, so an optimistic bound of what learning the person
 /// could reach with this person model, for any population (no true parameters needed).
 /// What separates it from the filter is the learning's; from the ideal observer, the
-/// model's. The rest starts from the other participants' [`Ends`]. `tried` is told each
+/// model's. Beside it, the exact Bayesian mixture of the same `n` pinned filters: what
+/// learning over those profiles reaches without hindsight (on every participant's actions
+/// its log-loss is at most the best one's plus ln `n`, the price of not knowing which).
+/// The rest starts from the other participants' [`Ends`]. `tried` is told each
 /// participant's number and the candidates' count as it goes.
 pub fn best_fixed_predictions(
     episodes: &[EpisodeRecord],
@@ -490,36 +503,59 @@ pub fn best_fixed_predictions(
     n: usize,
     scored: &dyn Fn(&Moment) -> bool,
     tried: &dyn Fn(u32, usize),
-) -> Vec<[f64; HumanAction::COUNT]> {
+) -> FixedProfiles {
     let points = crate::belief::adaptive::Profile::design_points(n.max(1));
     let grid = crate::belief::adaptive::Memory::grid();
-    let mut out = Vec::new();
+    let mut out = FixedProfiles::default();
     for (id, eps) in sessions(episodes) {
         let ms = moments(&eps);
-        // The first of the least, as the points are listed.
-        let best = points
-            .iter()
-            .enumerate()
-            .map(|(i, u)| {
-                let p = crate::belief::adaptive::Profile::at(u).with(grid[i % grid.len()]);
-                let preds = pinned_predictions(
-                    &eps,
-                    config,
-                    [(id, p)].into(),
-                    ends,
-                    &crate::belief::adaptive::Part::ALL,
-                );
-                let loss: f64 = ms
-                    .iter()
-                    .zip(&preds)
-                    .filter(|(m, _)| scored(m))
-                    .map(|(m, q)| nats(q[m.actual.index()]))
-                    .sum();
-                (loss, preds)
-            })
-            .min_by(|a, b| a.0.total_cmp(&b.0));
+        let mut best: Option<(f64, Vec<[f64; HumanAction::COUNT]>)> = None;
+        // The mixture at each action: Σ wᵢ·predᵢ and Σ wᵢ, scaled by the largest log-weight
+        // met so far at that action (wᵢ = Π of candidate i's probabilities of the actions
+        // before it).
+        let mut mix = vec![([0.0; HumanAction::COUNT], 0.0, f64::NEG_INFINITY); ms.len()];
+        for (i, u) in points.iter().enumerate() {
+            let p = crate::belief::adaptive::Profile::at(u).with(grid[i % grid.len()]);
+            let preds = pinned_predictions(
+                &eps,
+                config,
+                [(id, p)].into(),
+                ends,
+                &crate::belief::adaptive::Part::ALL,
+            );
+            let mut log_w = 0.0;
+            for ((m, q), (sum, den, scale)) in ms.iter().zip(&preds).zip(mix.iter_mut()) {
+                if log_w > *scale {
+                    let f = (*scale - log_w).exp();
+                    sum.iter_mut().for_each(|v| *v *= f);
+                    *den *= f;
+                    *scale = log_w;
+                }
+                let w = (log_w - *scale).exp();
+                for (v, x) in sum.iter_mut().zip(q) {
+                    *v += w * x;
+                }
+                *den += w;
+                log_w -= nats(q[m.actual.index()]);
+            }
+            let loss: f64 = ms
+                .iter()
+                .zip(&preds)
+                .filter(|(m, _)| scored(m))
+                .map(|(m, q)| nats(q[m.actual.index()]))
+                .sum();
+            // The first of the least, as the points are listed.
+            if best.as_ref().is_none_or(|b| loss < b.0) {
+                best = Some((loss, preds));
+            }
+        }
         tried(id, points.len());
-        out.extend(best.map_or_else(|| vec![[0.0; HumanAction::COUNT]; ms.len()], |b| b.1));
+        out.best
+            .extend(best.map_or_else(|| vec![[0.0; HumanAction::COUNT]; ms.len()], |b| b.1));
+        out.bayes.extend(mix.iter().map(|(sum, den, _)| {
+            let d = den.max(1e-300);
+            std::array::from_fn(|a| sum[a] / d)
+        }));
     }
     out
 }
@@ -982,9 +1018,11 @@ mod tests {
         assert_eq!(ends.others(first), vec![f.posterior_points()]);
         assert_eq!(ends.others(second).len(), 1);
         assert_ne!(ends.others(second), ends.others(first));
-        let best = best_fixed_predictions(&eps, &adaptive, &ends, 3, &scored, &|_, _| {});
+        let fixed = best_fixed_predictions(&eps, &adaptive, &ends, 3, &scored, &|_, _| {});
+        let best = fixed.best;
         let ms = moments(&eps);
         assert_eq!(best.len(), ms.len());
+        assert_eq!(fixed.bayes.len(), ms.len());
         let loss = |preds: &[[f64; 12]], id: u32| -> f64 {
             ms.iter()
                 .zip(preds)
@@ -1014,6 +1052,64 @@ mod tests {
             assert_eq!(loss(&best, spec.id), least, "{tried:?}");
             // The candidates differ: the choice is a real one.
             assert!(tried.iter().any(|&l| l != least), "{tried:?}");
+        }
+    }
+
+    #[test]
+    fn the_bayesian_mixture_of_fixed_profiles_costs_at_most_ln_n_more_than_any_of_them() {
+        use crate::belief::adaptive::{AdaptiveConfig, Memory, Part, Profile};
+        let config = SessionConfig {
+            habituation_episodes: 1,
+            episodes: 3,
+            ..Default::default()
+        };
+        let people = &default_population()[..2];
+        let eps = simulate(people, &config, 6).unwrap();
+        let adaptive = AdaptiveConfig::default();
+        let ends = Ends::of(&eps, &adaptive);
+        let n = 4;
+        let fixed = best_fixed_predictions(&eps, &adaptive, &ends, n, &|_| true, &|_, _| {});
+        let ms = moments(&eps);
+        let (points, grid) = (Profile::design_points(n), Memory::grid());
+        // Over all of a participant's actions (the mixture learns from every one).
+        let loss = |preds: &[[f64; 12]], id: u32| -> f64 {
+            ms.iter()
+                .zip(preds)
+                .filter(|(m, _)| m.participant == id)
+                .map(|(m, q)| nats(q[m.actual.index()]))
+                .sum()
+        };
+        for spec in people {
+            let candidates: Vec<Vec<[f64; 12]>> = (0..n)
+                .map(|i| {
+                    let p = Profile::at(&points[i]).with(grid[i % grid.len()]);
+                    pinned_predictions(&eps, &adaptive, [(spec.id, p)].into(), &ends, &Part::ALL)
+                })
+                .collect();
+            let mixed = loss(&fixed.bayes, spec.id);
+            let each: Vec<f64> = candidates.iter().map(|c| loss(c, spec.id)).collect();
+            let least = each.iter().copied().fold(f64::INFINITY, f64::min);
+            let most = each.iter().copied().fold(0.0, f64::max);
+            // Bayes' price of not knowing which: at most ln n over the best, and it beats
+            // the worst (the weights move to the ones that predict).
+            assert!(
+                mixed <= least + (n as f64).ln() + 1e-9,
+                "{mixed} vs {each:?}"
+            );
+            assert!(mixed < most, "{mixed} vs {each:?}");
+            // At the participant's first action the weights are still uniform: the mean.
+            let first = ms.iter().position(|m| m.participant == spec.id).unwrap();
+            for a in 0..12 {
+                let mean = candidates.iter().map(|c| c[first][a]).sum::<f64>() / n as f64;
+                assert!((fixed.bayes[first][a] - mean).abs() < 1e-12);
+            }
+        }
+        // Of one profile, the mixture is that profile's filter.
+        let one = best_fixed_predictions(&eps, &adaptive, &ends, 1, &|_| true, &|_, _| {});
+        for (b, q) in one.bayes.iter().zip(&one.best) {
+            for (x, y) in b.iter().zip(q) {
+                assert!((x - y).abs() < 1e-12);
+            }
         }
     }
 }
