@@ -729,6 +729,21 @@ fn eval_on_the_default_population_beats_every_baseline() {
         table.contains("task presses by where they were made"),
         "{table}"
     );
+    // The participants' table comes in blocks of predictors that fit 100 columns, every
+    // predictor in one of them.
+    let per = table
+        .split("per participant (hit rate / likelihood):")
+        .nth(1)
+        .and_then(|t| t.split("\n\nfilter confusion").next())
+        .unwrap_or_else(|| panic!("{table}"));
+    assert!(per.lines().all(|l| l.chars().count() <= 100), "{per}");
+    for name in ["filter", "paper", "rules", "ideal", "oracle"] {
+        assert!(
+            per.lines()
+                .any(|l| l.starts_with("  id") && l.split_whitespace().any(|w| w == name)),
+            "{name}: {per}"
+        );
+    }
 }
 
 #[test]

@@ -1475,23 +1475,30 @@ impl<'a> Report<'a> {
                 println!();
             }
         }
+        // In blocks of a few predictors, so that a line fits a terminal of 100 columns.
+        const PER_BLOCK: usize = 4;
         println!("\nper participant (hit rate / likelihood):");
-        print!("  {:<6}", "id");
-        for p in &e.predictors {
-            print!(" {:>20}", p.name);
-        }
-        println!();
-        for &id in &e.participants {
-            print!("  {id:<6}");
-            for i in 0..e.predictors.len() {
-                let s = self.by(i, |m| m.participant == id);
-                print!(
-                    " {:>9.1}% /{:>6.1}%",
-                    100.0 * s.hit_rate,
-                    100.0 * s.likelihood
-                );
+        for (b, block) in e.predictors.chunks(PER_BLOCK).enumerate() {
+            if b > 0 {
+                println!();
+            }
+            print!("  {:<6}", "id");
+            for p in block {
+                print!(" {:>20}", p.name);
             }
             println!();
+            for &id in &e.participants {
+                print!("  {id:<6}");
+                for i in b * PER_BLOCK..b * PER_BLOCK + block.len() {
+                    let s = self.by(i, |m| m.participant == id);
+                    print!(
+                        " {:>9.1}% /{:>6.1}%",
+                        100.0 * s.hit_rate,
+                        100.0 * s.likelihood
+                    );
+                }
+                println!();
+            }
         }
         let c = confusion(&e.ms, &e.predictors[0].predictions);
         println!("\nfilter confusion (rows: actual, columns: predicted):");
