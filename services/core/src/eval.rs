@@ -523,7 +523,8 @@ pub fn best_fixed_predictions(
                 ends,
                 &crate::belief::adaptive::Part::ALL,
             );
-            let mut log_w = 0.0;
+            // Its log-weight before each action, and its loss on the scored ones.
+            let (mut log_w, mut loss) = (0.0, 0.0);
             for ((m, q), (sum, den, scale)) in ms.iter().zip(&preds).zip(mix.iter_mut()) {
                 if log_w > *scale {
                     let f = (*scale - log_w).exp();
@@ -536,14 +537,12 @@ pub fn best_fixed_predictions(
                     *v += w * x;
                 }
                 *den += w;
-                log_w -= nats(q[m.actual.index()]);
+                let cost = nats(q[m.actual.index()]);
+                log_w -= cost;
+                if scored(m) {
+                    loss += cost;
+                }
             }
-            let loss: f64 = ms
-                .iter()
-                .zip(&preds)
-                .filter(|(m, _)| scored(m))
-                .map(|(m, q)| nats(q[m.actual.index()]))
-                .sum();
             // The first of the least, as the points are listed.
             if best.as_ref().is_none_or(|b| loss < b.0) {
                 best = Some((loss, preds));
