@@ -1617,7 +1617,9 @@ impl AdaptiveFilter {
     /// person alike) — each person's posterior mean first, then draws from their posteriors
     /// in turn, to the design's size — with a quarter of the design kept so that nobody is
     /// ruled out; and their memories' mean, with a quarter of the uniform prior. Nothing
-    /// given: the design alone.
+    /// given: the design alone. More people than the design has room for: the means of
+    /// people spread evenly over the whole list (not the first ones: a prior fitted on
+    /// several sessions would otherwise leave out the last sessions' people).
     pub fn set_population(&mut self, people: &[PersonPosterior]) {
         use rand::{Rng, SeedableRng};
         let k = self.points.len();
@@ -1638,7 +1640,13 @@ impl AdaptiveFilter {
         let mut points = design[..keep].to_vec();
         // A person's best single guess, which a draw from its (tempered, broad) posterior
         // seldom lands near.
-        points.extend(people.iter().map(|p| p.mean_point()).take(k - keep));
+        let (slots, n) = (k - keep, people.len());
+        if n <= slots {
+            points.extend(people.iter().map(|p| p.mean_point()));
+        } else {
+            // The middle of each of `slots` equal stretches of the list.
+            points.extend((0..slots).map(|i| people[(2 * i + 1) * n / (2 * slots)].mean_point()));
+        }
         while points.len() < k {
             let who = &people[points.len() % people.len()].points;
             // One draw from that person's posterior.
@@ -3436,6 +3444,37 @@ mod tests {
         assert!(f.profiles()[k / 4 + 2..].iter().all(|p| drawn.contains(p)));
         // Nobody weighs: the centre of the cube.
         assert_eq!(PersonPosterior::default().mean_point(), [0.5; DIMS]);
+    }
+
+    #[test]
+    fn more_people_than_the_design_holds_are_taken_from_the_whole_list() {
+        // Four sessions of nine: more people than the 24 places beside the design's quarter.
+        let person = |i: usize| PersonPosterior {
+            points: vec![([(i as f64 + 0.5) / 36.0; DIMS], 1.0)],
+            ..PersonPosterior::default()
+        };
+        let people: Vec<PersonPosterior> = (0..36).map(person).collect();
+        let mut f = AdaptiveFilter::new(AdaptiveConfig::default());
+        f.set_population(&people);
+        f.start_participant();
+        let k = f.profiles().len();
+        let whose: Vec<usize> = f.profiles()[k / 4..]
+            .iter()
+            .map(|p| (p.coords()[0] * 36.0 - 0.5).round() as usize)
+            .collect();
+        assert_eq!(whose.len(), 24);
+        // Every stretch of the list is there, the last session's people too, none twice.
+        for session in 0..4 {
+            let of = whose.iter().filter(|&&i| i / 9 == session).count();
+            assert!(
+                (5..=7).contains(&of),
+                "session {session}: {of} of {whose:?}"
+            );
+        }
+        let mut unique = whose.clone();
+        unique.sort_unstable();
+        unique.dedup();
+        assert_eq!(unique.len(), whose.len(), "{whose:?}");
     }
 
     #[test]
