@@ -1360,6 +1360,28 @@ fn a_prior_fitted_on_earlier_people_starts_new_ones_and_a_bad_one_is_named() {
     let dir = tmp();
     let prior = common::fitted_prior(dir.path(), "101", "3", "6");
     let after = common::drawn_session(dir.path(), "102", "3", "6");
+    // More people than a new person's prior holds as profiles of their own: said, with the
+    // profiles that would hold them; as many as it holds: nothing said.
+    let before = common::drawn_session(dir.path(), "101", "3", "6");
+    for (profiles, note) in [(2, true), (4, false)] {
+        let settings = dir.path().join(format!("profiles-{profiles}.toml"));
+        std::fs::write(&settings, format!("[adaptive]\nprofiles = {profiles}\n")).unwrap();
+        let out_file = dir.path().join(format!("prior-{profiles}.json"));
+        let out = aware(&[
+            "prior",
+            p(&before),
+            "-o",
+            p(&out_file),
+            "--config",
+            p(&settings),
+        ]);
+        assert!(out.status.success(), "{}", both(&out));
+        let err = text(&out.stderr);
+        let said = "note: 3 people, more than the 2 profiles of their own a new person's prior \
+                    gives them with 2 profiles";
+        assert_eq!(err.contains(said), note, "{err}");
+        assert_eq!(err.contains("profiles = 3 under [adaptive]"), note, "{err}");
+    }
     let config = dir.path().join("filter.toml");
     std::fs::write(&config, format!("prior = {:?}\n", p(&prior))).unwrap();
     let log_loss_of = |predictor: &str, extra: &[&str]| -> f64 {

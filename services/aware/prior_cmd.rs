@@ -54,6 +54,18 @@ pub fn run(args: Args) -> Result<ExitCode> {
         .map(|f| f.display().to_string())
         .collect();
     aware_interfaces::prior::write(&args.output, &people, fitted_on)?;
+    let held = config.adaptive.people_held();
+    if people.len() > held {
+        eprintln!(
+            "note: {}, more than the {held} profiles of their own a new person's prior gives \
+             them with {} profiles (a quarter stay the design's): {held} of them, spread over \
+             the list, get one (the memories, habits and way choices of all count); profiles = \
+             {} under [adaptive] in the filter settings gives each one",
+            people_count(people.len()),
+            config.adaptive.profiles,
+            aware_core::belief::adaptive::AdaptiveConfig::profiles_holding(people.len())
+        );
+    }
     println!(
         "{}: the prior of {}; name it in a filter config: prior = {:?}",
         args.output.display(),

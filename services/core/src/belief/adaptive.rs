@@ -370,6 +370,21 @@ impl Default for AdaptiveConfig {
 }
 
 impl AdaptiveConfig {
+    /// How many earlier people a new person's prior holds as profiles of their own (their
+    /// posterior means) beside the quarter of the design it keeps
+    /// ([`AdaptiveFilter::set_population`]).
+    pub fn people_held(&self) -> usize {
+        let k = self.profiles.max(1);
+        k - k / 4
+    }
+
+    /// The fewest profiles whose prior holds `people` people ([`AdaptiveConfig::people_held`]).
+    pub fn profiles_holding(people: usize) -> usize {
+        (people.max(1)..)
+            .find(|&k| k - k / 4 >= people)
+            .unwrap_or(people)
+    }
+
     /// Checks the ranges; the message names the key.
     pub fn validate(&self) -> Result<(), String> {
         if !(1..=1024).contains(&self.profiles) {
@@ -1636,7 +1651,7 @@ impl AdaptiveFilter {
             return;
         }
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0x9091);
-        let keep = k / 4;
+        let keep = k - self.config.people_held();
         let mut points = design[..keep].to_vec();
         // A person's best single guess, which a draw from its (tempered, broad) posterior
         // seldom lands near.
@@ -3444,6 +3459,25 @@ mod tests {
         assert!(f.profiles()[k / 4 + 2..].iter().all(|p| drawn.contains(p)));
         // Nobody weighs: the centre of the cube.
         assert_eq!(PersonPosterior::default().mean_point(), [0.5; DIMS]);
+    }
+
+    #[test]
+    fn the_profiles_holding_a_population_are_the_fewest_that_do() {
+        assert_eq!(AdaptiveConfig::default().people_held(), 24);
+        for n in 1..300 {
+            let k = AdaptiveConfig::profiles_holding(n);
+            let held = |profiles| {
+                AdaptiveConfig {
+                    profiles,
+                    ..AdaptiveConfig::default()
+                }
+                .people_held()
+            };
+            assert!(
+                held(k) >= n && (k == 1 || held(k - 1) < n),
+                "{n} people: {k} profiles"
+            );
+        }
     }
 
     #[test]
