@@ -1651,11 +1651,10 @@ impl AdaptiveFilter {
             return;
         }
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0x9091);
-        let keep = k - self.config.people_held();
-        let mut points = design[..keep].to_vec();
+        let (slots, n) = (self.config.people_held(), people.len());
+        let mut points = design[..k - slots].to_vec();
         // A person's best single guess, which a draw from its (tempered, broad) posterior
         // seldom lands near.
-        let (slots, n) = (k - keep, people.len());
         if n <= slots {
             points.extend(people.iter().map(|p| p.mean_point()));
         } else {
