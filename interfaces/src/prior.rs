@@ -123,7 +123,8 @@ impl PersonRecord {
             memory: self.memory.clone(),
             habits: self.habits.clone(),
             choice: self.choice.clone(),
-        };
+        }
+        .upgraded();
         posterior.check()?;
         Ok(posterior)
     }

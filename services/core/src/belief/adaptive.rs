@@ -350,6 +350,9 @@ pub struct AdaptiveConfig {
     pub rejuvenate_below: f64,
     /// The shrinkage of the jitter (Liu–West's a: 1 keeps the profiles where they are).
     pub shrinkage: f64,
+    /// One more rule of thumb for the way at a branch: the button nearest the person's own
+    /// last press on its board (where its hand is), learnt per person like the others.
+    pub nearest: bool,
 }
 
 impl Default for AdaptiveConfig {
@@ -365,6 +368,7 @@ impl Default for AdaptiveConfig {
             negligible: 0.005,
             rejuvenate_below: 0.5,
             shrinkage: 0.9,
+            nearest: false,
         }
     }
 }
@@ -1290,6 +1294,20 @@ impl PersonPosterior {
         Ok(())
     }
 
+    /// The same read from a build before the nearest rule ([`AdaptiveConfig::nearest`]),
+    /// whose `choice` lacks its variants: they are given 0, as that build had them.
+    pub fn upgraded(mut self) -> PersonPosterior {
+        let old = Choice::WITHOUT_NEAREST;
+        if self.choice.len() == 2 * old {
+            let new = Choice::VARIANTS - old;
+            let spot = self.choice.split_off(old);
+            self.choice.extend(std::iter::repeat_n(0.0, new));
+            self.choice.extend(spot);
+            self.choice.extend(std::iter::repeat_n(0.0, new));
+        }
+        self
+    }
+
     /// Each memory of [`Memory::grid`] with its weight.
     pub fn memories(&self) -> impl Iterator<Item = (Memory, f64)> + '_ {
         Memory::grid().into_iter().zip(self.memory.iter().copied())
@@ -1412,6 +1430,11 @@ pub struct AdaptiveFilter {
     spot: Choice,
     spot_p: Vec<f64>,
     edge_features: Vec<[f64; CHOICE_FEATURES]>,
+    /// The same for the ways it plans: a button's nearness from the last own press before
+    /// its state where every way there has the same one ([`last_own_presses`]), else from
+    /// where the hand is now.
+    plan_features: Vec<[f64; CHOICE_FEATURES]>,
+    last_own: Vec<Option<crate::task::Colour>>,
     choice_p: Vec<f64>,
     /// The fewest own presses from each state to the goal, and each state's place in the
     /// topological order.
@@ -1443,8 +1466,8 @@ impl AdaptiveFilter {
         AdaptiveFilter {
             habits: Habits::new(),
             habits_start: Habits::new(),
-            choice_start: Choice::default(),
-            spot_start: Choice::default(),
+            choice_start: Choice::new(config.nearest),
+            spot_start: Choice::new(config.nearest),
             person: vec![1.0 / k as f64; k],
             prior: vec![1.0 / k as f64; k],
             memory: vec![1.0 / m as f64; m],
@@ -1486,10 +1509,12 @@ impl AdaptiveFilter {
             last_step_ns: None,
             looks: Looks::default(),
             episodes: 0,
-            choice: Choice::default(),
-            spot: Choice::default(),
+            choice: Choice::new(config.nearest),
+            spot: Choice::new(config.nearest),
             spot_p: Vec::new(),
             edge_features: Vec::new(),
+            plan_features: Vec::new(),
+            last_own: Vec::new(),
             choice_p: Vec::new(),
             presses: Vec::new(),
             topo: Vec::new(),
@@ -1644,8 +1669,9 @@ impl AdaptiveFilter {
         let people: Vec<&PersonPosterior> =
             people.iter().filter(|p| !p.points.is_empty()).collect();
         self.habits_start = Habits::population(&people);
-        self.choice_start = Choice::population(&people, 0);
-        self.spot_start = Choice::population(&people, Choice::VARIANTS);
+        let nearest = self.config.nearest;
+        self.choice_start = Choice::population(&people, 0, nearest);
+        self.spot_start = Choice::population(&people, Choice::VARIANTS, nearest);
         if people.is_empty() {
             self.start_points = design;
             return;
@@ -1738,6 +1764,11 @@ impl AdaptiveFilter {
         self.slips.set_board(task.human_board());
         self.reach = reachability(task);
         self.edge_features = choice_features(task);
+        self.plan_features = self.edge_features.clone();
+        self.last_own = last_own_presses(task);
+        if self.config.nearest {
+            hand_at(task, None, Some(&self.last_own), &mut self.plan_features);
+        }
         self.presses = task.own_presses();
         self.topo = vec![0; task.n_states()];
         for (i, s) in task.topological_order().iter().enumerate() {
@@ -1750,7 +1781,7 @@ impl AdaptiveFilter {
         self.choice_p = vec![1.0; task.edges().len()];
         self.spot_p = vec![1.0; task.edges().len()];
         self.choice
-            .probabilities(task, &self.edge_features, &mut self.choice_p);
+            .probabilities(task, &self.plan_features, &mut self.choice_p);
         self.spot
             .probabilities(task, &self.edge_features, &mut self.spot_p);
         self.structure.set_choice(&self.choice_p);
@@ -1938,6 +1969,9 @@ impl AdaptiveFilter {
             self.learn_habit(a);
             if let HumanAction::Press(c) = a {
                 self.learn_path_choice(c);
+                if self.config.nearest {
+                    self.hand_on(c);
+                }
             }
         }
         let mut weigh = Weigh {
@@ -2283,7 +2317,28 @@ impl AdaptiveFilter {
         self.choice.learn(out, e, &self.edge_features, planned);
         self.spot.learn(out, e, &self.edge_features, 1.0 - planned);
         self.choice
-            .probabilities(task, &self.edge_features, &mut self.choice_p);
+            .probabilities(task, &self.plan_features, &mut self.choice_p);
+        self.spot
+            .probabilities(task, &self.edge_features, &mut self.spot_p);
+        self.structure.set_choice(&self.choice_p);
+    }
+
+    /// The person's hand is now on `colour`'s button (its press): the nearest rule's choices
+    /// from there, on the spot and in the ways it plans.
+    fn hand_on(&mut self, colour: crate::task::Colour) {
+        let Some(scene) = self.structure.scene() else {
+            return;
+        };
+        let task = scene.task;
+        hand_at(task, Some(colour), None, &mut self.edge_features);
+        hand_at(
+            task,
+            Some(colour),
+            Some(&self.last_own),
+            &mut self.plan_features,
+        );
+        self.choice
+            .probabilities(task, &self.plan_features, &mut self.choice_p);
         self.spot
             .probabilities(task, &self.edge_features, &mut self.spot_p);
         self.structure.set_choice(&self.choice_p);
@@ -2362,12 +2417,14 @@ impl AdaptiveFilter {
 
 /// Features of an edge as a choice among the edges of its branch: on a path with the fewest
 /// own presses; the lowest and the highest colour there; its button's row and column; the
-/// first of them listed (the order a display shows them in).
-const CHOICE_FEATURES: usize = 6;
+/// first of them listed (the order a display shows them in); how near its button lies to
+/// the person's own last press (0 before one: [`hand_at`]).
+const CHOICE_FEATURES: usize = 7;
 
 /// How a person chooses among branches: by a rule of thumb, held as a posterior over a
 /// few rules — at random; the way with the fewest own presses; the lowest or the highest
-/// colour; the top, bottom, left or right button on the board; the button listed first —
+/// colour; the top, bottom, left or right button on the board; the button listed first;
+/// where [`AdaptiveConfig::nearest`], the button nearest its own last press —
 /// each followed strictly or loosely (the rest at random), updated by Bayes from the
 /// branches it took (each counted by the share this way of choosing made it: the filter
 /// keeps one for ways planned and one for ways picked on the spot) and tempered at each
@@ -2382,10 +2439,7 @@ struct Choice {
 
 impl Default for Choice {
     fn default() -> Choice {
-        Choice {
-            weight: Choice::prior(),
-            home: Choice::prior(),
-        }
+        Choice::new(false)
     }
 }
 
@@ -2395,7 +2449,7 @@ impl Choice {
     /// one's ties (the way with the fewest own presses, and of those the lowest colour, the
     /// highest, or the first listed): a person who counts presses still picks one way where
     /// two are as short.
-    const RULES: [(Key, Option<Key>); 12] = [
+    const RULES: [(Key, Option<Key>); 13] = [
         ((0, true), None),
         ((0, true), None),
         ((1, true), None),
@@ -2408,13 +2462,16 @@ impl Choice {
         ((0, true), Some((1, true))),
         ((0, true), Some((2, true))),
         ((0, true), Some((5, true))),
+        ((6, true), None),
     ];
+    /// The variants of the rules but the last, [`AdaptiveConfig::nearest`]'s.
+    const WITHOUT_NEAREST: usize = Choice::VARIANTS - 2;
     /// How much less than the first feature the tie-breaking one counts (the features lie in
     /// 0..=1).
     const TIE_BREAK: f64 = 0.01;
     /// How loosely each rule is followed: this share of choices at random.
     const LOOSE: [f64; 2] = [0.04, 0.3];
-    const VARIANTS: usize = 1 + (Choice::RULES.len() - 1) * 2;
+    pub(crate) const VARIANTS: usize = 1 + (Choice::RULES.len() - 1) * 2;
     /// The prior share of choosing at random.
     const RANDOM: f64 = 0.3;
     /// A rule of thumb is a habit: it fades slowly (0.9 was measured worse, 0.97–1 alike).
@@ -2427,14 +2484,14 @@ impl Choice {
     /// their flat `choice`: 0 for the planned ways, [`Choice::VARIANTS`] for the spot's),
     /// with [`Choice::PRIOR_SHARE`] of the prior so that no rule is ruled out; it fades back
     /// to this, not to the prior. Nobody before: the prior.
-    fn population(people: &[&PersonPosterior], at: usize) -> Choice {
-        let (prior, share) = (Choice::prior(), Choice::PRIOR_SHARE);
+    fn population(people: &[&PersonPosterior], at: usize, nearest: bool) -> Choice {
+        let (prior, share) = (Choice::prior_for(nearest), Choice::PRIOR_SHARE);
         let ended: Vec<&[f64]> = people
             .iter()
             .filter_map(|p| p.choice.get(at..at + Choice::VARIANTS))
             .collect();
         if ended.is_empty() {
-            return Choice::default();
+            return Choice::new(nearest);
         }
         let n = ended.len() as f64;
         let mut weight: [f64; Choice::VARIANTS] = std::array::from_fn(|v| share * prior[v]);
@@ -2443,6 +2500,10 @@ impl Choice {
                 *x += (1.0 - share) * v / n;
             }
         }
+        // People who ended with the nearest rule, read by a filter without it.
+        if !nearest {
+            weight[Choice::WITHOUT_NEAREST..].fill(0.0);
+        }
         normalise(&mut weight);
         Choice {
             weight,
@@ -2450,9 +2511,36 @@ impl Choice {
         }
     }
 
+    /// A new person's start, with the nearest rule or not.
+    fn new(nearest: bool) -> Choice {
+        let prior = Choice::prior_for(nearest);
+        Choice {
+            weight: prior,
+            home: prior,
+        }
+    }
+
+    /// The prior without the nearest rule.
+    #[cfg(test)]
     fn prior() -> [f64; Choice::VARIANTS] {
-        let rest = (1.0 - Choice::RANDOM) / (Choice::VARIANTS - 1) as f64;
-        std::array::from_fn(|v| if v == 0 { Choice::RANDOM } else { rest })
+        Choice::prior_for(false)
+    }
+
+    /// At random [`Choice::RANDOM`], the rest alike over the other variants; without the
+    /// nearest rule its variants 0 (they stay 0: every update multiplies), the others as they
+    /// were before it was written.
+    fn prior_for(nearest: bool) -> [f64; Choice::VARIANTS] {
+        let variants = if nearest {
+            Choice::VARIANTS
+        } else {
+            Choice::WITHOUT_NEAREST
+        };
+        let rest = (1.0 - Choice::RANDOM) / (variants - 1) as f64;
+        std::array::from_fn(|v| match v {
+            0 => Choice::RANDOM,
+            v if v < variants => rest,
+            _ => 0.0,
+        })
     }
 
     /// What rule variant `v` makes of `edges`: how loosely it is followed, the best key
@@ -2569,9 +2657,59 @@ fn choice_features(task: &TaskGraph) -> Vec<[f64; CHOICE_FEATURES]> {
                 row as f64 / 2.0,
                 col as f64 / 2.0,
                 f64::from(u8::from(siblings.first().map(|x| x.index()) == Some(id))),
+                0.0,
             ]
         })
         .collect()
+}
+
+/// For every state, the colour of the person's last own press on the way into it, where every
+/// way into it has the same one (else, and before any own press, `None`).
+fn last_own_presses(task: &TaskGraph) -> Vec<Option<crate::task::Colour>> {
+    let mut sets = vec![0u16; task.n_states()];
+    sets[task.start().index()] = 1 << 9;
+    for &s in task.topological_order() {
+        for &e in task.outgoing(s) {
+            let edge = task.edge(e);
+            let add = if edge.actor == Actor::Human {
+                1 << edge.colour.index()
+            } else {
+                sets[s.index()]
+            };
+            sets[edge.to.index()] |= add;
+        }
+    }
+    sets.iter()
+        .map(|&m| {
+            (m.count_ones() == 1 && m < (1 << 9))
+                .then(|| crate::task::Colour::ALL[m.trailing_zeros() as usize])
+        })
+        .collect()
+}
+
+/// The nearness of each human edge's button to where the person's hand is when it stands at
+/// the edge's state, 1 on the same button and 0 at the far corner of the 3 × 3 board (the
+/// straight distance between the buttons): the hand on the button of `last_own`'s press of
+/// the edge's state where given and known, else on `hand`'s (its own last press; none yet:
+/// 0). The robot's edges 0.
+fn hand_at(
+    task: &TaskGraph,
+    colour: Option<crate::task::Colour>,
+    last_own: Option<&[Option<crate::task::Colour>]>,
+    x: &mut [[f64; CHOICE_FEATURES]],
+) {
+    let board = task.human_board();
+    for (e, f) in task.edges().iter().zip(x.iter_mut()) {
+        let hand = last_own.and_then(|l| l[e.from.index()]).or(colour);
+        f[6] = if let (Actor::Human, Some(hand)) = (e.actor, hand) {
+            let (r, c) = board.position(hand);
+            let (er, ec) = board.position(e.colour);
+            let (dr, dc) = (er.abs_diff(r) as f64, ec.abs_diff(c) as f64);
+            1.0 - (dr * dr + dc * dc).sqrt() / 8f64.sqrt()
+        } else {
+            0.0
+        };
+    }
 }
 
 /// The ADF weighing of the hypotheses, the person posterior and the memory posterior by one
@@ -3242,6 +3380,7 @@ mod tests {
                             ((i + j) % 3) as f64 / 2.0,
                             (j % 3) as f64 / 2.0,
                             f64::from(u8::from(j == (lowest + n - 1) % n)),
+                            0.0,
                         ]
                     })
                     .collect();
@@ -3295,6 +3434,7 @@ mod tests {
                         0.5,
                         j as f64 / 2.0,
                         b(j == 0),
+                        0.0,
                     ]
                 })
                 .collect();
@@ -3318,7 +3458,11 @@ mod tests {
         // The rule alone that would have taken the lowest colour is ruled out by the
         // branches where it is the long way.
         let lowest_alone = 2 * 2 - 1;
-        let composite = 1 + 2 * (Choice::RULES.len() - 3 - 1);
+        let rule = Choice::RULES
+            .iter()
+            .position(|r| *r == ((0, true), Some((1, true))))
+            .unwrap();
+        let composite = 1 + 2 * (rule - 1);
         assert!(c.weight[composite] > 20.0 * c.weight[lowest_alone]);
     }
 
@@ -3342,6 +3486,169 @@ mod tests {
                 assert!((p - even).abs() < 0.2, "p = {p} against {even}");
             }
         }
+    }
+
+    #[test]
+    fn a_person_who_takes_the_button_nearest_its_hand_is_learnt_with_the_nearest_rule_only() {
+        // The button nearest the hand at a place of its own each time, which no other rule
+        // follows.
+        let b: Vec<_> = branches()
+            .into_iter()
+            .enumerate()
+            .map(|(i, (edges, mut x, _))| {
+                let n = edges.len();
+                let near = (i * 5 + 2) % n;
+                for (j, f) in x.iter_mut().enumerate() {
+                    f[6] = if j == near {
+                        1.0
+                    } else {
+                        0.25 * (1 + j % 2) as f64
+                    };
+                }
+                (edges, x, near)
+            })
+            .collect();
+        let learnt = |nearest: bool| {
+            let mut c = Choice::new(nearest);
+            for (edges, x, near) in &b[..7] {
+                c.learn(edges, edges[*near], x, 1.0);
+            }
+            b[7..]
+                .iter()
+                .map(|(edges, x, near)| p_of(&c, edges, edges[*near], x))
+                .fold(1.0, f64::min)
+        };
+        let (with, without) = (learnt(true), learnt(false));
+        assert!(with > 0.9, "p(nearest) = {with} after seven branches");
+        assert!(without < 0.75, "p(nearest) = {without} without the rule");
+    }
+
+    #[test]
+    fn without_the_nearest_rule_its_variants_stay_0_and_the_others_are_as_before_it() {
+        let off = Choice::prior_for(false);
+        assert!(off[Choice::WITHOUT_NEAREST..].iter().all(|&w| w == 0.0));
+        let rest = (1.0 - Choice::RANDOM) / (Choice::WITHOUT_NEAREST - 1) as f64;
+        assert!(off[1..Choice::WITHOUT_NEAREST].iter().all(|&w| w == rest));
+        let on = Choice::prior_for(true);
+        assert!(on.iter().all(|&w| w > 0.0));
+        assert!((on.iter().sum::<f64>() - 1.0).abs() < 1e-12);
+        // A person who ended with the rule, read by a filter without it.
+        let mut taught = Choice::new(true);
+        for (edges, mut x, _) in branches() {
+            for (j, f) in x.iter_mut().enumerate() {
+                f[6] = f64::from(u8::from(j == 0));
+            }
+            taught.learn(&edges, edges[0], &x, 1.0);
+        }
+        assert!(taught.weight[Choice::WITHOUT_NEAREST..].iter().sum::<f64>() > 0.1);
+        let people = [ended(&taught, &Habits::new())];
+        let refs: Vec<&PersonPosterior> = people.iter().collect();
+        for nearest in [false, true] {
+            let start = Choice::population(&refs, 0, nearest);
+            let tail: f64 = start.weight[Choice::WITHOUT_NEAREST..].iter().sum();
+            assert_eq!(tail > 0.0, nearest, "the rule's share {tail}");
+            assert!((start.weight.iter().sum::<f64>() - 1.0).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn a_prior_of_a_build_before_the_nearest_rule_is_read_with_the_rule_at_0() {
+        let old = Choice::WITHOUT_NEAREST;
+        let planned: Vec<f64> = (0..old).map(|v| (v + 1) as f64).collect();
+        let spot: Vec<f64> = (0..old).map(|v| (100 + v) as f64).collect();
+        let p = PersonPosterior {
+            points: vec![([0.5; DIMS], 1.0)],
+            memory: vec![1.0; Memory::grid().len()],
+            choice: planned.iter().chain(&spot).copied().collect(),
+            ..PersonPosterior::default()
+        };
+        assert!(p.check().is_err(), "the old layout is not this build's");
+        let up = p.upgraded();
+        up.check().unwrap();
+        let v = Choice::VARIANTS;
+        assert_eq!(&up.choice[..old], &planned[..]);
+        assert!(up.choice[old..v].iter().all(|&w| w == 0.0));
+        assert_eq!(&up.choice[v..v + old], &spot[..]);
+        assert!(up.choice[v + old..].iter().all(|&w| w == 0.0));
+        // This build's layout is left as it is.
+        assert_eq!(up.clone().upgraded(), up);
+    }
+
+    #[test]
+    fn the_hand_is_where_the_last_own_press_on_every_way_into_a_state_was() {
+        let edge = |from, to, actor, colour| crate::task::Edge {
+            from: StateId(from),
+            to: StateId(to),
+            actor,
+            colour,
+        };
+        // Red, then the robot, then a branch of the person's (orange or brown), each way
+        // one more press of its own to a second branch of its own.
+        let task = TaskGraph::new(crate::task::TaskSpec {
+            n_states: 7,
+            start: StateId(0),
+            goal: StateId(6),
+            edges: vec![
+                edge(0, 1, Actor::Human, Colour::Red),
+                edge(1, 2, Actor::Robot, Colour::Yellow),
+                edge(2, 3, Actor::Human, Colour::Orange),
+                edge(2, 4, Actor::Human, Colour::Brown),
+                edge(3, 5, Actor::Human, Colour::Green),
+                edge(4, 5, Actor::Human, Colour::Purple),
+                edge(5, 6, Actor::Human, Colour::Rose),
+                edge(5, 6, Actor::Human, Colour::LightBlue),
+            ],
+            human_board: BoardLayout::CANONICAL,
+            robot_board: BoardLayout::CANONICAL,
+        })
+        .unwrap();
+        let last = last_own_presses(&task);
+        assert_eq!(
+            last,
+            [
+                None,
+                Some(Colour::Red),
+                Some(Colour::Red),
+                Some(Colour::Orange),
+                Some(Colour::Brown),
+                None,
+                None
+            ]
+        );
+        let board = task.human_board();
+        let near = |a: Colour, b: Colour| {
+            let ((r, c), (s, d)) = (board.position(a), board.position(b));
+            let (dr, dc) = (r as f64 - s as f64, c as f64 - d as f64);
+            1.0 - (dr * dr + dc * dc).sqrt() / 8f64.sqrt()
+        };
+        let mut plan = choice_features(&task);
+        // Before any press: where the ways are known, from their last own press; else 0.
+        hand_at(&task, None, Some(&last), &mut plan);
+        assert_eq!(plan[2][6], near(Colour::Orange, Colour::Red));
+        assert_eq!(plan[3][6], near(Colour::Brown, Colour::Red));
+        assert_eq!(plan[1][6], 0.0, "the robot's edge");
+        assert_eq!((plan[0][6], plan[6][6]), (0.0, 0.0));
+        // The hand on green: what the ways do not tell is from there.
+        hand_at(&task, Some(Colour::Green), Some(&last), &mut plan);
+        assert_eq!(plan[6][6], near(Colour::Rose, Colour::Green));
+        assert_eq!(plan[7][6], near(Colour::LightBlue, Colour::Green));
+        assert_eq!(plan[2][6], near(Colour::Orange, Colour::Red));
+        // On the spot, from the hand alone; the same button is 1, the far corner 0.
+        let mut spot = choice_features(&task);
+        hand_at(&task, Some(Colour::Green), None, &mut spot);
+        assert_eq!(spot[2][6], near(Colour::Orange, Colour::Green));
+        assert_eq!(spot[4][6], 1.0);
+        // An edge whose button is in a corner, the hand in the opposite one.
+        let (e, (r, c)) = (2..8)
+            .map(|e| (e, board.position(task.edges()[e].colour)))
+            .find(|(_, (r, c))| r % 2 == 0 && c % 2 == 0)
+            .expect("a button of the task's in a corner");
+        let opposite = Colour::ALL
+            .into_iter()
+            .find(|&x| board.position(x) == (2 - r, 2 - c))
+            .unwrap();
+        hand_at(&task, Some(opposite), None, &mut spot);
+        assert!(spot[e][6].abs() < 1e-12, "the far corner: {}", spot[e][6]);
     }
 
     #[test]
@@ -3382,7 +3689,7 @@ mod tests {
             ended(&taught, &Habits::new()),
         ];
         let refs: Vec<&PersonPosterior> = people.iter().collect();
-        let start = Choice::population(&refs, 0);
+        let start = Choice::population(&refs, 0, false);
         let fresh = Choice::default();
         for (edges, x, lowest) in &b[6..] {
             let (p, p0) = (
@@ -3397,7 +3704,7 @@ mod tests {
         // The prior keeps a share: the random rule is not ruled out.
         assert!(start.weight[0] >= Choice::PRIOR_SHARE * Choice::RANDOM - 1e-12);
         // On the spot nobody learnt anything: the prior.
-        let spot = Choice::population(&refs, Choice::VARIANTS);
+        let spot = Choice::population(&refs, Choice::VARIANTS, false);
         for (a, p) in spot.weight.iter().zip(Choice::prior()) {
             assert!((a - p).abs() < 1e-12);
         }
@@ -3416,7 +3723,7 @@ mod tests {
         let bare = [PersonPosterior::default()];
         for who in [&[][..], &bare[..]] {
             let refs: Vec<&PersonPosterior> = who.iter().collect();
-            assert_eq!(Choice::population(&refs, 0).weight, Choice::prior());
+            assert_eq!(Choice::population(&refs, 0, false).weight, Choice::prior());
         }
     }
 
@@ -3759,6 +4066,77 @@ mod tests {
             ..Default::default()
         };
         crate::sim::simulate(&crate::default_population()[..people], &config, seed).unwrap()
+    }
+
+    /// The filter's log-loss (nats) of the presses `people` of `model` made at branches of
+    /// their own, over a session of `episodes` each, and how many there were.
+    fn branch_log_loss(
+        config: AdaptiveConfig,
+        model: crate::experiment::PopulationModel,
+        people: u32,
+        episodes: usize,
+        seed: u64,
+    ) -> (f64, usize) {
+        let session = crate::experiment::SessionConfig {
+            habituation_episodes: 1,
+            episodes,
+            task: crate::TaskGenConfig::default(),
+            ..Default::default()
+        };
+        let who = crate::experiment::population(model, people, seed);
+        let eps = crate::sim::simulate(&who, &session, seed).unwrap();
+        let mut f = AdaptiveFilter::new(config);
+        let (mut nats, mut n) = (0.0, 0);
+        for (i, ep) in eps.iter().enumerate() {
+            if i == 0 || ep.participant != eps[i - 1].participant {
+                f.start_participant();
+            }
+            f.start_episode(&ep.task);
+            let mut state = ep.task.start();
+            for e in &ep.events {
+                if let Event::HumanPress { colour } = e.event {
+                    let out = ep.task.outgoing(state);
+                    let own = out.len() > 1 && ep.task.actor_at(state) == Some(Actor::Human);
+                    if own && out.iter().any(|&x| ep.task.edge(x).colour == colour) {
+                        nats -= f.predict()[HumanAction::Press(colour).index()].ln();
+                        n += 1;
+                    }
+                }
+                if let Event::Transition { to, .. } = e.event {
+                    state = to;
+                }
+                f.update(e.t_ns, &e.event);
+            }
+        }
+        (nats, n)
+    }
+
+    /// (Each person alone, without the people before as a prior: 7–8 % fewer nats here,
+    /// where `aware eval` of nine such people with it gives a quarter fewer.)
+    #[test]
+    fn people_who_take_the_button_nearest_their_hand_are_predicted_better_with_the_rule() {
+        use crate::experiment::PopulationModel;
+        let near = AdaptiveConfig {
+            nearest: true,
+            ..AdaptiveConfig::default()
+        };
+        for seed in [3, 4] {
+            let (with, n) = branch_log_loss(near.clone(), PopulationModel::Spatial, 9, 20, seed);
+            let (without, m) = branch_log_loss(
+                AdaptiveConfig::default(),
+                PopulationModel::Spatial,
+                9,
+                20,
+                seed,
+            );
+            assert_eq!(n, m);
+            assert!(n > 100, "only {n} presses at branches");
+            assert!(
+                with < 0.95 * without,
+                "seed {seed}: {with:.1} nats over {n} presses at branches with the rule, \
+                 {without:.1} without"
+            );
+        }
     }
 
     #[test]
