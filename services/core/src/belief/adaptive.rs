@@ -351,7 +351,8 @@ pub struct AdaptiveConfig {
     /// The shrinkage of the jitter (Liu–West's a: 1 keeps the profiles where they are).
     pub shrinkage: f64,
     /// One more rule of thumb for the way at a branch: the button nearest the person's own
-    /// last press on its board (where its hand is), learnt per person like the others.
+    /// last press on its board (where its hand is), learnt per person like the others from a
+    /// small prior (`Choice::NEAREST_SHARE`); off, the filter of stops 39–43.
     pub nearest: bool,
 }
 
@@ -368,7 +369,7 @@ impl Default for AdaptiveConfig {
             negligible: 0.005,
             rejuvenate_below: 0.5,
             shrinkage: 0.9,
-            nearest: false,
+            nearest: true,
         }
     }
 }
@@ -2474,6 +2475,12 @@ impl Choice {
     pub(crate) const VARIANTS: usize = 1 + (Choice::RULES.len() - 1) * 2;
     /// The prior share of choosing at random.
     const RANDOM: f64 = 0.3;
+    /// The nearest rule's prior share: small, so that a person who does not choose by
+    /// where its hand is pays for it almost nothing, and one who does is still learnt
+    /// in some ten branches alone (stop 44: 0.0005–0.054 measured; at 0.054, the share of any
+    /// other rule, the memory-limited people lost 0.007 of the log-loss ratio, at 0.002
+    /// nothing past the noise while the spatial people keep three quarters of its gain).
+    const NEAREST_SHARE: f64 = 0.002;
     /// A rule of thumb is a habit: it fades slowly (0.9 was measured worse, 0.97–1 alike).
     const TEMPER: f64 = 0.97;
     /// The prior's share in a population's start (0.1 and 0.2 measured alike, 0.02 and 0.5
@@ -2526,20 +2533,23 @@ impl Choice {
         Choice::prior_for(false)
     }
 
-    /// At random [`Choice::RANDOM`], the rest alike over the other variants; without the
-    /// nearest rule its variants 0 (they stay 0: every update multiplies), the others as they
-    /// were before it was written.
+    /// At random [`Choice::RANDOM`], the rest alike over the other variants; with the
+    /// nearest rule its two variants share [`Choice::NEAREST_SHARE`] and the others give it
+    /// up in proportion; without it its variants are 0 (they stay 0: every update
+    /// multiplies) and the others as they were before it was written.
     fn prior_for(nearest: bool) -> [f64; Choice::VARIANTS] {
-        let variants = if nearest {
-            Choice::VARIANTS
+        let old = Choice::WITHOUT_NEAREST;
+        let (kept, near) = if nearest {
+            let s = Choice::NEAREST_SHARE;
+            (1.0 - s, s / (Choice::VARIANTS - old) as f64)
         } else {
-            Choice::WITHOUT_NEAREST
+            (1.0, 0.0)
         };
-        let rest = (1.0 - Choice::RANDOM) / (variants - 1) as f64;
+        let rest = (1.0 - Choice::RANDOM) / (old - 1) as f64;
         std::array::from_fn(|v| match v {
-            0 => Choice::RANDOM,
-            v if v < variants => rest,
-            _ => 0.0,
+            0 => Choice::RANDOM * kept,
+            v if v < old => rest * kept,
+            _ => near,
         })
     }
 
@@ -3510,7 +3520,7 @@ mod tests {
             .collect();
         let learnt = |nearest: bool| {
             let mut c = Choice::new(nearest);
-            for (edges, x, near) in &b[..7] {
+            for (edges, x, near) in b[..7].iter().cycle().take(14) {
                 c.learn(edges, edges[*near], x, 1.0);
             }
             b[7..]
@@ -3519,7 +3529,7 @@ mod tests {
                 .fold(1.0, f64::min)
         };
         let (with, without) = (learnt(true), learnt(false));
-        assert!(with > 0.9, "p(nearest) = {with} after seven branches");
+        assert!(with > 0.9, "p(nearest) = {with} after fourteen branches");
         assert!(without < 0.75, "p(nearest) = {without} without the rule");
     }
 
@@ -3532,13 +3542,22 @@ mod tests {
         let on = Choice::prior_for(true);
         assert!(on.iter().all(|&w| w > 0.0));
         assert!((on.iter().sum::<f64>() - 1.0).abs() < 1e-12);
+        let share: f64 = on[Choice::WITHOUT_NEAREST..].iter().sum();
+        assert!(
+            (share - Choice::NEAREST_SHARE).abs() < 1e-15,
+            "the rule's prior {share}"
+        );
+        for (a, b) in on.iter().zip(&off).take(Choice::WITHOUT_NEAREST) {
+            assert!((a / b - (1.0 - Choice::NEAREST_SHARE)).abs() < 1e-12);
+        }
         // A person who ended with the rule, read by a filter without it.
         let mut taught = Choice::new(true);
-        for (edges, mut x, _) in branches() {
+        for (i, (edges, mut x, _)) in branches().into_iter().enumerate() {
+            let near = (i * 5 + 2) % edges.len();
             for (j, f) in x.iter_mut().enumerate() {
-                f[6] = f64::from(u8::from(j == 0));
+                f[6] = f64::from(u8::from(j == near));
             }
-            taught.learn(&edges, edges[0], &x, 1.0);
+            taught.learn(&edges, edges[near], &x, 1.0);
         }
         assert!(taught.weight[Choice::WITHOUT_NEAREST..].iter().sum::<f64>() > 0.1);
         let people = [ended(&taught, &Habits::new())];
@@ -4085,13 +4104,14 @@ mod tests {
         };
         let who = crate::experiment::population(model, people, seed);
         let eps = crate::sim::simulate(&who, &session, seed).unwrap();
-        let mut f = AdaptiveFilter::new(config);
+        // As `aware eval` and the live filter: the people before are a new person's prior.
+        let mut f = crate::belief::BeliefFilter::new(crate::belief::FilterConfig {
+            adaptive: config,
+            ..Default::default()
+        });
         let (mut nats, mut n) = (0.0, 0);
-        for (i, ep) in eps.iter().enumerate() {
-            if i == 0 || ep.participant != eps[i - 1].participant {
-                f.start_participant();
-            }
-            f.start_episode(&ep.task);
+        for ep in &eps {
+            f.start_episode_of(ep.participant, &ep.task);
             let mut state = ep.task.start();
             for e in &ep.events {
                 if let Event::HumanPress { colour } = e.event {
@@ -4111,24 +4131,24 @@ mod tests {
         (nats, n)
     }
 
-    /// (Each person alone, without the people before as a prior: 7–8 % fewer nats here,
-    /// where `aware eval` of nine such people with it gives a quarter fewer.)
+    /// (The rule's small prior is learnt by a person alone in about ten branches; the
+    /// people before, as a new person's prior, carry it to the next one.)
     #[test]
     fn people_who_take_the_button_nearest_their_hand_are_predicted_better_with_the_rule() {
         use crate::experiment::PopulationModel;
-        let near = AdaptiveConfig {
-            nearest: true,
+        let off = AdaptiveConfig {
+            nearest: false,
             ..AdaptiveConfig::default()
         };
         for seed in [3, 4] {
-            let (with, n) = branch_log_loss(near.clone(), PopulationModel::Spatial, 9, 20, seed);
-            let (without, m) = branch_log_loss(
+            let (with, n) = branch_log_loss(
                 AdaptiveConfig::default(),
                 PopulationModel::Spatial,
                 9,
                 20,
                 seed,
             );
+            let (without, m) = branch_log_loss(off.clone(), PopulationModel::Spatial, 9, 20, seed);
             assert_eq!(n, m);
             assert!(n > 100, "only {n} presses at branches");
             assert!(
