@@ -1969,9 +1969,12 @@ impl AdaptiveFilter {
             }
             self.learn_habit(a);
             if let HumanAction::Press(c) = a {
-                self.learn_path_choice(c);
+                let learnt = self.learn_path_choice(c);
                 if self.config.nearest {
                     self.hand_on(c);
+                }
+                if learnt || self.config.nearest {
+                    self.choose_ways();
                 }
             }
         }
@@ -2290,18 +2293,19 @@ impl AdaptiveFilter {
         })
     }
 
-    /// A press at a branch of the human's own: how does this person choose?
-    fn learn_path_choice(&mut self, colour: crate::task::Colour) {
+    /// A press at a branch of the human's own: how does this person choose? (Whether it
+    /// was one: then the ways' probabilities are to be chosen anew, [`Self::choose_ways`].)
+    fn learn_path_choice(&mut self, colour: crate::task::Colour) -> bool {
         let Some(scene) = self.structure.scene() else {
-            return;
+            return false;
         };
         let task = scene.task;
         let out = task.outgoing(scene.true_state);
         let Some(e) = task.transition(scene.true_state, Actor::Human, colour) else {
-            return;
+            return false;
         };
         if out.len() < 2 {
-            return;
+            return false;
         }
         // Was it following a plan here? The weight of the hypotheses that hold a plan out of
         // this state (a way chosen, whether or not its button is still recalled: a person
@@ -2317,15 +2321,12 @@ impl AdaptiveFilter {
         let planned = if total > 0.0 { planned / total } else { 0.0 };
         self.choice.learn(out, e, &self.edge_features, planned);
         self.spot.learn(out, e, &self.edge_features, 1.0 - planned);
-        self.choice
-            .probabilities(task, &self.plan_features, &mut self.choice_p);
-        self.spot
-            .probabilities(task, &self.edge_features, &mut self.spot_p);
-        self.structure.set_choice(&self.choice_p);
+        true
     }
 
-    /// The person's hand is now on `colour`'s button (its press): the nearest rule's choices
-    /// from there, on the spot and in the ways it plans.
+    /// The person's hand is now on `colour`'s button (its press): the nearest rule's
+    /// features from there, on the spot and in the ways it plans (then
+    /// [`Self::choose_ways`]).
     fn hand_on(&mut self, colour: crate::task::Colour) {
         let Some(scene) = self.structure.scene() else {
             return;
@@ -2338,6 +2339,15 @@ impl AdaptiveFilter {
             Some(&self.last_own),
             &mut self.plan_features,
         );
+    }
+
+    /// The ways' probabilities from the choices and features as they are now, planned and
+    /// on the spot, given to the hypothesis structure.
+    fn choose_ways(&mut self) {
+        let Some(scene) = self.structure.scene() else {
+            return;
+        };
+        let task = scene.task;
         self.choice
             .probabilities(task, &self.plan_features, &mut self.choice_p);
         self.spot
