@@ -16,6 +16,7 @@ use std::time::Instant;
 use anyhow::{Context, Result, bail};
 use aware_core::EpisodeRecord;
 use aware_core::QModel;
+use aware_core::associative::LinkParams;
 use aware_core::belief::adaptive::{HALF_LIVES_S, Memory, Part, Profile};
 use aware_core::belief::{FilterConfig, FilterModel};
 use aware_core::chunked::ChunkParams;
@@ -178,6 +179,9 @@ fn person_params(line: &ParticipantLine) -> Option<PersonParams> {
         "rehearsal" => serde_json::from_value::<RehearsalParams>(params)
             .ok()
             .map(PersonParams::Rehearsal),
+        "associative" => serde_json::from_value::<LinkParams>(params)
+            .ok()
+            .map(PersonParams::Associative),
         _ => None,
     }
 }
@@ -849,7 +853,8 @@ pub fn run(args: Args) -> Result<ExitCode> {
                         PopulationModel::Habitual
                         | PopulationModel::Chunked
                         | PopulationModel::Spatial
-                        | PopulationModel::Rehearsal => population(model, 9, seed),
+                        | PopulationModel::Rehearsal
+                        | PopulationModel::Associative => population(model, 9, seed),
                     };
                     aware_core::sim::simulate(&people, &SessionConfig::default(), seed)
                         .with_context(|| format!("the pilot's simulation (seed {seed}) failed"))

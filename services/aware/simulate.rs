@@ -8,6 +8,7 @@ use std::process::ExitCode;
 use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
+use aware_core::associative::LinkParams;
 use aware_core::chunked::ChunkParams;
 use aware_core::experiment::{
     ParticipantSpec, PopulationModel, SessionConfig, drawn_population, population,
@@ -33,9 +34,12 @@ pub struct Args {
     /// second model written apart from the first, its people drawn anew for every seed),
     /// `chunked` (a third, written after the filter was tuned on the other two: people
     /// nobody tuned on, drawn anew for every seed), `spatial` (a fourth, written blind to
-    /// the filter: places on the board, a decision race, counting; drawn anew for every seed)
-    /// or `rehearsal` (a fifth, written blind to the filter: a rehearsal loop, values learnt
-    /// over the session, lapses of attention; drawn anew for every seed)
+    /// the filter: places on the board, a decision race, counting; drawn anew for every seed),
+    /// `rehearsal` (a fifth, written blind to the filter: a rehearsal loop, values learnt
+    /// over the session, lapses of attention; drawn anew for every seed) or `associative` (a
+    /// sixth, written blind to the filter: links cued by the last button in slots lost by
+    /// random replacement, looks by the entropy of its reconstruction, trust in the robot;
+    /// drawn anew for every seed)
     #[arg(long, default_value = "memory_limited", value_parser = parse_model)]
     model: PopulationModel,
     /// Draw the memory-limited people anew from the seed, each around one of the default
@@ -90,7 +94,7 @@ struct SimFile {
 
 pub(crate) fn parse_model(name: &str) -> std::result::Result<PopulationModel, String> {
     PopulationModel::from_name(name).ok_or_else(|| {
-        format!("{name:?} is not a participant model (memory_limited, habitual, chunked, spatial, rehearsal)")
+        format!("{name:?} is not a participant model (memory_limited, habitual, chunked, spatial, rehearsal, associative)")
     })
 }
 
@@ -110,6 +114,7 @@ fn preset(model: PopulationModel, name: &str) -> Result<Option<toml::Table>> {
         PopulationModel::Rehearsal => {
             RehearsalParams::preset(name).map(|p| toml::Table::try_from(&p))
         }
+        PopulationModel::Associative => LinkParams::preset(name).map(|p| toml::Table::try_from(&p)),
     };
     table.transpose().context("serialising a preset")
 }
@@ -121,6 +126,7 @@ fn preset_names(model: PopulationModel) -> &'static str {
         PopulationModel::Chunked => "grouper, verifier, optimist, hurrier",
         PopulationModel::Spatial => "mapper, drifter, cautious, hasty",
         PopulationModel::Rehearsal => "rehearser, glancer, gambler, wanderer",
+        PopulationModel::Associative => "linker, confirmer, truster, skimmer",
     }
 }
 
@@ -144,6 +150,7 @@ fn participant_from_table(i: usize, mut table: toml::Table) -> Result<Participan
         PopulationModel::Chunked => "grouper",
         PopulationModel::Spatial => "mapper",
         PopulationModel::Rehearsal => "rehearser",
+        PopulationModel::Associative => "linker",
     };
     let preset_name = match table.remove("preset") {
         Some(toml::Value::String(s)) => s,
@@ -180,6 +187,9 @@ fn participant_from_table(i: usize, mut table: toml::Table) -> Result<Participan
         PopulationModel::Rehearsal => {
             PersonParams::Rehearsal(merged.try_into().with_context(context)?)
         }
+        PopulationModel::Associative => {
+            PersonParams::Associative(merged.try_into().with_context(context)?)
+        }
     };
     Ok(ParticipantSpec { id, params })
 }
@@ -215,7 +225,8 @@ pub fn run(args: Args) -> Result<ExitCode> {
                 model @ (PopulationModel::Habitual
                 | PopulationModel::Chunked
                 | PopulationModel::Spatial
-                | PopulationModel::Rehearsal),
+                | PopulationModel::Rehearsal
+                | PopulationModel::Associative),
             ) => {
                 bail!(
                     "--draw is for the memory-limited model: the {} people are drawn from the seed anyway",
@@ -317,6 +328,7 @@ fn params_json(p: &PersonParams) -> Option<serde_json::Value> {
         PersonParams::Chunked(p) => serde_json::to_value(p).ok(),
         PersonParams::Spatial(p) => serde_json::to_value(p).ok(),
         PersonParams::Rehearsal(p) => serde_json::to_value(p).ok(),
+        PersonParams::Associative(p) => serde_json::to_value(p).ok(),
     }
 }
 

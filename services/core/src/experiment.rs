@@ -6,6 +6,7 @@
 //! participant of a run meets the same tasks; each participant and each robot draw from their
 //! own stream derived from the seed and the participant id.
 
+use crate::associative::LinkParams;
 use crate::chunked::ChunkParams;
 use crate::generate::{GenerateError, TaskGenConfig, generate_task};
 use crate::habitual::HabitParams;
@@ -84,6 +85,10 @@ pub enum PopulationModel {
     /// tuned on), its presets in a fixed rotation and its numbers drawn anew for every seed
     /// ([`RehearsalParams::drawn`]).
     Rehearsal,
+    /// People of the associative model, written blind to the filter (a population nobody
+    /// tuned on), its presets in a fixed rotation and its numbers drawn anew for every seed
+    /// ([`LinkParams::drawn`]).
+    Associative,
 }
 
 impl PopulationModel {
@@ -94,6 +99,7 @@ impl PopulationModel {
             PopulationModel::Chunked => "chunked",
             PopulationModel::Spatial => "spatial",
             PopulationModel::Rehearsal => "rehearsal",
+            PopulationModel::Associative => "associative",
         }
     }
 
@@ -104,6 +110,7 @@ impl PopulationModel {
             "chunked" => Some(PopulationModel::Chunked),
             "spatial" => Some(PopulationModel::Spatial),
             "rehearsal" => Some(PopulationModel::Rehearsal),
+            "associative" => Some(PopulationModel::Associative),
             _ => None,
         }
     }
@@ -133,6 +140,9 @@ pub fn population(model: PopulationModel, n: u32, seed: u64) -> Vec<ParticipantS
         }),
         PopulationModel::Rehearsal => drawn_people(n, seed, TAG_REHEARSAL, |i, s| {
             PersonParams::Rehearsal(RehearsalParams::drawn(i, s))
+        }),
+        PopulationModel::Associative => drawn_people(n, seed, TAG_ASSOCIATIVE, |i, s| {
+            PersonParams::Associative(LinkParams::drawn(i, s))
         }),
     }
 }
@@ -293,6 +303,7 @@ const TAG_DRAWN: u64 = 5;
 const TAG_CHUNKED: u64 = 6;
 const TAG_SPATIAL: u64 = 7;
 const TAG_REHEARSAL: u64 = 8;
+const TAG_ASSOCIATIVE: u64 = 9;
 
 /// The seed of the task of episode `episode` in a run with `seed`.
 pub fn task_seed(seed: u64, episode: usize) -> u64 {

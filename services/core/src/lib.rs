@@ -4,7 +4,7 @@
 //! and the offline simulation of sessions.
 //!
 //! Modules in the order they build on each other (each uses only those before it): `stats`,
-//! `task`, `generate`, `rules`, `robot`, `person`, `participant`, `habitual`, `chunked`, `spatial`, `rehearsal`, `people`, `agent`, `experiment`, `record`,
+//! `task`, `generate`, `rules`, `robot`, `person`, `participant`, `habitual`, `chunked`, `spatial`, `rehearsal`, `associative`, `people`, `agent`, `experiment`, `record`,
 //! `belief` (with its action values, `belief::q`), `sa`, `ideal`, `eval`, `sim`, `summary`.
 //!
 //! Architecture invariant: nothing here does I/O, reads a clock, or touches shared memory.
@@ -13,6 +13,7 @@
 #![forbid(unsafe_code)]
 
 pub mod agent;
+pub mod associative;
 pub mod belief;
 pub mod chunked;
 pub mod eval;

@@ -1,6 +1,6 @@
 //! The simulated participant models, one type for all: [`PersonParams`] says which model a
 //! person follows and its parameters (as a population file or a log's `participant` line
-//! gives them), [`AnyPerson`] runs it. Five models, written apart so that each can serve as
+//! gives them), [`AnyPerson`] runs it. Six models, written apart so that each can serve as
 //! held-out data for a filter tuned on the others:
 //! - `memory_limited` ([`crate::participant`]): subjective utilities of pressing and of each
 //!   gathering kind in a softmax, exponential forgetting, encoding confusions and lapses;
@@ -22,8 +22,16 @@
 //!   position at encoding, values of its choices learnt from its own presses' outcomes (it
 //!   changes from episode to episode), lapses of attention that grow with fatigue, ways and
 //!   guesses pulled by the last episode's buttons, gamma timing with a scan of the loop.
-//!   Written blind to the filter: data nobody tuned on.
+//!   Written blind to the filter: data nobody tuned on;
+//! - `associative` ([`crate::associative`]): the task as links cued by the last button
+//!   ("after X, Y"), held in a fixed number of slots and lost by random replacement,
+//!   retrieved by competition among a cue's links, a belief over cues moved by a learnt model
+//!   of the robot (trust that rises and falls with what it sees the robot do), looks decided
+//!   by the entropy of its own reconstruction against a threshold that caution lowers and
+//!   time pressure raises, anticipation, perseveration and a side bias, and a mixture of fast
+//!   and slow Weibull timing. Written blind to the filter: data nobody tuned on.
 
+use crate::associative::{Associative, LinkParams};
 use crate::chunked::{ChunkParams, Chunked};
 use crate::habitual::{HabitParams, Habitual};
 use crate::participant::{Participant, ParticipantParams};
@@ -42,6 +50,7 @@ pub enum PersonParams {
     Chunked(ChunkParams),
     Spatial(SpatialParams),
     Rehearsal(RehearsalParams),
+    Associative(LinkParams),
 }
 
 impl PersonParams {
@@ -53,6 +62,7 @@ impl PersonParams {
             PersonParams::Chunked(_) => "chunked",
             PersonParams::Spatial(_) => "spatial",
             PersonParams::Rehearsal(_) => "rehearsal",
+            PersonParams::Associative(_) => "associative",
         }
     }
 
@@ -64,6 +74,7 @@ impl PersonParams {
             PersonParams::Chunked(p) => p.style.name(),
             PersonParams::Spatial(p) => p.style.name(),
             PersonParams::Rehearsal(p) => p.style.name(),
+            PersonParams::Associative(p) => p.style.name(),
         }
     }
 
@@ -77,6 +88,9 @@ impl PersonParams {
             PersonParams::Chunked(p) => AnyPerson::Chunked(Chunked::new(p.clone(), seed)),
             PersonParams::Spatial(p) => AnyPerson::Spatial(Spatial::new(p.clone(), seed)),
             PersonParams::Rehearsal(p) => AnyPerson::Rehearsal(Rehearsal::new(p.clone(), seed)),
+            PersonParams::Associative(p) => {
+                AnyPerson::Associative(Associative::new(p.clone(), seed))
+            }
         }
     }
 }
@@ -89,6 +103,7 @@ pub enum AnyPerson {
     Chunked(Chunked),
     Spatial(Spatial),
     Rehearsal(Rehearsal),
+    Associative(Associative),
 }
 
 macro_rules! each {
@@ -99,6 +114,7 @@ macro_rules! each {
             AnyPerson::Chunked($p) => $e,
             AnyPerson::Spatial($p) => $e,
             AnyPerson::Rehearsal($p) => $e,
+            AnyPerson::Associative($p) => $e,
         }
     };
 }
