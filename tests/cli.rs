@@ -238,18 +238,30 @@ fn the_fourth_model_is_simulated_checked_and_evaluated_against_its_own_ideal_obs
     );
 }
 
+/// A participant of `model` with `key` (a key of another model) is refused, the key named.
+fn refuses_another_models_key(config: &Path, model: &str, key: &str) {
+    std::fs::write(
+        config,
+        format!("[[participants]]\nmodel = \"{model}\"\n{key} = 2.0\n"),
+    )
+    .unwrap();
+    let out = aware(&["simulate", "--config", p(config), "--episodes", "1"]);
+    assert!(!out.status.success(), "{}", text(&out.stdout));
+    assert!(text(&out.stderr).contains(key), "{}", text(&out.stderr));
+}
+
 #[test]
 fn the_fifth_model_is_simulated_checked_and_evaluated_against_its_own_ideal_observer() {
     let styles = ["rehearser", "glancer", "gambler", "wanderer"];
     let (_dir, config) = blind_model_round_trip("rehearsal", &styles, "wanderer", "fatigue = 2.0");
-    // A key of another model is refused.
-    std::fs::write(
-        &config,
-        "[[participants]]\nmodel = \"rehearsal\"\nlateral = \"left\"\n",
-    )
-    .unwrap();
-    let out = aware(&["simulate", "--config", p(&config), "--episodes", "1"]);
-    assert!(!out.status.success(), "{}", text(&out.stdout));
+    refuses_another_models_key(&config, "rehearsal", "caution_step");
+}
+
+#[test]
+fn the_sixth_model_is_simulated_checked_and_evaluated_against_its_own_ideal_observer() {
+    let styles = ["linker", "confirmer", "truster", "skimmer"];
+    let (_dir, config) = blind_model_round_trip("associative", &styles, "truster", "slots = 3");
+    refuses_another_models_key(&config, "associative", "fatigue");
 }
 
 #[test]

@@ -2,8 +2,8 @@
 //! score the belief filter against the paper's filter, baselines, lesions, the ideal observer
 //! and the participant's own policy. Without a file, simulated populations (by default the
 //! memory-limited one and the habitual one, written apart from the first; `--model` names
-//! others, such as the chunked, spatial and rehearsal ones kept out of tuning) are simulated and evaluated side by
-//! side.
+//! others, such as the chunked, rehearsal and associative ones kept out of tuning) are simulated
+//! and evaluated side by side.
 
 use aware_launcher::counted;
 use std::collections::BTreeMap;
@@ -61,8 +61,9 @@ pub struct Args {
     #[arg(long, default_value_t = 1)]
     seed: u64,
     /// Without a file: the simulated populations to score, comma-separated (memory_limited,
-    /// habitual, chunked, spatial, rehearsal — the third, the fourth and the fifth kept out of
-    /// tuning: people nobody tuned on); default: the first two
+    /// habitual, chunked, spatial, rehearsal, associative — the fourth to the sixth written
+    /// blind to the filter, the fifth and the sixth still held out: people nobody tuned on);
+    /// default: the first two
     #[arg(
         long = "model",
         value_name = "MODELS",
