@@ -541,6 +541,46 @@ fn a_simulation_config_with_an_unknown_key_is_refused_with_file_and_key() {
 }
 
 #[test]
+fn a_participant_number_no_model_could_mean_is_refused_with_file_and_key() {
+    let dir = tmp();
+    let cfg = dir.path().join("people.toml");
+    for (line, named, why) in [
+        (
+            "lapse_p = 7.0",
+            "participants[0].lapse_p = 7",
+            "a probability",
+        ),
+        (
+            "act_rt = { median_ms = -5.0, sigma = 0.3 }",
+            "participants[0].act_rt.median_ms = -5",
+            "a duration",
+        ),
+        ("beta = nan", "participants[0].beta = NaN", "finite"),
+    ] {
+        std::fs::write(
+            &cfg,
+            format!("[[participants]]\npreset = \"planner\"\n{line}\n"),
+        )
+        .unwrap();
+        let out = aware(&["simulate", "--config", p(&cfg), "--episodes", "1"]);
+        assert_eq!(out.status.code(), Some(1), "{line}");
+        let err = text(&out.stderr);
+        assert!(
+            err.contains("people.toml") && err.contains(named) && err.contains(why),
+            "{line}: {err}"
+        );
+    }
+    // Each of the other models too (the check does not depend on the model).
+    std::fs::write(
+        &cfg,
+        "[[participants]]\nmodel = \"associative\"\nwatch_p = -0.5\n",
+    )
+    .unwrap();
+    let err = text(&aware(&["simulate", "--config", p(&cfg), "--episodes", "1"]).stderr);
+    assert!(err.contains("participants[0].watch_p"), "{err}");
+}
+
+#[test]
 fn the_shipped_population_config_runs() {
     let out = aware(&[
         "simulate",

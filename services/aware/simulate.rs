@@ -165,6 +165,7 @@ fn participant_from_table(i: usize, mut table: toml::Table) -> Result<Participan
         )
     })?;
     for (k, v) in table {
+        check_number(&format!("{at}.{k}"), &k, &v)?;
         if !merged.contains_key(&k) {
             bail!(
                 "{at}: unknown key {k:?}; participant parameters of the {} model are: {}",
@@ -192,6 +193,37 @@ fn participant_from_table(i: usize, mut table: toml::Table) -> Result<Participan
         }
     };
     Ok(ParticipantSpec { id, params })
+}
+
+/// A participant's number `key = value` (at `at`) is refused where no model could mean it: a
+/// number that is not finite, a probability (a key ending in `_p`) outside [0, 1], a
+/// duration (ending in `_ms` or `_s`) or a spread (`sigma`) below zero. Tables are checked
+/// key by key. What else is out of range is the model's to say (its mechanics clamp).
+fn check_number(at: &str, key: &str, value: &toml::Value) -> Result<()> {
+    let x = match value {
+        toml::Value::Float(x) => *x,
+        toml::Value::Integer(n) => *n as f64,
+        toml::Value::Table(t) => {
+            for (k, v) in t {
+                check_number(&format!("{at}.{k}"), k, v)?;
+            }
+            return Ok(());
+        }
+        _ => return Ok(()),
+    };
+    if !x.is_finite() {
+        bail!("{at} = {x}: a participant's numbers must be finite");
+    }
+    if key.ends_with("_p") && !(0.0..=1.0).contains(&x) {
+        bail!("{at} = {x}: a probability must lie in [0, 1]");
+    }
+    if (key.ends_with("_ms") || key.ends_with("_s")) && x < 0.0 {
+        bail!("{at} = {x}: a duration cannot be negative");
+    }
+    if key == "sigma" && x < 0.0 {
+        bail!("{at} = {x}: a spread cannot be negative");
+    }
+    Ok(())
 }
 
 fn load_config(path: &Path) -> Result<SimFile> {
