@@ -1409,44 +1409,10 @@ impl Person for Associative {
 mod tests {
     use super::*;
     use crate::experiment::{PopulationModel, SessionConfig, population};
-    use crate::task::{BoardLayout, Edge, TaskSpec};
 
     const MS: u64 = 1_000_000;
 
-    fn task(edges: &[(u16, u16, Actor, Colour)], n_states: usize) -> TaskGraph {
-        let spec = TaskSpec {
-            n_states,
-            start: StateId(0),
-            goal: StateId(n_states as u16 - 1),
-            edges: edges
-                .iter()
-                .map(|&(from, to, actor, colour)| Edge {
-                    from: StateId(from),
-                    to: StateId(to),
-                    actor,
-                    colour,
-                })
-                .collect(),
-            human_board: BoardLayout::CANONICAL,
-            robot_board: BoardLayout::CANONICAL,
-        };
-        TaskGraph::new(spec).unwrap()
-    }
-
-    /// Five human presses in a row: red, orange, yellow, green, light blue.
-    fn chain() -> TaskGraph {
-        let c = [
-            Colour::Red,
-            Colour::Orange,
-            Colour::Yellow,
-            Colour::Green,
-            Colour::LightBlue,
-        ];
-        let edges: Vec<_> = (0..5)
-            .map(|i| (i, i + 1, Actor::Human, c[i as usize]))
-            .collect();
-        task(&edges, 6)
-    }
+    use crate::task::fixtures::{five_presses as chain, task};
 
     /// The robot branches first (red -> 1, green -> 2), then the human presses yellow from 1
     /// or orange from 2 into the goal.

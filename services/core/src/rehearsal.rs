@@ -1269,42 +1269,8 @@ impl Person for Rehearsal {
 mod tests {
     use super::*;
     use crate::experiment::{PopulationModel, SessionConfig, population};
-    use crate::task::{BoardLayout, Edge, TaskSpec};
 
-    fn task(edges: &[(u16, u16, Actor, Colour)], n_states: usize) -> TaskGraph {
-        let spec = TaskSpec {
-            n_states,
-            start: StateId(0),
-            goal: StateId(n_states as u16 - 1),
-            edges: edges
-                .iter()
-                .map(|&(from, to, actor, colour)| Edge {
-                    from: StateId(from),
-                    to: StateId(to),
-                    actor,
-                    colour,
-                })
-                .collect(),
-            human_board: BoardLayout::CANONICAL,
-            robot_board: BoardLayout::CANONICAL,
-        };
-        TaskGraph::new(spec).unwrap()
-    }
-
-    /// Five human presses in a row: red, orange, yellow, green, light blue.
-    fn chain() -> TaskGraph {
-        let c = [
-            Colour::Red,
-            Colour::Orange,
-            Colour::Yellow,
-            Colour::Green,
-            Colour::LightBlue,
-        ];
-        let edges: Vec<_> = (0..5)
-            .map(|i| (i, i + 1, Actor::Human, c[i as usize]))
-            .collect();
-        task(&edges, 6)
-    }
+    use crate::task::fixtures::{five_presses as chain, task};
 
     /// Feeds `event` at `t_ns` as the agent does: the view first, then the person.
     fn feed(p: &mut Rehearsal, task: &TaskGraph, view: &mut WorldView, t_ns: u64, event: Event) {

@@ -733,6 +733,43 @@ pub(crate) mod fixtures {
     pub(crate) fn diamond() -> TaskGraph {
         TaskGraph::diamond()
     }
+
+    /// A task of `n` states (start 0, goal `n − 1`, the canonical boards) with these edges
+    /// (from, to, whose, colour); panics if it is not a valid task.
+    pub(crate) fn task(edges: &[(u16, u16, Actor, Colour)], n: usize) -> TaskGraph {
+        TaskGraph::new(TaskSpec {
+            n_states: n,
+            start: StateId(0),
+            goal: StateId(n as u16 - 1),
+            edges: edges
+                .iter()
+                .map(|&(from, to, actor, colour)| Edge {
+                    from: StateId(from),
+                    to: StateId(to),
+                    actor,
+                    colour,
+                })
+                .collect(),
+            human_board: BoardLayout::CANONICAL,
+            robot_board: BoardLayout::CANONICAL,
+        })
+        .unwrap()
+    }
+
+    /// Five human presses in a row: red, orange, yellow, green, light blue.
+    pub(crate) fn five_presses() -> TaskGraph {
+        let c = [
+            Colour::Red,
+            Colour::Orange,
+            Colour::Yellow,
+            Colour::Green,
+            Colour::LightBlue,
+        ];
+        let edges: Vec<_> = (0..5)
+            .map(|i| (i, i + 1, Actor::Human, c[i as usize]))
+            .collect();
+        task(&edges, 6)
+    }
 }
 
 #[cfg(test)]

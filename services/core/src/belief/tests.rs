@@ -1,29 +1,9 @@
 //! The filter's unit tests: the paper's Fig. 4 story and hand-computed updates.
 
 use super::*;
-use crate::task::{BoardLayout, Edge, TaskSpec};
+use crate::task::fixtures::task;
 
 const S: u64 = 1_000_000_000;
-
-fn task(edges: &[(u16, u16, Actor, Colour)], n: usize) -> TaskGraph {
-    TaskGraph::new(TaskSpec {
-        n_states: n,
-        start: StateId(0),
-        goal: StateId(n as u16 - 1),
-        edges: edges
-            .iter()
-            .map(|&(from, to, actor, colour)| Edge {
-                from: StateId(from),
-                to: StateId(to),
-                actor,
-                colour,
-            })
-            .collect(),
-        human_board: BoardLayout::CANONICAL,
-        robot_board: BoardLayout::CANONICAL,
-    })
-    .unwrap()
-}
 
 /// The paper's Fig. 4: the human presses purple, the robot can press dark blue or rose
 /// (two branches that merge again), then a run of human buttons longer than n_mem.
