@@ -1201,6 +1201,7 @@ fn plot_draws_fig5_and_a_belief_snapshot() {
 fn ab_compares_the_conditions_scores_the_arbiter_and_draws_the_sweep() {
     let dir = tmp();
     let plot = dir.path().join("ab.svg");
+    let probes = dir.path().join("probes.csv");
     let args = [
         "ab",
         "launch/sim.toml",
@@ -1218,6 +1219,8 @@ fn ab_compares_the_conditions_scores_the_arbiter_and_draws_the_sweep() {
         "100",
         "--plot",
         p(&plot),
+        "--probes",
+        p(&probes),
         "--json",
     ];
     let out = aware(&args);
@@ -1249,6 +1252,40 @@ fn ab_compares_the_conditions_scores_the_arbiter_and_draws_the_sweep() {
         }
     }
     assert!(plot.exists() && plot.with_extension("png").exists());
+    // Every probe scored is a row of the CSV, under its population, with its context and the
+    // same truth: as many rows truly knowing the state as the table counts.
+    let csv = std::fs::read_to_string(&probes).unwrap();
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |name: &str| header.iter().position(|&h| h == name).unwrap();
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    for (population, table) in [
+        ("launch_file", "sagat_arbiter_off"),
+        ("habitual", "sagat_habitual_population"),
+        ("chunked", "sagat_chunked_population"),
+    ] {
+        let these: Vec<&Vec<&str>> = rows
+            .iter()
+            .filter(|r| r[col("population")] == population)
+            .collect();
+        let s = &v[table]["state"];
+        assert_eq!(these.len() as u64, s["n"].as_u64().unwrap(), "{population}");
+        let knew = these.iter().filter(|r| r[col("knew_state")] == "1").count();
+        let rate = s["truly_known"].as_f64().unwrap();
+        assert!(
+            (knew as f64 / these.len() as f64 - rate).abs() < 1e-9,
+            "{population}"
+        );
+        assert!(these.iter().all(|r| r.len() == header.len()
+            && ["0", "1"].contains(&r[col("robot_seen")])
+            && (0.0..=1.0).contains(&r[col("p_state")].parse::<f64>().unwrap())));
+        assert!(
+            these
+                .iter()
+                .any(|r| r[col("last_event")] == "robot_press"
+                    || r[col("last_event")] == "transition")
+        );
+    }
     // The same seeds give the same figures.
     let again = aware(&args);
     let w: serde_json::Value = serde_json::from_slice(&again.stdout).unwrap();

@@ -46,6 +46,11 @@ pub struct Args {
     /// Print JSON instead of tables
     #[arg(long)]
     json: bool,
+    /// Write every SAGAT probe of the arbiter-off sessions (the launch file's people, the
+    /// habitual and the chunked ones) to this CSV: where it was, what the participant had just
+    /// done, what it truly knew and the filter's probabilities
+    #[arg(long, value_name = "FILE.csv")]
+    probes: Option<PathBuf>,
     #[command(flatten)]
     over: ExperimentOverrides,
 }
@@ -158,6 +163,140 @@ fn calibration(pairs: &[(f64, bool)]) -> Vec<serde_json::Value> {
         .collect()
 }
 
+/// The sessions of one population, each episode with the seed it was simulated under.
+struct Seeded {
+    name: &'static str,
+    episodes: Vec<(u64, LoopEpisode)>,
+}
+
+/// Where a probe fell in its episode.
+struct ProbeContext {
+    /// The last event before it (a gathering's with its kind).
+    last: String,
+    /// How many of the human's actions came since the robot's last press.
+    since: usize,
+    /// Whether that press left a branch of the robot's.
+    branch: bool,
+    /// Whether the human saw the robot's choice (a robot display while it moved).
+    seen: bool,
+    /// Whether the last button pressed is, for its presser, a button into more than one state.
+    ambiguous: bool,
+}
+
+fn probe_context(e: &LoopEpisode, t_ns: u64) -> ProbeContext {
+    let events: Vec<&Event> = e
+        .record
+        .events
+        .iter()
+        .take_while(|l| l.t_ns <= t_ns)
+        .map(|l| &l.event)
+        .collect();
+    let last = events.last().map_or("none".to_string(), |ev| match ev {
+        Event::GatherStart { kind } | Event::GatherDisplay { kind } | Event::GatherEnd { kind } => {
+            format!("{}_{}", ev.kind_name(), kind.name())
+        }
+        Event::Shown { kind } => format!("shown_{}", kind.name()),
+        other => other.kind_name().to_string(),
+    });
+    // Whether the last button pressed (by either) leads into more than one state of the task:
+    // then that button alone does not say where the task is.
+    let task = &e.record.task;
+    let ambiguous = events.iter().rev().find_map(|ev| match ev {
+        Event::Transition { edge, .. } => {
+            let last = task.edge(*edge);
+            let mut into: Vec<_> = task
+                .edges()
+                .iter()
+                .filter(|x| x.colour == last.colour && x.actor == last.actor)
+                .map(|x| x.to)
+                .collect();
+            into.sort_unstable();
+            into.dedup();
+            Some(into.len() > 1)
+        }
+        _ => None,
+    });
+    let context = |since, branch, seen| ProbeContext {
+        last: last.clone(),
+        since,
+        branch,
+        seen,
+        ambiguous: ambiguous.unwrap_or(false),
+    };
+    let robot_at = events
+        .iter()
+        .rposition(|ev| matches!(ev, Event::RobotPress { .. }));
+    let Some(r) = robot_at else {
+        return context(0, false, false);
+    };
+    let since = events[r..]
+        .iter()
+        .filter(|ev| matches!(ev, Event::HumanPress { .. } | Event::GatherStart { .. }))
+        .count();
+    let branch = events[r..].iter().find_map(|ev| match ev {
+        Event::Transition { from, actor, .. } if *actor == aware_core::task::Actor::Robot => {
+            Some(e.record.task.outgoing(*from).len() > 1)
+        }
+        _ => None,
+    });
+    let moved = events[..r]
+        .iter()
+        .rposition(|ev| matches!(ev, Event::RobotMotionStart { .. }))
+        .unwrap_or(0);
+    let seen = events[moved..r].iter().any(|ev| {
+        matches!(
+            ev,
+            Event::GatherDisplay {
+                kind: aware_core::rules::GatherKind::Robot
+            } | Event::Shown {
+                kind: aware_core::rules::GatherKind::Robot
+            }
+        )
+    });
+    context(since, branch.unwrap_or(false), seen)
+}
+
+/// Every probe of `populations`, one CSV row each.
+fn write_probes(populations: &[Seeded], path: &std::path::Path) -> Result<usize> {
+    use std::fmt::Write as _;
+    let mut out = String::from(
+        "population,seed,participant,episode,t_s,last_event,actions_since_robot_press,robot_branch,robot_seen,last_button_ambiguous,knew_state,knew_next,knew_robot,p_state,p_next,p_robot,p_all,p_no_regret\n",
+    );
+    let mut rows = 0;
+    for pop in populations {
+        for (seed, e) in pop.episodes.iter().filter(|(_, e)| !e.record.habituation) {
+            for p in &e.probes {
+                let c = probe_context(e, p.t_ns);
+                let t_s = p.t_ns.saturating_sub(e.record.start_ns) as f64 * 1e-9;
+                let b = |x: bool| u8::from(x);
+                let _ = writeln!(
+                    out,
+                    "{},{seed},{},{},{t_s:.4},{},{},{},{},{},{},{},{},{:.6},{:.6},{:.6},{:.6},{:.6}",
+                    pop.name,
+                    e.record.participant,
+                    e.record.index,
+                    c.last,
+                    c.since,
+                    b(c.branch),
+                    b(c.seen),
+                    b(c.ambiguous),
+                    b(p.truth[0]),
+                    b(p.truth[1]),
+                    b(p.truth[2]),
+                    p.p_knows[0],
+                    p.p_knows[1],
+                    p.p_knows[2],
+                    p.p_all,
+                    p.p_aware
+                );
+                rows += 1;
+            }
+        }
+    }
+    std::fs::write(path, out).with_context(|| format!("writing {}", path.display()))?;
+    Ok(rows)
+}
+
 /// SAGAT-style: the arbiter's probabilities against the participant's true knowledge.
 fn sagat(eps: &[LoopEpisode]) -> serde_json::Value {
     let probes: Vec<_> = eps
@@ -238,44 +377,54 @@ pub fn run(args: Args) -> Result<ExitCode> {
     let total = (conditions.len() + args.costs.len()) as u64 * args.seeds;
     let bar = crate::progress::bar("ab", total);
     let started = std::time::Instant::now();
-    let run_condition = |name: &str, lc: &LoopConfig| -> Result<Vec<LoopEpisode>> {
+    let run_condition = |name: &str, lc: &LoopConfig| -> Result<Vec<(u64, LoopEpisode)>> {
         let mut all = Vec::new();
         for k in 0..args.seeds {
-            bar.set_message(format!("{name}, seed {}", experiment.seed + k));
-            all.extend(simulate_closed_loop(
-                &population,
-                &experiment.session,
-                experiment.seed + k,
-                lc,
-            )?);
+            let seed = experiment.seed + k;
+            bar.set_message(format!("{name}, seed {seed}"));
+            let eps = simulate_closed_loop(&population, &experiment.session, seed, lc)?;
+            all.extend(eps.into_iter().map(|e| (seed, e)));
             bar.inc(1);
         }
         Ok(all)
+    };
+    let plain = |eps: Vec<(u64, LoopEpisode)>| -> Vec<LoopEpisode> {
+        eps.into_iter().map(|(_, e)| e).collect()
     };
     let mut results = Vec::new();
     let mut sagat_off = serde_json::Value::Null;
     // SAGAT on the held-out populations as well: the arbiter watching habitual people, and
     // chunked ones (the model kept out of tuning).
-    let held_out = |model| -> Result<serde_json::Value> {
+    let held_out = |model| -> Result<Vec<(u64, LoopEpisode)>> {
         let people =
             aware_core::experiment::population(model, experiment.participants, experiment.seed);
         let mut eps = Vec::new();
         for k in 0..args.seeds {
-            eps.extend(simulate_closed_loop(
-                &people,
-                &experiment.session,
-                experiment.seed + k,
-                &LoopConfig {
-                    filter: filter.clone(),
-                    arbiter: arbiter.clone(),
-                    robot: RobotPolicy::UniformRandom,
-                },
-            )?);
+            let seed = experiment.seed + k;
+            let lc = LoopConfig {
+                filter: filter.clone(),
+                arbiter: arbiter.clone(),
+                robot: RobotPolicy::UniformRandom,
+            };
+            let these = simulate_closed_loop(&people, &experiment.session, seed, &lc)?;
+            eps.extend(these.into_iter().map(|e| (seed, e)));
         }
-        Ok(sagat(&eps))
+        Ok(eps)
     };
-    let sagat_habitual = held_out(aware_core::experiment::PopulationModel::Habitual)?;
-    let sagat_chunked = held_out(aware_core::experiment::PopulationModel::Chunked)?;
+    let habitual = held_out(aware_core::experiment::PopulationModel::Habitual)?;
+    let chunked = held_out(aware_core::experiment::PopulationModel::Chunked)?;
+    let sagat_habitual = sagat(&plain(habitual.clone()));
+    let sagat_chunked = sagat(&plain(chunked.clone()));
+    let mut probed = vec![
+        Seeded {
+            name: "habitual",
+            episodes: habitual,
+        },
+        Seeded {
+            name: "chunked",
+            episodes: chunked,
+        },
+    ];
     for (name, interventions, robot) in &conditions {
         let lc = LoopConfig {
             filter: filter.clone(),
@@ -285,9 +434,17 @@ pub fn run(args: Args) -> Result<ExitCode> {
             },
             robot: *robot,
         };
-        let eps = run_condition(name, &lc)?;
+        let seeded = run_condition(name, &lc)?;
+        let eps = plain(seeded.clone());
         if sagat_off.is_null() {
             sagat_off = sagat(&eps);
+            probed.insert(
+                0,
+                Seeded {
+                    name: "launch_file",
+                    episodes: seeded,
+                },
+            );
         }
         results.push(figures(name, &eps, args.bootstrap));
     }
@@ -302,7 +459,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
             },
             robot: RobotPolicy::UniformRandom,
         };
-        let eps = run_condition(&format!("cost {cost}"), &lc)?;
+        let eps = plain(run_condition(&format!("cost {cost}"), &lc)?);
         // Intervals for the chart's error bars (fewer resamples than the table's: a point each).
         sweep.push((
             cost,
@@ -311,6 +468,10 @@ pub fn run(args: Args) -> Result<ExitCode> {
     }
     bar.finish_and_clear();
     let elapsed = started.elapsed().as_secs_f64();
+    if let Some(path) = &args.probes {
+        let rows = write_probes(&probed, path)?;
+        eprintln!("wrote {}: {rows} probes", path.display());
+    }
 
     // The chart: mistakes and unaware share against interventions, one point per cost.
     let off = &results[0];
