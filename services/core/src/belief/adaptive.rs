@@ -1436,6 +1436,9 @@ pub struct AdaptiveFilter {
     /// where the hand is now.
     plan_features: Vec<[f64; CHOICE_FEATURES]>,
     last_own: Vec<Option<crate::task::Colour>>,
+    /// Where on its board (row, column) the person's hand is: its own last press, this
+    /// episode or the last one (none before its first).
+    hand: Option<(usize, usize)>,
     choice_p: Vec<f64>,
     /// The fewest own presses from each state to the goal, and each state's place in the
     /// topological order.
@@ -1516,6 +1519,7 @@ impl AdaptiveFilter {
             edge_features: Vec::new(),
             plan_features: Vec::new(),
             last_own: Vec::new(),
+            hand: None,
             choice_p: Vec::new(),
             presses: Vec::new(),
             topo: Vec::new(),
@@ -1742,6 +1746,7 @@ impl AdaptiveFilter {
         self.habits.clone_from(&self.habits_start);
         self.slips.forget();
         self.ritual = Ritual::new();
+        self.hand = None;
         self.episodes = 0;
         self.choice = self.choice_start.clone();
         self.spot = self.spot_start.clone();
@@ -1768,7 +1773,15 @@ impl AdaptiveFilter {
         self.plan_features = self.edge_features.clone();
         self.last_own = last_own_presses(task);
         if self.config.nearest {
-            hand_at(task, None, Some(&self.last_own), &mut self.plan_features);
+            // The hand stays where the last episode's last press left it, on the board's
+            // place of that button (the buttons of a new task may lie elsewhere).
+            near_hand(
+                task,
+                self.hand,
+                &self.last_own,
+                &mut self.edge_features,
+                &mut self.plan_features,
+            );
         }
         self.presses = task.own_presses();
         self.topo = vec![0; task.n_states()];
@@ -2332,11 +2345,12 @@ impl AdaptiveFilter {
             return;
         };
         let task = scene.task;
-        hand_at(task, Some(colour), None, &mut self.edge_features);
-        hand_at(
+        self.hand = Some(task.human_board().position(colour));
+        near_hand(
             task,
-            Some(colour),
-            Some(&self.last_own),
+            self.hand,
+            &self.last_own,
+            &mut self.edge_features,
             &mut self.plan_features,
         );
     }
@@ -2710,19 +2724,21 @@ fn last_own_presses(task: &TaskGraph) -> Vec<Option<crate::task::Colour>> {
 /// The nearness of each human edge's button to where the person's hand is when it stands at
 /// the edge's state, 1 on the same button and 0 at the far corner of the 3 × 3 board (the
 /// straight distance between the buttons): the hand on the button of `last_own`'s press of
-/// the edge's state where given and known, else on `hand`'s (its own last press; none yet:
-/// 0). The robot's edges 0.
+/// the edge's state where given and known, else at `hand` (the row and column of its own last
+/// press; none yet: 0). The robot's edges 0.
 fn hand_at(
     task: &TaskGraph,
-    colour: Option<crate::task::Colour>,
+    hand: Option<(usize, usize)>,
     last_own: Option<&[Option<crate::task::Colour>]>,
     x: &mut [[f64; CHOICE_FEATURES]],
 ) {
     let board = task.human_board();
     for (e, f) in task.edges().iter().zip(x.iter_mut()) {
-        let hand = last_own.and_then(|l| l[e.from.index()]).or(colour);
-        f[6] = if let (Actor::Human, Some(hand)) = (e.actor, hand) {
-            let (r, c) = board.position(hand);
+        let hand = last_own
+            .and_then(|l| l[e.from.index()])
+            .map(|c| board.position(c))
+            .or(hand);
+        f[6] = if let (Actor::Human, Some((r, c))) = (e.actor, hand) {
             let (er, ec) = board.position(e.colour);
             let (dr, dc) = (er.abs_diff(r) as f64, ec.abs_diff(c) as f64);
             1.0 - (dr * dr + dc * dc).sqrt() / 8f64.sqrt()
@@ -2730,6 +2746,19 @@ fn hand_at(
             0.0
         };
     }
+}
+
+/// The nearest rule's features with the hand at `hand`: on the spot (`spot`) and in the ways
+/// the person plans (`plan`, from `last_own` where the ways into a state agree).
+fn near_hand(
+    task: &TaskGraph,
+    hand: Option<(usize, usize)>,
+    last_own: &[Option<crate::task::Colour>],
+    spot: &mut [[f64; CHOICE_FEATURES]],
+    plan: &mut [[f64; CHOICE_FEATURES]],
+) {
+    hand_at(task, hand, None, spot);
+    hand_at(task, hand, Some(last_own), plan);
 }
 
 /// The ADF weighing of the hypotheses, the person posterior and the memory posterior by one
@@ -3658,13 +3687,18 @@ mod tests {
         assert_eq!(plan[1][6], 0.0, "the robot's edge");
         assert_eq!((plan[0][6], plan[6][6]), (0.0, 0.0));
         // The hand on green: what the ways do not tell is from there.
-        hand_at(&task, Some(Colour::Green), Some(&last), &mut plan);
+        hand_at(
+            &task,
+            Some(board.position(Colour::Green)),
+            Some(&last),
+            &mut plan,
+        );
         assert_eq!(plan[6][6], near(Colour::Rose, Colour::Green));
         assert_eq!(plan[7][6], near(Colour::LightBlue, Colour::Green));
         assert_eq!(plan[2][6], near(Colour::Orange, Colour::Red));
         // On the spot, from the hand alone; the same button is 1, the far corner 0.
         let mut spot = choice_features(&task);
-        hand_at(&task, Some(Colour::Green), None, &mut spot);
+        hand_at(&task, Some(board.position(Colour::Green)), None, &mut spot);
         assert_eq!(spot[2][6], near(Colour::Orange, Colour::Green));
         assert_eq!(spot[4][6], 1.0);
         // An edge whose button is in a corner, the hand in the opposite one.
@@ -3676,8 +3710,51 @@ mod tests {
             .into_iter()
             .find(|&x| board.position(x) == (2 - r, 2 - c))
             .unwrap();
-        hand_at(&task, Some(opposite), None, &mut spot);
+        hand_at(&task, Some(board.position(opposite)), None, &mut spot);
         assert!(spot[e][6].abs() < 1e-12, "the far corner: {}", spot[e][6]);
+    }
+
+    #[test]
+    fn the_hand_stays_on_the_place_of_the_last_press_into_the_next_episode_not_on_its_colour() {
+        use crate::task::fixtures;
+        let mut f = AdaptiveFilter::new(AdaptiveConfig::default());
+        f.start_participant();
+        f.start_episode(&fixtures::five_presses());
+        // Red is the top left button of the canonical board.
+        f.hand_on(Colour::Red);
+        // The next task's board has brown there and red in the far corner; its start offers
+        // both.
+        let mut board = BoardLayout::CANONICAL;
+        board.buttons.swap(0, 8);
+        let edge = |from, to, colour| crate::task::Edge {
+            from: StateId(from),
+            to: StateId(to),
+            actor: Actor::Human,
+            colour,
+        };
+        let next = TaskGraph::new(crate::task::TaskSpec {
+            n_states: 3,
+            start: StateId(0),
+            goal: StateId(2),
+            edges: vec![
+                edge(0, 1, Colour::Brown),
+                edge(0, 1, Colour::Red),
+                edge(1, 2, Colour::Green),
+            ],
+            human_board: board,
+            robot_board: BoardLayout::CANONICAL,
+        })
+        .unwrap();
+        f.start_episode(&next);
+        for x in [&f.edge_features, &f.plan_features] {
+            assert_eq!(x[0][6], 1.0, "brown, where the hand is");
+            assert!(x[1][6].abs() < 1e-12, "red, in the far corner: {}", x[1][6]);
+        }
+        // A new person's hand is nowhere yet.
+        f.start_participant();
+        f.start_episode(&next);
+        assert_eq!((f.edge_features[0][6], f.edge_features[1][6]), (0.0, 0.0));
+        assert_eq!((f.plan_features[0][6], f.plan_features[1][6]), (0.0, 0.0));
     }
 
     #[test]
