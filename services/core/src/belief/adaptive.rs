@@ -1439,6 +1439,10 @@ pub struct AdaptiveFilter {
     /// Where on its board (row, column) the person's hand is: its own last press, this
     /// episode or the last one (none before its first).
     hand: Option<(usize, usize)>,
+    /// The same of the robot's presses (on the robot's board), for the ways the person plans:
+    /// where every way into a state agrees on its last press, and its last press this episode.
+    last_robot: Vec<Option<crate::task::Colour>>,
+    robot_hand: Option<(usize, usize)>,
     choice_p: Vec<f64>,
     /// The fewest own presses from each state to the goal, and each state's place in the
     /// topological order.
@@ -1520,6 +1524,8 @@ impl AdaptiveFilter {
             plan_features: Vec::new(),
             last_own: Vec::new(),
             hand: None,
+            last_robot: Vec::new(),
+            robot_hand: None,
             choice_p: Vec::new(),
             presses: Vec::new(),
             topo: Vec::new(),
@@ -1772,13 +1778,15 @@ impl AdaptiveFilter {
         self.edge_features = choice_features(task);
         self.plan_features = self.edge_features.clone();
         self.last_own = last_own_presses(task);
+        self.last_robot = last_presses(task, Actor::Robot);
+        self.robot_hand = None;
         if self.config.nearest {
             // The hand stays where the last episode's last press left it, on the board's
             // place of that button (the buttons of a new task may lie elsewhere).
             near_hand(
                 task,
-                self.hand,
-                &self.last_own,
+                (self.hand, &self.last_own),
+                (self.robot_hand, &self.last_robot),
                 &mut self.edge_features,
                 &mut self.plan_features,
             );
@@ -2034,7 +2042,12 @@ impl AdaptiveFilter {
                 self.after_robot = true;
                 self.last_step_ns = None;
             }
-            Event::RobotPress { .. } => self.after_robot = true,
+            Event::RobotPress { colour } => {
+                self.after_robot = true;
+                if self.config.nearest {
+                    self.robot_on(*colour);
+                }
+            }
             Event::HumanPress { .. } | Event::PreviewStart => {
                 self.after_robot = false;
                 self.last_kind = u8::from(matches!(event, Event::HumanPress { .. }));
@@ -2348,11 +2361,28 @@ impl AdaptiveFilter {
         self.hand = Some(task.human_board().position(colour));
         near_hand(
             task,
-            self.hand,
-            &self.last_own,
+            (self.hand, &self.last_own),
+            (self.robot_hand, &self.last_robot),
             &mut self.edge_features,
             &mut self.plan_features,
         );
+    }
+
+    /// The robot pressed `colour`: the ways the person plans expect its next choice near it.
+    fn robot_on(&mut self, colour: crate::task::Colour) {
+        let Some(scene) = self.structure.scene() else {
+            return;
+        };
+        let task = scene.task;
+        self.robot_hand = Some(task.robot_board().position(colour));
+        near_hand(
+            task,
+            (self.hand, &self.last_own),
+            (self.robot_hand, &self.last_robot),
+            &mut self.edge_features,
+            &mut self.plan_features,
+        );
+        self.choose_ways();
     }
 
     /// The ways' probabilities from the choices and features as they are now, planned and
@@ -2700,12 +2730,18 @@ fn choice_features(task: &TaskGraph) -> Vec<[f64; CHOICE_FEATURES]> {
 /// For every state, the colour of the person's last own press on the way into it, where every
 /// way into it has the same one (else, and before any own press, `None`).
 fn last_own_presses(task: &TaskGraph) -> Vec<Option<crate::task::Colour>> {
+    last_presses(task, Actor::Human)
+}
+
+/// For every state, the colour of `actor`'s last press on the way into it, where every way
+/// into it has the same one (else, and before any of its presses, `None`).
+fn last_presses(task: &TaskGraph, actor: Actor) -> Vec<Option<crate::task::Colour>> {
     let mut sets = vec![0u16; task.n_states()];
     sets[task.start().index()] = 1 << 9;
     for &s in task.topological_order() {
         for &e in task.outgoing(s) {
             let edge = task.edge(e);
-            let add = if edge.actor == Actor::Human {
+            let add = if edge.actor == actor {
                 1 << edge.colour.index()
             } else {
                 sets[s.index()]
@@ -2749,16 +2785,33 @@ fn hand_at(
 }
 
 /// The nearest rule's features with the hand at `hand`: on the spot (`spot`) and in the ways
-/// the person plans (`plan`, from `last_own` where the ways into a state agree).
+/// the person plans (`plan`, from `last_own` where the ways into a state agree). In a plan the
+/// robot is expected to choose as the person would: its edges' nearness is to the robot's own
+/// last press on its board (`robot`: where every way into the state agrees, else its last
+/// press this episode).
 fn near_hand(
     task: &TaskGraph,
-    hand: Option<(usize, usize)>,
-    last_own: &[Option<crate::task::Colour>],
+    (hand, last_own): (Option<(usize, usize)>, &[Option<crate::task::Colour>]),
+    robot: (Option<(usize, usize)>, &[Option<crate::task::Colour>]),
     spot: &mut [[f64; CHOICE_FEATURES]],
     plan: &mut [[f64; CHOICE_FEATURES]],
 ) {
     hand_at(task, hand, None, spot);
     hand_at(task, hand, Some(last_own), plan);
+    let board = task.robot_board();
+    for (e, f) in task.edges().iter().zip(plan.iter_mut()) {
+        if e.actor != Actor::Robot {
+            continue;
+        }
+        let from = robot.1[e.from.index()]
+            .map(|c| board.position(c))
+            .or(robot.0);
+        f[6] = from.map_or(0.0, |(r, c)| {
+            let (er, ec) = board.position(e.colour);
+            let (dr, dc) = (er.abs_diff(r) as f64, ec.abs_diff(c) as f64);
+            1.0 - (dr * dr + dc * dc).sqrt() / 8f64.sqrt()
+        });
+    }
 }
 
 /// The ADF weighing of the hypotheses, the person posterior and the memory posterior by one
@@ -3755,6 +3808,56 @@ mod tests {
         f.start_episode(&next);
         assert_eq!((f.edge_features[0][6], f.edge_features[1][6]), (0.0, 0.0));
         assert_eq!((f.plan_features[0][6], f.plan_features[1][6]), (0.0, 0.0));
+    }
+
+    #[test]
+    fn in_a_plan_the_robot_is_expected_to_choose_near_its_own_last_press() {
+        use crate::task::fixtures;
+        // The robot red, the person green, then a branch of the robot's: orange (next to red
+        // on the robot's board) or brown (in the far corner); the person rose into the goal.
+        let task = fixtures::task(
+            &[
+                (0, 1, Actor::Robot, Colour::Red),
+                (1, 2, Actor::Human, Colour::Green),
+                (2, 3, Actor::Robot, Colour::Orange),
+                (2, 3, Actor::Robot, Colour::Brown),
+                (3, 4, Actor::Human, Colour::Rose),
+            ],
+            5,
+        );
+        let mut f = AdaptiveFilter::new(AdaptiveConfig::default());
+        f.start_participant();
+        f.start_episode(&task);
+        let near = |a: Colour, b: Colour| {
+            let board = task.robot_board();
+            let ((r, c), (s, d)) = (board.position(a), board.position(b));
+            let (dr, dc) = (r as f64 - s as f64, c as f64 - d as f64);
+            1.0 - (dr * dr + dc * dc).sqrt() / 8f64.sqrt()
+        };
+        // Every way into the branch has the robot's red last: its ways are read from there
+        // before the robot has pressed anything.
+        let (orange, brown) = (f.plan_features[2][6], f.plan_features[3][6]);
+        assert_eq!(orange, near(Colour::Orange, Colour::Red));
+        assert!(brown.abs() < 1e-12, "brown, in the far corner: {brown}");
+        assert_eq!(
+            f.plan_features[0][6], 0.0,
+            "no robot press before the start"
+        );
+        // Its press of yellow puts its hand there for the states no way agrees on.
+        f.robot_on(Colour::Yellow);
+        assert_eq!(f.plan_features[0][6], near(Colour::Red, Colour::Yellow));
+        assert_eq!(f.plan_features[2][6], orange);
+        // The person's own choices on the spot are not the robot's.
+        assert!((0..4).all(|e| e == 1 || f.edge_features[e][6] == 0.0));
+        // With the choices of a person who takes the nearest, the plan expects orange.
+        f.choice.weight = [0.0; Choice::VARIANTS];
+        f.choice.weight[Choice::VARIANTS - 2] = 1.0;
+        f.choose_ways();
+        assert!(
+            f.choice_p[2] > 0.9 && f.choice_p[3] < 0.1,
+            "{:?}",
+            f.choice_p
+        );
     }
 
     #[test]
