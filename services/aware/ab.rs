@@ -83,8 +83,12 @@ struct Figures {
     unaware_share: f64,
 }
 
-fn figures(name: &str, eps: &[LoopEpisode], reps: usize) -> Figures {
-    let recorded: Vec<&LoopEpisode> = eps.iter().filter(|e| !e.record.habituation).collect();
+fn figures(name: &str, eps: &[&LoopEpisode], reps: usize) -> Figures {
+    let recorded: Vec<&LoopEpisode> = eps
+        .iter()
+        .copied()
+        .filter(|e| !e.record.habituation)
+        .collect();
     let per =
         |f: &dyn Fn(&LoopEpisode) -> f64| -> Vec<f64> { recorded.iter().map(|e| f(e)).collect() };
     let end = |e: &LoopEpisode| {
@@ -161,6 +165,11 @@ fn calibration(pairs: &[(f64, bool)]) -> Vec<serde_json::Value> {
             Some(json!({"bin": [lo, hi], "n": inside.len(), "predicted": mean, "observed": rate}))
         })
         .collect()
+}
+
+/// The episodes of seeded sessions without their seeds (what the tables read).
+fn plain(eps: &[(u64, LoopEpisode)]) -> Vec<&LoopEpisode> {
+    eps.iter().map(|(_, e)| e).collect()
 }
 
 /// The sessions of one population, each episode with the seed it was simulated under.
@@ -298,7 +307,7 @@ fn write_probes(populations: &[Seeded], path: &std::path::Path) -> Result<usize>
 }
 
 /// SAGAT-style: the arbiter's probabilities against the participant's true knowledge.
-fn sagat(eps: &[LoopEpisode]) -> serde_json::Value {
+fn sagat(eps: &[&LoopEpisode]) -> serde_json::Value {
     let probes: Vec<_> = eps
         .iter()
         .filter(|e| !e.record.habituation)
@@ -388,9 +397,6 @@ pub fn run(args: Args) -> Result<ExitCode> {
         }
         Ok(all)
     };
-    let plain = |eps: Vec<(u64, LoopEpisode)>| -> Vec<LoopEpisode> {
-        eps.into_iter().map(|(_, e)| e).collect()
-    };
     let mut results = Vec::new();
     let mut sagat_off = serde_json::Value::Null;
     // SAGAT on the held-out populations as well: the arbiter watching habitual people, and
@@ -413,8 +419,8 @@ pub fn run(args: Args) -> Result<ExitCode> {
     };
     let habitual = held_out(aware_core::experiment::PopulationModel::Habitual)?;
     let chunked = held_out(aware_core::experiment::PopulationModel::Chunked)?;
-    let sagat_habitual = sagat(&plain(habitual.clone()));
-    let sagat_chunked = sagat(&plain(chunked.clone()));
+    let sagat_habitual = sagat(&plain(&habitual));
+    let sagat_chunked = sagat(&plain(&chunked));
     let mut probed = vec![
         Seeded {
             name: "habitual",
@@ -435,7 +441,8 @@ pub fn run(args: Args) -> Result<ExitCode> {
             robot: *robot,
         };
         let seeded = run_condition(name, &lc)?;
-        let eps = plain(seeded.clone());
+        let eps = plain(&seeded);
+        results.push(figures(name, &eps, args.bootstrap));
         if sagat_off.is_null() {
             sagat_off = sagat(&eps);
             probed.insert(
@@ -446,7 +453,6 @@ pub fn run(args: Args) -> Result<ExitCode> {
                 },
             );
         }
-        results.push(figures(name, &eps, args.bootstrap));
     }
     let mut sweep = Vec::new();
     for &cost in &args.costs {
@@ -459,7 +465,8 @@ pub fn run(args: Args) -> Result<ExitCode> {
             },
             robot: RobotPolicy::UniformRandom,
         };
-        let eps = plain(run_condition(&format!("cost {cost}"), &lc)?);
+        let seeded = run_condition(&format!("cost {cost}"), &lc)?;
+        let eps = plain(&seeded);
         // Intervals for the chart's error bars (fewer resamples than the table's: a point each).
         sweep.push((
             cost,

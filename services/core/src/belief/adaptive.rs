@@ -1992,7 +1992,7 @@ impl AdaptiveFilter {
             if let HumanAction::Press(c) = a {
                 let learnt = self.learn_path_choice(c);
                 if self.config.nearest {
-                    self.hand_on(c);
+                    self.hand_on(Actor::Human, c);
                 }
                 if learnt || self.config.nearest {
                     self.choose_ways();
@@ -2045,7 +2045,8 @@ impl AdaptiveFilter {
             Event::RobotPress { colour } => {
                 self.after_robot = true;
                 if self.config.nearest {
-                    self.robot_on(*colour);
+                    self.hand_on(Actor::Robot, *colour);
+                    self.choose_ways();
                 }
             }
             Event::HumanPress { .. } | Event::PreviewStart => {
@@ -2350,15 +2351,19 @@ impl AdaptiveFilter {
         true
     }
 
-    /// The person's hand is now on `colour`'s button (its press): the nearest rule's
-    /// features from there, on the spot and in the ways it plans (then
-    /// [`Self::choose_ways`]).
-    fn hand_on(&mut self, colour: crate::task::Colour) {
+    /// `actor`'s hand is now on `colour`'s button of its board (its press): the nearest
+    /// rule's features from there — the person's on the spot and in the ways it plans, the
+    /// robot's in those ways (then [`Self::choose_ways`]).
+    fn hand_on(&mut self, actor: Actor, colour: crate::task::Colour) {
         let Some(scene) = self.structure.scene() else {
             return;
         };
         let task = scene.task;
-        self.hand = Some(task.human_board().position(colour));
+        let at = Some(task.board(actor).position(colour));
+        match actor {
+            Actor::Human => self.hand = at,
+            Actor::Robot => self.robot_hand = at,
+        }
         near_hand(
             task,
             (self.hand, &self.last_own),
@@ -2366,23 +2371,6 @@ impl AdaptiveFilter {
             &mut self.edge_features,
             &mut self.plan_features,
         );
-    }
-
-    /// The robot pressed `colour`: the ways the person plans expect its next choice near it.
-    fn robot_on(&mut self, colour: crate::task::Colour) {
-        let Some(scene) = self.structure.scene() else {
-            return;
-        };
-        let task = scene.task;
-        self.robot_hand = Some(task.robot_board().position(colour));
-        near_hand(
-            task,
-            (self.hand, &self.last_own),
-            (self.robot_hand, &self.last_robot),
-            &mut self.edge_features,
-            &mut self.plan_features,
-        );
-        self.choose_ways();
     }
 
     /// The ways' probabilities from the choices and features as they are now, planned and
@@ -2774,14 +2762,18 @@ fn hand_at(
             .and_then(|l| l[e.from.index()])
             .map(|c| board.position(c))
             .or(hand);
-        f[6] = if let (Actor::Human, Some((r, c))) = (e.actor, hand) {
-            let (er, ec) = board.position(e.colour);
-            let (dr, dc) = (er.abs_diff(r) as f64, ec.abs_diff(c) as f64);
-            1.0 - (dr * dr + dc * dc).sqrt() / 8f64.sqrt()
-        } else {
-            0.0
+        f[6] = match (e.actor, hand) {
+            (Actor::Human, Some(at)) => nearness(at, board.position(e.colour)),
+            _ => 0.0,
         };
     }
+}
+
+/// How near two buttons of a 3 × 3 board are: 1 on the same one, 0 at opposite corners (the
+/// straight distance between them).
+fn nearness((r, c): (usize, usize), (s, d): (usize, usize)) -> f64 {
+    let (dr, dc) = (r.abs_diff(s) as f64, c.abs_diff(d) as f64);
+    1.0 - (dr * dr + dc * dc).sqrt() / 8f64.sqrt()
 }
 
 /// The nearest rule's features with the hand at `hand`: on the spot (`spot`) and in the ways
@@ -2806,11 +2798,7 @@ fn near_hand(
         let from = robot.1[e.from.index()]
             .map(|c| board.position(c))
             .or(robot.0);
-        f[6] = from.map_or(0.0, |(r, c)| {
-            let (er, ec) = board.position(e.colour);
-            let (dr, dc) = (er.abs_diff(r) as f64, ec.abs_diff(c) as f64);
-            1.0 - (dr * dr + dc * dc).sqrt() / 8f64.sqrt()
-        });
+        f[6] = from.map_or(0.0, |at| nearness(at, board.position(e.colour)));
     }
 }
 
@@ -3774,7 +3762,7 @@ mod tests {
         f.start_participant();
         f.start_episode(&fixtures::five_presses());
         // Red is the top left button of the canonical board.
-        f.hand_on(Colour::Red);
+        f.hand_on(Actor::Human, Colour::Red);
         // The next task's board has brown there and red in the far corner; its start offers
         // both.
         let mut board = BoardLayout::CANONICAL;
@@ -3844,7 +3832,7 @@ mod tests {
             "no robot press before the start"
         );
         // Its press of yellow puts its hand there for the states no way agrees on.
-        f.robot_on(Colour::Yellow);
+        f.hand_on(Actor::Robot, Colour::Yellow);
         assert_eq!(f.plan_features[0][6], near(Colour::Red, Colour::Yellow));
         assert_eq!(f.plan_features[2][6], orange);
         // The person's own choices on the spot are not the robot's.
