@@ -66,6 +66,18 @@ pub const DIMS: usize = 12;
 /// The looking times per button of the memory grid (s; 0: the time does not limit it).
 pub const ENCODE_S: [f64; 4] = [0.0, 0.7, 1.1, 1.6];
 
+/// How much of a button each button learnt after it, at a later look, takes away: beside
+/// what time takes, every memory keeps `(1 − INTERFERENCE)^k` of a button after `k` learnt
+/// since (what a person learns later overwrites what it held: a state display's buttons harm
+/// the plan of the preview). Stop 47, against none: chunked 2–17 −0.037 ± 0.009 of the
+/// log-loss ratio to the ideal (14 of 16 seeds better), 18–33 −0.025 ± 0.005 (14 of 16);
+/// the memory-limited people, who forget by time alone, +0.001 ± 0.002 and −0.003 ± 0.003,
+/// every other population within its noise. 0.05, 0.1 and 0.3 gained less on the chunked; a
+/// grid learning it per person ({0, 0.2}, 72 memories) did worse everywhere (chunked −0.013,
+/// spatial +0.033, memory-limited +0.006): the memory posterior, spread over twice the
+/// memories, settles later.
+pub const INTERFERENCE: f64 = 0.2;
+
 /// How a person's memory works, as the filter's model reads it: how many buttons it holds,
 /// how long they last, how long a look takes per button. The filter holds a posterior over
 /// every memory of [`Memory::grid`] exactly, apart from the profiles: what a person can
@@ -442,6 +454,8 @@ struct Item {
     tag: u8,
     /// Its rank among what the hypothesis holds (0: the last learnt).
     rank: u8,
+    /// How many of those were learnt after it, at a later look ([`INTERFERENCE`]).
+    after: u8,
     /// 2^(−age / half-life) for each half-life class.
     decay: [f64; 3],
     /// How long the display it was learnt from was looked at so far (s; infinite where
@@ -470,8 +484,9 @@ impl Item {
     }
 
     /// The share of it memory `m` holds (a profile's [`Item::held`] but for how probably it
-    /// was learnt): 0 beyond the memory or past what the look held. (Where it is 0, so is the
-    /// product: the learning probability is positive.)
+    /// was learnt): 0 beyond the memory or past what the look held, and of the rest what the
+    /// buttons learnt after it left ([`INTERFERENCE`]). (Where it is 0, so is the product:
+    /// the learning probability is positive.)
     fn share(&self, m: &Memory) -> f64 {
         if usize::from(self.rank) >= m.n_mem {
             return 0.0;
@@ -485,7 +500,7 @@ impl Item {
         if held <= 0.0 {
             return 0.0;
         }
-        held.min(1.0)
+        held.min(1.0) * (1.0 - INTERFERENCE).powi(i32::from(self.after))
     }
 }
 
@@ -3282,9 +3297,14 @@ impl Learnt<'_> {
                 s2 > since || (s2 == since && source::position(t2) < source::position(tag))
             })
             .count() as u8;
+        let after = self.items[..self.n]
+            .iter()
+            .filter(|&&(_, s2, _)| s2 > since)
+            .count() as u8;
         Item {
             tag,
             rank,
+            after,
             looked_s: self.looks.looked_s(since, tag, self.t_ns),
             decay: decays.of(since),
         }
@@ -3671,6 +3691,45 @@ mod tests {
         assert!(up.choice[v + old..].iter().all(|&w| w == 0.0));
         // This build's layout is left as it is.
         assert_eq!(up.clone().upgraded(), up);
+    }
+
+    #[test]
+    fn a_button_loses_a_share_to_each_learnt_after_it_at_a_later_look_not_to_its_own_look() {
+        let p = Profile::at(&[0.5; DIMS]);
+        let tag = source::tag(source::PREVIEW, 0) | source::ON_PATH;
+        let item = |rank: u8, after: u8| Item {
+            tag,
+            rank,
+            after,
+            decay: [1.0; 3],
+            looked_s: f64::INFINITY,
+        };
+        // Two learnt since, within what the memory holds: (1 − i)² of it is left.
+        let fresh = item(0, 0).recall(&p);
+        assert!(fresh > 0.0);
+        let kept = (1.0 - INTERFERENCE).powi(2);
+        assert!((item(2, 2).recall(&p) - kept * fresh).abs() < 1e-12);
+        // Further along its own look (ranked after two of it, none learnt later): all of it.
+        assert_eq!(item(2, 0).recall(&p), fresh);
+        // What counts is a later look: the buttons of one look do not interfere.
+        let e = crate::task::EdgeId;
+        let mut h = Hypothesis {
+            weight: 1.0,
+            mu_s: StateId(0),
+            alpha_s: 1.0,
+            robot_known: false,
+            known: super::super::hypothesis::Known::EMPTY,
+        };
+        let s = 1_000_000_000;
+        h.known.insert(e(0), s, 5, source::tag(source::PREVIEW, 0));
+        h.known.insert(e(1), s, 5, source::tag(source::PREVIEW, 1));
+        h.known
+            .insert(e(2), 3 * s, 5, source::tag(source::STATE, 0));
+        let looks = Looks::default();
+        let learnt = Learnt::of(&h, 4 * s, &looks);
+        let mut decays = Decays::at(4 * s);
+        let mut after = |x: u16| learnt.item(learnt.find(x).unwrap(), &mut decays).after;
+        assert_eq!((after(0), after(1), after(2)), (1, 1, 0));
     }
 
     #[test]
@@ -4102,6 +4161,7 @@ mod tests {
         let item = |tag: u8, looked_s: f64| Item {
             tag,
             rank: 0,
+            after: 0,
             decay: [1.0; 3],
             looked_s,
         };
