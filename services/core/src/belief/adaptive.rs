@@ -434,6 +434,7 @@ impl AdaptiveConfig {
             max_hypotheses: self.max_hypotheses,
             doubt_after_mistake: true,
             narrow_after_mistake: true,
+            drop_plan_off_way: true,
             ..FilterConfig::default()
         }
     }

@@ -69,6 +69,11 @@ pub struct FilterConfig {
     /// fails, as a person crossing off a candidate does; off: it is lost, its certainty
     /// 1/(n − 1) at the state it thought (paper).
     pub narrow_after_mistake: bool,
+    /// A human whom a state display shows off the way it planned (at its turn, at a state no
+    /// button of its way leads into or out of) drops the way: it picks on the spot from there,
+    /// also where the way would lead again; off: it keeps the way for where it leads again
+    /// (paper).
+    pub drop_plan_off_way: bool,
     /// Median time a remembered button lasts; `None`: buttons are never forgotten (paper).
     pub memory_half_life_s: Option<f64>,
     /// Past this many hypotheses, only the heaviest are kept.
@@ -111,6 +116,7 @@ impl Default for FilterConfig {
             press_feedback: true,
             doubt_after_mistake: false,
             narrow_after_mistake: false,
+            drop_plan_off_way: false,
             memory_half_life_s: None,
             max_hypotheses: 512,
             ignore_gathering: false,

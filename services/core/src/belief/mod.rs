@@ -597,6 +597,13 @@ impl PaperFilter {
     /// A state display: the true state, certain, and its next (human) buttons.
     fn see_state(&mut self, task: &TaskGraph, t_ns: u64) {
         let s = self.true_state;
+        if self.config.drop_plan_off_way && task.actor_at(s) == Some(Actor::Human) {
+            for h in self.hyps.iter_mut() {
+                if off_way(task, &h.known, s) {
+                    h.known.clear_path();
+                }
+            }
+        }
         for h in self.hyps.iter_mut() {
             h.mu_s = s;
             h.alpha_s = 1.0;
@@ -835,6 +842,20 @@ impl PaperFilter {
             }
         }
     }
+}
+
+/// Whether `known` holds a way the human planned (a button of it) and none of its buttons
+/// leads into or out of `state`: the human, there, is off its way.
+fn off_way(task: &TaskGraph, known: &Known, state: StateId) -> bool {
+    let mut planned = known
+        .items()
+        .filter(|&(_, _, tag)| source::on_path(tag))
+        .peekable();
+    planned.peek().is_some()
+        && planned.all(|(e, _, _)| {
+            let edge = task.edge(e);
+            edge.from != state && edge.to != state
+        })
 }
 
 #[cfg(test)]

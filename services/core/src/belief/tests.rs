@@ -489,3 +489,57 @@ fn a_buzz_where_it_guessed_the_robots_way_narrows_the_belief_to_the_other_way() 
         lost.alpha_s_mean
     );
 }
+
+/// A state display that shows the human off the way it planned: with `drop_plan_off_way`
+/// every hypothesis of the other way drops it (it picks on the spot from there), those of the
+/// way through the state keep theirs; without, the other way is kept for where it leads again.
+#[test]
+fn a_state_display_off_the_planned_way_drops_the_way_where_so_configured() {
+    let t = fig4();
+    let planned_off = |drop: bool| {
+        let mut f = PaperFilter::new(FilterConfig {
+            drop_plan_off_way: drop,
+            ..Default::default()
+        });
+        f.start_episode(&t);
+        feed(&mut f, &preview());
+        feed(&mut f, &purple());
+        feed(&mut f, &robot_dark_blue());
+        let before: Vec<f64> = f.hyps().iter().map(|h| h.weight).collect();
+        feed(&mut f, &gather_state());
+        let touches = |e: EdgeId| {
+            let edge = t.edge(e);
+            edge.from == StateId(2) || edge.to == StateId(2)
+        };
+        // Every hypothesis of a planned way: does it lead through state 2, where it is?
+        let (mut through, mut off) = (0, 0);
+        for h in f.hyps() {
+            let way: Vec<EdgeId> = h
+                .known
+                .items()
+                .filter(|&(_, _, tag)| source::on_path(tag))
+                .map(|(e, _, _)| e)
+                .collect();
+            if way.is_empty() {
+                continue;
+            }
+            if way.iter().any(|&e| touches(e)) {
+                through += 1;
+            } else {
+                off += 1;
+            }
+        }
+        (before.len(), through, off)
+    };
+    let (n, through, off) = planned_off(false);
+    assert!(n >= 2, "the preview split the ways: {n}");
+    assert!(through > 0 && off > 0, "kept: {through} through, {off} off");
+    let (_, through_dropped, off_dropped) = planned_off(true);
+    assert_eq!(off_dropped, 0, "the way through rose was dropped");
+    assert_eq!(
+        through_dropped, through,
+        "the way through dark blue is kept"
+    );
+    // The paper's filter keeps its ways.
+    assert!(!FilterConfig::default().drop_plan_off_way);
+}
