@@ -1697,8 +1697,8 @@ impl AdaptiveFilter {
             people.iter().filter(|p| !p.points.is_empty()).collect();
         self.habits_start = Habits::population(&people);
         let nearest = self.config.nearest;
-        self.choice_start = Choice::population(&people, 0, nearest);
-        self.spot_start = Choice::population(&people, Choice::VARIANTS, nearest);
+        self.choice_start = Choice::population(&people, 0, nearest, false);
+        self.spot_start = Choice::population(&people, Choice::VARIANTS, nearest, true);
         if people.is_empty() {
             self.start_points = design;
             return;
@@ -2548,8 +2548,13 @@ impl Choice {
     /// A new person's start: the mean of the weights other people ended with (from `at` in
     /// their flat `choice`: 0 for the planned ways, [`Choice::VARIANTS`] for the spot's),
     /// with [`Choice::PRIOR_SHARE`] of the prior so that no rule is ruled out; it fades back
-    /// to this, not to the prior. Nobody before: the prior.
-    fn population(people: &[&PersonPosterior], at: usize, nearest: bool) -> Choice {
+    /// to this, not to the prior. Nobody before: the prior. With `pool`, instead of their
+    /// mean the prior times every person's evidence (its posterior over the prior): for the
+    /// choices on the spot, two or three a person, too few for the mean of its people to
+    /// learn from (stop 47: spatial −0.008 ± 0.002 and −0.007 ± 0.003 of the log-loss ratio
+    /// on seeds 2–17 and 18–33, 15 of 16 each, every other population within ±0.003; pooling
+    /// the planned ways' too cost everywhere, chunked +0.10).
+    fn population(people: &[&PersonPosterior], at: usize, nearest: bool, pool: bool) -> Choice {
         let (prior, share) = (Choice::prior_for(nearest), Choice::PRIOR_SHARE);
         let ended: Vec<&[f64]> = people
             .iter()
@@ -2560,9 +2565,26 @@ impl Choice {
         }
         let n = ended.len() as f64;
         let mut weight: [f64; Choice::VARIANTS] = std::array::from_fn(|v| share * prior[v]);
-        for w in ended {
-            for (x, v) in weight.iter_mut().zip(w) {
-                *x += (1.0 - share) * v / n;
+        if pool {
+            // Each person's evidence as the ratio of its posterior to the prior, multiplied.
+            let log = |x: f64| x.max(1e-300).ln();
+            let mut sum: [f64; Choice::VARIANTS] = std::array::from_fn(|v| log(prior[v]));
+            for w in &ended {
+                for (v, x) in w.iter().enumerate() {
+                    sum[v] += log(*x) - log(prior[v]);
+                }
+            }
+            let top = sum.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            let mut pooled: [f64; Choice::VARIANTS] = std::array::from_fn(|v| (sum[v] - top).exp());
+            normalise(&mut pooled);
+            for (x, p) in weight.iter_mut().zip(pooled) {
+                *x += (1.0 - share) * p;
+            }
+        } else {
+            for w in ended {
+                for (x, v) in weight.iter_mut().zip(w) {
+                    *x += (1.0 - share) * v / n;
+                }
             }
         }
         // People who ended with the nearest rule, read by a filter without it.
@@ -3664,7 +3686,7 @@ mod tests {
         let people = [ended(&taught, &Habits::new())];
         let refs: Vec<&PersonPosterior> = people.iter().collect();
         for nearest in [false, true] {
-            let start = Choice::population(&refs, 0, nearest);
+            let start = Choice::population(&refs, 0, nearest, false);
             let tail: f64 = start.weight[Choice::WITHOUT_NEAREST..].iter().sum();
             assert_eq!(tail > 0.0, nearest, "the rule's share {tail}");
             assert!((start.weight.iter().sum::<f64>() - 1.0).abs() < 1e-12);
@@ -3946,7 +3968,7 @@ mod tests {
             ended(&taught, &Habits::new()),
         ];
         let refs: Vec<&PersonPosterior> = people.iter().collect();
-        let start = Choice::population(&refs, 0, false);
+        let start = Choice::population(&refs, 0, false, false);
         let fresh = Choice::default();
         for (edges, x, lowest) in &b[6..] {
             let (p, p0) = (
@@ -3961,7 +3983,7 @@ mod tests {
         // The prior keeps a share: the random rule is not ruled out.
         assert!(start.weight[0] >= Choice::PRIOR_SHARE * Choice::RANDOM - 1e-12);
         // On the spot nobody learnt anything: the prior.
-        let spot = Choice::population(&refs, Choice::VARIANTS, false);
+        let spot = Choice::population(&refs, Choice::VARIANTS, false, true);
         for (a, p) in spot.weight.iter().zip(Choice::prior()) {
             assert!((a - p).abs() < 1e-12);
         }
@@ -3980,8 +4002,60 @@ mod tests {
         let bare = [PersonPosterior::default()];
         for who in [&[][..], &bare[..]] {
             let refs: Vec<&PersonPosterior> = who.iter().collect();
-            assert_eq!(Choice::population(&refs, 0, false).weight, Choice::prior());
+            assert_eq!(
+                Choice::population(&refs, 0, false, false).weight,
+                Choice::prior()
+            );
         }
+    }
+
+    #[test]
+    fn the_spots_start_multiplies_the_evidence_of_the_people_before_where_the_plans_averages() {
+        let b = branches();
+        // Person k saw two of the branches, chosen by the lowest colour: a little evidence each.
+        let person = |k: usize| {
+            let mut taught = Choice::default();
+            for (edges, x, lowest) in &b[2 * k % b.len()..][..2] {
+                taught.learn(edges, edges[*lowest], x, 1.0);
+            }
+            PersonPosterior {
+                choice: taught
+                    .weight
+                    .iter()
+                    .chain(&taught.weight)
+                    .copied()
+                    .collect(),
+                ..PersonPosterior::default()
+            }
+        };
+        let lowest = |c: &Choice| {
+            b.iter()
+                .map(|(edges, x, lowest)| p_of(c, edges, edges[*lowest], x))
+                .sum::<f64>()
+                / b.len() as f64
+        };
+        let start = |n: usize, pool: bool| {
+            let people: Vec<PersonPosterior> = (0..n).map(person).collect();
+            let refs: Vec<&PersonPosterior> = people.iter().collect();
+            Choice::population(&refs, Choice::VARIANTS, false, pool)
+        };
+        let fresh = lowest(&Choice::default());
+        let (one, mean, pooled) = (
+            lowest(&start(1, true)),
+            lowest(&start(6, false)),
+            lowest(&start(6, true)),
+        );
+        // One person: the two starts agree.
+        assert!((one - lowest(&start(1, false))).abs() < 1e-9);
+        // The mean of six people who each saw a little stays near one of them; the pooled
+        // start has seen all they saw.
+        assert!(mean < fresh + 0.15, "mean {mean}, fresh {fresh}");
+        assert!(
+            pooled > mean + 0.15 && pooled > 0.7,
+            "pooled {pooled}, mean {mean}"
+        );
+        // The prior keeps its share: the random rule is not ruled out.
+        assert!(start(6, true).weight[0] >= Choice::PRIOR_SHARE * Choice::RANDOM - 1e-12);
     }
 
     #[test]
