@@ -3314,16 +3314,17 @@ impl Learnt<'_> {
     /// path first).
     fn item(&self, i: usize, decays: &mut Decays) -> Item {
         let (_, since, tag) = self.items[i];
-        let rank = self.items[..self.n]
-            .iter()
-            .filter(|&&(_, s2, t2)| {
-                s2 > since || (s2 == since && source::position(t2) < source::position(tag))
-            })
-            .count() as u8;
-        let after = self.items[..self.n]
-            .iter()
-            .filter(|&&(_, s2, _)| s2 > since)
-            .count() as u8;
+        // Those learnt after it (at a later look), and those ranked before it: the later ones
+        // and those before it along its own look.
+        let (mut rank, mut after) = (0u8, 0u8);
+        for &(_, s2, t2) in &self.items[..self.n] {
+            if s2 > since {
+                after += 1;
+                rank += 1;
+            } else if s2 == since && source::position(t2) < source::position(tag) {
+                rank += 1;
+            }
+        }
         Item {
             tag,
             rank,
@@ -3900,9 +3901,7 @@ mod tests {
         f.start_episode(&task);
         let near = |a: Colour, b: Colour| {
             let board = task.robot_board();
-            let ((r, c), (s, d)) = (board.position(a), board.position(b));
-            let (dr, dc) = (r as f64 - s as f64, c as f64 - d as f64);
-            1.0 - (dr * dr + dc * dc).sqrt() / 8f64.sqrt()
+            nearness(board.position(a), board.position(b))
         };
         // Every way into the branch has the robot's red last: its ways are read from there
         // before the robot has pressed anything.

@@ -597,14 +597,11 @@ impl PaperFilter {
     /// A state display: the true state, certain, and its next (human) buttons.
     fn see_state(&mut self, task: &TaskGraph, t_ns: u64) {
         let s = self.true_state;
-        if self.config.drop_plan_off_way && task.actor_at(s) == Some(Actor::Human) {
-            for h in self.hyps.iter_mut() {
-                if off_way(task, &h.known, s) {
-                    h.known.clear_path();
-                }
-            }
-        }
+        let drop = self.config.drop_plan_off_way && task.actor_at(s) == Some(Actor::Human);
         for h in self.hyps.iter_mut() {
+            if drop && off_way(task, &h.known, s) {
+                h.known.clear_path();
+            }
             h.mu_s = s;
             h.alpha_s = 1.0;
             for (i, &e) in task.outgoing(s).iter().enumerate() {
