@@ -874,10 +874,21 @@ pub fn run(args: Args) -> Result<ExitCode> {
         })
         .collect::<Result<_>>()?,
     };
-    let evaluated: Vec<Evaluated> = sessions
-        .iter()
-        .map(|(name, key, s)| Evaluated::new(name.clone(), key.clone(), s, &config, &args))
-        .collect();
+    // The populations at once, each on a thread of its own (each spreads its slow
+    // predictors over threads too): on two cores the default two take the time of the
+    // larger, not of both.
+    let evaluated: Vec<Evaluated> = std::thread::scope(|scope| {
+        let jobs: Vec<_> = sessions
+            .iter()
+            .map(|(name, key, s)| {
+                let (config, args) = (&config, &args);
+                scope.spawn(move || Evaluated::new(name.clone(), key.clone(), s, config, args))
+            })
+            .collect();
+        jobs.into_iter()
+            .map(|job| job.join().unwrap_or_else(|e| std::panic::resume_unwind(e)))
+            .collect()
+    });
     let elapsed = started.elapsed().as_secs_f64();
     let seed = 1;
     if let Some(path) = &args.curve {
