@@ -5,7 +5,7 @@
 //! ```json
 //! { "format": "aware.prior.v1", "fitted_on": ["pilot.jsonl"],
 //!   "people": [ { "participant": 1, "points": [ { "at": [0.5, …], "weight": 0.03 }, … ],
-//!                 "memory": [ … ], "habits": [ … ], "choice": [ … ] }, … ] }
+//!                 "memory": [ … ], "habits": [ … ], "choice": [ … ], "guesses": [ … ] }, … ] }
 //! ```
 //!
 //! A filter config names the file (`prior = "recordings/prior.json"`); [`resolve`] reads it
@@ -43,6 +43,8 @@ pub struct PersonRecord {
     pub habits: Vec<f64>,
     #[serde(default)]
     pub choice: Vec<f64>,
+    #[serde(default)]
+    pub guesses: Vec<f64>,
 }
 
 /// A profile's point in the unit cube of the profiles, and its posterior weight.
@@ -99,6 +101,7 @@ impl PersonRecord {
             memory: p.memory.clone(),
             habits: p.habits.clone(),
             choice: p.choice.clone(),
+            guesses: p.guesses.clone(),
         }
     }
 
@@ -123,6 +126,7 @@ impl PersonRecord {
             memory: self.memory.clone(),
             habits: self.habits.clone(),
             choice: self.choice.clone(),
+            guesses: self.guesses.clone(),
         }
         .upgraded();
         posterior.check()?;
@@ -274,6 +278,14 @@ mod tests {
                     v.to_string()
                 },
                 "memory has 1 weights",
+            ),
+            (
+                {
+                    let mut v = good.clone();
+                    v["people"][0]["guesses"] = serde_json::json!([1.0, -1.0, 0.0]);
+                    v.to_string()
+                },
+                "guesses: a count is not a finite number >= 0",
             ),
             (
                 {

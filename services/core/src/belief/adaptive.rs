@@ -30,8 +30,10 @@
 //! choice of colour) is mixed in with a weight learnt online, and lapses put a floor under
 //! every colour. Beside the profiles, per person: how it picks its way at branches (rules of
 //! thumb, for ways planned and ways picked on the spot), how often a press slips onto a
-//! neighbouring button, and how often it looks at the state first thing after the robot's
-//! press whatever the model says (a ritual, mixed in before the model-free component).
+//! neighbouring button, where its presses at random land (anywhere, on its last button again,
+//! next to its hand: [`Guesses`]), and how often it looks at the state first thing after the
+//! robot's press whatever the model says (a ritual, mixed in before the model-free
+//! component).
 //!
 //! Pure function of the stream: no clock, no randomness; the same events give the same
 //! outputs bit for bit. Nothing allocates per update once an episode has begun.
@@ -366,6 +368,10 @@ pub struct AdaptiveConfig {
     /// last press on its board (where its hand is), learnt per person like the others from a
     /// small prior (`Choice::NEAREST_SHARE`); off, the filter of stops 39–43.
     pub nearest: bool,
+    /// A press at random may land again on the person's last button or next to its hand,
+    /// as much as this person's random presses did ([`Guesses`]); off, anywhere (the filter
+    /// of stops 37–47).
+    pub guesses: bool,
 }
 
 impl Default for AdaptiveConfig {
@@ -382,6 +388,7 @@ impl Default for AdaptiveConfig {
             rejuvenate_below: 0.5,
             shrinkage: 0.9,
             nearest: true,
+            guesses: true,
         }
     }
 }
@@ -996,6 +1003,132 @@ impl Slips {
     }
 }
 
+/// Where a press at random lands — a blind press, a lapse: anywhere on the board (the
+/// model's), or again on the button the person pressed last this episode (perseveration),
+/// or next to where its hand is (the nearest to reach). How this person spreads its random
+/// presses is learnt online: a Dirichlet over the three, fed at every press how probably it
+/// was a random press of each. The model's random mass is what every colour has at least
+/// (nine times the least colour's probability): the rest is meant.
+#[derive(Debug, Clone, Copy)]
+struct Guesses {
+    /// Random presses of each kind so far (expected): anywhere, the last again, near it.
+    counts: [f64; 3],
+    /// The colour of its last press this episode.
+    last: Option<u8>,
+    /// The place of its hand (its last press, this episode or the last).
+    hand: Option<(usize, usize)>,
+    /// As of the prediction: the random mass, the colours next to the hand, and each
+    /// colour's probability with the guesses.
+    random: f64,
+    near: [u8; 4],
+    n_near: u8,
+    at: [f64; 9],
+}
+
+impl Guesses {
+    const KINDS: usize = 3;
+
+    /// The prior: two random presses, most of them anywhere.
+    const PRIOR: [f64; 3] = [1.6, 0.2, 0.2];
+
+    /// A new person's start: the random presses of the people before, as many as one of
+    /// them made (a person makes a few a session, too few to learn from alone; their sum
+    /// would be sure of a population whose people differ). Stop 48, seeds 2–17, the mean
+    /// against a start from the prior alone: log-loss ratio to the ideal spatial −0.0023,
+    /// memory-limited −0.0004 (half the cost of the guesses to people who guess anywhere),
+    /// habitual +0.0009; their sum gave back half of the habitual people's gain (+0.0028).
+    fn population(people: &[&PersonPosterior]) -> Guesses {
+        let mut g = Guesses::new();
+        let ended: Vec<&[f64]> = people
+            .iter()
+            .map(|p| p.guesses.as_slice())
+            .filter(|c| c.len() == Guesses::KINDS)
+            .collect();
+        let share = 1.0 / ended.len().max(1) as f64;
+        for c in ended {
+            for (x, v) in g.counts.iter_mut().zip(c) {
+                *x += share * v;
+            }
+        }
+        g
+    }
+
+    fn new() -> Guesses {
+        Guesses {
+            counts: [0.0; 3],
+            last: None,
+            hand: None,
+            random: 0.0,
+            near: [0; 4],
+            n_near: 0,
+            at: [0.0; 9],
+        }
+    }
+
+    /// The shares of a random press that go to the last button and next to the hand (none
+    /// where there is no such press yet).
+    fn rates(&self) -> (f64, f64) {
+        let c: [f64; 3] = std::array::from_fn(|k| Guesses::PRIOR[k] + self.counts[k]);
+        let total: f64 = c.iter().sum();
+        (
+            if self.last.is_some() {
+                c[1] / total
+            } else {
+                0.0
+            },
+            if self.n_near > 0 { c[2] / total } else { 0.0 },
+        )
+    }
+
+    /// Moves `q`'s random presses (board `board`) as this person spreads them.
+    fn apply(&mut self, q: &mut [f64; HumanAction::COUNT], board: &crate::task::BoardLayout) {
+        self.n_near = 0;
+        if let Some((r, c)) = self.hand {
+            let (near, n) = board.neighbours(board.buttons[r * 3 + c]);
+            for (slot, x) in self.near.iter_mut().zip(&near[..n]) {
+                *slot = x.index() as u8;
+            }
+            self.n_near = n as u8;
+        }
+        self.random = 9.0 * q[..9].iter().copied().fold(f64::INFINITY, f64::min);
+        let (same, near) = self.rates();
+        if self.random > 0.0 && same + near > 0.0 {
+            let u = self.random;
+            for v in q[..9].iter_mut() {
+                *v -= (same + near) * u / 9.0;
+            }
+            if let Some(l) = self.last {
+                q[usize::from(l)] += same * u;
+            }
+            let n = usize::from(self.n_near);
+            for &c in &self.near[..n] {
+                q[usize::from(c)] += near * u / n as f64;
+            }
+        }
+        self.at.copy_from_slice(&q[..9]);
+    }
+
+    /// A press of colour `c`, as predicted by the last [`Guesses::apply`]: how probably it
+    /// was a random press of each kind. Then its last press is `c`, at `place`.
+    fn learn(&mut self, c: usize, place: (usize, usize)) {
+        let p = self.at[c];
+        if self.random > 0.0 && p > 0.0 {
+            let (same, near) = self.rates();
+            let u = self.random / p;
+            let n = usize::from(self.n_near);
+            self.counts[0] += (1.0 - same - near) * u / 9.0;
+            if self.last == Some(c as u8) {
+                self.counts[1] += same * u;
+            }
+            if self.near[..n].contains(&(c as u8)) {
+                self.counts[2] += near * u / n as f64;
+            }
+        }
+        self.last = Some(c as u8);
+        self.hand = Some(place);
+    }
+}
+
 /// A ritual: looking at the state display first thing after the robot's press, whatever the
 /// person believes (the paper's participants 2–4 did). How often this person does it is
 /// learnt online, as slips are: a Beta posterior fed, at every first action of the human's
@@ -1255,6 +1388,9 @@ pub struct PersonPosterior {
     pub habits: Vec<f64>,
     /// How the person chose its ways, planned and on the spot (opaque, as `habits`).
     pub choice: Vec<f64>,
+    /// Where its random presses landed: anywhere, on its last button, next to its hand
+    /// (expected counts; empty, none).
+    pub guesses: Vec<f64>,
 }
 
 impl PersonPosterior {
@@ -1299,6 +1435,16 @@ impl PersonPosterior {
                 "choice has {} values; this build's has {choice} (or none)",
                 self.choice.len()
             ));
+        }
+        if !self.guesses.is_empty() && self.guesses.len() != Guesses::KINDS {
+            return Err(format!(
+                "guesses has {} values; this build's has {} (or none)",
+                self.guesses.len(),
+                Guesses::KINDS
+            ));
+        }
+        if self.guesses.iter().any(|x| !(x.is_finite() && *x >= 0.0)) {
+            return Err("guesses: a count is not a finite number >= 0".into());
         }
         if self
             .habits
@@ -1372,6 +1518,7 @@ pub struct AdaptiveFilter {
     habits: Habits,
     /// What a new person's model-free component starts from: the population's.
     habits_start: Habits,
+    guesses_start: Guesses,
     choice_start: Choice,
     spot_start: Choice,
     /// For each state, the states reachable from it (bit sets).
@@ -1423,6 +1570,7 @@ pub struct AdaptiveFilter {
     /// The model's prediction before slips, and this person's slips.
     intended: [f64; HumanAction::COUNT],
     slips: Slips,
+    guesses: Guesses,
     /// This person's ritual, and its rate now (0 out of its moment: the first action of the
     /// human's turn after the robot's press).
     ritual: Ritual,
@@ -1490,6 +1638,7 @@ impl AdaptiveFilter {
         AdaptiveFilter {
             habits: Habits::new(),
             habits_start: Habits::new(),
+            guesses_start: Guesses::new(),
             choice_start: Choice::new(config.nearest),
             spot_start: Choice::new(config.nearest),
             person: vec![1.0 / k as f64; k],
@@ -1525,6 +1674,7 @@ impl AdaptiveFilter {
             model: [0.0; HumanAction::COUNT],
             intended: [0.0; HumanAction::COUNT],
             slips: Slips::new(),
+            guesses: Guesses::new(),
             ritual: Ritual::new(),
             ritual_now: 0.0,
             after_robot: false,
@@ -1622,6 +1772,7 @@ impl AdaptiveFilter {
                 .chain(&self.spot.weight)
                 .copied()
                 .collect(),
+            guesses: self.guesses.counts.to_vec(),
         }
     }
 
@@ -1696,6 +1847,7 @@ impl AdaptiveFilter {
         let people: Vec<&PersonPosterior> =
             people.iter().filter(|p| !p.points.is_empty()).collect();
         self.habits_start = Habits::population(&people);
+        self.guesses_start = Guesses::population(&people);
         let nearest = self.config.nearest;
         self.choice_start = Choice::population(&people, 0, nearest, false);
         self.spot_start = Choice::population(&people, Choice::VARIANTS, nearest, true);
@@ -1767,6 +1919,7 @@ impl AdaptiveFilter {
         self.memory.clone_from(&self.memory_prior);
         self.habits.clone_from(&self.habits_start);
         self.slips.forget();
+        self.guesses = self.guesses_start;
         self.ritual = Ritual::new();
         self.hand = None;
         self.episodes = 0;
@@ -1790,6 +1943,7 @@ impl AdaptiveFilter {
         self.episodes += 1;
         self.structure.start_episode(task);
         self.slips.set_board(task.human_board());
+        self.guesses.last = None;
         self.reach = reachability(task);
         self.edge_features = choice_features(task);
         self.plan_features = self.edge_features.clone();
@@ -2045,6 +2199,10 @@ impl AdaptiveFilter {
         // prediction used (`intended` is still the prediction before it).
         if let Some(HumanAction::Press(c)) = action {
             self.slips.learn(&self.intended, c.index());
+            if let Some(scene) = self.structure.scene() {
+                let place = scene.task.human_board().position(c);
+                self.guesses.learn(c.index(), place);
+            }
         }
         // A look at the task shown unasked lasts until the human acts.
         if action.is_some() {
@@ -2462,6 +2620,12 @@ impl AdaptiveFilter {
             + usize::from(self.mistaken);
         self.context = (coarse, fine);
         self.model = self.slips.apply(&self.intended);
+        if self.config.guesses
+            && let Some(scene) = self.structure.scene()
+        {
+            self.guesses
+                .apply(&mut self.model, scene.task.human_board());
+        }
         self.ritual_now = if turn == 0 && self.after_robot {
             self.ritual.rate()
         } else {
@@ -4347,6 +4511,115 @@ mod tests {
         }
         assert!(careless.rate() > 0.4, "{}", careless.rate());
         assert!(s.rate() < prior * 0.6, "{} against {prior}", s.rate());
+    }
+
+    #[test]
+    fn a_random_press_lands_again_on_the_last_button_or_near_the_hand_as_this_persons_did() {
+        let board = BoardLayout::CANONICAL;
+        // The model: yellow meant (0.6), the rest of the presses at random (0.3 over nine),
+        // a look at the task 0.1.
+        let model = || {
+            let mut q = [0.0; HumanAction::COUNT];
+            for v in q[..9].iter_mut() {
+                *v = 0.3 / 9.0;
+            }
+            q[2] += 0.6;
+            q[9] = 0.1;
+            q
+        };
+        let centre = board.position(Colour::LightBlue);
+        // Before any press there is nowhere else for a random press to go.
+        let mut g = Guesses::new();
+        let mut q = model();
+        g.apply(&mut q, &board);
+        assert_eq!(q, model());
+        assert!((g.random - 0.3).abs() < 1e-12);
+        // Its last press was the middle button (light blue), whose neighbours are orange,
+        // purple, green and dark blue.
+        g.learn(Colour::LightBlue.index(), centre);
+        let mut q = model();
+        g.apply(&mut q, &board);
+        assert!(
+            (q.iter().sum::<f64>() - 1.0).abs() < 1e-12,
+            "nothing is lost"
+        );
+        assert_eq!(q[9], 0.1, "the looks keep theirs");
+        let (same, near) = g.rates();
+        assert!((q[4] - (0.3 / 9.0 * (1.0 - same - near) + 0.3 * same)).abs() < 1e-12);
+        assert!(
+            q[1] > q[0] && (q[1] - q[7]).abs() < 1e-12,
+            "the neighbours share theirs"
+        );
+        assert!(q[2] > 0.6, "what is meant stays meant");
+        // One person presses the middle again at random, another one next to it, a third
+        // anywhere (the corners): each is learnt, and the press meant teaches nothing.
+        let (mut stays, mut near_by, mut anywhere) = (g, g, g);
+        for i in 0..30 {
+            for (who, c) in [
+                (&mut stays, Colour::LightBlue),
+                (&mut near_by, [Colour::Orange, Colour::Green][i % 2]),
+                (&mut anywhere, [Colour::Red, Colour::Brown][i % 2]),
+            ] {
+                // It presses the middle button between, as predicted each time.
+                for c in [c, Colour::LightBlue] {
+                    let mut q = model();
+                    who.apply(&mut q, &board);
+                    who.learn(c.index(), board.position(c));
+                }
+            }
+        }
+        assert!(stays.rates().0 > 0.3, "{:?}", stays.rates());
+        assert!(near_by.rates().1 > 0.3, "{:?}", near_by.rates());
+        let (s, n) = anywhere.rates();
+        assert!(
+            s < same * 0.7 && n < near * 0.7,
+            "{s} {n} against {same} {near}"
+        );
+        let mut meant = g;
+        for _ in 0..30 {
+            let mut q = model();
+            meant.apply(&mut q, &board);
+            meant.learn(Colour::Yellow.index(), board.position(Colour::Yellow));
+        }
+        let counted: f64 = meant.counts.iter().sum();
+        assert!(
+            counted < 30.0 * 0.3,
+            "{counted}: the meant presses counted as random"
+        );
+        // A new episode forgets the last button, not the hand.
+        let mut next = stays;
+        next.last = None;
+        assert_eq!(next.rates().0, 0.0);
+        assert!(next.rates().1 > 0.0);
+    }
+
+    #[test]
+    fn a_new_persons_guesses_start_from_what_one_person_before_made_on_average() {
+        let person = |counts: [f64; 3]| PersonPosterior {
+            guesses: counts.to_vec(),
+            ..PersonPosterior::default()
+        };
+        let people = [person([1.0, 4.0, 0.0]), person([3.0, 0.0, 2.0])];
+        let start = Guesses::population(&people.iter().collect::<Vec<_>>());
+        assert_eq!(start.counts, [2.0, 2.0, 1.0]);
+        assert_eq!(start.last, None);
+        assert_eq!(Guesses::population(&[]).counts, [0.0; 3]);
+        // A person of a build without them, or of a broken file, is no evidence.
+        let none = PersonPosterior::default();
+        let one = Guesses::population(&[&none, &people[0]]);
+        assert_eq!(one.counts, [1.0, 4.0, 0.0]);
+        let bad = PersonPosterior {
+            points: vec![([0.5; DIMS], 1.0)],
+            memory: vec![1.0; Memory::grid().len()],
+            guesses: vec![1.0, -2.0, 0.0],
+            ..PersonPosterior::default()
+        };
+        assert!(bad.check().unwrap_err().contains("guesses"));
+        let short = PersonPosterior {
+            guesses: vec![1.0],
+            ..bad.clone()
+        };
+        assert!(short.check().unwrap_err().contains("guesses has 1"));
     }
 
     #[test]
