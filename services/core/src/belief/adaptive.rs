@@ -40,7 +40,7 @@
 
 use super::hypothesis::source;
 use super::{ActionEvidence, FilterConfig, FilterModel, Hypothesis, PaperFilter, Scene};
-use crate::rules::{Event, HumanAction};
+use crate::rules::{Event, GatherKind, HumanAction};
 use crate::task::{Actor, StateId, TaskGraph};
 
 /// How long a button lasts in each half-life class (s).
@@ -1608,6 +1608,10 @@ pub struct AdaptiveFilter {
     last_robot: Vec<Option<crate::task::Colour>>,
     robot_hand: Option<(usize, usize)>,
     choice_p: Vec<f64>,
+    /// The same after each colour pressed before on the way ([`choices_after`]), and room
+    /// for its features.
+    choice_after: Vec<f64>,
+    after_x: Vec<[f64; CHOICE_FEATURES]>,
     /// The fewest own presses from each state to the goal, and each state's place in the
     /// topological order.
     presses: Vec<usize>,
@@ -1693,6 +1697,8 @@ impl AdaptiveFilter {
             last_robot: Vec::new(),
             robot_hand: None,
             choice_p: Vec::new(),
+            choice_after: Vec::new(),
+            after_x: Vec::new(),
             presses: Vec::new(),
             topo: Vec::new(),
             scratch: Vec::with_capacity(scratch),
@@ -2169,6 +2175,18 @@ impl AdaptiveFilter {
                 }
             }
         }
+        if matches!(
+            event,
+            Event::PreviewEnd
+                | Event::GatherDisplay {
+                    kind: GatherKind::Task
+                }
+                | Event::Shown {
+                    kind: GatherKind::Task
+                }
+        ) {
+            self.ways_after();
+        }
         let mut weigh = Weigh {
             person: &mut self.person,
             memory: &mut self.memory,
@@ -2559,6 +2577,23 @@ impl AdaptiveFilter {
         self.spot
             .probabilities(task, &self.edge_features, &mut self.spot_p);
         self.structure.set_choice(&self.choice_p);
+    }
+
+    /// With the nearest rule, the planned ways' choices past their first branch, read from
+    /// the last press on each way ([`choices_after`]), given to the hypothesis structure:
+    /// computed for a task display alone, the only reader.
+    fn ways_after(&mut self) {
+        let Some(scene) = self.structure.scene() else {
+            return;
+        };
+        choices_after(
+            self.config.nearest.then_some(&self.choice),
+            scene.task,
+            &self.plan_features,
+            &mut self.after_x,
+            &mut self.choice_after,
+        );
+        self.structure.set_choice_after(&self.choice_after);
     }
 
     /// Recomputes the features of every hypothesis and the model-free context.
@@ -2968,6 +3003,36 @@ fn hand_at(
             (Actor::Human, Some(at)) => nearness(at, board.position(e.colour)),
             _ => 0.0,
         };
+    }
+}
+
+/// With the nearest rule (`choice`), the planned ways' choices after each colour, into `out`
+/// (colour-major; `x`: room for the features): at a branch past the first of a way the hand
+/// of the edge's actor is where its last press on that way left it, whichever way led there
+/// ([`Choice::probabilities`] with the nearest rule's feature measured from that colour's
+/// button on the actor's board). The first branch of a way keeps the plan's own choice (from
+/// where every way into it agrees, else the hand). Without the rule, empty.
+fn choices_after(
+    choice: Option<&Choice>,
+    task: &TaskGraph,
+    plan: &[[f64; CHOICE_FEATURES]],
+    x: &mut Vec<[f64; CHOICE_FEATURES]>,
+    out: &mut Vec<f64>,
+) {
+    out.clear();
+    let Some(choice) = choice else {
+        return;
+    };
+    let n = plan.len();
+    out.resize(9 * n, 1.0);
+    for (c, colour) in crate::task::Colour::ALL.iter().enumerate() {
+        x.clear();
+        x.extend_from_slice(plan);
+        for (e, f) in task.edges().iter().zip(x.iter_mut()) {
+            let board = task.board(e.actor);
+            f[6] = nearness(board.position(*colour), board.position(e.colour));
+        }
+        choice.probabilities(task, x, &mut out[c * n..(c + 1) * n]);
     }
 }
 
@@ -4091,6 +4156,69 @@ mod tests {
             "{:?}",
             f.choice_p
         );
+    }
+
+    #[test]
+    fn along_a_planned_way_a_branch_is_read_from_the_last_press_on_that_way() {
+        use crate::task::fixtures;
+        // Red or brown first; then green after red, dark blue after brown, into one state
+        // whose branch is purple (next to green) or brown (next to dark blue): the ways into
+        // it disagree on the last press, and the hand is nowhere yet.
+        let task = fixtures::task(
+            &[
+                (0, 1, Actor::Human, Colour::Red),
+                (0, 2, Actor::Human, Colour::Brown),
+                (1, 3, Actor::Human, Colour::Green),
+                (2, 3, Actor::Human, Colour::DarkBlue),
+                (3, 4, Actor::Human, Colour::Purple),
+                (3, 4, Actor::Human, Colour::Brown),
+            ],
+            5,
+        );
+        let mut f = AdaptiveFilter::new(AdaptiveConfig::default());
+        f.start_participant();
+        f.start_episode(&task);
+        // A person who takes the button nearest its hand.
+        f.choice.weight = [0.0; Choice::VARIANTS];
+        f.choice.weight[Choice::VARIANTS - 2] = 1.0;
+        f.choose_ways();
+        f.ways_after();
+        let n = task.edges().len();
+        let (purple, brown) = (4, 5);
+        assert_eq!(
+            (f.choice_p[purple], f.choice_p[brown]),
+            (0.5, 0.5),
+            "no way tells the hand there"
+        );
+        let after = |c: Colour, e: usize| f.choice_after[c.index() * n + e];
+        assert!(
+            after(Colour::Green, purple) > 0.9,
+            "{}",
+            after(Colour::Green, purple)
+        );
+        assert!(after(Colour::DarkBlue, brown) > 0.9);
+        assert!(after(Colour::Green, brown) < 0.1);
+        // So the ways a task display shows: red, green, purple as likely as red first;
+        // red, green, brown hardly; brown, dark blue, brown as likely as brown first.
+        let ways = &f.structure.tables.memorise[0];
+        let way = |edges: &[usize]| {
+            ways.iter()
+                .find(|w| w.edges.iter().map(|e| e.index()).eq(edges.iter().copied()))
+                .map(|w| w.chosen(&f.choice_p, &f.choice_after))
+                .expect("a way of the task")
+        };
+        assert!((way(&[0, 2, purple]) - 0.5 * after(Colour::Green, purple)).abs() < 1e-12);
+        assert!(way(&[0, 2, brown]) < 0.05);
+        assert!(way(&[1, 3, brown]) > 0.45);
+        // Without the rule the table is empty and the ways are read as before.
+        let mut plain = AdaptiveFilter::new(AdaptiveConfig {
+            nearest: false,
+            ..AdaptiveConfig::default()
+        });
+        plain.start_participant();
+        plain.start_episode(&task);
+        plain.ways_after();
+        assert!(plain.choice_after.is_empty());
     }
 
     #[test]

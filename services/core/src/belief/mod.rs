@@ -90,6 +90,9 @@ pub struct PaperFilter {
     /// display (one per edge; empty, the paper's reading: every branch alike). The adaptive
     /// filter learns it.
     choice: Vec<f64>,
+    /// The same after the edge's actor pressed each colour before it on the way (nine
+    /// times `choice`, colour-major; empty: as `choice`).
+    choice_after: Vec<f64>,
 }
 
 /// What another model of the human's choices sees when it weighs a hypothesis by an action:
@@ -128,6 +131,7 @@ impl PaperFilter {
             t_ns: 0,
             memo: std::cell::RefCell::new(Vec::new()),
             choice: Vec::new(),
+            choice_after: Vec::new(),
         }
     }
 
@@ -142,6 +146,7 @@ impl PaperFilter {
         self.memo.borrow_mut().reserve(task.n_states());
         self.task = Some(task.clone());
         self.choice.clear();
+        self.choice_after.clear();
         self.true_state = task.start();
         self.robot_target = None;
         self.display = None;
@@ -330,6 +335,13 @@ impl PaperFilter {
     pub(crate) fn set_choice(&mut self, choice: &[f64]) {
         self.choice.clear();
         self.choice.extend_from_slice(choice);
+    }
+
+    /// The same after each colour its actor pressed before on the way (nine times the edges,
+    /// colour-major; empty: as the choice): read by the task displays from now on.
+    pub(crate) fn set_choice_after(&mut self, after: &[f64]) {
+        self.choice_after.clear();
+        self.choice_after.extend_from_slice(after);
     }
 
     /// The weighted hypotheses.
@@ -579,7 +591,7 @@ impl PaperFilter {
                 g.weight *= if self.choice.is_empty() {
                     prefix.p
                 } else {
-                    prefix.chosen(&self.choice)
+                    prefix.chosen(&self.choice, &self.choice_after)
                 };
                 // A new plan replaces the old one.
                 g.known.clear_path();

@@ -81,22 +81,37 @@ impl TaskTables {
     }
 }
 
+/// A choice along a walk: the edge taken at a branch, and the colour (index) of the last
+/// press of the edge's actor before it on the walk (none: that actor has not pressed on it).
+pub(crate) type Step = (EdgeId, Option<u8>);
+
 /// The first buttons of the paths a human may choose from some state.
 #[derive(Debug, Clone, PartialEq)]
 pub(crate) struct Prefix {
     /// The probability of the paths that begin so when each branch is alike.
     pub(crate) p: f64,
     pub(crate) edges: Vec<EdgeId>,
-    /// The choices at branches along each walk that begins so (the edge taken at each).
-    pub(crate) walks: Vec<Vec<EdgeId>>,
+    /// The choices at branches along each walk that begins so.
+    pub(crate) walks: Vec<Vec<Step>>,
 }
 
 impl Prefix {
-    /// Its probability for a human who takes each edge at a branch with `choice[edge]`.
-    pub(crate) fn chosen(&self, choice: &[f64]) -> f64 {
+    /// Its probability for a human who takes each edge at a branch with `choice[edge]`, or,
+    /// where its actor pressed colour `c` before on the walk and `after` is given (nine
+    /// times `choice`'s length), with `after[c * edges + edge]`.
+    pub(crate) fn chosen(&self, choice: &[f64], after: &[f64]) -> f64 {
+        let n = choice.len();
+        let after = (after.len() == 9 * n).then_some(after);
         self.walks
             .iter()
-            .map(|w| w.iter().map(|e| choice[e.index()]).product::<f64>())
+            .map(|w| {
+                w.iter()
+                    .map(|&(e, prev)| match (prev, after) {
+                        (Some(c), Some(a)) => a[usize::from(c) * n + e.index()],
+                        _ => choice[e.index()],
+                    })
+                    .product::<f64>()
+            })
             .sum()
     }
 }
@@ -105,9 +120,11 @@ impl Prefix {
 /// `max` of them (the most probable when each branch is alike).
 fn prefixes(task: &TaskGraph, from: StateId, n_mem: usize, max: usize) -> Vec<Prefix> {
     let mut done: Vec<Prefix> = Vec::new();
-    type Walk = (StateId, f64, Vec<EdgeId>, Vec<EdgeId>);
-    let mut stack: Vec<Walk> = vec![(from, 1.0, Vec::new(), Vec::new())];
-    while let Some((s, p, got, walk)) = stack.pop() {
+    // Where it is, how probable, the human buttons so far, the choices, and the colour of
+    // each actor's last press on the walk (human, robot).
+    type Walk = (StateId, f64, Vec<EdgeId>, Vec<Step>, [Option<u8>; 2]);
+    let mut stack: Vec<Walk> = vec![(from, 1.0, Vec::new(), Vec::new(), [None; 2])];
+    while let Some((s, p, got, walk, last)) = stack.pop() {
         let out = task.outgoing(s);
         if got.len() >= n_mem || out.is_empty() {
             match done.iter_mut().find(|d| d.edges == got) {
@@ -133,15 +150,19 @@ fn prefixes(task: &TaskGraph, from: StateId, n_mem: usize, max: usize) -> Vec<Pr
             continue;
         }
         for &e in out.iter().rev() {
+            let edge = task.edge(e);
+            let by = usize::from(edge.actor == Actor::Robot);
             let mut g = got.clone();
-            if task.edge(e).actor == Actor::Human {
+            if edge.actor == Actor::Human {
                 g.push(e);
             }
             let mut w = walk.clone();
             if out.len() > 1 {
-                w.push(e);
+                w.push((e, last[by]));
             }
-            stack.push((task.edge(e).to, p / out.len() as f64, g, w));
+            let mut l = last;
+            l[by] = Some(edge.colour.index() as u8);
+            stack.push((edge.to, p / out.len() as f64, g, w, l));
         }
     }
     done.sort_by(|a, b| b.p.total_cmp(&a.p).then(a.edges.cmp(&b.edges)));
