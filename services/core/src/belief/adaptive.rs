@@ -1595,6 +1595,8 @@ pub struct AdaptiveFilter {
     spot: Choice,
     spot_p: Vec<f64>,
     edge_features: Vec<[f64; CHOICE_FEATURES]>,
+    /// What the rules of thumb but the nearest make of this task's branches.
+    picks: Vec<Picks>,
     /// The same for the ways it plans: a button's nearness from the last own press before
     /// its state where every way there has the same one ([`last_own_presses`]), else from
     /// where the hand is now.
@@ -1691,6 +1693,7 @@ impl AdaptiveFilter {
             spot: Choice::new(config.nearest),
             spot_p: Vec::new(),
             edge_features: Vec::new(),
+            picks: Vec::new(),
             plan_features: Vec::new(),
             last_own: Vec::new(),
             hand: None,
@@ -1952,6 +1955,7 @@ impl AdaptiveFilter {
         self.guesses.last = None;
         self.reach = reachability(task);
         self.edge_features = choice_features(task);
+        self.picks = Choice::picks(task, &self.edge_features);
         self.plan_features = self.edge_features.clone();
         self.last_own = last_own_presses(task);
         self.last_robot = last_presses(task, Actor::Robot);
@@ -1979,9 +1983,9 @@ impl AdaptiveFilter {
         self.choice_p = vec![1.0; task.edges().len()];
         self.spot_p = vec![1.0; task.edges().len()];
         self.choice
-            .probabilities(task, &self.plan_features, &mut self.choice_p);
+            .probabilities(task, &self.picks, &self.plan_features, &mut self.choice_p);
         self.spot
-            .probabilities(task, &self.edge_features, &mut self.spot_p);
+            .probabilities(task, &self.picks, &self.edge_features, &mut self.spot_p);
         self.structure.set_choice(&self.choice_p);
         self.after_robot = false;
         self.mistaken = false;
@@ -2573,9 +2577,9 @@ impl AdaptiveFilter {
         };
         let task = scene.task;
         self.choice
-            .probabilities(task, &self.plan_features, &mut self.choice_p);
+            .probabilities(task, &self.picks, &self.plan_features, &mut self.choice_p);
         self.spot
-            .probabilities(task, &self.edge_features, &mut self.spot_p);
+            .probabilities(task, &self.picks, &self.edge_features, &mut self.spot_p);
         self.structure.set_choice(&self.choice_p);
     }
 
@@ -2589,6 +2593,7 @@ impl AdaptiveFilter {
         choices_after(
             self.config.nearest.then_some(&self.choice),
             scene.task,
+            &self.picks,
             &self.plan_features,
             &mut self.after_x,
             &mut self.choice_after,
@@ -2871,22 +2876,58 @@ impl Choice {
         (1.0 - loose) * picked / ties + loose / n
     }
 
-    /// For every edge at a branch, the probability that it is taken there (1 elsewhere).
-    fn probabilities(&self, task: &TaskGraph, x: &[[f64; CHOICE_FEATURES]], out: &mut [f64]) {
+    /// What each rule variant but the nearest's makes of every edge of `task` at its branch
+    /// (their features, `x` but the nearness, are the task's own: computed once an episode;
+    /// variant 0, at random, unused; 0 for an edge without a sibling).
+    fn picks(task: &TaskGraph, x: &[[f64; CHOICE_FEATURES]]) -> Vec<Picks> {
+        let mut out = vec![[0.0; Choice::WITHOUT_NEAREST]; task.edges().len()];
         for s in 0..task.n_states() {
             let edges = task.outgoing(StateId(s as u16));
-            let n = edges.len() as f64;
-            for &e in edges {
-                out[e.index()] = if edges.len() < 2 {
-                    1.0
-                } else {
-                    self.weight[0] / n
-                };
-            }
             if edges.len() < 2 {
                 continue;
             }
-            for v in 1..Choice::VARIANTS {
+            let n = edges.len() as f64;
+            for v in 1..Choice::WITHOUT_NEAREST {
+                let (loose, best, ties, key) = Choice::rule(v, edges, x);
+                for &e in edges {
+                    let picked = f64::from(u8::from(key(e) >= best - 1e-9));
+                    if let Some(slot) = out[e.index()].get_mut(v) {
+                        *slot = (1.0 - loose) * picked / ties + loose / n;
+                    }
+                }
+            }
+        }
+        out
+    }
+
+    /// For every edge at a branch, the probability that it is taken there (1 elsewhere):
+    /// the task's `picks` of every rule but the nearest's, which reads the nearness of `x`.
+    fn probabilities(
+        &self,
+        task: &TaskGraph,
+        picks: &[Picks],
+        x: &[[f64; CHOICE_FEATURES]],
+        out: &mut [f64],
+    ) {
+        for s in 0..task.n_states() {
+            let edges = task.outgoing(StateId(s as u16));
+            let n = edges.len() as f64;
+            if edges.len() < 2 {
+                for &e in edges {
+                    out[e.index()] = 1.0;
+                }
+                continue;
+            }
+            for &e in edges {
+                // In the variants' order, as a sum over all of them alone would be.
+                let p = &picks[e.index()][1..];
+                let w = &self.weight[1..Choice::WITHOUT_NEAREST];
+                out[e.index()] = w
+                    .iter()
+                    .zip(p)
+                    .fold(self.weight[0] / n, |o, (w, x)| o + w * x);
+            }
+            for v in Choice::WITHOUT_NEAREST..Choice::VARIANTS {
                 let (loose, best, ties, key) = Choice::rule(v, edges, x);
                 let w = self.weight[v];
                 for &e in edges {
@@ -2921,6 +2962,9 @@ impl Choice {
         normalise(&mut self.weight);
     }
 }
+
+/// What every rule variant but the nearest's makes of one edge at its branch ([`Choice::picks`]).
+type Picks = [f64; Choice::WITHOUT_NEAREST];
 
 /// A key of a rule of thumb for the way at a branch: a feature of [`choice_features`], and
 /// whether its highest value wins.
@@ -3015,6 +3059,7 @@ fn hand_at(
 fn choices_after(
     choice: Option<&Choice>,
     task: &TaskGraph,
+    picks: &[Picks],
     plan: &[[f64; CHOICE_FEATURES]],
     x: &mut Vec<[f64; CHOICE_FEATURES]>,
     out: &mut Vec<f64>,
@@ -3032,7 +3077,7 @@ fn choices_after(
             let board = task.board(e.actor);
             f[6] = nearness(board.position(*colour), board.position(e.colour));
         }
-        choice.probabilities(task, x, &mut out[c * n..(c + 1) * n]);
+        choice.probabilities(task, picks, x, &mut out[c * n..(c + 1) * n]);
     }
 }
 
