@@ -1956,6 +1956,11 @@ impl AdaptiveFilter {
         self.reach = reachability(task);
         self.edge_features = choice_features(task);
         self.picks = Choice::picks(task, &self.edge_features);
+        // Room for the ways' table of the task displays: no update of the episode allocates.
+        self.after_x.clear();
+        self.after_x.reserve(task.edges().len());
+        self.choice_after.clear();
+        self.choice_after.reserve(9 * task.edges().len());
         self.plan_features = self.edge_features.clone();
         self.last_own = last_own_presses(task);
         self.last_robot = last_presses(task, Actor::Robot);
