@@ -1015,8 +1015,6 @@ struct Guesses {
     counts: [f64; 3],
     /// The colour of its last press this episode.
     last: Option<u8>,
-    /// The place of its hand (its last press, this episode or the last).
-    hand: Option<(usize, usize)>,
     /// As of the prediction: the random mass, the colours next to the hand, and each
     /// colour's probability with the guesses.
     random: f64,
@@ -1057,7 +1055,6 @@ impl Guesses {
         Guesses {
             counts: [0.0; 3],
             last: None,
-            hand: None,
             random: 0.0,
             near: [0; 4],
             n_near: 0,
@@ -1080,10 +1077,16 @@ impl Guesses {
         )
     }
 
-    /// Moves `q`'s random presses (board `board`) as this person spreads them.
-    fn apply(&mut self, q: &mut [f64; HumanAction::COUNT], board: &crate::task::BoardLayout) {
+    /// Moves `q`'s random presses (board `board`, the hand at `hand`: the row and column of
+    /// the person's last press, this episode or the last) as this person spreads them.
+    fn apply(
+        &mut self,
+        q: &mut [f64; HumanAction::COUNT],
+        board: &crate::task::BoardLayout,
+        hand: Option<(usize, usize)>,
+    ) {
         self.n_near = 0;
-        if let Some((r, c)) = self.hand {
+        if let Some((r, c)) = hand {
             let (near, n) = board.neighbours(board.buttons[r * 3 + c]);
             for (slot, x) in self.near.iter_mut().zip(&near[..n]) {
                 *slot = x.index() as u8;
@@ -1109,8 +1112,8 @@ impl Guesses {
     }
 
     /// A press of colour `c`, as predicted by the last [`Guesses::apply`]: how probably it
-    /// was a random press of each kind. Then its last press is `c`, at `place`.
-    fn learn(&mut self, c: usize, place: (usize, usize)) {
+    /// was a random press of each kind. Then its last press is `c`.
+    fn learn(&mut self, c: usize) {
         let p = self.at[c];
         if self.random > 0.0 && p > 0.0 {
             let (same, near) = self.rates();
@@ -1125,7 +1128,6 @@ impl Guesses {
             }
         }
         self.last = Some(c as u8);
-        self.hand = Some(place);
     }
 }
 
@@ -2176,9 +2178,7 @@ impl AdaptiveFilter {
             self.learn_habit(a);
             if let HumanAction::Press(c) = a {
                 let learnt = self.learn_path_choice(c);
-                if self.config.nearest {
-                    self.hand_on(Actor::Human, c);
-                }
+                self.hand_on(Actor::Human, c);
                 if learnt || self.config.nearest {
                     self.choose_ways();
                 }
@@ -2226,10 +2226,7 @@ impl AdaptiveFilter {
         // prediction used (`intended` is still the prediction before it).
         if let Some(HumanAction::Press(c)) = action {
             self.slips.learn(&self.intended, c.index());
-            if let Some(scene) = self.structure.scene() {
-                let place = scene.task.human_board().position(c);
-                self.guesses.learn(c.index(), place);
-            }
+            self.guesses.learn(c.index());
         }
         // A look at the task shown unasked lasts until the human acts.
         if action.is_some() {
@@ -2552,9 +2549,9 @@ impl AdaptiveFilter {
         true
     }
 
-    /// `actor`'s hand is now on `colour`'s button of its board (its press): the nearest
-    /// rule's features from there — the person's on the spot and in the ways it plans, the
-    /// robot's in those ways (then [`Self::choose_ways`]).
+    /// `actor`'s hand is now on `colour`'s button of its board (its press); with the nearest
+    /// rule, its features from there — the person's on the spot and in the ways it plans,
+    /// the robot's in those ways (then [`Self::choose_ways`]).
     fn hand_on(&mut self, actor: Actor, colour: crate::task::Colour) {
         let Some(scene) = self.structure.scene() else {
             return;
@@ -2564,6 +2561,9 @@ impl AdaptiveFilter {
         match actor {
             Actor::Human => self.hand = at,
             Actor::Robot => self.robot_hand = at,
+        }
+        if !self.config.nearest {
+            return;
         }
         near_hand(
             task,
@@ -2669,7 +2669,7 @@ impl AdaptiveFilter {
             && let Some(scene) = self.structure.scene()
         {
             self.guesses
-                .apply(&mut self.model, scene.task.human_board());
+                .apply(&mut self.model, scene.task.human_board(), self.hand);
         }
         self.ritual_now = if turn == 0 && self.after_robot {
             self.ritual.rate()
@@ -4709,14 +4709,14 @@ mod tests {
         // Before any press there is nowhere else for a random press to go.
         let mut g = Guesses::new();
         let mut q = model();
-        g.apply(&mut q, &board);
+        g.apply(&mut q, &board, None);
         assert_eq!(q, model());
         assert!((g.random - 0.3).abs() < 1e-12);
         // Its last press was the middle button (light blue), whose neighbours are orange,
         // purple, green and dark blue.
-        g.learn(Colour::LightBlue.index(), centre);
+        g.learn(Colour::LightBlue.index());
         let mut q = model();
-        g.apply(&mut q, &board);
+        g.apply(&mut q, &board, Some(centre));
         assert!(
             (q.iter().sum::<f64>() - 1.0).abs() < 1e-12,
             "nothing is lost"
@@ -4738,11 +4738,12 @@ mod tests {
                 (&mut near_by, [Colour::Orange, Colour::Green][i % 2]),
                 (&mut anywhere, [Colour::Red, Colour::Brown][i % 2]),
             ] {
-                // It presses the middle button between, as predicted each time.
-                for c in [c, Colour::LightBlue] {
+                // It presses the middle button between, as predicted each time (its hand
+                // on its last press: the middle before its own, its own before the middle).
+                for (c, hand) in [(c, centre), (Colour::LightBlue, board.position(c))] {
                     let mut q = model();
-                    who.apply(&mut q, &board);
-                    who.learn(c.index(), board.position(c));
+                    who.apply(&mut q, &board, Some(hand));
+                    who.learn(c.index());
                 }
             }
         }
@@ -4756,8 +4757,8 @@ mod tests {
         let mut meant = g;
         for _ in 0..30 {
             let mut q = model();
-            meant.apply(&mut q, &board);
-            meant.learn(Colour::Yellow.index(), board.position(Colour::Yellow));
+            meant.apply(&mut q, &board, Some(board.position(Colour::Yellow)));
+            meant.learn(Colour::Yellow.index());
         }
         let counted: f64 = meant.counts.iter().sum();
         assert!(
