@@ -15,6 +15,8 @@
 //! particle's policy after the time since the last event, as the action's weighing reads it),
 //! or at the last event's time, as the filter predicts.
 
+use std::cell::RefCell;
+
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -63,6 +65,10 @@ pub struct IdealObserver {
     t_ns: u64,
     rng: ChaCha8Rng,
     reseeds: u64,
+    /// The particles' policies as the last [`IdealObserver::predict_at`] computed them, and
+    /// the time they are for (none once a particle changed): the action that comes at that
+    /// time is weighed by them, not by computing each again.
+    policies: RefCell<Option<(u64, Vec<[f64; HumanAction::COUNT]>)>>,
     /// Actions no particle could explain (the weights started again from equal).
     pub surprises: u64,
 }
@@ -85,12 +91,14 @@ impl IdealObserver {
             t_ns: 0,
             rng: ChaCha8Rng::seed_from_u64(derive_seed(config.seed, 102, base, 0)),
             reseeds: 0,
+            policies: RefCell::new(None),
             surprises: 0,
         }
     }
 
     /// A new episode of `task` begins.
     pub fn start_episode(&mut self, task: &TaskGraph) {
+        *self.policies.get_mut() = None;
         for p in self.particles.iter_mut() {
             p.begin_episode(task);
         }
@@ -109,11 +117,31 @@ impl IdealObserver {
             Event::GatherStart { kind } => Some(HumanAction::Gather(kind)),
             _ => None,
         };
+        let policies = self.policies.get_mut().take();
         if let Some(a) = action {
-            for (p, w) in self.particles.iter_mut().zip(self.weights.iter_mut()) {
-                *w *= p.policy(task, t_ns).given_acting()[a.index()];
+            let cached = policies
+                .as_ref()
+                .filter(|(at, _)| *at == t_ns)
+                .map(|(_, ps)| ps.as_slice());
+            for (i, (p, w)) in self
+                .particles
+                .iter_mut()
+                .zip(self.weights.iter_mut())
+                .enumerate()
+            {
+                // A particle of no weight keeps none (its policy is not needed).
+                if *w > 0.0 {
+                    *w *= match cached {
+                        Some(ps) => ps[i][a.index()],
+                        None => p.policy(task, t_ns).given_acting()[a.index()],
+                    };
+                }
                 p.commit(task, t_ns, Some(a));
             }
+        }
+        // Room for the next prediction's policies, kept between actions.
+        if let Some((_, ps)) = policies {
+            *self.policies.get_mut() = Some((u64::MAX, ps));
         }
         view.apply(event);
         let view = *view;
@@ -152,12 +180,16 @@ impl IdealObserver {
         let Some(task) = &self.task else {
             return out;
         };
-        for (p, &w) in self.particles.iter().zip(&self.weights) {
+        let mut cache = self.policies.borrow_mut();
+        let (at, policies) = cache.get_or_insert_with(|| (u64::MAX, Vec::new()));
+        policies.resize(self.particles.len(), [0.0; HumanAction::COUNT]);
+        *at = t_ns;
+        for ((p, &w), slot) in self.particles.iter().zip(&self.weights).zip(policies) {
             if w <= 0.0 {
                 continue;
             }
-            let policy = p.policy(task, t_ns).given_acting();
-            for (o, q) in out.iter_mut().zip(policy) {
+            *slot = p.policy(task, t_ns).given_acting();
+            for (o, q) in out.iter_mut().zip(*slot) {
                 *o += w * q;
             }
         }
