@@ -248,3 +248,58 @@ impl IdealObserver {
         self.weights.fill(step);
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::experiment::{PopulationModel, SessionConfig, population};
+
+    #[test]
+    fn an_action_weighs_the_particles_the_same_whether_or_not_it_was_predicted_first() {
+        // The prediction at an action's time keeps the particles' policies for the action's
+        // weighing; one that no prediction came before computes them itself. Both must
+        // agree to the bit, and a prediction at a time other than the action's, or one
+        // before an event that changes the particles, must not be read for it.
+        let config = IdealConfig {
+            particles: 32,
+            ..Default::default()
+        };
+        for model in [PopulationModel::MemoryLimited, PopulationModel::Habitual] {
+            let people = population(model, 2, 5);
+            let episodes = crate::sim::simulate(&people, &SessionConfig::default(), 5).unwrap();
+            for spec in &people {
+                let mut asked = IdealObserver::new(&spec.params, spec.id, config);
+                let mut blind = IdealObserver::new(&spec.params, spec.id, config);
+                let mut actions = 0;
+                for ep in episodes.iter().filter(|e| e.participant == spec.id) {
+                    asked.start_episode(&ep.task);
+                    blind.start_episode(&ep.task);
+                    for (i, e) in ep.events.iter().enumerate() {
+                        let action = matches!(
+                            e.event,
+                            Event::HumanPress { .. } | Event::GatherStart { .. }
+                        );
+                        if action {
+                            actions += 1;
+                            // Every third action is asked a moment too early instead.
+                            let at = if i % 3 == 0 {
+                                e.t_ns.saturating_sub(1_000_000)
+                            } else {
+                                e.t_ns
+                            };
+                            let p = asked.predict_at(at);
+                            assert!((p.iter().sum::<f64>() - 1.0).abs() < 1e-9);
+                        } else if i % 2 == 0 {
+                            let _ = asked.predict();
+                        }
+                        asked.update(e.t_ns, &e.event);
+                        blind.update(e.t_ns, &e.event);
+                        assert_eq!(asked.weights, blind.weights, "{model:?} {}", spec.id);
+                    }
+                }
+                assert!(actions > 50, "{actions}");
+                assert_eq!(asked.predict(), blind.predict());
+            }
+        }
+    }
+}
