@@ -2914,24 +2914,38 @@ impl Choice {
         x: &[[f64; CHOICE_FEATURES]],
         out: &mut [f64],
     ) {
+        self.without_nearest(task, picks, out);
+        self.add_nearest(task, x, out);
+    }
+
+    /// [`Choice::probabilities`]' share of every rule but the nearest's (the random one
+    /// first, then in the variants' order, as a sum over all of them alone would be).
+    fn without_nearest(&self, task: &TaskGraph, picks: &[Picks], out: &mut [f64]) {
         for s in 0..task.n_states() {
             let edges = task.outgoing(StateId(s as u16));
             let n = edges.len() as f64;
+            for &e in edges {
+                out[e.index()] = if edges.len() < 2 {
+                    1.0
+                } else {
+                    let p = &picks[e.index()][1..];
+                    let w = &self.weight[1..Choice::WITHOUT_NEAREST];
+                    w.iter()
+                        .zip(p)
+                        .fold(self.weight[0] / n, |o, (w, x)| o + w * x)
+                };
+            }
+        }
+    }
+
+    /// The nearest rule's share added to `out` at every branch, its nearness read from `x`.
+    fn add_nearest(&self, task: &TaskGraph, x: &[[f64; CHOICE_FEATURES]], out: &mut [f64]) {
+        for s in 0..task.n_states() {
+            let edges = task.outgoing(StateId(s as u16));
             if edges.len() < 2 {
-                for &e in edges {
-                    out[e.index()] = 1.0;
-                }
                 continue;
             }
-            for &e in edges {
-                // In the variants' order, as a sum over all of them alone would be.
-                let p = &picks[e.index()][1..];
-                let w = &self.weight[1..Choice::WITHOUT_NEAREST];
-                out[e.index()] = w
-                    .iter()
-                    .zip(p)
-                    .fold(self.weight[0] / n, |o, (w, x)| o + w * x);
-            }
+            let n = edges.len() as f64;
             for v in Choice::WITHOUT_NEAREST..Choice::VARIANTS {
                 let (loose, best, ties, key) = Choice::rule(v, edges, x);
                 let w = self.weight[v];
@@ -3059,7 +3073,7 @@ fn hand_at(
 /// (colour-major; `x`: room for the features): at a branch past the first of a way the hand
 /// of the edge's actor is where its last press on that way left it, whichever way led there
 /// ([`Choice::probabilities`] with the nearest rule's feature measured from that colour's
-/// button on the actor's board). The first branch of a way keeps the plan's own choice (from
+/// button on the actor's board; the other rules' share computed once for all nine). The first branch of a way keeps the plan's own choice (from
 /// where every way into it agrees, else the hand). Without the rule, empty.
 fn choices_after(
     choice: Option<&Choice>,
@@ -3075,14 +3089,20 @@ fn choices_after(
     };
     let n = plan.len();
     out.resize(9 * n, 1.0);
-    for (c, colour) in crate::task::Colour::ALL.iter().enumerate() {
-        x.clear();
-        x.extend_from_slice(plan);
+    // The other rules do not read the hand: their share is the same after every colour.
+    let (first, rest) = out.split_at_mut(n);
+    choice.without_nearest(task, picks, first);
+    for block in rest.chunks_exact_mut(n) {
+        block.copy_from_slice(first);
+    }
+    x.clear();
+    x.extend_from_slice(plan);
+    for (colour, block) in crate::task::Colour::ALL.iter().zip(out.chunks_exact_mut(n)) {
         for (e, f) in task.edges().iter().zip(x.iter_mut()) {
             let board = task.board(e.actor);
             f[6] = nearness(board.position(*colour), board.position(e.colour));
         }
-        choice.probabilities(task, picks, x, &mut out[c * n..(c + 1) * n]);
+        choice.add_nearest(task, x, block);
     }
 }
 
